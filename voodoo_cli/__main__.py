@@ -1,0 +1,3 @@
+from voodoo_cli.cli import main
+
+main()

@@ -1,0 +1,1 @@
+"""Sensor front-ends: recorded frames to the tracker's measurements, in world coordinates."""

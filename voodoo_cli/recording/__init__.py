@@ -1,0 +1,1 @@
+"""Reading and writing recorded sessions (``../shared/recording-format.md``)."""
