@@ -100,3 +100,6 @@ class Frame:
     right: ColorImage | None = None
     world_from_camera: dict[str, Transform] = field(default_factory=dict)
     ground_truth: dict[str, np.ndarray] | None = None
+    #: Decoded messages of external keypoint/marker inputs within half a frame period, each a
+    #: mapping in the schema of ``voodoo_cli.frontends.external``.
+    external: list[dict] = field(default_factory=list)
