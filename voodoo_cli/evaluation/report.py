@@ -254,17 +254,17 @@ def markdown_text(scores: list[SequenceScore], config: EvaluationConfig) -> str:
         lines += _markdown_table(["movement", *class_header[1:]], [_class_row(t.movement, t) for t in rows[1:]])
         lines += ["", "### Sequences", ""]
         lines += _markdown_table(
-            ["sequence", "movement", "subject", "class", "MPJPE (mm)", pck, "episodes",
-             "longest episode (s)", "scored frames", "source"],
+            ["sequence", "movement", "subject", "source", "class", "MPJPE (mm)", pck, "episodes",
+             "longest episode (s)", "scored frames"],
             [
                 [
-                    _cell(s.sequence), _cell(s.movement), _cell(s.subject), _cell(s.klass),
-                    _cell(row["mpjpe_mm"], 1), _cell(row["pck"], 3), _cell(row["episodes"]),
-                    _cell(row["longest_episode_s"], 2), str(s.scored_frames), _cell(s.source),
+                    _cell(s.sequence), _cell(s.movement), _cell(s.subject), _cell(s.source),
+                    _cell(s.klass), _cell(row["mpjpe_mm"], 1), _cell(row["pck"], 3),
+                    _cell(row["episodes"]), _cell(row["longest_episode_s"], 2), str(s.scored_frames),
                 ]
                 for s, row in ((s, score_row(s)) for s in mine)
             ],
-            left=3,
+            left=4,
         )
     failed = [s for s in scores if s.klass is None]
     lines += ["", "## Failed sessions", ""]
