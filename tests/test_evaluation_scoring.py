@@ -41,7 +41,7 @@ def close_track(truth: GroundTruth, noise_m: float = 0.02, seed: int = 1) -> Tra
 
 
 def displace(track: Track, start_s: float, seconds: float, joint: int = WRIST, by_m: float = 0.5) -> Track:
-    """``track`` with ``joint`` moved ``by_m`` away over ``seconds`` from ``start_s`` after its first stamp."""
+    """``track`` with ``joint`` moved ``by_m`` away for ``seconds``, ``start_s`` after its start."""
     t = track.stamps - track.stamps[0]
     window = (t >= start_s - 1e-9) & (t < start_s + seconds - 1e-9)
     joints = track.joints.copy()
@@ -253,7 +253,8 @@ def brute_force(track: Track, truth: GroundTruth, config: EvaluationConfig) -> d
     frames = sorted(zip(track.stamps.tolist(), track.joints))
     messages = sorted(zip(truth.stamps.tolist(), truth.joints), key=lambda m: m[0])
     steps = sorted({b - a for (a, _), (b, _) in zip(frames, frames[1:]) if b > a})
-    period = steps[len(steps) // 2] if len(steps) % 2 else (steps[len(steps) // 2 - 1] + steps[len(steps) // 2]) / 2
+    half = len(steps) // 2
+    period = steps[half] if len(steps) % 2 else (steps[half - 1] + steps[half]) / 2
     t0 = frames[0][0]
     errors, hits, total, scored_stamps, lost_flags = [], 0, 0, [], []
     for stamp, joints in frames:

@@ -251,7 +251,8 @@ def markdown_text(scores: list[SequenceScore], config: EvaluationConfig) -> str:
         if rows[0].failed:
             lines += ["", f"{rows[0].failed} failed session(s) without a class, listed at the end."]
         lines += ["", "### By movement", ""]
-        lines += _markdown_table(["movement", *class_header[1:]], [_class_row(t.movement, t) for t in rows[1:]])
+        movement_rows = [_class_row(t.movement, t) for t in rows[1:]]
+        lines += _markdown_table(["movement", *class_header[1:]], movement_rows)
         lines += ["", "### Sequences", ""]
         lines += _markdown_table(
             ["sequence", "movement", "subject", "source", "class", "MPJPE (mm)", pck, "episodes",

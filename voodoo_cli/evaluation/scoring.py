@@ -165,7 +165,9 @@ def loss_episodes(lost: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
 
 
-def episode_durations(stamps: np.ndarray, starts: np.ndarray, ends: np.ndarray, period_s: float) -> np.ndarray:
+def episode_durations(
+    stamps: np.ndarray, starts: np.ndarray, ends: np.ndarray, period_s: float
+) -> np.ndarray:
     """Duration (K,) in seconds of each episode ``[starts, ends)`` over scored ``stamps`` (S,).
 
     An episode lasts from its first frame to the first scored frame after it; one still running
@@ -229,10 +231,7 @@ def score_sequence(
     carried = ~np.any(np.isnan(true_joints), axis=2)  # (P, 16) the truth has the joint
     scored = np.any(carried, axis=1)  # (P,)
     if not np.any(scored):
-        return failed_score(
-            **names,
-            error="no scored frame: the paired ground truth carries no joint",
-        )
+        return failed_score(**names, error="no scored frame: the paired ground truth carries no joint")
     scored_stamps = stamps[paired][scored]  # (S,)
     carried = carried[scored]  # (S, 16)
     error_m = np.linalg.norm(tracked[scored] - true_joints[scored], axis=2)  # (S, 16), NaN = not output
