@@ -1,0 +1,142 @@
+"""Writing sessions in the layout of ``ros2 bag record -s mcap`` (``recording-format.md``).
+
+Files are whole or absent: the writer fills a temporary file beside the target and renames it
+only on a clean close. ``log_time`` (receive time) is written equal to ``header.stamp``.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from mcap.writer import CompressionType, IndexType, Writer
+
+from voodoo_cli import __version__
+from voodoo_cli.errors import VoodooError
+from voodoo_cli.recording import images, messages
+from voodoo_cli.recording.config import RecordingConfig
+from voodoo_cli.recording.frames import CameraModel, Transform
+
+_COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+_IDENTITY = np.eye(3)
+
+
+class SessionWriter:
+    """Writes one MCAP session file; use as a context manager."""
+
+    def __init__(
+        self,
+        path: Path,
+        config: RecordingConfig | None = None,
+        *,
+        compression: str = "zstd",  # "zstd" | "lz4" | "none"
+        chunked: bool = True,
+        indexed: bool = True,
+    ) -> None:
+        if compression not in _COMPRESSIONS:
+            raise VoodooError(f"unknown compression {compression!r} (choose {', '.join(_COMPRESSIONS)})")
+        self.path = Path(path)
+        self.config = config or RecordingConfig()
+        self._compression = _COMPRESSIONS[compression]
+        self._chunked = chunked
+        self._indexed = indexed
+        self._temporary = self.path.with_name(f".{self.path.name}.{os.getpid()}.part")
+        self._file = None
+        self._writer: Writer | None = None
+        self._schemas: dict[str, int] = {}
+        self._encoders: dict[str, messages.Encoder] = {}
+        self._channels: dict[str, tuple[int, str]] = {}  #: topic -> (channel id, type)
+        self._sequence: dict[str, int] = {}
+
+    def __enter__(self) -> "SessionWriter":
+        if not self.path.parent.is_dir():
+            raise VoodooError(f"cannot write {self.path}: folder {self.path.parent} does not exist")
+        self._file = open(self._temporary, "wb")
+        self._writer = Writer(
+            self._file,
+            chunk_size=self.config.chunk_size_bytes,
+            compression=self._compression,
+            index_types=IndexType.ALL if self._indexed else IndexType.NONE,
+            repeat_channels=self._indexed,
+            repeat_schemas=self._indexed,
+            use_chunking=self._chunked,
+            use_statistics=self._indexed,
+            use_summary_offsets=self._indexed,
+        )
+        self._writer.start(profile="ros2", library=f"voodoo {__version__}")
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        failed = exc[0] is not None
+        try:
+            if not failed:
+                self._writer.finish()
+        finally:
+            self._file.close()
+            if failed:
+                self._temporary.unlink(missing_ok=True)
+        if not failed:
+            os.replace(self._temporary, self.path)
+
+    # --- records --------------------------------------------------------------------------
+
+    def _write(self, topic: str, type_name: str, stamp_ns: int, message: dict[str, Any]) -> None:
+        if self._writer is None:
+            raise RuntimeError("SessionWriter used outside its with-block")
+        if type_name not in self._schemas:
+            self._schemas[type_name] = self._writer.register_schema(
+                type_name, "ros2msg", messages.SCHEMA_TEXTS[type_name].encode()
+            )
+            self._encoders[type_name] = messages.make_encoder(type_name)
+        if topic not in self._channels:
+            channel = self._writer.register_channel(topic, "cdr", self._schemas[type_name])
+            self._channels[topic] = (channel, type_name)
+        channel, existing = self._channels[topic]
+        if existing != type_name:
+            raise VoodooError(f"topic {topic} already carries {existing}, not {type_name}")
+        sequence = self._sequence.get(topic, 0)
+        self._sequence[topic] = sequence + 1
+        self._writer.add_message(
+            channel_id=channel,
+            log_time=stamp_ns,
+            data=self._encoders[type_name](message),
+            publish_time=stamp_ns,
+            sequence=sequence,
+        )
+
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        """An MCAP metadata record (write ``voodoo.sequence`` first, before the messages)."""
+        bad = [k for k, v in data.items() if not isinstance(k, str) or not isinstance(v, str)]
+        if bad:
+            raise VoodooError(f"metadata {name}: values must be strings (key {bad[0]!r} is not)")
+        self._writer.add_metadata(name, dict(data))
+
+    def write_static_transforms(self, stamp: float, transforms: dict[str, Transform]) -> None:
+        """/tf_static: parent "world", one TransformStamped per child frame id."""
+        ns = messages.to_stamp_ns(stamp)
+        stamped = [
+            messages.transform_stamped_dict(ns, "world", child, transform)
+            for child, transform in transforms.items()
+        ]
+        self._write(self.config.tf_static_topic, messages.TF_MESSAGE, ns, {"transforms": stamped})
+
+    def write_camera_info(self, topic: str, stamp: float, camera: CameraModel) -> None:
+        ns = messages.to_stamp_ns(stamp)
+        self._write(topic, messages.CAMERA_INFO, ns, messages.camera_info_dict(ns, camera))
+
+    def write_image(self, topic: str, stamp: float, frame_id: str, image: np.ndarray, encoding: str) -> None:
+        """16UC1 (H,W) uint16 mm; 32FC1 (H,W) float32 m; rgb8/bgr8 (H,W,3) uint8; mono8 (H,W)."""
+        ns = messages.to_stamp_ns(stamp)
+        message = images.image_dict(messages.header_dict(ns, frame_id), image, encoding)
+        self._write(topic, messages.IMAGE, ns, message)
+
+    def write_ground_truth(self, stamp: float, joints: dict[str, np.ndarray]) -> None:
+        """/ground_truth/tf: parent world, child = joint name, translation = centre, identity rotation."""
+        ns = messages.to_stamp_ns(stamp)
+        stamped = [
+            messages.transform_stamped_dict(ns, "world", name, Transform(_IDENTITY, np.asarray(centre, dtype=np.float64)))
+            for name, centre in joints.items()
+        ]
+        self._write(self.config.ground_truth_topic, messages.TF_MESSAGE, ns, {"transforms": stamped})
