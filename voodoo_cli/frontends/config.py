@@ -1,6 +1,105 @@
-from dataclasses import dataclass
+"""Settings of the sensor front-ends (section III-A and IV-A of the paper), one dataclass each.
+
+Defaults follow the paper's sensors: a ToF camera used at 0.5 m to 7.5 m, a stereo head at
+320 x 240, a skin-colour tracker of face and hands weighted 30 and 20 against 1.0 for a 3D point.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass
+class TofConfig:
+    """Time-of-flight depth image to free 3D points."""
+
+    weight: float = 1.0  # paper: a 3D data point weighs 1.0
+    min_range_m: float = 0.5  # paper: 0.5 m <= range <= 7.5 m (applied to the depth z)
+    max_range_m: float = 7.5
+    # A neighbour lies on the same surface when |dz| <= max(edge_min_m, edge_relative * z);
+    # a pixel with fewer such neighbours (of 8) is a flying pixel between two surfaces.
+    edge_relative: float = 0.04
+    edge_min_m: float = 0.03
+    min_surface_neighbours: int = 3
+
+
+@dataclass
+class StereoConfig:
+    """Stereo pair to free 3D points through OpenCV's semi-global matcher."""
+
+    weight: float = 0.5  # stereo depth error grows with z^2: worth less than a ToF point
+    min_disparity: int = 0
+    num_disparities: int = 64  # a multiple of 16; covers 0.5 m at 320 x 240 with a ~9 cm baseline
+    block_size: int = 5  # odd; small blocks keep the arms' edges at 320 x 240
+    p1_factor: int = 8  # P1 = p1_factor * channels * block_size^2 (OpenCV's suggestion)
+    p2_factor: int = 32  # P2 = p2_factor * channels * block_size^2
+    disp12_max_diff: int = 1  # left-right check, pixels (negative: off)
+    pre_filter_cap: int = 31
+    uniqueness_ratio: int = 10  # percent
+    speckle_window_size: int = 60  # pixels; 0 turns the speckle filter off
+    speckle_range: int = 2  # disparity levels (OpenCV multiplies by 16)
+    mode: str = "sgbm_3way"  # sgbm, hh, sgbm_3way or hh4
+    min_range_m: float = 0.5  # depths outside [min, max] are dropped as far-off matches
+    max_range_m: float = 7.5
+
+
+@dataclass
+class SkinConfig:
+    """Skin-colour face and hand tracker on the left colour image."""
+
+    face_weight: float = 30.0  # paper: face tracker weight
+    hand_weight: float = 20.0  # paper: hand tracker weight
+    limb_point_weight: float = 1.0  # a stereo point of a labelled blob (skin3d), times confidence
+    # Generic prior of skin in normalised rg chromaticity (r = R/(R+G+B), g = G/(R+G+B)).
+    prior_mean_rg: tuple[float, float] = (0.46, 0.31)
+    prior_std_rg: tuple[float, float] = (0.04, 0.025)
+    prior_corr_rg: float = -0.3
+    threshold_sigma: float = 2.8  # Mahalanobis distance that still counts as skin
+    min_intensity: float = 40.0  # (R+G+B)/3 below this: too dark to judge the colour
+    adaptation_rate: float = 0.1  # share of an accepted frame's blob statistics in the model
+    accept_confidence: float = 0.5  # blobs labelled at least this surely adapt the model
+    max_drift_sigma: float = 2.5  # an adapted mean further from the prior resets the model
+    min_std_scale: float = 0.5  # adapted standard deviations stay within [min, max] x prior
+    max_std_scale: float = 2.0
+    open_px: int = 3  # morphological opening/closing kernel against single-pixel noise
+    min_blob_area_px: int = 20
+    max_blobs: int = 8  # the largest blobs considered for labelling
+    gate_m: float = 0.45  # a blob centre further than this from the predicted point is not it
+    face_area_m2: float = 0.025  # expected skin area of a face seen from the front
+    hand_area_m2: float = 0.012  # expected skin area of a hand
+    size_tolerance: float = 5.0  # blob area within expected / tol .. expected * tol
+    share_area_ratio: float = 0.7  # a blob this large x (both expected areas) serves two labels
+    shared_confidence: float = 0.5  # confidence factor of a label sharing a merged blob
+    unpredicted_confidence: float = 0.3  # confidence of a label guessed from the layout alone
+    min_confidence: float = 0.05  # labels below this give no relation
+    erode_px: int = 2  # blob erosion before its stereo points are taken (edges mix background)
+    max_point_spread_m: float = 0.15  # blob stereo points further than this from its median: out
+
+
+def _coco_names() -> dict[str, str]:
+    """COCO keypoint names of common 2D detectors to the model's H-Anim joint names."""
+    return {
+        f"{side}_{part}": f"{side[0]}_{part}"
+        for side in ("left", "right")
+        for part in ("shoulder", "elbow", "wrist", "hip", "knee", "ankle")
+    }
+
+
+@dataclass
+class ExternalConfig:
+    """External 2D keypoints and 3D markers (see voodoo_cli.frontends.external)."""
+
+    keypoint_weight: float = 10.0  # a 2D keypoint ray, times the detector's confidence
+    marker_weight: float = 30.0  # a 3D marker position, times its confidence
+    min_confidence: float = 0.1  # entries below this are dropped
+    name_map: dict[str, str] = field(default_factory=_coco_names)  # detector name -> model point
 
 
 @dataclass
 class FrontendConfig:
-    """Sensor front-end settings (filled in by the front-end stage)."""
+    """Sensor front-end settings, one section per front-end."""
+
+    tof: TofConfig = field(default_factory=TofConfig)
+    stereo: StereoConfig = field(default_factory=StereoConfig)
+    skin: SkinConfig = field(default_factory=SkinConfig)
+    external: ExternalConfig = field(default_factory=ExternalConfig)

@@ -1,0 +1,145 @@
+"""Which sensor inputs a run uses, and the pipeline that turns a frame into measurements.
+
+The paper compares tracking on the same sequences with 3D data only, 2D data only and both
+fused (section V); ``--inputs`` chooses one of these or names the sources one by one:
+
+- ``tof``: ToF depth image -> free 3D points
+- ``stereo``: stereo disparity -> free 3D points
+- ``skin2d``: skin-colour face and hands -> point-to-line relations
+- ``skin3d``: stereo points on the face and hand blobs -> points of the head and forearms
+- ``external``: keypoints or markers of another detector -> line or point relations
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from voodoo_cli.errors import VoodooError
+from voodoo_cli.frontends.config import FrontendConfig
+from voodoo_cli.frontends.external import (
+    ExternalKeypoints,
+    keypoint_relations,
+    marker_relations,
+    parse_external,
+)
+from voodoo_cli.frontends.skin import SkinTracker, limb_points, line_relations
+from voodoo_cli.frontends.stereo import DisparityMatcher, StereoView, rectified_intrinsics, rectify, stereo_view
+from voodoo_cli.frontends.tof import tof_points
+from voodoo_cli.recording.frames import Frame, Transform
+from voodoo_cli.tracker.measurements import Measurements
+
+SOURCES: tuple[str, ...] = ("tof", "stereo", "skin2d", "skin3d", "external")
+PRESETS: dict[str, tuple[str, ...]] = {
+    "3d": ("tof", "stereo"),
+    "2d": ("skin2d",),
+    "fused": SOURCES,
+}
+
+
+@dataclass(frozen=True)
+class InputSelection:
+    """The sources one run uses; ``name`` labels the run in evaluation tables."""
+
+    sources: frozenset[str]
+    name: str
+
+    def __contains__(self, source: str) -> bool:
+        return source in self.sources
+
+
+def parse_inputs(text: str) -> InputSelection:
+    """``3d``, ``2d``, ``fused`` or a comma list of sources (and presets), e.g. ``tof,skin2d``.
+
+    Raises VoodooError naming the valid choices for an unknown or empty name.
+    """
+    items = [item.strip().lower() for item in str(text).split(",")]
+    if not any(items):
+        raise VoodooError(_choices("no input given"))
+    sources: set[str] = set()
+    for item in items:
+        if item in PRESETS:
+            sources.update(PRESETS[item])
+        elif item in SOURCES:
+            sources.add(item)
+        else:
+            raise VoodooError(_choices(f"unknown input {item!r}"))
+    chosen = frozenset(sources)
+    preset = [name for name, members in PRESETS.items() if frozenset(members) == chosen]
+    name = preset[0] if preset else "+".join(s for s in SOURCES if s in chosen)
+    return InputSelection(chosen, name)
+
+
+def _choices(reason: str) -> str:
+    return f"{reason}: choose {', '.join(PRESETS)} or a comma list of {', '.join(SOURCES)}"
+
+
+def _pose(frame: Frame, frame_id: str) -> Transform:
+    if frame_id not in frame.world_from_camera:
+        raise VoodooError(f"no /tf_static transform world -> {frame_id!r} for a camera of the session")
+    return frame.world_from_camera[frame_id]
+
+
+class FrontEnds:
+    """All selected front-ends; keeps the skin tracker's state (model, labels) over frames."""
+
+    def __init__(self, config: FrontendConfig, inputs: InputSelection):
+        self.config = config
+        self.inputs = inputs
+        needs_stereo = "stereo" in inputs or "skin3d" in inputs
+        self._matcher = DisparityMatcher(config.stereo) if needs_stereo else None
+        self._skin = SkinTracker(config.skin) if ("skin2d" in inputs or "skin3d" in inputs) else None
+
+    def measure(self, frame: Frame, previous_points: dict[str, np.ndarray] | None = None) -> Measurements:
+        """The measurements of one frame in world; a sensor missing in the frame adds nothing.
+
+        ``previous_points`` are world positions (3,) of the tracker's last posture by model point
+        name (``FACE_POINT``, ``HAND_POINTS``): they keep the face and hand labels on the person.
+        """
+        m = Measurements(stamp=frame.stamp)
+        if "tof" in self.inputs and frame.depth is not None:
+            m.free.append(tof_points(frame.depth, _pose(frame, frame.depth.frame_id), self.config.tof))
+        view = self._stereo(frame)
+        if view is not None and "stereo" in self.inputs:
+            m.free.append(view.free_points(self.config.stereo.weight))
+        if self._skin is not None and frame.left is not None:
+            self._measure_skin(frame, view, previous_points, m)
+        if "external" in self.inputs:
+            self._measure_external(frame, m)
+        return m
+
+    def _stereo(self, frame: Frame) -> StereoView | None:
+        if self._matcher is None or frame.left is None or frame.right is None:
+            return None
+        return stereo_view(frame.left, frame.right, _pose(frame, frame.left.frame_id), self._matcher)
+
+    def _measure_skin(self, frame: Frame, view: StereoView | None, previous_points, m: Measurements) -> None:
+        left = frame.left
+        world_from_camera = _pose(frame, left.frame_id)
+        # The rectified left camera shares the optical centre, turned by r.
+        world_from_rect = Transform(
+            world_from_camera.rotation @ np.asarray(left.camera.r, dtype=np.float64).T,
+            world_from_camera.translation,
+        )
+        k_rect = rectified_intrinsics(left.camera)
+        rgb = view.left_rgb if view is not None else rectify(left)
+        observation = self._skin.observe(rgb, k_rect, world_from_rect.inverse(), previous_points)
+        if "skin2d" in self.inputs:
+            relations = line_relations(observation.labelled, k_rect, world_from_rect, self.config.skin)
+            if relations is not None:
+                m.line_relations.append(relations)
+        if "skin3d" in self.inputs and view is not None:
+            m.limb.extend(limb_points(observation, view.points_world, self.config.skin))
+
+    def _measure_external(self, frame: Frame, m: Measurements) -> None:
+        for message in frame.external:
+            item = parse_external(message)
+            if isinstance(item, ExternalKeypoints):
+                lines = keypoint_relations(item, frame, self.config.external)
+                if lines is not None:
+                    m.line_relations.append(lines)
+            else:
+                points = marker_relations(item, frame, self.config.external)
+                if points is not None:
+                    m.point_relations.append(points)

@@ -1,0 +1,350 @@
+"""Skin-colour front-end: face and hands on the rectified left image (sections III-A, IV-A).
+
+The skin model is a Gaussian in normalised rg chromaticity (``r = R / (R + G + B)``,
+``g = G / (R + G + B)``: free of brightness), started from a generic prior and re-estimated from
+the pixels of the blobs it accepted, so that it adapts to the person and the light. Skin pixels
+are grouped into connected components (blobs); each blob may become the face, the left hand or
+the right hand. Labels follow the person: the previous posture's face and hand points, projected
+into the image, are matched to the blobs by the Hungarian method on their distance (relative to
+a gate in metres at the point's depth), so that hands that cross or rise above the head keep
+their labels. Each labelled blob gives a 2D point-to-line relation (the ray through its centre)
+and, where stereo depth exists on it, 3D points of its limb.
+
+Every relation's weight is its base weight times a confidence in [0, 1]: how close the blob lies
+to its prediction, lower for a blob shared by two labels and for labels guessed from the image
+layout alone (no previous posture), so a stray blob never weighs as much as a tracked face.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from voodoo_cli.frontends.config import SkinConfig
+from voodoo_cli.recording.frames import Transform
+from voodoo_cli.tracker.measurements import FACE_POINT, HAND_POINTS, LimbPoints, LineRelations
+
+#: Blob labels, and the model point and limb that each one measures.
+LABELS: tuple[str, ...] = ("face", "l_hand", "r_hand")
+MODEL_POINT: dict[str, str] = {"face": FACE_POINT, "l_hand": HAND_POINTS["l"], "r_hand": HAND_POINTS["r"]}
+LIMB: dict[str, str] = {"face": "head", "l_hand": "l_lower_arm", "r_hand": "r_lower_arm"}
+
+_INFEASIBLE = 1e6  # Hungarian cost of a pair outside the gate
+
+
+def chromaticity(rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Normalised ``(r, g)`` (H, W, 2) float32 and intensity ``(R+G+B)/3`` (H, W) of an RGB image."""
+    rgb = rgb.astype(np.float32)
+    total = rgb.sum(axis=-1)
+    rg = rgb[..., :2] / np.maximum(total, 1.0)[..., None]
+    return rg, total / 3.0
+
+
+@dataclass
+class SkinModel:
+    """A Gaussian of skin in rg chromaticity: ``mean`` (2,) and ``cov`` (2, 2)."""
+
+    mean: np.ndarray
+    cov: np.ndarray
+
+    @classmethod
+    def prior(cls, config: SkinConfig) -> "SkinModel":
+        sr, sg = config.prior_std_rg
+        c = config.prior_corr_rg * sr * sg
+        return cls(np.array(config.prior_mean_rg, dtype=np.float64), np.array([[sr * sr, c], [c, sg * sg]]))
+
+    def mahalanobis_sq(self, rg: np.ndarray) -> np.ndarray:
+        """(...) squared Mahalanobis distances of (..., 2) chromaticities."""
+        diff = rg - self.mean.astype(rg.dtype)
+        inv = np.linalg.inv(self.cov).astype(rg.dtype)
+        return np.einsum("...i,ij,...j->...", diff, inv, diff)
+
+    def adapted(self, samples: np.ndarray, prior: "SkinModel", config: SkinConfig) -> "SkinModel":
+        """The model moved towards the statistics of (N, 2) accepted skin chromaticities.
+
+        Exponential forgetting with ``adaptation_rate``; standard deviations stay within
+        ``[min_std_scale, max_std_scale]`` times the prior's; a mean that drifted further than
+        ``max_drift_sigma`` from the prior (the model followed something that is not skin) gives
+        the prior back.
+        """
+        if len(samples) < 3:
+            return self
+        a = config.adaptation_rate
+        mean = (1 - a) * self.mean + a * samples.mean(axis=0)
+        cov = (1 - a) * self.cov + a * np.cov(samples, rowvar=False)
+        prior_std = np.sqrt(np.diag(prior.cov))
+        std = np.clip(np.sqrt(np.diag(cov)), config.min_std_scale * prior_std, config.max_std_scale * prior_std)
+        corr = np.clip(cov[0, 1] / np.sqrt(cov[0, 0] * cov[1, 1]), -0.95, 0.95)
+        cov = np.array([[std[0] ** 2, corr * std[0] * std[1]], [corr * std[0] * std[1], std[1] ** 2]])
+        if float(prior.mahalanobis_sq(mean)) > config.max_drift_sigma**2:
+            return SkinModel(prior.mean.copy(), prior.cov.copy())
+        return SkinModel(mean, cov)
+
+
+def skin_mask(rgb: np.ndarray, model: SkinModel, config: SkinConfig) -> np.ndarray:
+    """(H, W) bool skin pixels of an (H, W, 3) uint8 RGB image, opened and closed against noise.
+
+    Pixels darker than ``min_intensity`` are never skin: their chromaticity is noise.
+    """
+    rg, intensity = chromaticity(rgb)
+    mask = (model.mahalanobis_sq(rg) <= config.threshold_sigma**2) & (intensity >= config.min_intensity)
+    mask = mask.astype(np.uint8)
+    if config.open_px > 1:
+        kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (config.open_px, config.open_px))
+        mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, kernel)
+        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, kernel)
+    return mask.astype(bool)
+
+
+@dataclass(frozen=True)
+class Blob:
+    """A connected skin region: ``centre`` (2,) (u, v) pixels, ``area`` pixels, its ``component``."""
+
+    centre: np.ndarray
+    area: int
+    component: int  #: its value in the component image
+
+
+def find_blobs(mask: np.ndarray, config: SkinConfig) -> tuple[np.ndarray, list[Blob]]:
+    """Component image (H, W) int32 and the ``max_blobs`` largest blobs, largest first."""
+    count, components, stats, centroids = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    areas = stats[1:, cv2.CC_STAT_AREA]
+    order = np.argsort(-areas, kind="stable")
+    blobs = [
+        Blob(centroids[1 + i].copy(), int(areas[i]), 1 + int(i))
+        for i in order[: config.max_blobs]
+        if areas[i] >= config.min_blob_area_px
+    ]
+    return components, blobs
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """Where a label is expected: ``centre`` (2,) pixels, ``gate_px``, ``expected_area_px``."""
+
+    centre: np.ndarray
+    gate_px: float
+    expected_area_px: float
+
+
+@dataclass(frozen=True)
+class LabelledBlob:
+    """A blob taken as one label, with the confidence in [0, 1] that scales its weights."""
+
+    label: str
+    blob: Blob
+    confidence: float
+
+
+def _area_m2(label: str, config: SkinConfig) -> float:
+    return config.face_area_m2 if label == "face" else config.hand_area_m2
+
+
+def project_predictions(
+    previous_points: dict[str, np.ndarray],
+    k_rect: np.ndarray,
+    rect_from_world: Transform,
+    config: SkinConfig,
+) -> dict[str, Prediction]:
+    """Predictions of the labels whose model point is in ``previous_points`` (world, (3,) each).
+
+    ``k_rect`` (3, 3) are the intrinsics and ``rect_from_world`` the pose of the rectified left
+    camera. Points behind (or almost at) the camera give no prediction.
+    """
+    labels = [label for label in LABELS if MODEL_POINT[label] in previous_points]
+    if not labels:
+        return {}
+    world = np.array([np.asarray(previous_points[MODEL_POINT[label]], dtype=np.float64) for label in labels])
+    cam = rect_from_world.apply(world)
+    z = cam[:, 2]
+    fx, fy = k_rect[0, 0], k_rect[1, 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        pixels = (cam @ k_rect.T)[:, :2] / z[:, None]
+    return {
+        label: Prediction(pixels[i], config.gate_m * fx / z[i], _area_m2(label, config) * fx * fy / z[i] ** 2)
+        for i, label in enumerate(labels)
+        if z[i] > 0.1
+    }
+
+
+def _size_fits(blob: Blob, prediction: Prediction, config: SkinConfig) -> bool:
+    ratio = blob.area / max(prediction.expected_area_px, 1.0)
+    return 1.0 / config.size_tolerance <= ratio <= config.size_tolerance
+
+
+def assign_labels(
+    blobs: list[Blob], predictions: dict[str, Prediction], config: SkinConfig
+) -> dict[str, LabelledBlob]:
+    """Labels of blobs by Hungarian matching on ``(distance / gate)^2`` to the predictions.
+
+    A pair further than the gate apart, or whose blob area is implausible at the predicted depth,
+    is infeasible; a label may stay unassigned at cost 1 (so a second person's face far from the
+    predicted one is left out). A label left without a blob shares the blob of another label
+    where its prediction lies within the gate and the blob is large enough for both (hands that
+    touch in a clap, a hand in front of the face). Confidence ``1 - (distance / gate)^2``.
+    """
+    labels = [label for label in LABELS if label in predictions]
+    if not labels or not blobs:
+        return {}
+    centres = np.array([b.centre for b in blobs])  # (B, 2)
+    predicted = np.array([predictions[label].centre for label in labels])  # (L, 2)
+    gates = np.array([predictions[label].gate_px for label in labels])  # (L,)
+    normalised = np.linalg.norm(predicted[:, None, :] - centres[None, :, :], axis=-1) / gates[:, None]
+    sizes_fit = np.array([[_size_fits(b, predictions[label], config) for b in blobs] for label in labels])
+    feasible = (normalised <= 1.0) & sizes_fit
+    cost = np.where(feasible, normalised**2, _INFEASIBLE)
+    unassigned = np.ones((len(labels), len(labels)))
+    rows, cols = linear_sum_assignment(np.hstack([cost, unassigned]))
+    result: dict[str, LabelledBlob] = {}
+    for row, col in zip(rows, cols):
+        if col < len(blobs) and feasible[row, col]:
+            result[labels[row]] = LabelledBlob(labels[row], blobs[col], float(1.0 - normalised[row, col] ** 2))
+    for row, label in enumerate(labels):
+        if label in result:
+            continue
+        for owner in list(result.values()):
+            col = blobs.index(owner.blob)
+            needed = config.share_area_ratio * (
+                predictions[label].expected_area_px + predictions[owner.label].expected_area_px
+            )
+            if normalised[row, col] <= 1.0 and owner.blob.area >= needed:
+                confidence = config.shared_confidence * (1.0 - normalised[row, col] ** 2)
+                result[label] = LabelledBlob(label, owner.blob, float(confidence))
+                break
+    return result
+
+
+def layout_labels(blobs: list[Blob], config: SkinConfig) -> dict[str, LabelledBlob]:
+    """Labels guessed from the image alone, when nothing predicts where face and hands are.
+
+    The largest blob is the face; of the others below its centre, the leftmost in the image is
+    the person's right hand (a person facing the camera) and the rightmost the left hand. Every
+    guess has ``unpredicted_confidence``: the tracker's first postures then correct it.
+    """
+    if not blobs:
+        return {}
+    conf = config.unpredicted_confidence
+    face = blobs[0]
+    result = {"face": LabelledBlob("face", face, conf)}
+    below = sorted((b for b in blobs[1:3] if b.centre[1] > face.centre[1]), key=lambda b: b.centre[0])
+    if len(below) == 2:
+        result["r_hand"] = LabelledBlob("r_hand", below[0], conf)
+        result["l_hand"] = LabelledBlob("l_hand", below[1], conf)
+    elif len(below) == 1:
+        side = "r_hand" if below[0].centre[0] < face.centre[0] else "l_hand"
+        result[side] = LabelledBlob(side, below[0], conf)
+    return result
+
+
+def _self_predictions(labelled: dict[str, LabelledBlob], fx: float, fy: float, config: SkinConfig
+                      ) -> dict[str, Prediction]:
+    """Predictions for the next frame from this frame's labels, with the depth a blob's size implies."""
+    predictions = {}
+    for label, item in labelled.items():
+        z = np.sqrt(_area_m2(label, config) * fx * fy / max(item.blob.area, 1))
+        predictions[label] = Prediction(item.blob.centre, config.gate_m * fx / z, float(item.blob.area))
+    return predictions
+
+
+@dataclass
+class SkinObservation:
+    """One frame's result: the labelled blobs and the component image (H, W) they index."""
+
+    labelled: dict[str, LabelledBlob]
+    components: np.ndarray
+    mask: np.ndarray  #: (H, W) bool skin pixels
+
+
+@dataclass
+class SkinTracker:
+    """The skin-colour tracker's state over frames: the adapted model and its last labels."""
+
+    config: SkinConfig
+    model: SkinModel | None = None
+    prior: SkinModel | None = None
+    _last: dict[str, Prediction] = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.prior = SkinModel.prior(self.config)
+        if self.model is None:
+            self.model = SkinModel.prior(self.config)
+
+    def observe(
+        self,
+        rgb_rect: np.ndarray,
+        k_rect: np.ndarray,
+        rect_from_world: Transform,
+        previous_points: dict[str, np.ndarray] | None,
+    ) -> SkinObservation:
+        """Segment, label and adapt on one rectified left image (H, W, 3) uint8.
+
+        Labels come from the projected ``previous_points`` where given, else from this tracker's
+        own labels of the last frame, else from the image layout.
+        """
+        mask = skin_mask(rgb_rect, self.model, self.config)
+        components, blobs = find_blobs(mask, self.config)
+        predictions = (
+            project_predictions(previous_points, k_rect, rect_from_world, self.config)
+            if previous_points
+            else self._last
+        )
+        labelled = assign_labels(blobs, predictions, self.config) if predictions else layout_labels(blobs, self.config)
+        labelled = {k: v for k, v in labelled.items() if v.confidence >= self.config.min_confidence}
+        self._last = _self_predictions(labelled, k_rect[0, 0], k_rect[1, 1], self.config)
+        accepted = [v.blob.component for v in labelled.values() if v.confidence >= self.config.accept_confidence]
+        if accepted:
+            rg, _ = chromaticity(rgb_rect)
+            self.model = self.model.adapted(rg[np.isin(components, accepted)], self.prior, self.config)
+        return SkinObservation(labelled, components, mask)
+
+
+def line_relations(
+    labelled: dict[str, LabelledBlob],
+    k_rect: np.ndarray,
+    world_from_rect: Transform,
+    config: SkinConfig,
+) -> LineRelations | None:
+    """Rays through the blob centres from the camera centre, for the labels' model points."""
+    if not labelled:
+        return None
+    items = [labelled[label] for label in LABELS if label in labelled]
+    pixels = np.array([item.blob.centre for item in items])
+    rays_rect = np.column_stack([(pixels - k_rect[:2, 2]) / np.diag(k_rect)[:2], np.ones(len(items))])
+    directions = rays_rect @ world_from_rect.rotation.T
+    origins = np.broadcast_to(world_from_rect.translation, directions.shape)
+    base = np.array([config.face_weight if it.label == "face" else config.hand_weight for it in items])
+    weights = base * np.array([it.confidence for it in items])
+    return LineRelations.make([MODEL_POINT[it.label] for it in items], origins, directions, weights, source="skin2d")
+
+
+def limb_points(
+    observation: SkinObservation, points_world: np.ndarray, config: SkinConfig
+) -> list[LimbPoints]:
+    """Stereo points (``points_world`` (H, W, 3), NaN: none) on each labelled blob, by limb.
+
+    The blob is eroded first (its rim mixes in background disparities) and points further than
+    ``max_point_spread_m`` from the blob's median point are dropped.
+    """
+    result = []
+    size = 2 * config.erode_px + 1
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
+    for label in LABELS:
+        item = observation.labelled.get(label)
+        if item is None:
+            continue
+        inside = (observation.components == item.blob.component).astype(np.uint8)
+        if config.erode_px > 0:
+            inside = cv2.erode(inside, kernel)
+        points = points_world[inside.astype(bool)]
+        points = points[np.isfinite(points[:, 2])]
+        if len(points) == 0:
+            continue
+        median = np.median(points, axis=0)
+        points = points[np.linalg.norm(points - median, axis=1) <= config.max_point_spread_m]
+        result.append(
+            LimbPoints.make(LIMB[label], points, config.limb_point_weight * item.confidence, source="skin3d")
+        )
+    return result

@@ -1,0 +1,192 @@
+"""Stereo front-end: a left/right image pair to free 3D points in world (section III-A).
+
+Raw images are first rectified with the ROS calibration (``k``, ``d``, ``r``, ``p``); the
+semi-global matcher then finds the disparity ``d = u_left - u_right`` along the rows of the
+rectified pair and ``Q`` (from ``p`` of both cameras) reprojects ``(u, v, d)`` into the rectified
+left camera frame. That frame is the raw left optical frame turned by ``r``, so
+``p_camera = r.T @ p_rectified`` before ``/tf_static`` places it in world.
+
+The skin-colour front-end works on the same rectified left image, so its blobs index the
+disparity image directly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import cv2
+import numpy as np
+
+from voodoo_cli.errors import VoodooError
+from voodoo_cli.frontends.config import StereoConfig
+from voodoo_cli.recording.frames import CameraModel, ColorImage, Transform
+from voodoo_cli.tracker.measurements import FreePoints
+
+_MODES = {
+    "sgbm": cv2.STEREO_SGBM_MODE_SGBM,
+    "hh": cv2.STEREO_SGBM_MODE_HH,
+    "sgbm_3way": cv2.STEREO_SGBM_MODE_SGBM_3WAY,
+    "hh4": cv2.STEREO_SGBM_MODE_HH4,
+}
+
+
+def rectified_intrinsics(camera: CameraModel) -> np.ndarray:
+    """(3, 3) intrinsics of the rectified image: the left 3 x 3 of ``p`` (``k`` where p is empty)."""
+    p = np.asarray(camera.p, dtype=np.float64)
+    return p[:, :3].copy() if p[0, 0] > 0 else np.asarray(camera.k, dtype=np.float64)
+
+
+def needs_rectification(camera: CameraModel) -> bool:
+    """False where the raw image already is the rectified one (no distortion, r = I, p = k)."""
+    return not (camera.is_rectified and np.allclose(rectified_intrinsics(camera), camera.k))
+
+
+@lru_cache(maxsize=8)
+def _maps_cached(width, height, k_bytes, d_bytes, r_bytes, new_k_bytes):
+    k = np.frombuffer(k_bytes).reshape(3, 3)
+    d = np.frombuffer(d_bytes)
+    r = np.frombuffer(r_bytes).reshape(3, 3)
+    new_k = np.frombuffer(new_k_bytes).reshape(3, 3)
+    return cv2.initUndistortRectifyMap(k, d, r, new_k, (width, height), cv2.CV_16SC2)
+
+
+def rectify(image: ColorImage) -> np.ndarray:
+    """(H, W, 3) uint8 RGB of ``image`` resampled into its rectified camera (a view if it is one).
+
+    The maps are computed once per calibration.
+    """
+    camera = image.camera
+    if not needs_rectification(camera):
+        return image.rgb
+    height, width = image.rgb.shape[:2]
+    as_bytes = [np.ascontiguousarray(a, dtype=np.float64).tobytes() for a in
+                (camera.k, camera.d, camera.r, rectified_intrinsics(camera))]
+    map1, map2 = _maps_cached(width, height, *as_bytes)
+    return cv2.remap(image.rgb, map1, map2, cv2.INTER_LINEAR)
+
+
+def reprojection_matrix(left: CameraModel, right: CameraModel) -> np.ndarray:
+    """(4, 4) ``Q``: ``Q @ (u, v, d, 1)`` is the rectified-left point ``(X, Y, Z, 1)`` up to scale.
+
+    From the projection matrices: ``f, c_x, c_y`` of ``p_left``, ``c_x'`` of ``p_right`` and the
+    baseline ``b = -p_right[0, 3] / p_right[0, 0]`` (metres), so ``Z = f b / (d - c_x + c_x')``.
+    """
+    p_left = np.asarray(left.p, dtype=np.float64)
+    p_right = np.asarray(right.p, dtype=np.float64)
+    if p_left[0, 0] <= 0 or p_right[0, 0] <= 0:
+        raise VoodooError("stereo camera_info has no projection matrix p: cannot triangulate")
+    baseline = -p_right[0, 3] / p_right[0, 0]
+    if baseline <= 0:
+        raise VoodooError(
+            f"stereo baseline from the right camera's p is {baseline:.4f} m: p[3] must be -fx * baseline"
+        )
+    fx, fy, cx, cy = p_left[0, 0], p_left[1, 1], p_left[0, 2], p_left[1, 2]
+    cx_right = p_right[0, 2]
+    return np.array(
+        [
+            [1.0, 0.0, 0.0, -cx],
+            [0.0, fx / fy, 0.0, -cy * fx / fy],
+            [0.0, 0.0, 0.0, fx],
+            [0.0, 0.0, 1.0 / baseline, (cx_right - cx) / baseline],
+        ]
+    )
+
+
+def grey(rgb: np.ndarray) -> np.ndarray:
+    """(H, W) uint8 luminance of an (H, W, 3) RGB image."""
+    return cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY)
+
+
+class DisparityMatcher:
+    """OpenCV's semi-global block matcher with the settings of :class:`StereoConfig`."""
+
+    def __init__(self, config: StereoConfig):
+        if config.mode not in _MODES:
+            raise VoodooError(
+                f"frontends.stereo.mode {config.mode!r} is not one of {', '.join(_MODES)}"
+            )
+        if config.num_disparities <= 0 or config.num_disparities % 16:
+            raise VoodooError("frontends.stereo.num_disparities must be a positive multiple of 16")
+        if config.block_size < 1 or config.block_size % 2 == 0:
+            raise VoodooError("frontends.stereo.block_size must be an odd number >= 1")
+        area = config.block_size**2  # one channel: the matcher runs on grey images
+        self.config = config
+        self._sgbm = cv2.StereoSGBM_create(
+            minDisparity=config.min_disparity,
+            numDisparities=config.num_disparities,
+            blockSize=config.block_size,
+            P1=config.p1_factor * area,
+            P2=config.p2_factor * area,
+            disp12MaxDiff=config.disp12_max_diff,
+            preFilterCap=config.pre_filter_cap,
+            uniquenessRatio=config.uniqueness_ratio,
+            speckleWindowSize=config.speckle_window_size,
+            speckleRange=config.speckle_range,
+            mode=_MODES[config.mode],
+        )
+
+    def disparity(self, left_grey: np.ndarray, right_grey: np.ndarray) -> np.ndarray:
+        """(H, W) float32 disparity in pixels of a rectified grey pair, NaN where none was found."""
+        fixed = self._sgbm.compute(left_grey, right_grey)  # int16, 4 fractional bits
+        disparity = fixed.astype(np.float32) / 16.0
+        disparity[fixed < (self.config.min_disparity * 16)] = np.nan
+        return disparity
+
+
+def disparity_to_points(disparity: np.ndarray, q: np.ndarray, config: StereoConfig) -> np.ndarray:
+    """(H, W, 3) rectified-left points in metres of a disparity image, NaN where dropped.
+
+    Invalid disparities and depths outside ``[min_range_m, max_range_m]`` (far-off matches, or
+    matches at the far end of the search range that lie behind the room) are dropped.
+    """
+    height, width = disparity.shape
+    v, u = np.mgrid[0:height, 0:width]
+    pixels = np.stack([u, v, disparity, np.ones_like(disparity)], axis=-1).astype(np.float64)
+    homogeneous = pixels @ q.T
+    with np.errstate(invalid="ignore", divide="ignore"):
+        points = homogeneous[..., :3] / homogeneous[..., 3:]
+        z = points[..., 2]
+        keep = np.isfinite(z) & (z >= config.min_range_m) & (z <= config.max_range_m)
+    points[~keep] = np.nan
+    return points
+
+
+@dataclass
+class StereoView:
+    """The stereo pair of one frame as the other front-ends need it.
+
+    ``left_rgb`` (H, W, 3) rectified left image, ``disparity`` (H, W) pixels (NaN: none),
+    ``points_world`` (H, W, 3) metres in world (NaN: dropped), pixel-aligned with ``left_rgb``.
+    """
+
+    left_rgb: np.ndarray
+    disparity: np.ndarray
+    points_world: np.ndarray
+
+    def free_points(self, weight: float) -> FreePoints:
+        """All valid points as free 3D points, each weighing ``weight``."""
+        valid = np.isfinite(self.points_world[..., 2])
+        return FreePoints.make(self.points_world[valid], weight, source="stereo")
+
+
+def stereo_view(
+    left: ColorImage,
+    right: ColorImage,
+    world_from_left: Transform,
+    matcher: DisparityMatcher,
+) -> StereoView:
+    """Rectify, match and reproject one stereo pair into world."""
+    left_rect = rectify(left)
+    right_rect = rectify(right)
+    if left_rect.shape != right_rect.shape:
+        raise VoodooError(
+            f"stereo images differ in size: left {left_rect.shape[:2]}, right {right_rect.shape[:2]}"
+        )
+    disparity = matcher.disparity(grey(left_rect), grey(right_rect))
+    q = reprojection_matrix(left.camera, right.camera)
+    points_rect = disparity_to_points(disparity, q, matcher.config)
+    # Rectified frame = r @ raw optical frame; NaN rows stay NaN through the rigid transform.
+    camera_from_rect = np.asarray(left.camera.r, dtype=np.float64).T
+    points_world = world_from_left.apply(points_rect @ camera_from_rect.T)
+    return StereoView(left_rect, disparity, points_world)

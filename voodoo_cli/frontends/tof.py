@@ -1,0 +1,111 @@
+"""Time-of-flight front-end: a depth image to free 3D points in world (section III-A).
+
+A depth pixel ``(u, v)`` with depth ``z`` (metres along the optical axis, as ROS depth images
+hold it) is the camera-frame point ``z * (x, y, 1)`` where ``(x, y)`` are the normalised image
+coordinates of the pixel with the lens distortion removed. Pixels outside the valid range and
+flying pixels (mixtures of two surfaces at a depth edge, on neither of them) are dropped.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import cv2
+import numpy as np
+
+from voodoo_cli.frontends.config import TofConfig
+from voodoo_cli.recording.frames import CameraModel, DepthImage, Transform
+from voodoo_cli.tracker.measurements import FreePoints
+
+#: Iterate undistortion to convergence: OpenCV's default of 5 steps leaves errors at the corners.
+_UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 50, 1e-10)
+
+
+def undistort_pixels(pixels: np.ndarray, k: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """Normalised, undistorted image coordinates of raw pixel positions.
+
+    ``pixels`` (N, 2) as (u, v) in pixels, ``k`` (3, 3), ``d`` (n,) plumb_bob coefficients;
+    returns (N, 2) ``(x, y)`` with ``(u, v) = project(x, y, 1)`` through ``k`` and ``d``.
+    """
+    pixels = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
+    if not np.any(d):
+        return (pixels - k[:2, 2]) / np.diag(k)[:2]
+    out = cv2.undistortPoints(pixels.reshape(-1, 1, 2), k, d, criteria=_UNDISTORT_CRITERIA)
+    return out.reshape(-1, 2)
+
+
+@lru_cache(maxsize=8)
+def _ray_grid_cached(width: int, height: int, k_bytes: bytes, d_bytes: bytes) -> np.ndarray:
+    k = np.frombuffer(k_bytes).reshape(3, 3)
+    d = np.frombuffer(d_bytes)
+    v, u = np.mgrid[0:height, 0:width]
+    pixels = np.stack([u.ravel(), v.ravel()], axis=1).astype(np.float64)
+    grid = undistort_pixels(pixels, k, d).reshape(height, width, 2)
+    grid.setflags(write=False)
+    return grid
+
+
+def ray_grid(camera: CameraModel, shape: tuple[int, int]) -> np.ndarray:
+    """(H, W, 2) normalised undistorted coordinates ``(x, y)`` of every pixel centre.
+
+    ``shape`` is the image's (H, W). Computed once per calibration: undistortion is iterative
+    and the same for every frame.
+    """
+    k = np.ascontiguousarray(camera.k, dtype=np.float64)
+    d = np.ascontiguousarray(camera.d, dtype=np.float64)
+    return _ray_grid_cached(shape[1], shape[0], k.tobytes(), d.tobytes())
+
+
+def flying_pixels(depth: np.ndarray, config: TofConfig) -> np.ndarray:
+    """(H, W) bool: pixels with fewer than ``min_surface_neighbours`` neighbours on their surface.
+
+    ``depth`` (H, W) metres, NaN or 0 where there is no return. A neighbour (of 8) is on the same
+    surface when ``|dz| <= max(edge_min_m, edge_relative * z)``: the tolerance grows with depth
+    as the sensor noise and the depth step between neighbouring pixels of a slanted surface do.
+    A pixel at the edge of a real surface keeps its neighbours on that side; a mixed pixel
+    hanging between foreground and background has (almost) none.
+    """
+    z = np.where(np.isfinite(depth) & (depth > 0), depth, np.nan).astype(np.float64)
+    height, width = z.shape
+    padded = np.pad(z, 1, constant_values=np.nan)
+    tolerance = np.maximum(config.edge_min_m, config.edge_relative * z)
+    on_surface = np.zeros(z.shape, dtype=np.int32)
+    for dv in (-1, 0, 1):
+        for du in (-1, 0, 1):
+            if dv == 0 and du == 0:
+                continue
+            neighbour = padded[1 + dv : 1 + dv + height, 1 + du : 1 + du + width]
+            with np.errstate(invalid="ignore"):
+                on_surface += np.abs(neighbour - z) <= tolerance
+    return np.isfinite(z) & (on_surface < config.min_surface_neighbours)
+
+
+def valid_depth_mask(depth: np.ndarray, config: TofConfig) -> np.ndarray:
+    """(H, W) bool: returns within ``[min_range_m, max_range_m]`` that are not flying pixels."""
+    with np.errstate(invalid="ignore"):
+        in_range = np.isfinite(depth) & (depth >= config.min_range_m) & (depth <= config.max_range_m)
+    return in_range & ~flying_pixels(depth, config)
+
+
+def depth_to_camera_points(depth: np.ndarray, camera: CameraModel, mask: np.ndarray) -> np.ndarray:
+    """(N, 3) camera-frame points, metres, of the pixels where ``mask`` (H, W) holds, row-major."""
+    rays = ray_grid(camera, depth.shape)[mask]
+    z = depth[mask].astype(np.float64)
+    return np.column_stack([rays * z[:, None], z])
+
+
+def camera_points_to_pixels(points: np.ndarray, camera: CameraModel) -> np.ndarray:
+    """(N, 2) raw pixel positions of (N, 3) camera-frame points through ``k`` and ``d``.
+
+    The inverse of :func:`depth_to_camera_points`: OpenCV's forward distortion model.
+    """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 1, 3)
+    pixels, _ = cv2.projectPoints(points, np.zeros(3), np.zeros(3), camera.k, camera.d)
+    return pixels.reshape(-1, 2)
+
+
+def tof_points(image: DepthImage, world_from_camera: Transform, config: TofConfig) -> FreePoints:
+    """Free 3D points in world of one ToF depth image, each weighing ``config.weight``."""
+    mask = valid_depth_mask(image.depth, config)
+    points = world_from_camera.apply(depth_to_camera_points(image.depth, image.camera, mask))
+    return FreePoints.make(points, config.weight, source="tof")
