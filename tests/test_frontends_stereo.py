@@ -1,0 +1,145 @@
+"""Stereo front-end: Q from the projection matrices, rectification of raw pairs, points vs truth."""
+
+import cv2
+import numpy as np
+import pytest
+from test_frontends_scenes import Plane, Sphere, look_at, render, stereo_rig
+
+from voodoo_cli.errors import VoodooError
+from voodoo_cli.frontends.config import StereoConfig
+from voodoo_cli.frontends.stereo import (
+    DisparityMatcher,
+    disparity_to_points,
+    needs_rectification,
+    rectify,
+    reprojection_matrix,
+    stereo_view,
+)
+from voodoo_cli.recording.frames import ColorImage
+
+
+def _rotation(rx, ry, rz):
+    return cv2.Rodrigues(np.array([rx, ry, rz], dtype=np.float64))[0]
+
+
+def test_q_inverts_the_projection_of_both_cameras():
+    left, right, _, _ = stereo_rig(baseline=0.12)
+    rng = np.random.default_rng(0)
+    points = np.column_stack([rng.uniform(-1, 1, 50), rng.uniform(-1, 1, 50), rng.uniform(0.6, 6, 50)])
+    homogeneous = np.column_stack([points, np.ones(50)])
+    pl = homogeneous @ left.p.T
+    pr = homogeneous @ right.p.T
+    ul, vl = pl[:, 0] / pl[:, 2], pl[:, 1] / pl[:, 2]
+    ur = pr[:, 0] / pr[:, 2]
+    back = np.column_stack([ul, vl, ul - ur, np.ones(50)]) @ reprojection_matrix(left, right).T
+    assert np.allclose(back[:, :3] / back[:, 3:], points, atol=1e-9)
+
+
+def test_q_agrees_with_opencv_reprojection():
+    left, right, _, _ = stereo_rig()
+    q = reprojection_matrix(left, right)
+    disparity = np.full((240, 320), 12.5, dtype=np.float32)
+    ours = disparity_to_points(disparity, q, StereoConfig())
+    theirs = cv2.reprojectImageTo3D(disparity, q.astype(np.float32))
+    assert np.allclose(ours, theirs, rtol=1e-5)
+
+
+def test_a_right_camera_without_baseline_is_one_clear_error():
+    left, right, _, _ = stereo_rig()
+    with pytest.raises(VoodooError, match="baseline"):
+        reprojection_matrix(left, left)
+
+
+def test_bad_matcher_settings_are_named():
+    with pytest.raises(VoodooError, match="num_disparities"):
+        DisparityMatcher(StereoConfig(num_disparities=40))
+    with pytest.raises(VoodooError, match="mode"):
+        DisparityMatcher(StereoConfig(mode="fast"))
+
+
+WALL_NORMAL = np.array([0.5, -1.0, 0.0]) / np.sqrt(1.25)  # slanted: its disparity varies
+
+
+def _scene():
+    return [
+        Plane((0, 4.0, 0), tuple(WALL_NORMAL), (90, 110, 150)),
+        Plane((0, 0, 0), (0, 0, 1), (120, 120, 110)),
+        Sphere((0.1, 2.2, 1.2), 0.3, (200, 140, 110)),
+    ]
+
+
+def _stereo_errors(**rig):
+    """Stereo point errors: (N,) distances to the scene in metres and as disparity pixels.
+
+    Also the fraction of pixels with a point and the view. A depth error e at depth z is a
+    disparity error of f b e / z^2: the matcher's accuracy is a fraction of a pixel, so that is
+    the scale-free figure to bound.
+    """
+    left, right, pose_l, pose_r = stereo_rig(**rig)
+    _, rgb_l, _ = render(_scene(), left, pose_l, noise=2.0, seed=1)
+    _, rgb_r, _ = render(_scene(), right, pose_r, noise=2.0, seed=2)
+    view = stereo_view(
+        ColorImage(0.0, "stereo_left", rgb_l, left),
+        ColorImage(0.0, "stereo_right", rgb_r, right),
+        pose_l,
+        DisparityMatcher(StereoConfig()),
+    )
+    points = view.free_points(0.5).points
+    to_wall = np.abs((points - [0, 4.0, 0]) @ WALL_NORMAL)
+    to_floor = np.abs(points[:, 2])
+    to_ball = np.abs(np.linalg.norm(points - [0.1, 2.2, 1.2], axis=1) - 0.3)
+    metres = np.minimum(np.minimum(to_wall, to_floor), to_ball)
+    z = (points - pose_l.translation) @ pose_l.rotation[:, 2]
+    pixels = left.p[0, 0] * 0.09 * metres / z**2
+    return {"m": metres, "px": pixels, "ball_m": to_ball[to_ball < 0.1], "found": len(points) / (320 * 240)}, view
+
+
+def _assert_accurate(errors, found=0.6):
+    assert errors["found"] > found
+    assert np.median(errors["px"]) < 0.2 and np.quantile(errors["px"], 0.9) < 0.4
+    # the ball at ~1.9 m stands where a person would: a few centimetres at most
+    assert len(errors["ball_m"]) > 2000 and np.median(errors["ball_m"]) < 0.015
+
+
+def test_stereo_points_of_a_rectified_pair_lie_on_the_scene():
+    errors, view = _stereo_errors()
+    _assert_accurate(errors)
+    assert view.left_rgb.shape == (240, 320, 3)
+
+
+def test_raw_pair_with_distortion_and_rotation_is_rectified_first():
+    r_left = _rotation(0.01, -0.02, 0.005)
+    r_right = _rotation(-0.008, 0.015, -0.004)
+    d = [-0.12, 0.03, 0.0005, -0.0005, 0.0]
+    left, _, _, _ = stereo_rig(d=d, r_left=r_left, r_right=r_right)
+    assert needs_rectification(left)
+    errors, _ = _stereo_errors(d=d, r_left=r_left, r_right=r_right)
+    _assert_accurate(errors, found=0.55)
+
+
+def test_rectify_leaves_a_rectified_image_alone():
+    left, _, _, _ = stereo_rig()
+    rgb = np.zeros((240, 320, 3), dtype=np.uint8)
+    assert rectify(ColorImage(0.0, "stereo_left", rgb, left)) is rgb
+
+
+def test_featureless_pair_gives_no_false_points():
+    left, right, pose_l, _ = stereo_rig()
+    flat = np.full((240, 320, 3), 128, dtype=np.uint8)
+    view = stereo_view(
+        ColorImage(0.0, "stereo_left", flat, left),
+        ColorImage(0.0, "stereo_right", flat, right),
+        pose_l,
+        DisparityMatcher(StereoConfig()),
+    )
+    # a uniform image has no unique match anywhere; whatever survives must still be in range
+    points = view.free_points(0.5).points
+    z = (points - pose_l.translation) @ pose_l.rotation[:, 2]
+    assert len(points) < 0.05 * 320 * 240
+    assert np.all((z >= 0.5 - 1e-9) & (z <= 7.5 + 1e-9))
+
+
+def test_points_come_out_in_world_through_the_left_pose():
+    # the same scene seen by a head moved and turned gives points on the same world surfaces
+    errors, _ = _stereo_errors(position=(0.5, 0.2, 1.5), target=(0.0, 3.0, 1.0))
+    _assert_accurate(errors)
