@@ -81,9 +81,191 @@ frontends:
       right_knee: r_knee
       right_ankle: r_ankle
 
-model: {}
+model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the person's left, z along the limb
+  scale: 1.0  # global scale of every size and offset below (1.0: a person of about 1.76 m; set from the height at initialisation)
+  limbs:  # degenerate cylinders in tree order, parents first (the first one is the root)
+  - name: torso  # limb name
+    parent: null  # parent limb (null for the root)
+    bottom: [0.1, 0.15]  # semi-axes (x, y) of the ellipse at z = 0, m
+    top: [0.11, 0.17]  # semi-axes (x, y) of the ellipse at z = length, m
+    length: 0.55  # m
+    offset: [0.0, 0.0, 0.0]  # origin in the parent frame at rest, m
+    rotation: [0.0, 0.0, 0.0]  # rotation vector (axis * angle, rad) parent <- limb at rest (pi about x: pointing down)
+    points: {humanoid_root: [0.0, 0.0, 0.0], vc7: [0.0, 0.0, 0.55], l_shoulder: [0.0, 0.19, 0.5], r_shoulder: [0.0, -0.19, 0.5], l_hip: [0.0, 0.09, 0.0], r_hip: [0.0, -0.09, 0.0]}  # joints and H-Anim feature points in the limb frame, m
+  - name: head
+    parent: torso
+    bottom: [0.06, 0.06]
+    top: [0.1, 0.085]
+    length: 0.26
+    offset: [0.0, 0.0, 0.55]
+    rotation: [0.0, 0.0, 0.0]
+    points: {vc7: [0.0, 0.0, 0.0], skullbase: [0.0, 0.0, 0.09], skull_vertex: [0.0, 0.0, 0.26], sellion: [0.09, 0.0, 0.17]}
+  - name: l_upper_arm
+    parent: torso
+    bottom: [0.05, 0.05]
+    top: [0.04, 0.04]
+    length: 0.3
+    offset: [0.0, 0.19, 0.5]
+    rotation: [3.141592653589793, 0.0, 0.0]
+    points: {l_shoulder: [0.0, 0.0, 0.0], l_elbow: [0.0, 0.0, 0.3]}
+  - name: l_lower_arm
+    parent: l_upper_arm
+    bottom: [0.04, 0.04]
+    top: [0.035, 0.045]
+    length: 0.36
+    offset: [0.0, 0.0, 0.3]
+    rotation: [0.0, 0.0, 0.0]
+    points: {l_elbow: [0.0, 0.0, 0.0], l_wrist: [0.0, 0.0, 0.26], l_metacarpal_phalanx_3: [0.0, 0.0, 0.34]}
+  - name: r_upper_arm
+    parent: torso
+    bottom: [0.05, 0.05]
+    top: [0.04, 0.04]
+    length: 0.3
+    offset: [0.0, -0.19, 0.5]
+    rotation: [3.141592653589793, 0.0, 0.0]
+    points: {r_shoulder: [0.0, 0.0, 0.0], r_elbow: [0.0, 0.0, 0.3]}
+  - name: r_lower_arm
+    parent: r_upper_arm
+    bottom: [0.04, 0.04]
+    top: [0.035, 0.045]
+    length: 0.36
+    offset: [0.0, 0.0, 0.3]
+    rotation: [0.0, 0.0, 0.0]
+    points: {r_elbow: [0.0, 0.0, 0.0], r_wrist: [0.0, 0.0, 0.26], r_metacarpal_phalanx_3: [0.0, 0.0, 0.34]}
+  - name: l_upper_leg
+    parent: torso
+    bottom: [0.08, 0.08]
+    top: [0.055, 0.055]
+    length: 0.44
+    offset: [0.0, 0.09, 0.0]
+    rotation: [3.141592653589793, 0.0, 0.0]
+    points: {l_hip: [0.0, 0.0, 0.0], l_knee: [0.0, 0.0, 0.44]}
+  - name: l_lower_leg
+    parent: l_upper_leg
+    bottom: [0.05, 0.05]
+    top: [0.04, 0.04]
+    length: 0.47
+    offset: [0.0, 0.0, 0.44]
+    rotation: [0.0, 0.0, 0.0]
+    points: {l_knee: [0.0, 0.0, 0.0], l_ankle: [0.0, 0.0, 0.43]}
+  - name: r_upper_leg
+    parent: torso
+    bottom: [0.08, 0.08]
+    top: [0.055, 0.055]
+    length: 0.44
+    offset: [0.0, -0.09, 0.0]
+    rotation: [3.141592653589793, 0.0, 0.0]
+    points: {r_hip: [0.0, 0.0, 0.0], r_knee: [0.0, 0.0, 0.44]}
+  - name: r_lower_leg
+    parent: r_upper_leg
+    bottom: [0.05, 0.05]
+    top: [0.04, 0.04]
+    length: 0.47
+    offset: [0.0, 0.0, 0.44]
+    rotation: [0.0, 0.0, 0.0]
+    points: {r_knee: [0.0, 0.0, 0.0], r_ankle: [0.0, 0.0, 0.43]}
+  joints:  # elastic bands between adjacent limbs
+  - name: vc7  # the joint point (one of the child's points)
+    parent: torso  # parent limb
+    child: head  # child limb
+    type: elliptic  # universal (one band), hinge (bands along axis), elliptic (bands on an ellipse around axis)
+    axis: [0.0, 0.0, 1.0]  # hinge axis / ellipse normal in the child frame
+    size: [0.05, 0.05]  # hinge: half-length along the axis; elliptic: semi-axes, m
+    bands: 6  # number of bands (hinge, elliptic)
+    stiffness: 10.0  # weight of each band's correspondences
+  - name: l_shoulder
+    parent: torso
+    child: l_upper_arm
+    type: universal
+    axis: [0.0, 1.0, 0.0]
+    size: [0.0, 0.0]
+    bands: 1
+    stiffness: 20.0
+  - name: l_elbow
+    parent: l_upper_arm
+    child: l_lower_arm
+    type: hinge
+    axis: [0.0, 1.0, 0.0]
+    size: [0.04, 0.0]
+    bands: 2
+    stiffness: 10.0
+  - name: l_hip
+    parent: torso
+    child: l_upper_leg
+    type: universal
+    axis: [0.0, 1.0, 0.0]
+    size: [0.0, 0.0]
+    bands: 1
+    stiffness: 20.0
+  - name: l_knee
+    parent: l_upper_leg
+    child: l_lower_leg
+    type: hinge
+    axis: [0.0, 1.0, 0.0]
+    size: [0.05, 0.0]
+    bands: 2
+    stiffness: 10.0
+  - name: r_shoulder
+    parent: torso
+    child: r_upper_arm
+    type: universal
+    axis: [0.0, 1.0, 0.0]
+    size: [0.0, 0.0]
+    bands: 1
+    stiffness: 20.0
+  - name: r_elbow
+    parent: r_upper_arm
+    child: r_lower_arm
+    type: hinge
+    axis: [0.0, 1.0, 0.0]
+    size: [0.04, 0.0]
+    bands: 2
+    stiffness: 10.0
+  - name: r_hip
+    parent: torso
+    child: r_upper_leg
+    type: universal
+    axis: [0.0, 1.0, 0.0]
+    size: [0.0, 0.0]
+    bands: 1
+    stiffness: 20.0
+  - name: r_knee
+    parent: r_upper_leg
+    child: r_lower_leg
+    type: hinge
+    axis: [0.0, 1.0, 0.0]
+    size: [0.05, 0.0]
+    bands: 2
+    stiffness: 10.0
 
-tracker: {}
+tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
+  body_box_margin: 0.2  # step 1: enlargement of the whole-body bounding box, m
+  kdtree_prune: true  # step 1: also drop free points far from the model surface (Open3D KD-tree search)
+  kdtree_radius: 0.15  # step 1: KD-tree pruning keeps points within this distance of the model surface, m
+  kdtree_spacing: 0.05  # step 1: spacing of the model surface samples searched against, m
+  limb_box_margin: 0.08  # step 2: enlargement of each limb's bounding box, m
+  overlap: exclusive  # step 2: points in several limb boxes: shared | exclusive (nearest limb) | adjacent (nearest and its neighbours)
+  sampling_factor: 0.5  # step 3: fraction of each limb's points kept, (0, 1]
+  min_points_per_limb: 30  # step 3: a limb keeps at least this many points (all it has, if fewer)
+  max_points_per_limb: 150  # step 3: a limb keeps at most this many points
+  max_distance: 0.1  # step 4: correspondences further than this from the limb surface are dropped, m
+  max_iterations: 8  # steps 1-7 are repeated at most this often per frame
+  epsilon: 1.0e-06  # stop when one iteration improves the weighted mean squared distance by less than this, m^2
+  prior_weight: 0.5  # weight of six points per limb held in place (keeps underdetermined limbs still)
+  lost_min_points: 8  # a limb with fewer data correspondences than this has a bad frame
+  lost_frames: 10  # a limb is lost after this many bad frames in a row
+  lost_residual: 0.06  # a limb with a weighted RMS residual above this has a bad frame, m
+  reseat_lost: true  # put a lost limb back on its parent in the rest posture (a lost torso restarts the search)
+  initialisation: auto  # auto (find the person in the free points) | config (standing at start_position)
+  start_position: [0.0, 2.0]  # initialisation config: (x, y) on the floor, m
+  start_yaw: -1.5707963267948966  # initialisation config: facing (cos yaw, sin yaw, 0), rad
+  init_floor_height: 0.08  # initialisation auto: points below this are floor, m
+  init_max_range: 6.0  # initialisation auto: points further from the world origin (horizontally) are background, m
+  init_voxel: 0.05  # initialisation auto: voxel size of the connected-component clustering, m
+  init_min_height: 1.0  # initialisation auto: a person's top is at least this high, m
+  init_max_height: 2.3  # initialisation auto: points above this are ignored (no person is taller), m
+  init_max_width: 1.5  # initialisation auto: a person's horizontal extent is at most this, m
+  init_min_points: 150  # initialisation auto: a person cluster has at least this many points
 
 evaluation:
   grace_s: 0.5     # first seconds of a sequence not scored (the tracker initialises there)

@@ -1,0 +1,392 @@
+"""The fusion ICP loop of section IV-B, steps 1 to 7, on all limbs at once.
+
+One frame: the limb poses of the last frame are the start; the free points are prefiltered by
+the whole-body bounding box (step 1) and, optionally, by a KD-tree search against points sampled
+on the model surface; then, until the quality measure improves by less than ``epsilon`` or
+``max_iterations`` are done:
+
+1. whole-body bounding box (enlarged) on the free points that survived the frame's prefilter;
+   body points join here;
+2. assignment to limbs by their bounding boxes (enlarged) with an overlap policy; limb points
+   join here;
+3. downsampling per limb (factor, minimum and maximum points);
+4. closest points on the assigned limb's surface, kept within ``max_distance``; 3D
+   point-to-point relations join here;
+5. 2D point-to-line relations: the closest point on each ray to its model point;
+6. elastic bands (``joints.Bands``) as artificial correspondences;
+7. Horn's weighted closed form per limb (``geometry.horn_batch``), applied to all limbs.
+
+Model points are kept in their limb's own frame, so the least-squares solution of step 7 is the
+limb's new world <- limb pose directly. A weak prior (``prior_weight`` on six points spread over
+each limb, held at the limb's current place) keeps a limb still in the directions its
+correspondences leave open (a lower arm held only by its collinear hinge bands, a limb without
+data); it is not a measurement and is not reported among the correspondences.
+
+The first whole-body filter runs on the full cloud once per frame; later iterations re-run it on
+its survivors only, since within one frame the model moves much less than the enlargement.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import open3d.core as o3c
+
+from voodoo_cli.errors import VoodooError
+from voodoo_cli.tracker import geometry
+from voodoo_cli.tracker.config import TrackerConfig
+from voodoo_cli.tracker.joints import Bands
+from voodoo_cli.tracker.measurements import Measurements
+from voodoo_cli.tracker.model import BodyModel
+
+#: Correspondence kinds, in the order of their codes in ``Correspondences.kind``.
+KINDS = ("free", "body", "limb", "point", "line", "band")
+FREE, BODY, LIMB, POINT, LINE, BAND = range(len(KINDS))
+OVERLAP_POLICIES = ("shared", "exclusive", "adjacent")
+
+
+@dataclass(frozen=True)
+class FrameInput:
+    """One frame's measurements as flat arrays, model point names resolved to limbs.
+
+    free/body: points (N, 3) world metres and weights (N,). limb: points, weights and limb
+    index (N,). Relations (point-to-point) and rays (point-to-line) hold one row per (entry,
+    limb carrying the named point): ``*_local`` (N, 3) is the model point in that limb's frame.
+    """
+
+    free_points: np.ndarray
+    free_weights: np.ndarray
+    body_points: np.ndarray
+    body_weights: np.ndarray
+    limb_points: np.ndarray
+    limb_weights: np.ndarray
+    limb_limb: np.ndarray
+    relation_points: np.ndarray
+    relation_weights: np.ndarray
+    relation_limb: np.ndarray
+    relation_local: np.ndarray
+    ray_origins: np.ndarray
+    ray_directions: np.ndarray
+    ray_weights: np.ndarray
+    ray_limb: np.ndarray
+    ray_local: np.ndarray
+
+    @classmethod
+    def gather(cls, measurements: Measurements, model: BodyModel) -> "FrameInput":
+        """Concatenate all sources of each kind; entries naming a limb or model point that the
+        model does not have (a limb removed between frames) are left out."""
+        def stack(items, attr, width=3):
+            arrays = [getattr(m, attr) for m in items]
+            return np.concatenate(arrays) if arrays else np.zeros((0, width) if width else 0)
+
+        limb_names = [name for m in measurements.limb for name in [m.limb] * len(m.points)]
+        limb_idx = np.array([model.index.get(n, -1) for n in limb_names], dtype=int)
+        known = limb_idx >= 0
+
+        def expand(items):
+            names = [n for m in items for n in m.model_points]
+            rows, limbs, local = [], [], []
+            for i, n in enumerate(names):
+                for limb, p in model.point_locations.get(n, ()):
+                    rows.append(i)
+                    limbs.append(limb)
+                    local.append(p)
+            return (np.array(rows, dtype=int), np.array(limbs, dtype=int),
+                    np.array(local, dtype=np.float64).reshape(-1, 3))
+
+        rel_rows, rel_limb, rel_local = expand(measurements.point_relations)
+        ray_rows, ray_limb, ray_local = expand(measurements.line_relations)
+        return cls(
+            free_points=stack(measurements.free, "points"),
+            free_weights=stack(measurements.free, "weights", 0),
+            body_points=stack(measurements.body, "points"),
+            body_weights=stack(measurements.body, "weights", 0),
+            limb_points=stack(measurements.limb, "points")[known],
+            limb_weights=stack(measurements.limb, "weights", 0)[known],
+            limb_limb=limb_idx[known],
+            relation_points=stack(measurements.point_relations, "points")[rel_rows],
+            relation_weights=stack(measurements.point_relations, "weights", 0)[rel_rows],
+            relation_limb=rel_limb,
+            relation_local=rel_local,
+            ray_origins=stack(measurements.line_relations, "origins")[ray_rows],
+            ray_directions=stack(measurements.line_relations, "directions")[ray_rows],
+            ray_weights=stack(measurements.line_relations, "weights", 0)[ray_rows],
+            ray_limb=ray_limb,
+            ray_local=ray_local,
+        )
+
+
+@dataclass
+class Correspondences:
+    """Point pairs of one iteration: ``data`` (M, 3) and ``model`` (M, 3) in world, ``limb``
+    (M,) index, ``kind`` (M,) code into ``KINDS``, ``weight`` (M,)."""
+
+    data: np.ndarray
+    model: np.ndarray
+    limb: np.ndarray
+    kind: np.ndarray
+    weight: np.ndarray
+
+
+@dataclass
+class LoopResult:
+    """Limb poses after the frame's fit and how it went.
+
+    ``rotation`` (L, 3, 3), ``translation`` (L, 3) world <- limb; ``n_points`` (L,) data
+    correspondences per limb in the last iteration (bands excluded); ``residual`` (L,) their
+    weighted RMS distance in metres after the last update (NaN without data);
+    ``seconds`` time per stage summed over iterations.
+    """
+
+    rotation: np.ndarray
+    translation: np.ndarray
+    iterations: int
+    converged: bool
+    n_points: np.ndarray
+    residual: np.ndarray
+    correspondences: Correspondences
+    seconds: dict[str, float] = field(default_factory=dict)
+
+
+def check_config(config: TrackerConfig) -> None:
+    """Raise VoodooError for settings the loop cannot use."""
+    if config.overlap not in OVERLAP_POLICIES:
+        raise VoodooError(f"tracker.overlap must be one of {', '.join(OVERLAP_POLICIES)}, "
+                          f"not {config.overlap!r}")
+    if not 0 < config.sampling_factor <= 1:
+        raise VoodooError("tracker.sampling_factor must be in (0, 1]")
+    if config.min_points_per_limb > config.max_points_per_limb:
+        raise VoodooError("tracker.min_points_per_limb must not exceed max_points_per_limb")
+    if config.max_iterations < 1:
+        raise VoodooError("tracker.max_iterations must be at least 1")
+
+
+# --- step 1 ---------------------------------------------------------------------------------
+def body_box(model: BodyModel, rot: np.ndarray, trans: np.ndarray, margin: float):
+    """World-axis bounding box (lo (3,), hi (3,)) of all limbs' boxes, enlarged by ``margin``."""
+    corners = model.box_corners_world(rot, trans, 0.0).reshape(-1, 3)
+    return corners.min(axis=0) - margin, corners.max(axis=0) + margin
+
+
+def in_box(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """(N,) bool: which of the (N, 3) points lie within the axis-aligned box."""
+    return np.all((points >= lo) & (points <= hi), axis=1)
+
+
+def near_model_surface(points: np.ndarray, surface: np.ndarray, radius: float) -> np.ndarray:
+    """(N,) bool: points within ``radius`` metres of any of the (S, 3) surface samples.
+
+    Open3D's hybrid search (KD-tree, at most one neighbour within the radius) answers this for
+    all points at once; the index is built on the few model samples, the cloud is the query.
+    """
+    if len(points) == 0 or len(surface) == 0:
+        return np.zeros(len(points), dtype=bool)
+    nns = o3c.nns.NearestNeighborSearch(o3c.Tensor.from_numpy(np.ascontiguousarray(surface)))
+    nns.hybrid_index(radius)
+    _, _, counts = nns.hybrid_search(o3c.Tensor.from_numpy(np.ascontiguousarray(points)),
+                                     radius, 1)
+    return counts.numpy() > 0
+
+
+# --- step 2 ---------------------------------------------------------------------------------
+def to_limb_frames(points: np.ndarray, rot: np.ndarray, trans: np.ndarray) -> np.ndarray:
+    """(L, N, 3): the (N, 3) world points in every limb's frame."""
+    return np.einsum("lji,lnj->lni", rot, points[None, :, :] - trans[:, None, :])
+
+
+def approximate_surface_distance(local: np.ndarray, model: BodyModel) -> np.ndarray:
+    """(L, N) distance of each point to each limb's axis segment minus the limb's mean radius
+    at that height: negative inside, roughly the distance to the surface outside."""
+    z = local[..., 2]
+    length = model.length[:, None]
+    zc = np.clip(z, 0.0, length)
+    s = zc / length
+    r0 = 0.5 * (model.a0 + model.b0)[:, None]
+    r1 = 0.5 * (model.a1 + model.b1)[:, None]
+    radial_sq = local[..., 0] ** 2 + local[..., 1] ** 2
+    return np.sqrt(radial_sq + (z - zc) ** 2) - (r0 + s * (r1 - r0))
+
+
+def assign_to_limbs(local: np.ndarray, model: BodyModel, margin: float, policy: str):
+    """Step 2: which points go to which limbs, by the limbs' enlarged bounding boxes.
+
+    ``local`` (L, N, 3) the points in every limb frame. A point inside several boxes is
+    - ``shared``: given to every one of them;
+    - ``exclusive``: given only to the limb whose surface is nearest, measured as the distance
+      to the limb's axis segment minus its mean radius there
+      (:func:`approximate_surface_distance`);
+    - ``adjacent``: given to that nearest limb and to those of the other containing limbs that
+      are adjacent to it (its parent or children), so that limbs that are not connected never
+      share a point and cannot be pulled into each other.
+    Returns (point (M,), limb (M,)) index pairs, grouped by limb.
+    """
+    ax = np.maximum(model.a0, model.a1)[:, None] + margin
+    by = np.maximum(model.b0, model.b1)[:, None] + margin
+    x, y, z = local[..., 0], local[..., 1], local[..., 2]
+    inside = ((np.abs(x) <= ax) & (np.abs(y) <= by) & (z >= -margin)
+              & (z <= model.length[:, None] + margin))
+    if policy == "shared":
+        limb, point = np.nonzero(inside)
+        return point, limb
+    dist = np.where(inside, approximate_surface_distance(local, model), np.inf)
+    nearest = np.argmin(dist, axis=0)
+    if policy == "exclusive":
+        keep = inside.any(axis=0)
+        mask = np.zeros_like(inside)
+        mask[nearest[keep], np.nonzero(keep)[0]] = True
+    else:
+        mask = inside & model.adjacent[:, nearest]
+    limb, point = np.nonzero(mask)
+    return point, limb
+
+
+# --- step 3 ---------------------------------------------------------------------------------
+def downsample(limb: np.ndarray, n_limbs: int, factor: float, min_points: int,
+               max_points: int) -> np.ndarray:
+    """Step 3: (M,) bool, which of the assigned points to keep.
+
+    A limb with n points keeps clip(round(factor * n), min_points, max_points) of them, never
+    more than n (so a limb with fewer than ``min_points`` keeps all): evenly spaced in the input
+    order, which for a depth image is evenly spaced over the limb.
+    """
+    counts = np.bincount(limb, minlength=n_limbs)
+    target = np.minimum(np.clip(np.rint(counts * factor), min_points, max_points), counts)
+    order = np.argsort(limb, kind="stable")
+    grouped = limb[order]
+    start = np.cumsum(counts) - counts
+    rank = np.arange(len(limb)) - start[grouped]
+    n, k = counts[grouped], target[grouped]
+    keep = np.empty(len(limb), dtype=bool)
+    keep[order] = (rank + 1) * k // np.maximum(n, 1) > rank * k // np.maximum(n, 1)
+    return keep
+
+
+def prior_anchors(model: BodyModel) -> tuple[np.ndarray, np.ndarray]:
+    """Six points per limb (ends of the axis, four around its middle): local (6L, 3), limb."""
+    n = len(model.names)
+    r = 0.25 * (model.a0 + model.b0 + model.a1 + model.b1)
+    half = 0.5 * model.length
+    zero = np.zeros(n)
+    pts = np.stack([
+        np.stack([zero, zero, zero], 1), np.stack([zero, zero, model.length], 1),
+        np.stack([r, zero, half], 1), np.stack([-r, zero, half], 1),
+        np.stack([zero, r, half], 1), np.stack([zero, -r, half], 1)], axis=1)
+    return pts.reshape(-1, 3), np.repeat(np.arange(n), 6)
+
+
+def _world(rot, trans, limb, local):
+    return np.einsum("mij,mj->mi", rot[limb], local) + trans[limb]
+
+
+def _quality(rot, trans, limb, model_pts, data, weight, total_weight) -> float:
+    """The quality measure of section III-B: weighted mean squared distance, metres squared."""
+    sq = np.sum((_world(rot, trans, limb, model_pts) - data) ** 2, axis=1)
+    return float(np.dot(weight, sq) / total_weight)
+
+
+def fit_frame(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray,
+              frame: FrameInput, config: TrackerConfig) -> LoopResult:
+    """Steps 1-7 of section IV-B, iterated, from the limb poses ``rot`` (L, 3, 3), ``trans``
+    (L, 3) (world <- limb) of the last frame."""
+    n_limbs = len(model.names)
+    seconds = dict.fromkeys(["prefilter", "assign", "downsample", "closest", "relations",
+                             "bands", "fit"], 0.0)
+    clock = time.perf_counter
+    t0 = clock()
+    free, free_w = frame.free_points, frame.free_weights
+    lo, hi = body_box(model, rot, trans, config.body_box_margin)
+    inside = in_box(free, lo, hi)
+    free, free_w = free[inside], free_w[inside]
+    if config.kdtree_prune and len(free):
+        local, limb_of = model.surface_samples(config.kdtree_spacing)
+        near = near_model_surface(free, _world(rot, trans, limb_of, local), config.kdtree_radius)
+        free, free_w = free[near], free_w[near]
+    seconds["prefilter"] += clock() - t0
+    anchors_local, anchors_limb = prior_anchors(model)
+    anchors_w = np.full(len(anchors_limb), config.prior_weight)
+
+    converged = False
+    for iteration in range(1, config.max_iterations + 1):
+        t0 = clock()
+        if iteration > 1:  # step 1 again, on the survivors of the frame's first filter
+            lo, hi = body_box(model, rot, trans, config.body_box_margin)
+            inside = in_box(free, lo, hi)
+            free, free_w = free[inside], free_w[inside]
+        cloud = np.concatenate([free, frame.body_points])
+        cloud_w = np.concatenate([free_w, frame.body_weights])
+        cloud_kind = np.repeat([FREE, BODY], [len(free), len(frame.body_points)])
+        t1 = clock()
+        seconds["prefilter"] += t1 - t0
+
+        local_all = to_limb_frames(cloud, rot, trans)
+        point, limb = assign_to_limbs(local_all, model, config.limb_box_margin, config.overlap)
+        local = local_all[limb, point]
+        limb_local = np.einsum("mji,mj->mi", rot[frame.limb_limb],
+                               frame.limb_points - trans[frame.limb_limb])
+        data = np.concatenate([cloud[point], frame.limb_points])
+        weight = np.concatenate([cloud_w[point], frame.limb_weights])
+        kind = np.concatenate([cloud_kind[point], np.full(len(frame.limb_points), LIMB)])
+        local = np.concatenate([local, limb_local])
+        limb = np.concatenate([limb, frame.limb_limb])
+        t2 = clock()
+        seconds["assign"] += t2 - t1
+
+        keep = downsample(limb, n_limbs, config.sampling_factor, config.min_points_per_limb,
+                          config.max_points_per_limb)
+        data, weight, kind, local, limb = data[keep], weight[keep], kind[keep], local[keep], limb[keep]
+        t3 = clock()
+        seconds["downsample"] += t3 - t2
+
+        closest, distance = geometry.closest_points_on_frustum(
+            local, model.a0[limb], model.b0[limb], model.a1[limb], model.b1[limb],
+            model.length[limb])
+        near = distance <= config.max_distance
+        data, weight, kind, model_pts, limb = (data[near], weight[near], kind[near],
+                                                closest[near], limb[near])
+        t4 = clock()
+        seconds["closest"] += t4 - t3
+
+        ray_model_world = _world(rot, trans, frame.ray_limb, frame.ray_local)
+        ray_targets = geometry.closest_points_on_lines(ray_model_world, frame.ray_origins,
+                                                       frame.ray_directions)
+        t5 = clock()
+        seconds["relations"] += t5 - t4
+
+        band_data, band_model, band_limb, band_w = bands.correspondences(rot, trans)
+        data = np.concatenate([data, frame.relation_points, ray_targets, band_data])
+        model_pts = np.concatenate([model_pts, frame.relation_local, frame.ray_local, band_model])
+        limb = np.concatenate([limb, frame.relation_limb, frame.ray_limb, band_limb])
+        weight = np.concatenate([weight, frame.relation_weights, frame.ray_weights, band_w])
+        kind = np.concatenate([kind, np.full(len(frame.relation_limb), POINT),
+                               np.full(len(frame.ray_limb), LINE),
+                               np.full(len(band_limb), BAND)])
+        t6 = clock()
+        seconds["bands"] += t6 - t5
+
+        total_weight = max(float(np.sum(weight)), 1e-12)
+        before = _quality(rot, trans, limb, model_pts, data, weight, total_weight)
+        new_rot, new_trans, valid = geometry.horn_batch(
+            np.concatenate([model_pts, anchors_local]),
+            np.concatenate([data, _world(rot, trans, anchors_limb, anchors_local)]),
+            np.concatenate([weight, anchors_w]),
+            np.concatenate([limb, anchors_limb]), n_limbs)
+        rot = np.where(valid[:, None, None], new_rot, rot)
+        trans = np.where(valid[:, None], new_trans, trans)
+        after = _quality(rot, trans, limb, model_pts, data, weight, total_weight)
+        seconds["fit"] += clock() - t6
+        if before - after < config.epsilon:
+            converged = True
+            break
+
+    model_world = _world(rot, trans, limb, model_pts)
+    is_data = kind != BAND
+    sq = np.sum((model_world - data) ** 2, axis=1)
+    n_points = np.bincount(limb[is_data], minlength=n_limbs)
+    w_data = np.bincount(limb[is_data], weights=weight[is_data], minlength=n_limbs)
+    w_sq = np.bincount(limb[is_data], weights=(weight * sq)[is_data], minlength=n_limbs)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        residual = np.where(w_data > 0, np.sqrt(w_sq / w_data), np.nan)
+    return LoopResult(rot, trans, iteration, converged, n_points, residual,
+                      Correspondences(data, model_world, limb, kind, weight), seconds)

@@ -1,0 +1,347 @@
+"""The articulated body model of section III-C: a tree of degenerate cylinders.
+
+Each limb is an elliptic frustum in its own frame (axis z, bottom ellipse ``(a0, b0)`` at z = 0,
+top ellipse ``(a1, b1)`` at z = length), placed on its parent by a rigid transform in the rest
+posture, and carries named joints and H-Anim feature points in its frame. The model is data: it
+is rebuilt rather than mutated, so a scale change, a resized limb, or an added or removed limb
+(a held object, section IV-B) is a new :class:`BodyModel` handed to the tracker between frames.
+Every per-limb quantity is also kept as an array over limbs (index order = tree order, parents
+first) so that the loop works on all limbs at once.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from voodoo_cli.errors import VoodooError
+from voodoo_cli.recording.frames import Transform
+from voodoo_cli.tracker.config import BodyModelConfig, JointConfig, LimbConfig
+
+JOINT_TYPES = ("universal", "hinge", "elliptic")
+
+
+def rotation_from_vector(rotvec) -> np.ndarray:
+    """(3, 3) rotation of a rotation vector (axis times angle, radians), Rodrigues' formula."""
+    v = np.asarray(rotvec, dtype=np.float64)
+    angle = float(np.linalg.norm(v))
+    if angle < 1e-12:
+        return np.eye(3)
+    k = v / angle
+    kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + np.sin(angle) * kx + (1.0 - np.cos(angle)) * kx @ kx
+
+
+def rotation_z(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+@dataclass(frozen=True)
+class Limb:
+    """One degenerate cylinder: sizes in metres, ``placement`` = parent <- limb at rest."""
+
+    name: str
+    parent: str | None
+    bottom: tuple[float, float]
+    top: tuple[float, float]
+    length: float
+    placement: Transform
+    points: dict[str, np.ndarray]  #: name -> (3,) metres in the limb frame
+
+
+@dataclass(frozen=True)
+class Joint:
+    """The elastic bands of one junction: band ends in the child frame and in the parent frame."""
+
+    name: str
+    parent: str
+    child: str
+    type: str
+    stiffness: float
+    child_points: np.ndarray  #: (K, 3) band ends in the child frame
+    parent_points: np.ndarray  #: (K, 3) the same band ends in the parent frame (rest posture)
+
+
+def band_points(config: JointConfig, centre: np.ndarray, scale: float) -> np.ndarray:
+    """(K, 3) band ends in the child frame around the joint point ``centre`` (fig. 2)."""
+    if config.type not in JOINT_TYPES:
+        raise VoodooError(f"joint {config.name}: type must be one of {', '.join(JOINT_TYPES)}, "
+                          f"not {config.type!r}")
+    if config.type == "universal":
+        return centre[None, :].copy()
+    if config.bands < 2:
+        raise VoodooError(f"joint {config.name}: a {config.type} joint needs at least 2 bands")
+    axis = np.asarray(config.axis, dtype=np.float64)
+    norm = np.linalg.norm(axis)
+    if norm == 0:
+        raise VoodooError(f"joint {config.name}: axis must not be zero")
+    axis = axis / norm
+    if config.type == "hinge":
+        s = np.linspace(-config.size[0], config.size[0], config.bands) * scale
+        return centre + s[:, None] * axis
+    # An ellipse in the plane normal to the axis, its first semi-axis along the direction of
+    # the child frame's x (or y) that is most perpendicular to the axis.
+    helper = np.eye(3)[int(np.argmin(np.abs(axis)))]
+    e1 = helper - helper.dot(axis) * axis
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(axis, e1)
+    theta = np.linspace(0.0, 2.0 * np.pi, config.bands, endpoint=False)
+    a, b = config.size[0] * scale, config.size[1] * scale
+    return centre + np.cos(theta)[:, None] * a * e1 + np.sin(theta)[:, None] * b * e2
+
+
+class BodyModel:
+    """Limbs in tree order, their joints, and the same as arrays over limbs.
+
+    Array attributes (L = number of limbs): ``a0, b0, a1, b1, length`` (L,) metres,
+    ``parent_index`` (L,) int (-1 for the root), ``placement_rotation`` (L, 3, 3) and
+    ``placement_translation`` (L, 3) (parent <- limb at rest), ``adjacent`` (L, L) bool (a limb
+    and its parent or children, and the limb itself).
+    """
+
+    def __init__(self, limbs: list[Limb], joints: list[Joint], scale: float = 1.0):
+        names = [limb.name for limb in limbs]
+        if len(set(names)) != len(names):
+            raise VoodooError("body model: limb names must be unique")
+        if not limbs or limbs[0].parent is not None:
+            raise VoodooError("body model: the first limb must be the root (no parent)")
+        for i, limb in enumerate(limbs[1:], start=1):
+            if limb.parent not in names[:i]:
+                raise VoodooError(f"body model: limb {limb.name} needs its parent "
+                                  f"{limb.parent!r} listed before it")
+        self.limbs: tuple[Limb, ...] = tuple(limbs)
+        self.scale = float(scale)
+        self.names: tuple[str, ...] = tuple(names)
+        self.index: dict[str, int] = {n: i for i, n in enumerate(names)}
+        for joint in joints:
+            if joint.parent not in self.index or joint.child not in self.index:
+                raise VoodooError(f"joint {joint.name}: limbs {joint.parent}/{joint.child} "
+                                  "are not in the model")
+        self.joints: tuple[Joint, ...] = tuple(joints)
+
+        self.a0 = np.array([limb.bottom[0] for limb in limbs])
+        self.b0 = np.array([limb.bottom[1] for limb in limbs])
+        self.a1 = np.array([limb.top[0] for limb in limbs])
+        self.b1 = np.array([limb.top[1] for limb in limbs])
+        self.length = np.array([limb.length for limb in limbs])
+        self.parent_index = np.array([self.index[l.parent] if l.parent else -1 for l in limbs])
+        self.placement_rotation = np.stack([limb.placement.rotation for limb in limbs])
+        self.placement_translation = np.stack([limb.placement.translation for limb in limbs])
+        n = len(limbs)
+        self.adjacent = np.eye(n, dtype=bool)
+        children = np.nonzero(self.parent_index >= 0)[0]
+        self.adjacent[children, self.parent_index[children]] = True
+        self.adjacent[self.parent_index[children], children] = True
+
+        #: every named point -> list of (limb index, (3,) position in that limb's frame)
+        self.point_locations: dict[str, list[tuple[int, np.ndarray]]] = {}
+        for i, limb in enumerate(limbs):
+            for name, p in limb.points.items():
+                self.point_locations.setdefault(name, []).append((i, p))
+
+    # --- construction -------------------------------------------------------------------------
+    @classmethod
+    def from_config(cls, config: BodyModelConfig) -> "BodyModel":
+        """The model of the config, every size and offset multiplied by ``config.scale``."""
+        s = float(config.scale)
+        if s <= 0:
+            raise VoodooError("model.scale must be positive")
+        limbs = [_limb_from_config(lc, s) for lc in config.limbs]
+        by_name = {limb.name: limb for limb in limbs}
+        joints = []
+        for jc in config.joints:
+            if jc.child not in by_name or jc.parent not in by_name:
+                raise VoodooError(f"joint {jc.name}: limbs {jc.parent}/{jc.child} are not in "
+                                  "the model")
+            joints.append(make_joint(jc, by_name[jc.parent], by_name[jc.child], s))
+        return cls(limbs, joints, s)
+
+    def scaled(self, scale: float) -> "BodyModel":
+        """The same model at global scale ``scale`` (sizes, offsets, points, bands)."""
+        if scale <= 0:
+            raise VoodooError("model scale must be positive")
+        f = scale / self.scale
+        limbs = [dataclasses.replace(
+            limb, bottom=(limb.bottom[0] * f, limb.bottom[1] * f),
+            top=(limb.top[0] * f, limb.top[1] * f), length=limb.length * f,
+            placement=Transform(limb.placement.rotation, limb.placement.translation * f),
+            points={k: v * f for k, v in limb.points.items()}) for limb in self.limbs]
+        joints = [dataclasses.replace(j, child_points=j.child_points * f,
+                                      parent_points=j.parent_points * f) for j in self.joints]
+        return BodyModel(limbs, joints, scale)
+
+    def with_limb_size(self, name: str, bottom: tuple[float, float], top: tuple[float, float],
+                       length: float) -> "BodyModel":
+        """The model with one limb resized; its points, its children's placements and the band
+        ends on it stretch with the length (along z), so the joints stay on the limb."""
+        i = self._limb_index(name)
+        stretch = np.array([1.0, 1.0, length / self.limbs[i].length])
+        limbs = list(self.limbs)
+        limbs[i] = dataclasses.replace(limbs[i], bottom=tuple(bottom), top=tuple(top),
+                                       length=float(length),
+                                       points={k: v * stretch for k, v in limbs[i].points.items()})
+        for c, limb in enumerate(limbs):
+            if limb.parent == name:
+                limbs[c] = dataclasses.replace(limb, placement=Transform(
+                    limb.placement.rotation, limb.placement.translation * stretch))
+        joints = []
+        for j in self.joints:
+            if j.child == name:
+                # the child end is at the joint point, which sits at the child's base: keep it
+                j = dataclasses.replace(j, child_points=j.child_points * stretch)
+            if j.parent == name or j.child == name:
+                child = limbs[self.index[j.child]]
+                j = dataclasses.replace(j, parent_points=child.placement.apply(j.child_points))
+            joints.append(j)
+        return BodyModel(limbs, joints, self.scale)
+
+    def with_limb(self, limb: Limb, joint: Joint | None = None) -> "BodyModel":
+        """The model with a limb added (after its parent) and optionally the joint to it."""
+        if limb.name in self.index:
+            raise VoodooError(f"body model already has a limb {limb.name}")
+        joints = list(self.joints) + ([joint] if joint is not None else [])
+        return BodyModel([*self.limbs, limb], joints, self.scale)
+
+    def without_limb(self, name: str) -> "BodyModel":
+        """The model with a limb, its descendants and their joints removed."""
+        self._limb_index(name)
+        gone = {name}
+        for limb in self.limbs:
+            if limb.parent in gone:
+                gone.add(limb.name)
+        limbs = [limb for limb in self.limbs if limb.name not in gone]
+        joints = [j for j in self.joints if j.parent not in gone and j.child not in gone]
+        return BodyModel(limbs, joints, self.scale)
+
+    def _limb_index(self, name: str) -> int:
+        if name not in self.index:
+            raise VoodooError(f"body model has no limb {name!r}")
+        return self.index[name]
+
+    # --- poses --------------------------------------------------------------------------------
+    def rest_poses(self, root: Transform) -> tuple[np.ndarray, np.ndarray]:
+        """World <- limb rotations (L, 3, 3) and translations (L, 3) of the rest posture with
+        the root limb at ``root``: each child placed on its parent by its placement."""
+        n = len(self.limbs)
+        rot = np.empty((n, 3, 3))
+        trans = np.empty((n, 3))
+        rot[0], trans[0] = root.rotation, root.translation
+        for i in range(1, n):  # tree order: the parent is always done before the child
+            p = self.parent_index[i]
+            rot[i] = rot[p] @ self.placement_rotation[i]
+            trans[i] = rot[p] @ self.placement_translation[i] + trans[p]
+        return rot, trans
+
+    def standing_poses(self, position_xy, yaw: float) -> tuple[np.ndarray, np.ndarray]:
+        """The rest posture standing on the floor (z = 0) at ``position_xy`` (2,) metres,
+        facing (cos yaw, sin yaw, 0)."""
+        rot, trans = self.rest_poses(Transform(rotation_z(yaw), np.zeros(3)))
+        lowest = self.lowest_point(rot, trans)
+        root = Transform(rotation_z(yaw), np.array([position_xy[0], position_xy[1], -lowest]))
+        return self.rest_poses(root)
+
+    def lowest_point(self, rot: np.ndarray, trans: np.ndarray) -> float:
+        """Lowest world z of the model's surface at the given poses (bounding-box corners)."""
+        return float(self.box_corners_world(rot, trans, 0.0)[..., 2].min())
+
+    def height(self) -> float:
+        """Standing height of the model at rest: top of the surface above the floor."""
+        rot, trans = self.standing_poses((0.0, 0.0), 0.0)
+        return float(self.box_corners_world(rot, trans, 0.0)[..., 2].max())
+
+    # --- geometry for the loop and for drawing ------------------------------------------------
+    def box_corners_world(self, rot: np.ndarray, trans: np.ndarray, margin: float) -> np.ndarray:
+        """(L, 8, 3) corners of each limb's bounding box (in its frame, enlarged by ``margin``
+        metres on every side) mapped into world."""
+        ax = np.maximum(self.a0, self.a1) + margin
+        by = np.maximum(self.b0, self.b1) + margin
+        z0 = np.full_like(ax, -margin)
+        z1 = self.length + margin
+        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (0, 1)])
+        local = np.stack([
+            signs[:, 0][None, :] * ax[:, None],
+            signs[:, 1][None, :] * by[:, None],
+            np.where(signs[:, 2][None, :] == 0, z0[:, None], z1[:, None]),
+        ], axis=-1)
+        return np.einsum("lij,lkj->lki", rot, local) + trans[:, None, :]
+
+    def surface_samples(self, spacing: float) -> tuple[np.ndarray, np.ndarray]:
+        """Points on every limb's lateral surface about ``spacing`` metres apart.
+
+        Returns (local (S, 3) in each limb's own frame, limb (S,) index). Rings are spaced
+        along the axis, points around each ring by the larger ellipse's circumference.
+        """
+        n_rings = np.maximum(2, np.ceil(self.length / spacing).astype(int) + 1)
+        radius = np.maximum.reduce([self.a0, self.b0, self.a1, self.b1])
+        n_around = np.maximum(6, np.ceil(2 * np.pi * radius / spacing).astype(int))
+        counts = n_rings * n_around
+        limb = np.repeat(np.arange(len(self.limbs)), counts)
+        start = np.cumsum(counts) - counts
+        k = np.arange(counts.sum()) - start[limb]
+        ring = k // n_around[limb]
+        s = ring / (n_rings[limb] - 1)  # 0 at the bottom ellipse, 1 at the top one
+        theta = 2 * np.pi * (k % n_around[limb]) / n_around[limb]
+        a = self.a0[limb] + s * (self.a1[limb] - self.a0[limb])
+        b = self.b0[limb] + s * (self.b1[limb] - self.b0[limb])
+        local = np.stack([a * np.cos(theta), b * np.sin(theta), s * self.length[limb]], axis=1)
+        return local, limb
+
+    def limb_surface(self, name: str, n_around: int = 16, n_rings: int = 2) -> tuple[np.ndarray, np.ndarray]:
+        """A triangle mesh of one limb's closed frustum in its own frame, for drawing.
+
+        Returns (vertices (n_rings * n_around + 2, 3), triangles (T, 3) int): rings from bottom to
+        top, then the centres of the bottom and top caps.
+        """
+        i = self._limb_index(name)
+        s = np.linspace(0.0, 1.0, n_rings)[:, None]
+        theta = 2 * np.pi * np.arange(n_around)[None, :] / n_around
+        a = self.a0[i] + s * (self.a1[i] - self.a0[i])
+        b = self.b0[i] + s * (self.b1[i] - self.b0[i])
+        ring = np.stack([a * np.cos(theta), b * np.sin(theta),
+                         np.broadcast_to(s * self.length[i], (n_rings, n_around))],
+                        axis=-1).reshape(-1, 3)
+        vertices = np.vstack([ring, [0.0, 0.0, 0.0], [0.0, 0.0, self.length[i]]])
+        r, k = np.meshgrid(np.arange(n_rings - 1), np.arange(n_around), indexing="ij")
+        v00 = (r * n_around + k).ravel()
+        v01 = (r * n_around + (k + 1) % n_around).ravel()
+        v10, v11 = v00 + n_around, v01 + n_around
+        side = np.concatenate([np.stack([v00, v01, v11], 1), np.stack([v00, v11, v10], 1)])
+        kk = np.arange(n_around)
+        bottom_c, top_c = len(ring), len(ring) + 1
+        top0 = (n_rings - 1) * n_around
+        caps = np.concatenate([
+            np.stack([np.full(n_around, bottom_c), (kk + 1) % n_around, kk], 1),
+            np.stack([np.full(n_around, top_c), top0 + kk, top0 + (kk + 1) % n_around], 1)])
+        return vertices, np.concatenate([side, caps])
+
+
+def _limb_from_config(config: LimbConfig, scale: float) -> Limb:
+    sizes = (*config.bottom, *config.top, config.length)
+    if min(sizes) <= 0:
+        raise VoodooError(f"limb {config.name}: semi-axes and length must be positive")
+    return Limb(
+        name=config.name,
+        parent=config.parent,
+        bottom=(config.bottom[0] * scale, config.bottom[1] * scale),
+        top=(config.top[0] * scale, config.top[1] * scale),
+        length=config.length * scale,
+        placement=Transform(rotation_from_vector(config.rotation),
+                            np.asarray(config.offset, dtype=np.float64) * scale),
+        points={k: np.asarray(v, dtype=np.float64) * scale for k, v in config.points.items()},
+    )
+
+
+def make_joint(config: JointConfig, parent: Limb, child: Limb, scale: float = 1.0) -> Joint:
+    """The bands of ``config`` between two (already scaled) limbs; ``config.size`` is scaled."""
+    if child.parent != parent.name:
+        raise VoodooError(f"joint {config.name}: {parent.name} is not the parent of {child.name}")
+    if config.name not in child.points:
+        raise VoodooError(f"joint {config.name}: limb {child.name} has no point {config.name}")
+    if config.stiffness < 0:
+        raise VoodooError(f"joint {config.name}: stiffness must not be negative")
+    ends = band_points(config, child.points[config.name], scale)
+    return Joint(config.name, parent.name, child.name, config.type, float(config.stiffness),
+                 ends, child.placement.apply(ends))

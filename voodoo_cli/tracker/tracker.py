@@ -1,0 +1,206 @@
+"""The tracker's API: ``Tracker(config).step(measurements) -> Posture``, one call per frame.
+
+The tracker holds the body model and each limb's pose (world <- limb) from the last frame.
+Before the first frame in which a person is found it outputs empty postures. Between frames
+the model may be replaced (``tracker.model = ...``: a new scale, a resized, added or removed
+limb); limbs kept keep their orientation and are re-seated on their parents.
+
+A limb is lost after ``lost_frames`` consecutive frames with fewer than ``lost_min_points``
+data correspondences or a residual above ``lost_residual``; a lost limb is put back on its
+parent in the rest posture (``reseat_lost``), so it is where its data will reappear when the
+person lowers the limb; a lost torso with automatic initialisation restarts the search.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from voodoo_cli.config import Config
+from voodoo_cli.errors import VoodooError
+from voodoo_cli.recording.frames import Transform
+from voodoo_cli.skeleton import JOINT_NAMES
+from voodoo_cli.tracker.initialise import PersonEstimate, find_person, start_from_config
+from voodoo_cli.tracker.joints import Bands
+from voodoo_cli.tracker.loop import KINDS, FrameInput, check_config, fit_frame
+from voodoo_cli.tracker.measurements import Measurements
+from voodoo_cli.tracker.model import BodyModel
+
+INITIALISATIONS = ("auto", "config")
+_KIND_NAMES = np.array(KINDS)
+
+
+@dataclass(frozen=True)
+class LimbFit:
+    """How well one limb fitted: data correspondences used, their weighted RMS distance in
+    metres (NaN without data), and whether the limb is lost."""
+
+    n_points: int
+    residual: float
+    lost: bool
+
+
+@dataclass
+class PostureCorrespondences:
+    """The correspondences of the last iteration, for drawing: ``data`` and ``model`` (M, 3)
+    world metres, ``limb`` (M,) index into ``Tracker.model.names``, ``kind`` (M,) strings in
+    free, body, limb, point, line, band."""
+
+    data: np.ndarray
+    model: np.ndarray
+    limb: np.ndarray
+    kind: np.ndarray
+
+
+@dataclass
+class Posture:
+    """The tracker's result for one frame (all positions world metres).
+
+    ``limb_poses`` world <- limb by limb name; ``joints`` the contract joints of
+    ``voodoo_cli.skeleton.JOINT_NAMES`` (3,) (a joint on two limbs: the mean of both limbs'
+    points); ``points`` every joint and feature point. Empty dicts before initialisation.
+    """
+
+    stamp: float
+    limb_poses: dict[str, Transform] = field(default_factory=dict)
+    joints: dict[str, np.ndarray] = field(default_factory=dict)
+    points: dict[str, np.ndarray] = field(default_factory=dict)
+    fits: dict[str, LimbFit] = field(default_factory=dict)
+    iterations: int = 0
+    converged: bool = False
+    correspondences: PostureCorrespondences | None = None
+
+    @property
+    def initialised(self) -> bool:
+        return bool(self.limb_poses)
+
+
+class Tracker:
+    """VooDoo: fits the body model to each frame's measurements (section IV)."""
+
+    def __init__(self, config: Config):
+        check_config(config.tracker)
+        if config.tracker.initialisation not in INITIALISATIONS:
+            raise VoodooError("tracker.initialisation must be one of "
+                              f"{', '.join(INITIALISATIONS)}, not {config.tracker.initialisation!r}")
+        self.config = config.tracker
+        self._model = BodyModel.from_config(config.model)
+        self._bands = Bands.of(self._model)
+        self.rotation: np.ndarray | None = None  #: (L, 3, 3) world <- limb, None before start
+        self.translation: np.ndarray | None = None  #: (L, 3)
+        self._bad_frames = np.zeros(len(self._model.names), dtype=int)
+        #: seconds per loop stage of the last frame (for the benchmark)
+        self.last_seconds: dict[str, float] = {}
+
+    # --- the model ----------------------------------------------------------------------------
+    @property
+    def model(self) -> BodyModel:
+        return self._model
+
+    @model.setter
+    def model(self, model: BodyModel) -> None:
+        """Replace the model between frames: kept limbs keep their orientation, every limb is
+        re-seated on its parent (new limbs in their rest placement)."""
+        old = self._model
+        if self.rotation is not None:
+            rot = np.empty((len(model.names), 3, 3))
+            trans = np.empty((len(model.names), 3))
+            for i, name in enumerate(model.names):
+                p = model.parent_index[i]
+                if name in old.index:
+                    rot[i] = self.rotation[old.index[name]]
+                else:
+                    rot[i] = rot[p] @ model.placement_rotation[i]
+                if p < 0:
+                    trans[i] = (self.translation[old.index[name]] if name in old.index
+                                else np.zeros(3))
+                else:
+                    trans[i] = rot[p] @ model.placement_translation[i] + trans[p]
+            self.rotation, self.translation = rot, trans
+        bad = {n: self._bad_frames[i] for i, n in enumerate(old.names)}
+        self._bad_frames = np.array([bad.get(n, 0) for n in model.names], dtype=int)
+        self._model = model
+        self._bands = Bands.of(model)
+
+    def reset(self) -> None:
+        """Forget the poses: the next frame initialises again."""
+        self.rotation = self.translation = None
+        self._bad_frames[:] = 0
+
+    def start(self, person: PersonEstimate) -> None:
+        """Place a standing model for ``person``; a finite height sets the global scale."""
+        if np.isfinite(person.height):
+            self.model = self._model.scaled(self._model.scale * person.height
+                                            / self._model.height())
+        self.rotation, self.translation = self._model.standing_poses(person.position, person.yaw)
+        self._bad_frames[:] = 0
+
+    # --- one frame ----------------------------------------------------------------------------
+    def step(self, measurements: Measurements) -> Posture:
+        """Fit the model to one frame; the Posture of that frame (empty before the start)."""
+        if self.rotation is None and not self._try_start(measurements):
+            return Posture(stamp=measurements.stamp)
+        frame = FrameInput.gather(measurements, self._model)
+        result = fit_frame(self._model, self._bands, self.rotation, self.translation, frame,
+                           self.config)
+        self.rotation, self.translation = result.rotation, result.translation
+        self.last_seconds = result.seconds
+        lost = self._update_lost(result.n_points, result.residual)
+        posture = self._posture(measurements.stamp, result, lost)
+        if lost.any() and self.config.reseat_lost:
+            self._reseat(lost)
+        return posture
+
+    def _try_start(self, measurements: Measurements) -> bool:
+        if self.config.initialisation == "config":
+            self.start(start_from_config(self.config))
+            return True
+        clouds = [m.points for m in measurements.free] + [m.points for m in measurements.body]
+        if not clouds:
+            return False
+        torso = 0
+        person = find_person(np.concatenate(clouds), self.config,
+                             body_depth=float(self._model.a0[torso]))
+        if person is None:
+            return False
+        self.start(person)
+        return True
+
+    def _update_lost(self, n_points: np.ndarray, residual: np.ndarray) -> np.ndarray:
+        bad = (n_points < self.config.lost_min_points) | (residual > self.config.lost_residual)
+        self._bad_frames = np.where(bad, self._bad_frames + 1, 0)
+        return self._bad_frames >= self.config.lost_frames
+
+    def _reseat(self, lost: np.ndarray) -> None:
+        model = self._model
+        if lost[0] and self.config.initialisation == "auto":
+            self.reset()
+            return
+        for i in np.nonzero(lost)[0]:  # tree order: a lost parent is re-seated first
+            p = model.parent_index[i]
+            if p < 0:
+                continue
+            self.rotation[i] = self.rotation[p] @ model.placement_rotation[i]
+            self.translation[i] = (self.rotation[p] @ model.placement_translation[i]
+                                   + self.translation[p])
+
+    def _posture(self, stamp: float, result, lost: np.ndarray) -> Posture:
+        model, rot, trans = self._model, result.rotation, result.translation
+        points = {
+            name: np.mean([rot[i] @ p + trans[i] for i, p in where], axis=0)
+            for name, where in model.point_locations.items()
+        }
+        c = result.correspondences
+        return Posture(
+            stamp=stamp,
+            limb_poses={n: Transform(rot[i].copy(), trans[i].copy())
+                        for i, n in enumerate(model.names)},
+            joints={n: points[n] for n in JOINT_NAMES if n in points},
+            points=points,
+            fits={n: LimbFit(int(result.n_points[i]), float(result.residual[i]), bool(lost[i]))
+                  for i, n in enumerate(model.names)},
+            iterations=result.iterations,
+            converged=result.converged,
+            correspondences=PostureCorrespondences(c.data, c.model, c.limb, _KIND_NAMES[c.kind]),
+        )
