@@ -251,3 +251,44 @@ def test_scene_update_schema_has_the_official_fields():
     deletion = schema["properties"]["deletions"]["items"]
     assert list(deletion["properties"]) == ["timestamp", "type", "id"]
     assert set(KINDS) <= set(foxglove.KIND_COLORS)
+
+
+def test_the_trackers_own_postures_and_model_write_and_read_back(tmp_path):
+    from voodoo_cli.tracker.config import BodyModelConfig
+    from voodoo_cli.tracker.model import BodyModel
+    from voodoo_cli.tracker.tracker import LimbFit, Posture, PostureCorrespondences
+    from voodoo_cli.recording.frames import Transform
+    from voodoo_cli.tracks.writer import limb_shapes_of
+
+    model = BodyModel.from_config(BodyModelConfig())
+    shapes = limb_shapes_of(model)
+    assert shapes["torso"] == (0.10, 0.15, 0.11, 0.17, 0.55)
+    rot, trans = model.standing_poses((0.0, 2.0), 0.3)
+    poses = {n: Transform(rot[i], trans[i]) for i, n in enumerate(model.names)}
+    points = {name: np.mean([rot[i] @ p + trans[i] for i, p in where], axis=0) for name, where in model.point_locations.items()}
+    m = 7
+    posture = Posture(
+        stamp=12.5,
+        limb_poses=poses,
+        joints={n: points[n] for n in JOINT_NAMES},
+        points=points,
+        fits={n: LimbFit(10, 0.01, False) for n in model.names},
+        iterations=4,
+        converged=True,
+        correspondences=PostureCorrespondences(np.zeros((m, 3)), np.ones((m, 3)), np.zeros(m, int), np.array(["free"] * m)),
+    )
+    before_start = Posture(stamp=12.45)  # the tracker's empty posture before it found the person
+    with TrackWriter(tmp_path, shapes) as writer:
+        writer.write(before_start)
+        writer.write(posture)
+    track = read_track(tmp_path / "tracks.mcap")
+    assert np.all(np.isnan(track.joints[0]))
+    np.testing.assert_array_equal(track.joints[1], np.array([points[n] for n in JOINT_NAMES]))
+    assert np.array_equal(read_track(tmp_path / "tracks.csv").joints, track.joints, equal_nan=True)
+    # the scene mesh of each limb matches the model's own drawing of its frustum
+    _, summary, messages, _ = _messages(tmp_path / "tracks.mcap")
+    scene = [json.loads(msg.data) for _, c, msg in messages if c.topic == SCENE_TOPIC][1]
+    mesh = next(e for e in scene["entities"] if e["id"] == "limb/l_lower_arm")["triangles"][0]
+    ours = np.array([[p["x"], p["y"], p["z"]] for p in mesh["points"]])
+    theirs, _ = model.limb_surface("l_lower_arm", n_around=24, n_rings=2)
+    np.testing.assert_allclose(ours, theirs, atol=1e-12)

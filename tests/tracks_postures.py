@@ -142,3 +142,13 @@ def make_postures(
             )
         )
     return postures
+
+#: The contract joints each limb carries (the joint at its origin and its points).
+LIMB_JOINTS = {
+    "torso": ["humanoid_root", "vc7", "l_shoulder", "r_shoulder", "l_hip", "r_hip"],
+    "head": ["vc7", "skullbase", "skull_vertex"],
+    **{f"{s}_upper_arm": [f"{s}_shoulder", f"{s}_elbow"] for s in "lr"},
+    **{f"{s}_lower_arm": [f"{s}_elbow", f"{s}_wrist"] for s in "lr"},
+    **{f"{s}_upper_leg": [f"{s}_hip", f"{s}_knee"] for s in "lr"},
+    **{f"{s}_lower_leg": [f"{s}_knee", f"{s}_ankle"] for s in "lr"},
+}

@@ -152,7 +152,8 @@ class TrackWriter:
     ``limb_shapes``: limb -> (a_bottom, b_bottom, a_top, b_top, length) metres of its elliptic
     frustum in the limb frame (axis z, bottom ellipse at z = 0; see :func:`limb_shapes_of`);
     limbs without a shape get no mesh in the scene. ``max_lines`` bounds the correspondence
-    lines drawn per frame.
+    lines drawn per frame; ``mesh_segments`` is the number of points around each ellipse of a
+    limb's mesh.
 
     :meth:`write` takes a tracker ``Posture`` and reads only these attributes (duck typing):
     ``stamp`` (s), ``joints`` {name: (3,) m in world, missing when not output},
@@ -169,12 +170,16 @@ class TrackWriter:
         limb_shapes: Mapping[str, LimbShape] | None = None,
         *,
         max_lines: int = 500,
+        mesh_segments: int = 24,
     ) -> None:
         if max_lines < 0:
-            raise VoodooError("max_lines must not be negative")
+            raise VoodooError("tracks max_lines must not be negative")
+        if mesh_segments < 3:
+            raise VoodooError("tracks mesh_segments must be at least 3")
         self.out_dir = Path(out_dir)
         self.limb_shapes: dict[str, LimbShape] = dict(limb_shapes or {})
         self.max_lines = int(max_lines)
+        self.mesh_segments = int(mesh_segments)
         self.frames = 0
         self._mcap_file: IO[bytes] | None = None
         self._csv_file: IO[str] | None = None
@@ -266,6 +271,7 @@ class TrackWriter:
             BONES,
             _correspondence_arrays(posture),
             self.max_lines,
+            self.mesh_segments,
         )
         self._add(JOINTS_TOPIC, stamp_ns, self._encode_tf(joint_tf))
         self._add(LIMBS_TOPIC, stamp_ns, self._encode_tf(limb_tf))

@@ -1,0 +1,231 @@
+"""The tracked posture as a BVH skeleton and motion (opens in Blender, Y up).
+
+The hierarchy is the contract's joint tree (``voodoo_cli.skeleton.JOINT_PARENT``) rooted at
+``humanoid_root``, with the H-Anim names. Every joint has six channels,
+``Xposition Yposition Zposition Zrotation Xrotation Yrotation`` (as the Bandai-Namco motion
+capture files do), so the forward kinematics of the file puts every tracked joint exactly where
+the tracker put it, even where the tracker's bone lengths vary from frame to frame.
+
+Coordinates: BVH (x, y, z) = world (x, z, -y) in metres, so Y is up and Blender's default
+import (forward -Z, up Y) shows the person in the original world frame. Rotations are degrees,
+``R = Rz(z) Rx(x) Ry(y)`` in the channel order. Frame time: the median step between stamps.
+
+Rest pose and rotations: the rest pose is the posture of a reference frame (the first in which
+the most joints were tracked); every joint's rotation in a frame is the rotation of the limb
+that carries its bones since that reference frame, taken from the tracked limb poses (world <-
+limb). The bone from a joint to its child therefore turns with its limb, the position channels
+stay close to the rest offsets, and Blender draws the bones along the limbs. A joint whose limb
+has no pose in the file (a tracks.csv, a limb never tracked) turns its bone by the shortest arc
+from its rest direction. Gaps (a joint or limb lost for a while) are filled with the nearest
+tracked frame before (else after) them; a joint never tracked sits on its parent.
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from voodoo_cli.errors import VoodooError
+from voodoo_cli.skeleton import JOINT_INDEX, JOINT_NAMES, JOINT_PARENT
+from voodoo_cli.tracks.reader import TrackPoses, read_track, read_track_poses
+
+#: BVH <- world: (x, y, z) z up -> (x, z, -y) y up (a proper rotation).
+BVH_FROM_WORLD = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+CHANNELS = ("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation")
+#: Frame time of a track with a single frame (nothing to take the period from).
+SINGLE_FRAME_TIME_S = 1.0 / 30.0
+#: A leaf joint's End Site continues its incoming bone by this fraction (Blender draws the bone).
+END_SITE_FRACTION = 0.25
+
+
+def default_limb_joints() -> dict[str, list[str]]:
+    """Which contract joints each limb of the default body model carries (its ``points``)."""
+    from voodoo_cli.tracker.config import BodyModelConfig
+
+    return {limb.name: [p for p in limb.points if p in JOINT_INDEX] for limb in BodyModelConfig().limbs}
+
+
+def children_of(joint: str) -> list[str]:
+    """Child joints in JOINT_NAMES order."""
+    return [c for c in JOINT_NAMES if JOINT_PARENT[c] == joint]
+
+
+def hierarchy_order() -> list[str]:
+    """Joints depth first from the root: the order of the BVH hierarchy and motion columns."""
+    order: list[str] = []
+    stack = ["humanoid_root"]
+    while stack:
+        joint = stack.pop()
+        order.append(joint)
+        stack.extend(reversed(children_of(joint)))
+    return order
+
+
+def bone_limbs(limb_joints: Mapping[str, Sequence[str]], limbs: Sequence[str]) -> dict[str, str]:
+    """The limb that turns each joint's bones: among ``limbs`` carrying the joint, the one that
+    also carries most of its children (a leaf: its parent). Joints without such a limb are left
+    out."""
+    out = {}
+    for joint in JOINT_NAMES:
+        partners = children_of(joint) or [JOINT_PARENT[joint]]
+        candidates = [l for l in limbs if joint in limb_joints.get(l, ())]
+        if candidates:
+            out[joint] = max(candidates, key=lambda l: sum(p in limb_joints[l] for p in partners))
+    return out
+
+
+def _fill_gaps(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """(F, ...) values with invalid frames taken from the last valid frame before (else the first
+    after); all-invalid stays as is."""
+    f = np.arange(len(valid))
+    if not valid.any():
+        return values
+    last = np.maximum.accumulate(np.where(valid, f, -1))
+    first = np.flatnonzero(valid)[0]
+    return values[np.where(last >= 0, last, first)]
+
+
+def _shortest_arc(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(F, 3, 3) rotations turning unit vectors u (3,) onto v (F, 3) by the smallest angle."""
+    v = v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
+    axis = np.cross(u, v)
+    sin = np.linalg.norm(axis, axis=-1)
+    cos = v @ u
+    angle = np.arctan2(sin, cos)
+    # antiparallel: any axis normal to u
+    normal = np.cross(u, np.eye(3)[int(np.argmin(np.abs(u)))])
+    axis = np.where(sin[:, None] > 1e-12, axis / np.maximum(sin, 1e-12)[:, None], normal / np.linalg.norm(normal))
+    return Rotation.from_rotvec(axis * angle[:, None]).as_matrix()
+
+
+def bvh_motion(poses: TrackPoses, limb_joints: Mapping[str, Sequence[str]]):
+    """Offsets, channel values and the reference frame of a track.
+
+    Returns (offsets {joint: (3,) m, BVH frame}, motion (F, 16, 6) in hierarchy order
+    (position m, then z, x, y rotation degrees), reference frame index). Frames of the BVH
+    world: ``W[joint]`` (F, 3, 3) joint rotations, positions ``P`` (F, 16, 3).
+    """
+    n = len(poses.stamps)
+    if n == 0:
+        raise VoodooError("the track has no frames: nothing to export")
+    tracked = np.all(np.isfinite(poses.joints), axis=2)  # (F, 16)
+    world = poses.joints.copy()
+    for j, name in enumerate(JOINT_NAMES):  # JOINT_NAMES lists parents first
+        if tracked[:, j].any():
+            world[:, j] = _fill_gaps(world[:, j], tracked[:, j])
+        else:
+            parent = JOINT_PARENT[name]
+            world[:, j] = world[:, JOINT_INDEX[parent]] if parent else 0.0
+    P = world @ BVH_FROM_WORLD.T
+    ref = int(np.argmax(tracked.sum(axis=1)))
+
+    drive = bone_limbs(limb_joints, sorted(poses.limb_rotations))
+    W: dict[str, np.ndarray] = {}
+    for name in JOINT_NAMES:
+        limb = drive.get(name)
+        rot = poses.limb_rotations.get(limb) if limb else None
+        have = np.all(np.isfinite(rot), axis=(1, 2)) if rot is not None else np.zeros(n, bool)
+        if have.any():
+            r = _fill_gaps(rot, have)
+            # world <- limb now times limb <- world at the reference frame, in BVH axes
+            W[name] = BVH_FROM_WORLD @ r @ r[ref].T @ BVH_FROM_WORLD.T
+            continue
+        kids = children_of(name)
+        if kids:
+            bone = P[:, JOINT_INDEX[kids[0]]] - P[:, JOINT_INDEX[name]]
+            rest = bone[ref]
+            if np.linalg.norm(rest) > 1e-9:
+                W[name] = _shortest_arc(rest / np.linalg.norm(rest), bone)
+                continue
+        parent = JOINT_PARENT[name]
+        W[name] = W[parent] if parent else np.broadcast_to(np.eye(3), (n, 3, 3))
+
+    order = hierarchy_order()
+    motion = np.empty((n, len(order), 6))
+    for k, name in enumerate(order):
+        parent = JOINT_PARENT[name]
+        if parent is None:
+            local_t = P[:, JOINT_INDEX[name]]
+            local_r = W[name]
+        else:
+            wp = W[parent]
+            local_t = np.einsum("fji,fj->fi", wp, P[:, JOINT_INDEX[name]] - P[:, JOINT_INDEX[parent]])
+            local_r = np.einsum("fji,fjk->fik", wp, W[name])
+        with warnings.catch_warnings():
+            # At gimbal lock scipy sets one angle to zero and the others still give the rotation.
+            warnings.filterwarnings("ignore", message="Gimbal lock detected")
+            zxy = Rotation.from_matrix(local_r).as_euler("ZXY", degrees=True)
+        motion[:, k, :3] = local_t
+        # continuous angles for Blender's interpolation (any multiple of 360 is the same rotation)
+        motion[:, k, 3:] = np.degrees(np.unwrap(np.radians(zxy), axis=0))
+    offsets = {name: motion[ref, k, :3].copy() for k, name in enumerate(order)}
+    offsets["humanoid_root"] = np.zeros(3)
+    return offsets, motion, ref
+
+
+def frame_time(stamps: np.ndarray) -> float:
+    """Median step between stamps in seconds (SINGLE_FRAME_TIME_S for fewer than two)."""
+    steps = np.diff(np.asarray(stamps, dtype=np.float64))
+    steps = steps[steps > 0]
+    return float(np.median(steps)) if len(steps) else SINGLE_FRAME_TIME_S
+
+
+def _hierarchy_text(offsets: Mapping[str, np.ndarray]) -> list[str]:
+    lines = ["HIERARCHY"]
+
+    def emit(name: str, depth: int) -> None:
+        pad = "\t" * depth
+        lines.append(f"{pad}{'ROOT' if depth == 0 else 'JOINT'} {name}")
+        lines.append(f"{pad}{{")
+        lines.append(f"{pad}\tOFFSET " + " ".join(f"{v:.6f}" for v in offsets[name]))
+        lines.append(f"{pad}\tCHANNELS 6 " + " ".join(CHANNELS))
+        kids = children_of(name)
+        for kid in kids:
+            emit(kid, depth + 1)
+        if not kids:
+            end = END_SITE_FRACTION * offsets[name]
+            lines.extend([f"{pad}\tEnd Site", f"{pad}\t{{", f"{pad}\t\tOFFSET " + " ".join(f"{v:.6f}" for v in end), f"{pad}\t}}"])
+        lines.append(f"{pad}}}")
+
+    emit("humanoid_root", 0)
+    return lines
+
+
+def export_bvh(
+    tracks_path: Path,
+    bvh_path: Path,
+    limb_joints: Mapping[str, Sequence[str]] | None = None,
+) -> None:
+    """Write the track in ``tracks_path`` (tracks.mcap, or tracks.csv without limb poses) as a
+    BVH file at ``bvh_path`` (written under a temporary name, then renamed).
+
+    ``limb_joints``: the contract joints each limb carries (``points`` of the body model that
+    tracked the session, see :func:`default_limb_joints`); it says which limb turns which bone.
+    """
+    tracks_path, bvh_path = Path(tracks_path), Path(bvh_path)
+    if tracks_path.suffix.lower() == ".csv":
+        track = read_track(tracks_path)
+        poses = TrackPoses(track.stamps, track.joints, {}, {})
+    else:
+        poses = read_track_poses(tracks_path)
+    offsets, motion, _ = bvh_motion(poses, default_limb_joints() if limb_joints is None else limb_joints)
+    lines = _hierarchy_text(offsets)
+    lines += ["MOTION", f"Frames: {motion.shape[0]}", f"Frame Time: {frame_time(poses.stamps):.6f}"]
+    body = "\n".join(lines) + "\n"
+    rows = motion.reshape(motion.shape[0], -1)
+    tmp = bvh_path.with_name(f".{bvh_path.name}.part")
+    try:
+        with open(tmp, "w") as f:
+            f.write(body)
+            np.savetxt(f, rows, fmt="%.6f", delimiter=" ")
+        tmp.replace(bvh_path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise VoodooError(f"cannot write {bvh_path}: {exc.strerror}") from None
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
