@@ -9,6 +9,7 @@ spellings.
 
 from __future__ import annotations
 
+import re
 from typing import Any, Callable
 
 import numpy as np
@@ -92,6 +93,19 @@ Decoder = Callable[[bytes], Any]
 Encoder = Callable[[Any], bytes]
 
 
+_FIELD = re.compile(r"^(\s*[A-Za-z][\w/]*(?:\[[^\]]*\]|<=\d+)?\s+)([A-Z]\w*)(\s*(?:#.*)?|\s+[^=\s].*)$")
+
+
+def _lower_case_field_names(text: str) -> str:
+    """The schema text with ROS 1 style upper-case field names (``D K R P``) in lower case.
+
+    The ROS 2 parser rejects such names; CDR is positional, so renaming keeps the layout.
+    Constants (``uint8 DEBUG=10``) keep their upper-case names.
+    """
+    return "\n".join(_FIELD.sub(lambda m: m.group(1) + m.group(2).lower() + m.group(3), line)
+                     for line in text.split("\n"))
+
+
 def make_decoder(schema: Schema) -> Decoder:
     """The CDR decoder of one ``ros2msg`` schema; VoodooError where the schema cannot be read."""
     if schema.encoding != "ros2msg":
@@ -99,7 +113,7 @@ def make_decoder(schema: Schema) -> Decoder:
             f"type {schema.name} has schema encoding {schema.encoding!r}; voodoo reads ros2msg"
         )
     try:
-        decoders = generate_dynamic(schema.name, schema.data.decode())
+        decoders = generate_dynamic(schema.name, _lower_case_field_names(schema.data.decode()))
     except Exception as exc:  # the schema parser raises plain exceptions of several kinds
         raise VoodooError(f"cannot parse the schema of {schema.name}: {exc}") from None
     if schema.name not in decoders:

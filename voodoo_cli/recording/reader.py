@@ -145,9 +145,8 @@ def _records(path: Path, file: IO[bytes], on_cut: list[int]) -> Iterator:
                 return
             if isinstance(record, Chunk):
                 try:
-                    inner = breakup_chunk(record)
-                except _Cut:
-                    raise
+                    # The CRC catches damage that still decompresses (or was never compressed).
+                    inner = breakup_chunk(record, validate_crc=True)
                 except Exception as exc:  # decompressors raise their own error types
                     raise VoodooError(
                         f"{path} is damaged: the chunk at byte {whole.record_start} cannot be "
@@ -169,6 +168,7 @@ def _from_summary(path: Path, file: IO[bytes], size: int) -> FileContents | None
     if file.read(len(MAGIC)) != MAGIC:
         return None
     try:
+        file.seek(0)
         reader = SeekingReader(file)
         summary = reader.get_summary()
         if summary is None or summary.statistics is None:
