@@ -114,11 +114,12 @@ def render(scene, camera: CameraModel, pose: Transform, noise: float = 0.0, seed
     return depth, rgb, labels.reshape(camera.height, camera.width)
 
 
-def room(person_y=2.5, face=(0.0, 1.6), l_hand=(0.25, 1.0), r_hand=(-0.25, 1.0)):
+def room(person_y=2.5, face=(0.0, 1.6), l_hand=(0.25, 1.0), r_hand=(-0.25, 1.0), hand_y=-0.1):
     """A wall, a floor, a torso and skin spheres for the face and hands.
 
     The person stands at ``y = person_y`` facing the camera (at the origin, looking along +y):
-    the person's left (``l_hand``, given as (x, z)) is at world +x... seen on the image's right.
+    the person's left (``l_hand``, given as (x, z)) is at world +x, seen on the image's right.
+    Hands are ``hand_y`` in front of (negative) the face plane.
     """
     y = person_y
     return [
@@ -126,19 +127,19 @@ def room(person_y=2.5, face=(0.0, 1.6), l_hand=(0.25, 1.0), r_hand=(-0.25, 1.0))
         Plane((0, 0, 0), (0, 0, 1), (120, 120, 110)),
         Sphere((0, y + 0.05, 1.25), 0.22, (40, 90, 60), BODY),
         Sphere((face[0], y, face[1]), 0.09, SKIN_RGB, FACE),
-        Sphere((l_hand[0], y - 0.1, l_hand[1]), 0.055, SKIN_RGB, L_HAND),
-        Sphere((r_hand[0], y - 0.1, r_hand[1]), 0.055, SKIN_RGB, R_HAND),
+        Sphere((l_hand[0], y + hand_y, l_hand[1]), 0.055, SKIN_RGB, L_HAND),
+        Sphere((r_hand[0], y + hand_y, r_hand[1]), 0.055, SKIN_RGB, R_HAND),
     ]
 
 
-def person_points(face=(0.0, 1.6), l_hand=(0.25, 1.0), r_hand=(-0.25, 1.0), person_y=2.5):
+def person_points(face=(0.0, 1.6), l_hand=(0.25, 1.0), r_hand=(-0.25, 1.0), person_y=2.5, hand_y=-0.1):
     """World positions of the face and hand centres of :func:`room` by model point name."""
     from voodoo_cli.tracker.measurements import FACE_POINT, HAND_POINTS
 
     return {
         FACE_POINT: np.array([face[0], person_y, face[1]]),
-        HAND_POINTS["l"]: np.array([l_hand[0], person_y - 0.1, l_hand[1]]),
-        HAND_POINTS["r"]: np.array([r_hand[0], person_y - 0.1, r_hand[1]]),
+        HAND_POINTS["l"]: np.array([l_hand[0], person_y + hand_y, l_hand[1]]),
+        HAND_POINTS["r"]: np.array([r_hand[0], person_y + hand_y, r_hand[1]]),
     }
 
 

@@ -24,7 +24,7 @@ from voodoo_cli.frontends.external import (
     marker_relations,
     parse_external,
 )
-from voodoo_cli.frontends.skin import SkinTracker, limb_points, line_relations
+from voodoo_cli.frontends.skin import SkinObservation, SkinTracker, limb_points, line_relations
 from voodoo_cli.frontends.stereo import DisparityMatcher, StereoView, rectified_intrinsics, rectify, stereo_view
 from voodoo_cli.frontends.tof import tof_points
 from voodoo_cli.recording.frames import Frame, Transform
@@ -89,7 +89,9 @@ class FrontEnds:
         self.inputs = inputs
         needs_stereo = "stereo" in inputs or "skin3d" in inputs
         self._matcher = DisparityMatcher(config.stereo) if needs_stereo else None
-        self._skin = SkinTracker(config.skin) if ("skin2d" in inputs or "skin3d" in inputs) else None
+        self.skin_tracker = SkinTracker(config.skin) if ("skin2d" in inputs or "skin3d" in inputs) else None
+        #: The last frame's skin segmentation and labels (for inspection), None before any.
+        self.last_skin: SkinObservation | None = None
 
     def measure(self, frame: Frame, previous_points: dict[str, np.ndarray] | None = None) -> Measurements:
         """The measurements of one frame in world; a sensor missing in the frame adds nothing.
@@ -103,7 +105,7 @@ class FrontEnds:
         view = self._stereo(frame)
         if view is not None and "stereo" in self.inputs:
             m.free.append(view.free_points(self.config.stereo.weight))
-        if self._skin is not None and frame.left is not None:
+        if self.skin_tracker is not None and frame.left is not None:
             self._measure_skin(frame, view, previous_points, m)
         if "external" in self.inputs:
             self._measure_external(frame, m)
@@ -124,9 +126,10 @@ class FrontEnds:
         )
         k_rect = rectified_intrinsics(left.camera)
         rgb = view.left_rgb if view is not None else rectify(left)
-        observation = self._skin.observe(rgb, k_rect, world_from_rect.inverse(), previous_points)
+        observation = self.skin_tracker.observe(rgb, k_rect, world_from_rect.inverse(), previous_points)
+        self.last_skin = observation
         if "skin2d" in self.inputs:
-            relations = line_relations(observation.labelled, k_rect, world_from_rect, self.config.skin)
+            relations = line_relations(observation.features, k_rect, world_from_rect, self.config.skin)
             if relations is not None:
                 m.line_relations.append(relations)
         if "skin3d" in self.inputs and view is not None:

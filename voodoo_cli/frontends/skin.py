@@ -99,7 +99,7 @@ def skin_mask(rgb: np.ndarray, model: SkinModel, config: SkinConfig) -> np.ndarr
     return mask.astype(bool)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Blob:
     """A connected skin region: ``centre`` (2,) (u, v) pixels, ``area`` pixels, its ``component``."""
 
@@ -199,20 +199,21 @@ def assign_labels(
     unassigned = np.ones((len(labels), len(labels)))
     rows, cols = linear_sum_assignment(np.hstack([cost, unassigned]))
     result: dict[str, LabelledBlob] = {}
+    column: dict[str, int] = {}
     for row, col in zip(rows, cols):
         if col < len(blobs) and feasible[row, col]:
             result[labels[row]] = LabelledBlob(labels[row], blobs[col], float(1.0 - normalised[row, col] ** 2))
+            column[labels[row]] = col
     for row, label in enumerate(labels):
         if label in result:
             continue
-        for owner in list(result.values()):
-            col = blobs.index(owner.blob)
+        for owner, col in list(column.items()):
             needed = config.share_area_ratio * (
-                predictions[label].expected_area_px + predictions[owner.label].expected_area_px
+                predictions[label].expected_area_px + predictions[owner].expected_area_px
             )
-            if normalised[row, col] <= 1.0 and owner.blob.area >= needed:
+            if normalised[row, col] <= 1.0 and blobs[col].area >= needed:
                 confidence = config.shared_confidence * (1.0 - normalised[row, col] ** 2)
-                result[label] = LabelledBlob(label, owner.blob, float(confidence))
+                result[label] = LabelledBlob(label, blobs[col], float(confidence))
                 break
     return result
 
@@ -239,23 +240,63 @@ def layout_labels(blobs: list[Blob], config: SkinConfig) -> dict[str, LabelledBl
     return result
 
 
-def _self_predictions(labelled: dict[str, LabelledBlob], fx: float, fy: float, config: SkinConfig
+@dataclass(frozen=True, eq=False)
+class SkinFeature:
+    """The image region that measures one label: its pixels and their centre.
+
+    ``pixels`` (M, 2) int (row v, column u); ``centre`` (2,) (u, v) their mean. A blob shared by
+    several labels is split between them, each pixel to the nearest predicted position, so that
+    a hand in front of the face or two clapping hands give each label its own side of the blob.
+    """
+
+    label: str
+    blob: Blob
+    confidence: float
+    pixels: np.ndarray
+    centre: np.ndarray
+
+
+def skin_features(
+    labelled: dict[str, LabelledBlob], components: np.ndarray, predictions: dict[str, Prediction]
+) -> dict[str, SkinFeature]:
+    """The region of every labelled blob (split where labels share a blob), by label."""
+    by_blob: dict[int, list[LabelledBlob]] = {}
+    for item in labelled.values():
+        by_blob.setdefault(item.blob.component, []).append(item)
+    features = {}
+    for component, items in by_blob.items():
+        pixels = np.argwhere(components == component)  # (M, 2) rows, columns
+        if len(items) == 1 or any(item.label not in predictions for item in items):
+            parts = [pixels] * len(items)
+        else:
+            predicted = np.array([predictions[item.label].centre[::-1] for item in items])  # (K, 2) v, u
+            nearest = np.argmin(np.linalg.norm(pixels[:, None, :] - predicted[None], axis=-1), axis=1)
+            parts = [pixels[nearest == i] for i in range(len(items))]
+        for item, part in zip(items, parts):
+            if len(part):
+                features[item.label] = SkinFeature(item.label, item.blob, item.confidence, part,
+                                                   part[:, ::-1].mean(axis=0))
+    return features
+
+
+def _self_predictions(features: dict[str, SkinFeature], fx: float, fy: float, config: SkinConfig
                       ) -> dict[str, Prediction]:
-    """Predictions for the next frame from this frame's labels, with the depth a blob's size implies."""
+    """Predictions for the next frame from this frame's labels, with the depth a region's size implies."""
     predictions = {}
-    for label, item in labelled.items():
-        z = np.sqrt(_area_m2(label, config) * fx * fy / max(item.blob.area, 1))
-        predictions[label] = Prediction(item.blob.centre, config.gate_m * fx / z, float(item.blob.area))
+    for label, item in features.items():
+        area = len(item.pixels)
+        z = np.sqrt(_area_m2(label, config) * fx * fy / max(area, 1))
+        predictions[label] = Prediction(item.centre, config.gate_m * fx / z, float(area))
     return predictions
 
 
 @dataclass
 class SkinObservation:
-    """One frame's result: the labelled blobs and the component image (H, W) they index."""
+    """One frame's result: the labelled regions, the component image (H, W) and skin mask (H, W)."""
 
-    labelled: dict[str, LabelledBlob]
+    features: dict[str, SkinFeature]
     components: np.ndarray
-    mask: np.ndarray  #: (H, W) bool skin pixels
+    mask: np.ndarray
 
 
 @dataclass
@@ -293,25 +334,27 @@ class SkinTracker:
         )
         labelled = assign_labels(blobs, predictions, self.config) if predictions else layout_labels(blobs, self.config)
         labelled = {k: v for k, v in labelled.items() if v.confidence >= self.config.min_confidence}
-        self._last = _self_predictions(labelled, k_rect[0, 0], k_rect[1, 1], self.config)
-        accepted = [v.blob.component for v in labelled.values() if v.confidence >= self.config.accept_confidence]
+        features = skin_features(labelled, components, predictions)
+        self._last = _self_predictions(features, k_rect[0, 0], k_rect[1, 1], self.config)
+        accepted = [f.pixels for f in features.values() if f.confidence >= self.config.accept_confidence]
         if accepted:
             rg, _ = chromaticity(rgb_rect)
-            self.model = self.model.adapted(rg[np.isin(components, accepted)], self.prior, self.config)
-        return SkinObservation(labelled, components, mask)
+            rows, cols = np.concatenate(accepted).T
+            self.model = self.model.adapted(rg[rows, cols], self.prior, self.config)
+        return SkinObservation(features, components, mask)
 
 
 def line_relations(
-    labelled: dict[str, LabelledBlob],
+    features: dict[str, SkinFeature],
     k_rect: np.ndarray,
     world_from_rect: Transform,
     config: SkinConfig,
 ) -> LineRelations | None:
-    """Rays through the blob centres from the camera centre, for the labels' model points."""
-    if not labelled:
+    """Rays through the regions' centres from the camera centre, for the labels' model points."""
+    if not features:
         return None
-    items = [labelled[label] for label in LABELS if label in labelled]
-    pixels = np.array([item.blob.centre for item in items])
+    items = [features[label] for label in LABELS if label in features]
+    pixels = np.array([item.centre for item in items])
     rays_rect = np.column_stack([(pixels - k_rect[:2, 2]) / np.diag(k_rect)[:2], np.ones(len(items))])
     directions = rays_rect @ world_from_rect.rotation.T
     origins = np.broadcast_to(world_from_rect.translation, directions.shape)
@@ -323,19 +366,20 @@ def line_relations(
 def limb_points(
     observation: SkinObservation, points_world: np.ndarray, config: SkinConfig
 ) -> list[LimbPoints]:
-    """Stereo points (``points_world`` (H, W, 3), NaN: none) on each labelled blob, by limb.
+    """Stereo points (``points_world`` (H, W, 3), NaN: none) on each labelled region, by limb.
 
-    The blob is eroded first (its rim mixes in background disparities) and points further than
+    The region is eroded first (its rim mixes in background disparities) and points further than
     ``max_point_spread_m`` from the blob's median point are dropped.
     """
     result = []
     size = 2 * config.erode_px + 1
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
     for label in LABELS:
-        item = observation.labelled.get(label)
+        item = observation.features.get(label)
         if item is None:
             continue
-        inside = (observation.components == item.blob.component).astype(np.uint8)
+        inside = np.zeros(observation.components.shape, dtype=np.uint8)
+        inside[item.pixels[:, 0], item.pixels[:, 1]] = 1
         if config.erode_px > 0:
             inside = cv2.erode(inside, kernel)
         points = points_world[inside.astype(bool)]

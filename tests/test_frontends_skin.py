@@ -1,0 +1,244 @@
+"""Skin-colour front-end: segmentation, labels kept through crossings, rays, adaptation, no false faces."""
+
+import numpy as np
+from test_frontends_scenes import (
+    FACE,
+    L_HAND,
+    R_HAND,
+    SKIN_RGB,
+    Sphere,
+    make_frame,
+    person_points,
+    room,
+)
+
+from voodoo_cli.frontends.config import FrontendConfig, SkinConfig
+from voodoo_cli.frontends.inputs import FrontEnds, parse_inputs
+from voodoo_cli.frontends.skin import (
+    MODEL_POINT,
+    Blob,
+    Prediction,
+    SkinModel,
+    assign_labels,
+    chromaticity,
+    find_blobs,
+    layout_labels,
+    skin_mask,
+)
+from voodoo_cli.tracker.measurements import FACE_POINT, HAND_POINTS
+
+CODES = {"face": FACE, "l_hand": L_HAND, "r_hand": R_HAND}
+
+
+def _iou(a, b):
+    return (a & b).sum() / max((a | b).sum(), 1)
+
+
+def _pixels(*rgb):
+    return np.array(rgb, dtype=np.uint8).reshape(1, -1, 3)
+
+
+def test_skin_model_accepts_skin_and_rejects_other_colours():
+    config = SkinConfig(open_px=1)
+    model = SkinModel.prior(config)
+    # skin in three brightnesses; grey, blue-grey, green shirt, saturated red; a dark skin hue
+    mask = skin_mask(_pixels(SKIN_RGB, (150, 101, 75), (240, 162, 120), (128, 128, 128), (90, 110, 150),
+                             (40, 90, 60), (220, 40, 40), (30, 20, 15)), model, config)
+    assert mask.tolist() == [[True, True, True, False, False, False, False, False]]
+
+
+def test_segmentation_finds_face_and_hands():
+    frame, truth = make_frame(room(), tof=False)
+    mask = skin_mask(frame.left.rgb, SkinModel.prior(SkinConfig()), SkinConfig())
+    skin_truth = np.isin(truth["left_labels"], [FACE, L_HAND, R_HAND])
+    assert _iou(mask, skin_truth) > 0.9
+    _, blobs = find_blobs(mask, SkinConfig())
+    assert len(blobs) == 3
+
+
+def _label_of(feature, labels):
+    """The rendered label most of a labelled region's pixels carry."""
+    values = labels[feature.pixels[:, 0], feature.pixels[:, 1]]
+    return np.bincount(values, minlength=5).argmax()
+
+
+def _run(positions, *, predicted=True, config=None):
+    """Track face and hands through frames; the previous posture is the previous true position.
+
+    Returns, per frame, {label: rendered code under the blob} for every labelled blob, and the
+    measurements.
+    """
+    fe = FrontEnds(config or FrontendConfig(), parse_inputs("skin2d,skin3d"))
+    previous = None
+    out = []
+    for i, pose in enumerate(positions):
+        frame, truth = make_frame(room(**pose), tof=False, index=i)
+        m = fe.measure(frame, previous if predicted else None)
+        obs = fe.last_skin
+        out.append(({label: _label_of(f, truth["left_labels"]) for label, f in obs.features.items()}, m, obs))
+        previous = person_points(**pose)
+    return out
+
+
+def test_labels_follow_hands_that_cross_and_rise_above_the_head():
+    # the left hand sweeps right to left across the body and up over the head; the right hand
+    # goes the other way, low: sizes and the image layout would swap the labels, the projected
+    # posture does not
+    t = np.linspace(0, 1, 9)
+    positions = [dict(l_hand=(0.35 - 0.7 * s, 1.0 + 0.9 * s), r_hand=(-0.35 + 0.7 * s, 1.0)) for s in t]
+    results = _run(positions)
+    total = wrong_shared = 0
+    for labels, _, obs in results:
+        for label, code in labels.items():
+            total += 1
+            shared = sum(f.blob is obs.features[label].blob for f in obs.features.values()) > 1
+            if code != CODES[label]:
+                # only a hand passing in front of the face, sharing its blob, may be off, and
+                # then it weighs at most half
+                assert shared and obs.features[label].confidence <= 0.5, (label, code)
+                wrong_shared += 1
+    assert total == 3 * len(positions)
+    assert wrong_shared <= 1
+
+
+def test_clapping_hands_share_their_merged_blob():
+    # in front of the chest, touching at 4 cm from the middle (hand spheres of 5.5 cm radius)
+    positions = [dict(l_hand=(g, 1.2), r_hand=(-g, 1.2), hand_y=-0.35) for g in (0.2, 0.1, 0.05, 0.04, 0.1, 0.2)]
+    results = _run(positions)
+    for labels, m, obs in results:
+        assert set(labels) == {"face", "l_hand", "r_hand"}
+        assert labels["face"] == FACE
+        assert labels["l_hand"] == L_HAND and labels["r_hand"] == R_HAND  # each its own half
+    touching = results[3][2].features
+    assert touching["l_hand"].blob is touching["r_hand"].blob  # one blob for both hands
+    assert touching["l_hand"].confidence < 0.6  # a shared blob weighs less
+    apart = results[0][0]
+    assert apart["l_hand"] == L_HAND and apart["r_hand"] == R_HAND
+
+
+def test_rays_pass_through_the_face_and_hand_centres():
+    pose = dict(face=(0.1, 1.55), l_hand=(0.4, 1.3), r_hand=(-0.3, 0.9))
+    frame, _ = make_frame(room(**pose), tof=False)
+    fe = FrontEnds(FrontendConfig(), parse_inputs("2d"))
+    m = fe.measure(frame, person_points(**pose))
+    (lines,) = m.line_relations
+    truth = person_points(**pose)
+    for name, o, d, w in zip(lines.model_points, lines.origins, lines.directions, lines.weights):
+        centre = truth[name]
+        distance = np.linalg.norm(np.cross(centre - o, d))
+        # the blob centre is that of the visible sphere cap: within a centimetre of the centre
+        assert distance < 0.01, name
+        assert w > (25 if name == FACE_POINT else 15)
+    assert set(lines.model_points) == {FACE_POINT, *HAND_POINTS.values()}
+
+
+def test_stereo_points_of_the_blobs_become_limb_points():
+    pose = dict(face=(0.0, 1.6), l_hand=(0.3, 1.1), r_hand=(-0.3, 1.1))
+    frame, _ = make_frame(room(**pose), tof=False)
+    m = FrontEnds(FrontendConfig(), parse_inputs("skin3d")).measure(frame, person_points(**pose))
+    assert not m.line_relations and not m.free
+    by_limb = {lp.limb: lp for lp in m.limb}
+    assert set(by_limb) == {"head", "l_lower_arm", "r_lower_arm"}
+    truth = person_points(**pose)
+    for limb, name, radius in (("head", FACE_POINT, 0.09), ("l_lower_arm", HAND_POINTS["l"], 0.055),
+                               ("r_lower_arm", HAND_POINTS["r"], 0.055)):
+        surface = np.abs(np.linalg.norm(by_limb[limb].points - truth[name], axis=1) - radius)
+        # a quarter pixel of disparity is 5 cm at 2.35 m; the points stay off the wall at 5 m
+        assert len(surface) > 20 and np.median(surface) < 0.05 and surface.max() < 0.15, limb
+
+
+def test_frames_without_skin_or_light_give_no_relations():
+    fe = FrontEnds(FrontendConfig(), parse_inputs("fused"))
+    frame, _ = make_frame(room(), tof=False)
+    no_skin = [item for item in room() if not (isinstance(item, Sphere) and item.colour == SKIN_RGB)]
+    empty, _ = make_frame(no_skin, tof=False)
+    dark = make_frame(room(), tof=False)[0]
+    dark.left.rgb = (dark.left.rgb // 12).astype(np.uint8)
+    dark.right.rgb = (dark.right.rgb // 12).astype(np.uint8)
+    black = make_frame(room(), tof=False)[0]
+    black.left.rgb = np.zeros_like(black.left.rgb)
+    black.right.rgb = np.zeros_like(black.right.rgb)
+    for f in (empty, dark, black):
+        m = fe.measure(f, person_points())
+        assert not m.line_relations and not m.limb
+
+
+def test_a_second_persons_face_is_not_taken_for_the_tracked_one():
+    bystander = Sphere((-0.9, 3.2, 1.65), 0.09, SKIN_RGB, 0)
+    frame, truth = make_frame(room() + [bystander], tof=False)
+    fe = FrontEnds(FrontendConfig(), parse_inputs("2d"))
+    (lines,) = fe.measure(frame, person_points()).line_relations
+    assert lines.model_points.count(FACE_POINT) == 1
+    face_ray = lines.directions[lines.model_points.index(FACE_POINT)]
+    true_face = person_points()[FACE_POINT]
+    assert np.linalg.norm(np.cross(true_face - lines.origins[0], face_ray)) < 0.02
+    # without a posture to go by, labels are guesses: at most one face, and a low weight
+    fresh = FrontEnds(FrontendConfig(), parse_inputs("2d"))
+    (guess,) = fresh.measure(frame).line_relations
+    assert guess.model_points.count(FACE_POINT) == 1
+    assert guess.weights.max() <= 0.3 * 30.0 + 1e-9
+
+
+def test_the_face_alone_in_view_is_no_hand():
+    # a bystander's face close to where a hand is predicted, but of a face's size at that depth
+    blobs = [Blob(np.array([100.0, 60.0]), 900, 1), Blob(np.array([160.0, 150.0]), 150, 2)]
+    predictions = {"face": Prediction(np.array([102.0, 62.0]), 50.0, 800.0),
+                   "l_hand": Prediction(np.array([170.0, 70.0]), 40.0, 150.0),
+                   "r_hand": Prediction(np.array([150.0, 148.0]), 40.0, 150.0)}
+    labelled = assign_labels(blobs, predictions, SkinConfig())
+    assert labelled["face"].blob.component == 1 and labelled["r_hand"].blob.component == 2
+    assert "l_hand" not in labelled  # the face blob is too big for a hand and already taken
+
+
+def test_hungarian_matching_beats_greedy_nearest():
+    # blob A is nearest to both predictions; the right answer sends l_hand to B
+    a, b = Blob(np.array([100.0, 100.0]), 150, 1), Blob(np.array([100.0, 130.0]), 150, 2)
+    predictions = {"l_hand": Prediction(np.array([100.0, 108.0]), 40.0, 150.0),
+                   "r_hand": Prediction(np.array([100.0, 95.0]), 40.0, 150.0)}
+    labelled = assign_labels([a, b], predictions, SkinConfig())
+    assert labelled["r_hand"].blob is a and labelled["l_hand"].blob is b
+
+
+def test_layout_guess_puts_the_persons_right_hand_on_the_image_left():
+    face, left_img, right_img = (Blob(np.array([160.0, 60.0]), 900, 1), Blob(np.array([100.0, 150.0]), 150, 2),
+                                 Blob(np.array([220.0, 150.0]), 150, 3))
+    labelled = layout_labels([face, left_img, right_img], SkinConfig())
+    assert labelled["face"].blob is face
+    assert labelled["r_hand"].blob is left_img and labelled["l_hand"].blob is right_img
+
+
+def test_model_adapts_to_the_persons_skin_and_returns_from_drift():
+    config = SkinConfig()
+    prior = SkinModel.prior(config)
+    person = np.array([0.49, 0.30])
+    rng = np.random.default_rng(0)
+    model = prior
+    for _ in range(40):
+        model = model.adapted(person + rng.normal(0, 0.01, (500, 2)), prior, config)
+    assert np.linalg.norm(model.mean - person) < 0.005
+    # following a far-off colour (a wooden door the blobs slid onto) ends back at the prior
+    for _ in range(60):
+        model = model.adapted(np.array([0.60, 0.33]) + rng.normal(0, 0.01, (500, 2)), prior, config)
+    assert np.linalg.norm(model.mean - prior.mean) < 0.05
+    std = np.sqrt(np.diag(model.cov))
+    assert np.all(std >= 0.5 * np.sqrt(np.diag(prior.cov)) - 1e-12)
+
+
+def test_tracker_adapts_its_model_on_a_person_with_other_skin():
+    darker = (170, 105, 70)  # r = 0.49, g = 0.30
+    scene = [Sphere(s.centre, s.radius, darker, s.label) if isinstance(s, Sphere) and s.colour == SKIN_RGB else s
+             for s in room()]
+    frame, truth = make_frame(scene, tof=False)
+    fe = FrontEnds(FrontendConfig(), parse_inputs("2d"))
+    first = None
+    for _ in range(15):
+        fe.measure(frame, person_points())
+        first = first if first is not None else fe.skin_tracker.model.mean.copy()
+    rg, _ = chromaticity(np.array([[darker]], dtype=np.uint8))
+    assert np.linalg.norm(fe.skin_tracker.model.mean - rg[0, 0]) < np.linalg.norm(SkinModel.prior(SkinConfig()).mean - rg[0, 0]) / 2
+    skin_truth = np.isin(truth["left_labels"], [FACE, L_HAND, R_HAND])
+    assert _iou(fe.last_skin.mask, skin_truth) > 0.9
+
+
+def test_model_point_names_are_the_measurement_contract():
+    assert MODEL_POINT == {"face": FACE_POINT, "l_hand": HAND_POINTS["l"], "r_hand": HAND_POINTS["r"]}
