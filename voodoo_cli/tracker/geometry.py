@@ -5,24 +5,290 @@ unrotated ellipses joined by straight lines, i.e. an elliptic frustum whose semi
 linearly along its axis. The ICP loop (section IV-B.4, the most time-consuming step) asks, for
 every data point of every limb at once, for the closest point on that limb's closed surface;
 section III-B then needs the rigid motion that best moves the model points onto the data
-points (Horn 1987, with weights), for every limb at once. All functions are vectorised over
-points and limbs: every limb parameter may be a scalar or one value per point.
+points (Horn 1987, with weights), for every limb at once; section IV-B.5 needs the closest
+point on the viewing line of a 2D measurement. All functions are vectorised over points and
+limbs: every limb parameter may be a scalar or one value per point, and no function loops in
+Python over points.
+
+How the frustum's closest point is found (all in the frustum frame, axis z):
+
+* The frustum is symmetric to the planes x = 0 and y = 0, so each point is folded into the
+  quadrant x, y >= 0, solved there (a surface point in another quadrant can always be mirrored
+  nearer), and unfolded.
+* Lateral surface X(theta, s) = ((a0 + s da) cos theta, (b0 + s db) sin theta, s length). For
+  a fixed theta the surface is a straight line segment (a ruling), whose closest point is closed
+  form, so the squared distance reduces to one smooth function g(theta) on [0, pi/2] with
+  g'(0) <= 0 <= g'(pi/2). Its stationary point is found by Newton steps on g' (the exact
+  reduced second derivative) safeguarded by bisection of that bracket. The angle is carried as
+  a unit vector (cos, sin) so that no iteration calls a trigonometric function. The two
+  bracket ends (the rulings in the planes y = 0 and x = 0) are evaluated too, which catches
+  minima on the ends, e.g. for points on the axis.
+* Caps: a cap's rim is the lateral surface's edge (s = 0 or 1), already covered above, so a
+  cap only adds its inner part: a point over the cap's ellipse projects onto the cap.
+* The answer is the nearest of lateral surface, ruling ends and caps.
+
+Global optimality rests on g having one stationary point per quadrant. For elliptic cylinders
+this is Eberly's theorem on the distance to an ellipse ("Distance from a point to an ellipse",
+Geometric Tools); for tapered frustums it is not proven here but checked against a refined
+dense brute force for circular, limb-like, very elongated, cone-like, flat and cross-tapered
+(a0 > b0 but a1 < b1) frustums (tests/test_tracker_geometry.py).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+#: Iteration cap of the default mode; bisection alone would shrink the bracket below 1e-12 rad.
+MAX_NEWTON_STEPS = 40
 
-def closest_points_on_frustum(points, a0, b0, a1, b1, length) -> tuple[np.ndarray, np.ndarray]:
+#: The default mode stops a point once its accepted Newton step is below this angle (radians):
+#: Newton converges quadratically, so the remaining error is of the order of its square.
+ANGLE_TOLERANCE = 1e-7
+
+
+def _take(value: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """The kept entries of a per-point array; a scalar limb parameter stays a scalar."""
+    return value if value.ndim == 0 else value[keep]
+
+
+def _ruling_s(qx, qy, pzl, c, sn, a0, b0, da, db, l2):
+    """Parameter s in [0, 1] of the closest point on the ruling at angle (c, sn) (unit vector),
+    the unclamped value, and the ruling's squared length (all (N,))."""
+    dx = da * c
+    dy = db * sn
+    squared_length = dx * dx + dy * dy + l2
+    raw = ((qx - a0 * c) * dx + (qy - b0 * sn) * dy + pzl) / squared_length
+    return np.clip(raw, 0.0, 1.0), raw, squared_length
+
+
+def _ruling_point(qx, qy, pz, c, sn, a0, b0, da, db, length, l2):
+    """Closest point (x, y, z) on the ruling at angle (c, sn) and its squared distance."""
+    s, _, _ = _ruling_s(qx, qy, pz * length, c, sn, a0, b0, da, db, l2)
+    x = (a0 + s * da) * c
+    y = (b0 + s * db) * sn
+    z = s * length
+    return x, y, z, (x - qx) ** 2 + (y - qy) ** 2 + (z - pz) ** 2
+
+
+def _newton_step(qx, qy, pzl, c, sn, lo_c, lo_s, hi_c, hi_s, a0, b0, da, db, l2):
+    """One safeguarded Newton step on g'(theta) = 0 for the angle (c, sn) in the bracket
+    [lo, hi] (unit vectors, g' <= 0 at lo, >= 0 at hi).
+
+    Returns the new angle, the new bracket and whether the step was an accepted Newton step
+    smaller than ANGLE_TOLERANCE (the point has converged)."""
+    s, raw, squared_length = _ruling_s(qx, qy, pzl, c, sn, a0, b0, da, db, l2)
+    a = a0 + s * da
+    b = b0 + s * db
+    x = a * c  # the surface point X(theta, s) is (x, y, s length)
+    y = b * sn
+    x_theta = a * sn  # dX/dtheta is (-x_theta, y_theta, 0)
+    y_theta = b * c
+    ex = x - qx
+    ey = y - qy
+    # Half derivatives of f = |X(theta, s) - p|^2 at the ruling's closest point s.
+    f_t = ey * y_theta - ex * x_theta
+    f_tt = x_theta * x_theta + y_theta * y_theta - ex * x - ey * y
+    f_ts = (db * sn) * y_theta - (da * c) * x_theta + ey * (db * c) - ex * (da * sn)
+    # Exact second derivative of g(theta) = min_s f: the s-coupling counts where s is free.
+    g_tt = f_tt - (s == raw) * (f_ts * f_ts / squared_length)
+    below = f_t < 0.0
+    lo_c = np.where(below, c, lo_c)
+    lo_s = np.where(below, sn, lo_s)
+    hi_c = np.where(below, hi_c, c)
+    hi_s = np.where(below, hi_s, sn)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        step = f_t / g_tt
+        norm = 1.0 / np.sqrt(1.0 + step * step)
+        nc = (c + step * sn) * norm
+        ns = (sn - step * c) * norm
+    # Accept Newton where g is convex (it then leaves the bracket end it just moved into the
+    # bracket) and stops short of the other end (cross products); else bisect the bracket.
+    ok = (g_tt > 0.0) & np.where(below, nc * hi_s - ns * hi_c >= 0.0, lo_c * ns - lo_s * nc >= 0.0)
+    bc = lo_c + hi_c
+    bs = lo_s + hi_s
+    norm = 1.0 / np.sqrt(bc * bc + bs * bs)
+    c = np.where(ok, nc, bc * norm)
+    sn = np.where(ok, ns, bs * norm)
+    return c, sn, lo_c, lo_s, hi_c, hi_s, ok & (np.abs(step) < ANGLE_TOLERANCE)
+
+
+def _lateral(qx, qy, pz, a0, b0, da, db, length, newton_steps):
+    """Closest point on the lateral surface for folded points (qx, qy >= 0).
+
+    Returns (x, y, z, squared distance), each (N,)."""
+    l2 = length * length
+    pzl = pz * length
+    s0 = np.clip(pz / length, 0.0, 1.0)
+    # Start at the angle whose ellipse normal points at the point: exact far away and for
+    # circular frustums, a good guess in between. A point on the axis starts at theta = 0.
+    gc = (b0 + s0 * db) * qx
+    gs = (a0 + s0 * da) * qy
+    r = np.sqrt(gc * gc + gs * gs)
+    on_axis = r == 0.0
+    c = np.where(on_axis, 1.0, gc / np.where(on_axis, 1.0, r))
+    sn = np.where(on_axis, 0.0, gs / np.where(on_axis, 1.0, r))
+    bracket = (np.ones_like(c), np.zeros_like(c), np.zeros_like(c), np.ones_like(c))
+    if newton_steps is not None:
+        for _ in range(newton_steps):
+            c, sn, *bracket, _ = _newton_step(qx, qy, pzl, c, sn, *bracket, a0, b0, da, db, l2)
+    else:
+        # Iterate only the points that have not converged, compacting the working set when
+        # it has shrunk enough to pay for the copies.
+        index = np.arange(len(qx))
+        work = [qx, qy, pzl, c, sn, *bracket, a0, b0, da, db, l2]
+        c, sn = c.copy(), sn.copy()
+        for _ in range(MAX_NEWTON_STEPS):
+            new_c, new_s, *new_bracket, done = _newton_step(*work)
+            c[index] = new_c
+            sn[index] = new_s
+            work[3:9] = [new_c, new_s, *new_bracket]
+            n_done = np.count_nonzero(done)
+            if n_done == len(done):
+                break
+            if n_done > len(done) // 4:
+                keep = ~done
+                index = index[keep]
+                work = [_take(v, keep) for v in work]
+    x, y, z, d2 = _ruling_point(qx, qy, pz, c, sn, a0, b0, da, db, length, l2)
+    # The rulings in the planes y = 0 and x = 0 (the bracket ends) hold the minimum when g is
+    # monotonic on the quadrant, which bisection only approaches.
+    one, zero = np.ones_like(qx), np.zeros_like(qx)
+    for ec, es in ((one, zero), (zero, one)):
+        ex, ey, ez, e2 = _ruling_point(qx, qy, pz, ec, es, a0, b0, da, db, length, l2)
+        nearer = e2 < d2
+        d2 = np.where(nearer, e2, d2)
+        x = np.where(nearer, ex, x)
+        y = np.where(nearer, ey, y)
+        z = np.where(nearer, ez, z)
+    return x, y, z, d2
+
+
+#: Points per block of the frustum computation. Blocks keep numpy's temporaries small: they
+#: stay in cache, and below glibc's mmap threshold (128 KiB) beyond which every temporary
+#: costs fresh page faults, which made 20k-point arrays about ten times slower per element.
+BLOCK_POINTS = 8192
+
+
+def closest_points_on_frustum(
+    points, a0, b0, a1, b1, length, newton_steps: int | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Closest points on the closed surface of elliptic frustums (lateral surface + both caps).
 
     points: (N, 3) in the frustum frame: axis z, bottom ellipse (a0 along x, b0 along y) at
     z = 0, top ellipse (a1, b1) at z = length. a0, b0, a1, b1, length: scalars or (N,) arrays,
     metres, all > 0. Returns (closest (N, 3), distance (N,)); points inside the solid map to the
     nearest surface point too.
+
+    ``newton_steps=None`` (default) iterates each point until its Newton step is below
+    ANGLE_TOLERANCE (at most MAX_NEWTON_STEPS); the distances then agree with a refined brute
+    force to about 1e-10 m (tests/test_tracker_geometry.py). ``newton_steps=k`` does exactly k
+    steps for every point, the cheaper mode: the returned point always lies on the surface and
+    the distance is its true distance, so fewer steps only overestimate the distance
+    (scripts/bench_geometry.py prints the speed and the error for each k).
     """
-    raise NotImplementedError("closest_points_on_frustum: being implemented (issue 3)")
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    n = len(p)
+    params = [np.asarray(v, dtype=np.float64) for v in (a0, b0, a1, b1, length)]
+    for v in params:
+        if v.ndim > 1 or (v.ndim == 1 and len(v) != n):
+            raise ValueError(f"frustum parameters must be scalars or ({n},) arrays, not {v.shape}")
+    closest = np.empty_like(p)
+    distance = np.empty(n)
+    for start in range(0, n, BLOCK_POINTS):
+        block = slice(start, start + BLOCK_POINTS)
+        _closest_in_block(p[block], *(v if v.ndim == 0 else v[block] for v in params),
+                          newton_steps, closest[block], distance[block])
+    return closest, distance
+
+
+def _closest_in_block(p, a0, b0, a1, b1, length, newton_steps, closest, distance) -> None:
+    """closest_points_on_frustum for one block of points, written into closest and distance."""
+    px, py, pz = p[:, 0], p[:, 1], p[:, 2]
+    qx, qy = np.abs(px), np.abs(py)
+    x, y, z, d2 = _lateral(qx, qy, pz, a0, b0, a1 - a0, b1 - b0, length, newton_steps)
+    # A cap's rim belongs to the lateral surface (s = 0 or 1), so only its inner part is left:
+    # a point over the cap's ellipse projects onto it.
+    bottom = np.where((qx / a0) ** 2 + (qy / b0) ** 2 <= 1.0, pz * pz, np.inf)
+    top = np.where((qx / a1) ** 2 + (qy / b1) ** 2 <= 1.0, (length - pz) ** 2, np.inf)
+    cap = np.minimum(bottom, top)
+    on_cap = cap < d2
+    closest[:, 0] = np.copysign(np.where(on_cap, qx, x), px)
+    closest[:, 1] = np.copysign(np.where(on_cap, qy, y), py)
+    closest[:, 2] = np.where(on_cap, np.where(bottom <= top, 0.0, length), z)
+    distance[:] = np.sqrt(np.minimum(cap, d2))
+
+
+def _quaternion_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices (G, 3, 3) of unit quaternions q (G, 4) = (w, x, y, z)."""
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    return np.stack(
+        [
+            np.stack([w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+            np.stack([2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x)], -1),
+            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z], -1),
+        ],
+        axis=1,
+    )
+
+
+#: A group's rotation counts as determined when the gap between the two largest eigenvalues of
+#: Horn's 4x4 matrix exceeds this fraction of the largest (the gap is zero for fewer than three
+#: points, for collinear points and for data all at one place).
+RANK_TOLERANCE = 1e-9
+
+
+def horn_batch(
+    model, data, weights, group, n_groups: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """horn() for many limbs at once: group (N,) int in [0, n_groups) says which limb each
+    correspondence belongs to. Returns R (n_groups, 3, 3), t (n_groups, 3); a group with fewer
+    than 3 non-degenerate correspondences or zero weight gets the identity (and a group with
+    points all at one place gets the pure translation), with a boolean `valid` mask as a third
+    return value: (R, t, valid).
+
+    Precisely: ``valid[g]`` is True when group g's rotation is determined (at least three
+    correspondences with positive weight, not all on one line, data not all at one place).
+    An invalid group gets R = identity and the translation that is best without rotation,
+    t = weighted mean of data - weighted mean of model (t = 0 when its total weight is zero).
+    Units are those of the points; weights are relative.
+    """
+    m = np.asarray(model, dtype=np.float64).reshape(-1, 3)
+    d = np.asarray(data, dtype=np.float64).reshape(-1, 3)
+    w = np.asarray(weights, dtype=np.float64).reshape(-1)
+    g = np.asarray(group, dtype=np.intp).reshape(-1)
+    total = np.bincount(g, weights=w, minlength=n_groups)
+    count = np.bincount(g, weights=(w > 0).astype(np.float64), minlength=n_groups)
+    safe = np.where(total > 0, total, 1.0)
+    m_mean = np.stack([np.bincount(g, weights=w * m[:, k], minlength=n_groups) for k in range(3)], 1)
+    d_mean = np.stack([np.bincount(g, weights=w * d[:, k], minlength=n_groups) for k in range(3)], 1)
+    m_mean /= safe[:, None]
+    d_mean /= safe[:, None]
+    mc = m - m_mean[g]
+    dc = d - d_mean[g]
+    # S[j, k] = sum_i w_i mc_ij dc_ik per group, via one bincount per entry.
+    wm = w[:, None] * mc
+    s = np.stack(
+        [np.bincount(g, weights=wm[:, j] * dc[:, k], minlength=n_groups) for j in range(3) for k in range(3)],
+        axis=1,
+    )
+    sxx, sxy, sxz, syx, syy, syz, szx, szy, szz = s.T
+    n = np.stack(
+        [
+            np.stack([sxx + syy + szz, syz - szy, szx - sxz, sxy - syx], -1),
+            np.stack([syz - szy, sxx - syy - szz, sxy + syx, szx + sxz], -1),
+            np.stack([szx - sxz, sxy + syx, -sxx + syy - szz, syz + szy], -1),
+            np.stack([sxy - syx, szx + sxz, syz + szy, -sxx - syy + szz], -1),
+        ],
+        axis=1,
+    )
+    eigenvalues, eigenvectors = np.linalg.eigh(n)
+    gap = eigenvalues[:, 3] - eigenvalues[:, 2]
+    scale = np.abs(eigenvalues).max(axis=1)
+    valid = (count >= 3) & (total > 0) & (gap > RANK_TOLERANCE * scale)
+    rotation = _quaternion_matrix(eigenvectors[:, :, 3])
+    rotation[~valid] = np.eye(3)
+    translation = d_mean - np.einsum("gij,gj->gi", rotation, m_mean)
+    return rotation, translation, valid
 
 
 def horn(model, data, weights) -> tuple[np.ndarray, np.ndarray]:
@@ -30,18 +296,12 @@ def horn(model, data, weights) -> tuple[np.ndarray, np.ndarray]:
 
     model, data: (N, 3); weights: (N,) >= 0. Returns (R (3, 3), t (3,)) minimising
     sum_i w_i |R model_i + t - data_i|^2 (so R, t move the model onto the data).
+    When the rotation is not determined (see horn_batch) R is the identity and t the best
+    translation.
     """
-    raise NotImplementedError("horn: being implemented (issue 3)")
-
-
-def horn_batch(model, data, weights, group, n_groups) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """horn() for many limbs at once: group (N,) int in [0, n_groups) says which limb each
-    correspondence belongs to. Returns R (n_groups, 3, 3), t (n_groups, 3); a group with fewer
-    than 3 non-degenerate correspondences or zero weight gets the identity (and a group with
-    points all at one place gets the pure translation), with a boolean `valid` mask as a third
-    return value: (R, t, valid).
-    """
-    raise NotImplementedError("horn_batch: being implemented (issue 3)")
+    m = np.asarray(model, dtype=np.float64).reshape(-1, 3)
+    rotation, translation, _ = horn_batch(m, data, weights, np.zeros(len(m), dtype=np.intp), 1)
+    return rotation[0], translation[0]
 
 
 def closest_points_on_lines(points, origins, directions) -> np.ndarray:
