@@ -46,14 +46,14 @@ def describe_session(path: Path, config: RecordingConfig) -> str:
         cut = f", CUT at byte {c.cut_at}" if c.truncated else ""
         lines.append(f"  file {c.path.name}: {_size(c.size)}, {layout}, {chunks}{cut}")
     lines.append(f"truncated: {'yes' if session.truncated else 'no'}")
-    lines.append(f"duration: {session.duration:.3f} s")
+    lines.append(f"duration: {session.duration:.6g} s")
 
     role_of = {topic: role for role, topic in session.roles.items()}
     lines.append("topics:")
     width = max((len(t.name) for t in session.topics), default=0)
     type_width = max((len(t.type) for t in session.topics), default=0)
     for t in session.topics:
-        line = f"  {t.name:<{width}}  {t.type:<{type_width}}  {t.count:>6} msgs  {t.rate:7.2f} Hz"
+        line = f"  {t.name:<{width}}  {t.type:<{type_width}}  {t.count:>6} msgs  {t.rate:>9.4g} Hz"
         fmt = session.image_formats.get(t.name)
         if fmt is not None:
             line += f"  {fmt.encoding} {fmt.width}x{fmt.height}"
