@@ -75,6 +75,18 @@ class HanimClip:
         """
         return skeleton_height(self.joints[0])
 
+    def plausible(self, max_speed: float = 7.0) -> "HanimClip":
+        """The longest run of frames in which no joint moves faster than ``max_speed`` (m/s).
+
+        Drops reference poses and marker glitches (a T-pose first frame, an arm flicking).
+        """
+        speed = np.linalg.norm(np.diff(self.joints, axis=0), axis=2).max(axis=1) * self.fps
+        cuts = np.concatenate([[-1], np.nonzero(speed > max_speed)[0], [speed.shape[0]]])
+        k = int(np.argmax(np.diff(cuts)))
+        start, stop = cuts[k] + 1, cuts[k + 1] + 1
+        return HanimClip(self.joints[start:stop], self.rotations[start:stop],
+                         self.toes[start:stop], self.fps, self.naming, self.unit_m)
+
 
 def skeleton_height(joints: np.ndarray) -> float:
     """Height (m) of a person with joints (16, 3) standing upright: leg + torso + neck + head."""
