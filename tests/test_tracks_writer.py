@@ -119,13 +119,14 @@ def test_scene_and_fit_messages_validate_against_their_schemas(written):
         assert {f"limb/{n}" for n in posture.limb_poses} <= set(entities)
         for e in scene["entities"]:
             assert e["frame_id"] == "world" and e["timestamp"] == {"sec": sec, "nsec": nsec}
-        lines = entities["correspondences"]["lines"][0]
-        assert lines["type"] == foxglove.LINE_LIST
-        assert len(lines["points"]) <= 2 * 50 and len(lines["points"]) == len(lines["colors"])
-        # the rare kinds survive the subsampling: 6 bands, 2 point relations, 1 line
-        band = foxglove.KIND_COLORS["band"]
-        n_band = sum(1 for c in lines["colors"][0::2] if (c["r"], c["g"], c["b"], c["a"]) == band)
-        assert n_band == 6
+        lines = entities["correspondences"]["lines"]
+        assert all(line["type"] == foxglove.LINE_LIST and len(line["points"]) % 2 == 0 for line in lines)
+        assert sum(len(line["points"]) for line in lines) <= 2 * 50
+        # one list per kind in its colour; the rare kinds survive the subsampling whole
+        by_color = {(c["r"], c["g"], c["b"], c["a"]): len(line["points"]) // 2 for line in lines for c in [line["color"]]}
+        assert by_color[foxglove.KIND_COLORS["band"]] == 6
+        assert by_color[foxglove.KIND_COLORS["point"]] == 2 and by_color[foxglove.KIND_COLORS["line"]] == 1
+        assert len(lines) == 4  # free, band, point, line
         # the mesh is the limb's frustum placed by its pose
         torso = entities["limb/torso"]["triangles"][0]
         pose = posture.limb_poses["torso"]
@@ -291,4 +292,4 @@ def test_the_trackers_own_postures_and_model_write_and_read_back(tmp_path):
     mesh = next(e for e in scene["entities"] if e["id"] == "limb/l_lower_arm")["triangles"][0]
     ours = np.array([[p["x"], p["y"], p["z"]] for p in mesh["points"]])
     theirs, _ = model.limb_surface("l_lower_arm", n_around=24, n_rings=2)
-    np.testing.assert_allclose(ours, theirs, atol=1e-12)
+    np.testing.assert_allclose(ours, theirs, atol=0.5 * 10.0 ** -foxglove.DRAW_DECIMALS)

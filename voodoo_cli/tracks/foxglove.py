@@ -15,9 +15,11 @@ the two ellipses exactly; CylinderPrimitive could only scale both ends by one fa
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Any, Mapping
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from voodoo_cli.recording.frames import Transform
 
@@ -340,25 +342,41 @@ def _color_msg(rgba) -> dict[str, float]:
     return {"r": r, "g": g, "b": b, "a": a}
 
 
+#: Decimals (metres) of drawn points: 10 um is far below what a viewer shows, and short numbers
+#: make the JSON several times faster to write and smaller. Poses keep full precision.
+DRAW_DECIMALS = 5
+
+
 def _points_msg(points: np.ndarray) -> list[dict[str, float]]:
-    return [{"x": x, "y": y, "z": z} for x, y, z in np.asarray(points, dtype=np.float64).tolist()]
+    xyz = np.round(np.asarray(points, dtype=np.float64), DRAW_DECIMALS) + 0.0  # + 0.0: no "-0.0"
+    return [{"x": x, "y": y, "z": z} for x, y, z in xyz.tolist()]
 
 
-def rotation_to_quaternion(rotation: np.ndarray) -> np.ndarray:
-    """(3, 3) rotation matrix -> unit quaternion (x, y, z, w) with w >= 0."""
-    from scipy.spatial.transform import Rotation
+def quaternions(rotations: np.ndarray) -> np.ndarray:
+    """(N, 3, 3) rotation matrices -> (N, 4) unit quaternions (x, y, z, w) with w >= 0."""
+    rotations = np.asarray(rotations, dtype=np.float64).reshape(-1, 3, 3)
+    if not len(rotations):
+        return np.zeros((0, 4))
+    q = Rotation.from_matrix(rotations).as_quat()
+    return np.where(q[:, 3:] < 0, -q, q)
 
-    q = Rotation.from_matrix(np.asarray(rotation, dtype=np.float64)).as_quat()
-    return -q if q[3] < 0 else q
+
+_IDENTITY_POSE = {"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}
 
 
 def pose_msg(transform: Transform | None) -> dict[str, Any]:
     """A foxglove.Pose from ``world <- child``; None is the identity pose."""
-    if transform is None:
-        return {"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}
-    x, y, z = (float(v) for v in transform.translation)
-    qx, qy, qz, qw = (float(v) for v in rotation_to_quaternion(transform.rotation))
-    return {"position": {"x": x, "y": y, "z": z}, "orientation": {"x": qx, "y": qy, "z": qz, "w": qw}}
+    return poses_msg([transform])[0] if transform is not None else {k: dict(v) for k, v in _IDENTITY_POSE.items()}
+
+
+def poses_msg(transforms: list[Transform]) -> list[dict[str, Any]]:
+    """foxglove.Pose of each ``world <- child`` transform (one rotation conversion for all)."""
+    q = quaternions(np.array([t.rotation for t in transforms])).tolist()
+    out = []
+    for t, (qx, qy, qz, qw) in zip(transforms, q):
+        x, y, z = np.asarray(t.translation, dtype=np.float64).tolist()
+        out.append({"position": {"x": x, "y": y, "z": z}, "orientation": {"x": qx, "y": qy, "z": qz, "w": qw}})
+    return out
 
 
 def frustum_mesh(a0: float, b0: float, a1: float, b1: float, length: float, segments: int = 24):
@@ -414,24 +432,18 @@ def fair_subsample(kinds: np.ndarray, budget: int) -> np.ndarray:
     return np.sort(np.concatenate(keep)) if keep else np.zeros(0, dtype=np.int64)
 
 
-def _line_entity(stamp_ns: int, entity_id: str, points: np.ndarray, colors: np.ndarray, thickness: float) -> dict[str, Any]:
-    """A LINE_LIST entity: ``points`` (2K, 3) in world, pairs are segments; ``colors`` (2K, 4)."""
-    return _entity(
-        stamp_ns,
-        entity_id,
-        lines=[
-            {
-                "type": LINE_LIST,
-                "pose": pose_msg(None),
-                "thickness": thickness,
-                "scale_invariant": True,
-                "points": _points_msg(points),
-                "color": _color_msg(SKELETON_COLOR),
-                "colors": [_color_msg(c) for c in np.asarray(colors).reshape(-1, 4)],
-                "indices": [],
-            }
-        ],
-    )
+def _line_list(points: np.ndarray, rgba, thickness: float) -> dict[str, Any]:
+    """A LINE_LIST primitive of one colour: ``points`` (2K, 3) world metres, pairs are segments."""
+    return {
+        "type": LINE_LIST,
+        "pose": pose_msg(None),
+        "thickness": thickness,
+        "scale_invariant": True,
+        "points": _points_msg(points),
+        "color": _color_msg(rgba),
+        "colors": [],
+        "indices": [],
+    }
 
 
 def _entity(stamp_ns: int, entity_id: str, *, lines=(), triangles=(), metadata=()) -> dict[str, Any]:
@@ -453,6 +465,13 @@ def _entity(stamp_ns: int, entity_id: str, *, lines=(), triangles=(), metadata=(
     }
 
 
+@lru_cache(maxsize=256)
+def _mesh_msg(shape: tuple[float, float, float, float, float], segments: int) -> tuple[list, list]:
+    """JSON-ready vertices and indices of a frustum mesh (cached: a shape rarely changes)."""
+    vertices, triangles = frustum_mesh(*shape, segments=segments)
+    return _points_msg(vertices), triangles.reshape(-1).tolist()
+
+
 def scene_update(
     stamp_ns: int,
     limb_poses: Mapping[str, Transform],
@@ -470,37 +489,39 @@ def scene_update(
     Entities: ``limb/<name>`` (the frustum mesh of each limb with a pose and a shape, in the limb
     frame, placed by its pose), ``skeleton`` (a line per bone whose two joints are present) and
     ``correspondences`` (``data``/``model`` (M, 3) and ``kinds`` (M,) of the last ICP iteration,
-    at most ``max_lines`` segments from data point to model point, coloured by kind). The
-    update first deletes every older entity, so a limb that disappears is not left behind.
+    at most ``max_lines`` segments from data point to model point, one LINE_LIST per kind in
+    its colour). The update first deletes every older entity, so a limb that disappears is not
+    left behind.
     """
     entities = []
-    for name, pose in limb_poses.items():
-        if name not in limb_shapes:
-            continue
-        vertices, triangles = frustum_mesh(*limb_shapes[name], segments=segments)
-        color = LOST_COLOR if lost.get(name, False) else LIMB_COLOR
+    names = [name for name in limb_poses if name in limb_shapes]
+    poses = poses_msg([limb_poses[name] for name in names])
+    for name, pose in zip(names, poses):
+        points, indices = _mesh_msg(tuple(float(v) for v in limb_shapes[name]), segments)
+        is_lost = bool(lost.get(name, False))
         mesh = {
-            "pose": pose_msg(pose),
-            "points": _points_msg(vertices),
-            "color": _color_msg(color),
+            "pose": pose,
+            "points": points,
+            "color": _color_msg(LOST_COLOR if is_lost else LIMB_COLOR),
             "colors": [],
-            "indices": triangles.reshape(-1).tolist(),
+            "indices": indices,
         }
-        entities.append(_entity(stamp_ns, f"limb/{name}", triangles=[mesh], metadata=[("lost", str(bool(lost.get(name, False))).lower())]))
+        entities.append(_entity(stamp_ns, f"limb/{name}", triangles=[mesh], metadata=[("lost", str(is_lost).lower())]))
     segments_xyz = [np.stack([joints[p], joints[c]]) for p, c in bones if p in joints and c in joints]
     if segments_xyz:
-        pts = np.concatenate(segments_xyz)
-        entities.append(_line_entity(stamp_ns, "skeleton", pts, np.tile(SKELETON_COLOR, (len(pts), 1)), 3.0))
+        entities.append(_entity(stamp_ns, "skeleton", lines=[_line_list(np.concatenate(segments_xyz), SKELETON_COLOR, 3.0)]))
     if correspondences is not None and len(correspondences[0]):
         data, model, kinds = correspondences
         keep = fair_subsample(kinds, max_lines)
-        pts = np.empty((2 * len(keep), 3))
-        pts[0::2] = np.asarray(data, dtype=np.float64)[keep]
-        pts[1::2] = np.asarray(model, dtype=np.float64)[keep]
-        labels, which = np.unique(np.asarray(kinds)[keep].astype(str), return_inverse=True)
-        palette = np.array([KIND_COLORS.get(label, OTHER_KIND_COLOR) for label in labels]).reshape(-1, 4)
-        kind_rgba = palette[which.reshape(-1)]
-        entities.append(_line_entity(stamp_ns, "correspondences", pts, np.repeat(kind_rgba, 2, axis=0), 1.0))
+        kept_kinds = np.asarray(kinds)[keep].astype(str)
+        lines = []
+        for kind in np.unique(kept_kinds):
+            chosen = keep[kept_kinds == kind]
+            pts = np.empty((2 * len(chosen), 3))
+            pts[0::2] = np.asarray(data, dtype=np.float64)[chosen]
+            pts[1::2] = np.asarray(model, dtype=np.float64)[chosen]
+            lines.append(_line_list(pts, KIND_COLORS.get(kind, OTHER_KIND_COLOR), 1.0))
+        entities.append(_entity(stamp_ns, "correspondences", lines=lines, metadata=[("kinds", ",".join(np.unique(kept_kinds)))]))
     return {
         "deletions": [{"timestamp": _time_msg(stamp_ns), "type": DELETE_ALL, "id": ""}],
         "entities": entities,

@@ -39,13 +39,12 @@ import numpy as np
 from mcap.writer import CompressionType, Writer
 
 from voodoo_cli.errors import VoodooError
-from voodoo_cli.recording.frames import Transform
 from voodoo_cli.recording.messages import (
     SCHEMA_TEXTS,
     TF_MESSAGE,
+    header_dict,
     make_encoder,
     to_stamp_ns,
-    transform_stamped_dict,
 )
 from voodoo_cli.skeleton import BONES, JOINT_NAMES
 from voodoo_cli.tracks import foxglove
@@ -143,7 +142,27 @@ def _correspondence_arrays(posture) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return np.asarray(c.data, dtype=np.float64), np.asarray(c.model, dtype=np.float64), np.asarray(c.kind)
 
 
-_IDENTITY = np.eye(3)
+_IDENTITY_QUATERNION = np.array([0.0, 0.0, 0.0, 1.0])
+
+
+def _tf_message(stamp_ns: int, children: list[str], quaternions: np.ndarray, translations) -> dict[str, Any]:
+    """A tf2_msgs/msg/TFMessage dict: parent ``world``, quaternions (N, 4) x y z w, translations (N, 3)."""
+    header = header_dict(stamp_ns, WORLD)
+    q = np.asarray(quaternions, dtype=np.float64).reshape(-1, 4).tolist()
+    t = np.asarray(translations, dtype=np.float64).reshape(-1, 3).tolist()
+    return {
+        "transforms": [
+            {
+                "header": header,
+                "child_frame_id": child,
+                "transform": {
+                    "translation": {"x": tx, "y": ty, "z": tz},
+                    "rotation": {"x": qx, "y": qy, "z": qz, "w": qw},
+                },
+            }
+            for child, (qx, qy, qz, qw), (tx, ty, tz) in zip(children, q, t)
+        ]
+    }
 
 
 class TrackWriter:
@@ -252,16 +271,14 @@ class TrackWriter:
             if np.all(np.isfinite(p)):  # a NaN joint is one the tracker did not output
                 joints[name] = p
 
-        joint_tf = {
-            "transforms": [
-                transform_stamped_dict(stamp_ns, WORLD, name, Transform(_IDENTITY, p)) for name, p in joints.items()
-            ]
-        }
-        limb_tf = {
-            "transforms": [
-                transform_stamped_dict(stamp_ns, WORLD, name, pose) for name, pose in posture.limb_poses.items()
-            ]
-        }
+        limbs = list(posture.limb_poses)
+        joint_tf = _tf_message(stamp_ns, list(joints), np.tile(_IDENTITY_QUATERNION, (len(joints), 1)), list(joints.values()))
+        limb_tf = _tf_message(
+            stamp_ns,
+            limbs,
+            foxglove.quaternions(np.array([posture.limb_poses[n].rotation for n in limbs])),
+            [posture.limb_poses[n].translation for n in limbs],
+        )
         scene = foxglove.scene_update(
             stamp_ns,
             posture.limb_poses,
