@@ -241,7 +241,7 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
 tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   body_box_margin: 0.2  # step 1: enlargement of the whole-body bounding box, m
   kdtree_prune: true  # step 1: also drop free points far from the model surface (Open3D KD-tree search)
-  kdtree_radius: 0.15  # step 1: KD-tree pruning keeps points within this distance of the model surface, m
+  kdtree_radius: 0.1  # step 1: KD-tree pruning keeps points within this distance of the model surface, m
   kdtree_spacing: 0.05  # step 1: spacing of the model surface samples searched against, m
   limb_box_margin: 0.08  # step 2: enlargement of each limb's bounding box, m
   overlap: exclusive  # step 2: points in several limb boxes: shared | exclusive (nearest limb) | adjacent (nearest and its neighbours)

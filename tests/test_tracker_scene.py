@@ -69,18 +69,28 @@ def background() -> o3d.geometry.TriangleMesh:
     return floor + wall
 
 
+def clutter() -> o3d.geometry.TriangleMesh:
+    """Things close to a person standing at (0, 3): a wall 0.28 m behind, a table beside."""
+    wall = o3d.geometry.TriangleMesh.create_box(3.0, 0.02, 2.5).translate((-1.5, 3.28, 0.0))
+    table = o3d.geometry.TriangleMesh.create_box(0.6, 0.8, 0.75).translate((0.4, 2.6, 0.0))
+    return wall + table
+
+
 def tof_cloud(mesh: o3d.geometry.TriangleMesh, rng: np.random.Generator, noise: float = 0.01,
-              outliers: float = 0.0) -> np.ndarray:
-    """World points (N, 3) of a 160 x 124 depth image of ``mesh`` from ``CAMERA`` looking
-    along +y: Gaussian range noise (metres), a fraction of pixels replaced by random ranges."""
+              outliers: float = 0.0, resolution: float = 1.0) -> np.ndarray:
+    """World points (N, 3) of a 160 x 124 depth image (times ``resolution`` in each direction,
+    same field of view) of ``mesh`` from ``CAMERA`` looking along +y: Gaussian range noise
+    (metres), a fraction of pixels replaced by random ranges."""
     scene = o3d.t.geometry.RaycastingScene()
     scene.add_triangles(o3d.t.geometry.TriangleMesh.from_legacy(mesh))
-    k = np.array([[TOF_FX, 0, TOF_WIDTH / 2], [0, TOF_FX, TOF_HEIGHT / 2], [0, 0, 1]])
+    width, height = round(TOF_WIDTH * resolution), round(TOF_HEIGHT * resolution)
+    fx = TOF_FX * width / TOF_WIDTH
+    k = np.array([[fx, 0, width / 2], [0, fx, height / 2], [0, 0, 1]])
     world_from_camera = np.eye(4)
     world_from_camera[:3, :3] = np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])  # optical axes
     world_from_camera[:3, 3] = CAMERA
     rays = scene.create_rays_pinhole(o3d.core.Tensor(k), o3d.core.Tensor(
-        np.linalg.inv(world_from_camera)), TOF_WIDTH, TOF_HEIGHT)
+        np.linalg.inv(world_from_camera)), width, height)
     t_hit = scene.cast_rays(rays)["t_hit"].numpy().ravel()
     r = rays.numpy().reshape(-1, 6)
     hit = np.isfinite(t_hit) & (t_hit * np.linalg.norm(r[:, 3:], axis=1) < 7.5)

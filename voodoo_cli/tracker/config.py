@@ -121,7 +121,7 @@ class TrackerConfig:
 
     body_box_margin: float = 0.20
     kdtree_prune: bool = True
-    kdtree_radius: float = 0.15
+    kdtree_radius: float = 0.10
     kdtree_spacing: float = 0.05
     limb_box_margin: float = 0.08
     overlap: str = "exclusive"

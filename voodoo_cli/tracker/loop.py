@@ -172,47 +172,58 @@ def body_box(model: BodyModel, rot: np.ndarray, trans: np.ndarray, margin: float
 
 def in_box(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """(N,) bool: which of the (N, 3) points lie within the axis-aligned box."""
-    return np.all((points >= lo) & (points <= hi), axis=1)
+    centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    # one coordinate at a time: numpy reduces a length-3 trailing axis slowly
+    return ((np.abs(points[:, 0] - centre[0]) <= half[0])
+            & (np.abs(points[:, 1] - centre[1]) <= half[1])
+            & (np.abs(points[:, 2] - centre[2]) <= half[2]))
 
 
 def near_model_surface(points: np.ndarray, surface: np.ndarray, radius: float) -> np.ndarray:
     """(N,) bool: points within ``radius`` metres of any of the (S, 3) surface samples.
 
-    Open3D's hybrid search (KD-tree, at most one neighbour within the radius) answers this for
-    all points at once; the index is built on the few model samples, the cloud is the query.
+    Open3D's KD-tree nearest-neighbour search answers this for all points at once; the index
+    is built on the few model samples and the cloud is the query (its nearest-neighbour search
+    is several times faster here than the hybrid radius search).
     """
     if len(points) == 0 or len(surface) == 0:
         return np.zeros(len(points), dtype=bool)
     nns = o3c.nns.NearestNeighborSearch(o3c.Tensor.from_numpy(np.ascontiguousarray(surface)))
-    nns.hybrid_index(radius)
-    _, _, counts = nns.hybrid_search(o3c.Tensor.from_numpy(np.ascontiguousarray(points)),
-                                     radius, 1)
-    return counts.numpy() > 0
+    nns.knn_index()
+    _, squared = nns.knn_search(o3c.Tensor.from_numpy(np.ascontiguousarray(points)), 1)
+    return squared.numpy()[:, 0] <= radius * radius
 
 
 # --- step 2 ---------------------------------------------------------------------------------
 def to_limb_frames(points: np.ndarray, rot: np.ndarray, trans: np.ndarray) -> np.ndarray:
-    """(L, N, 3): the (N, 3) world points in every limb's frame."""
-    return np.einsum("lji,lnj->lni", rot, points[None, :, :] - trans[:, None, :])
+    """(3, L, N): the (N, 3) world points in every limb's frame, one coordinate per block.
+
+    One matrix product for all limbs, R^T (p - t) = R^T p - R^T t with the L transposed
+    rotations stacked into one (3L, 3) matrix; the (coordinate, limb, point) layout keeps each
+    coordinate contiguous for the box tests of step 2.
+    """
+    n_limbs = len(rot)
+    stacked = rot.transpose(2, 0, 1).reshape(3 * n_limbs, 3)  # row (k, l) = column k of R_l
+    offset = np.einsum("lik,li->kl", rot, trans).reshape(-1, 1)
+    return (stacked @ points.T - offset).reshape(3, n_limbs, len(points))
 
 
 def approximate_surface_distance(local: np.ndarray, model: BodyModel) -> np.ndarray:
     """(L, N) distance of each point to each limb's axis segment minus the limb's mean radius
     at that height: negative inside, roughly the distance to the surface outside."""
-    z = local[..., 2]
+    x, y, z = local
     length = model.length[:, None]
     zc = np.clip(z, 0.0, length)
-    s = zc / length
-    r0 = 0.5 * (model.a0 + model.b0)[:, None]
-    r1 = 0.5 * (model.a1 + model.b1)[:, None]
-    radial_sq = local[..., 0] ** 2 + local[..., 1] ** 2
-    return np.sqrt(radial_sq + (z - zc) ** 2) - (r0 + s * (r1 - r0))
+    r0 = (0.5 * (model.a0 + model.b0))[:, None]
+    r1 = (0.5 * (model.a1 + model.b1))[:, None]
+    return np.sqrt(x * x + y * y + (z - zc) ** 2) - (r0 + (zc / length) * (r1 - r0))
 
 
 def assign_to_limbs(local: np.ndarray, model: BodyModel, margin: float, policy: str):
     """Step 2: which points go to which limbs, by the limbs' enlarged bounding boxes.
 
-    ``local`` (L, N, 3) the points in every limb frame. A point inside several boxes is
+    ``local`` (3, L, N) the points in every limb frame (:func:`to_limb_frames`). A point
+    inside several boxes is
     - ``shared``: given to every one of them;
     - ``exclusive``: given only to the limb whose surface is nearest, measured as the distance
       to the limb's axis segment minus its mean radius there
@@ -220,25 +231,22 @@ def assign_to_limbs(local: np.ndarray, model: BodyModel, margin: float, policy: 
     - ``adjacent``: given to that nearest limb and to those of the other containing limbs that
       are adjacent to it (its parent or children), so that limbs that are not connected never
       share a point and cannot be pulled into each other.
-    Returns (point (M,), limb (M,)) index pairs, grouped by limb.
+    Returns (point (M,), limb (M,)) index pairs.
     """
-    ax = np.maximum(model.a0, model.a1)[:, None] + margin
-    by = np.maximum(model.b0, model.b1)[:, None] + margin
-    x, y, z = local[..., 0], local[..., 1], local[..., 2]
-    inside = ((np.abs(x) <= ax) & (np.abs(y) <= by) & (z >= -margin)
-              & (z <= model.length[:, None] + margin))
+    x, y, z = local
+    half_z = 0.5 * model.length[:, None]
+    inside = ((np.abs(x) <= (np.maximum(model.a0, model.a1) + margin)[:, None])
+              & (np.abs(y) <= (np.maximum(model.b0, model.b1) + margin)[:, None])
+              & (np.abs(z - half_z) <= half_z + margin))
     if policy == "shared":
         limb, point = np.nonzero(inside)
         return point, limb
     dist = np.where(inside, approximate_surface_distance(local, model), np.inf)
     nearest = np.argmin(dist, axis=0)
     if policy == "exclusive":
-        keep = inside.any(axis=0)
-        mask = np.zeros_like(inside)
-        mask[nearest[keep], np.nonzero(keep)[0]] = True
-    else:
-        mask = inside & model.adjacent[:, nearest]
-    limb, point = np.nonzero(mask)
+        point = np.nonzero(inside.any(axis=0))[0]
+        return point, nearest[point]
+    limb, point = np.nonzero(inside & model.adjacent[:, nearest])
     return point, limb
 
 
@@ -293,7 +301,7 @@ def fit_frame(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray
     n_limbs = len(model.names)
     seconds = dict.fromkeys(["prefilter", "assign", "downsample", "closest", "relations",
                              "bands", "fit"], 0.0)
-    clock = time.perf_counter
+    clock = time.process_time  # CPU time: other jobs on the machine disturb it less
     t0 = clock()
     free, free_w = frame.free_points, frame.free_weights
     lo, hi = body_box(model, rot, trans, config.body_box_margin)
@@ -322,7 +330,7 @@ def fit_frame(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray
 
         local_all = to_limb_frames(cloud, rot, trans)
         point, limb = assign_to_limbs(local_all, model, config.limb_box_margin, config.overlap)
-        local = local_all[limb, point]
+        local = local_all[:, limb, point].T
         limb_local = np.einsum("mji,mj->mi", rot[frame.limb_limb],
                                frame.limb_points - trans[frame.limb_limb])
         data = np.concatenate([cloud[point], frame.limb_points])
