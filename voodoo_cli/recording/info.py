@@ -42,7 +42,8 @@ def describe_session(path: Path, config: RecordingConfig) -> str:
     lines = [f"session: {session.path}"]
     for c in session.contents:
         layout = "indexed" if c.indexed else "no index (scanned)"
-        chunks = ("chunked, " + "/".join(sorted(x or "uncompressed" for x in c.compressions))) if c.chunked else "unchunked"
+        compressions = "/".join(sorted(x or "uncompressed" for x in c.compressions))
+        chunks = f"chunked, {compressions}" if c.chunked else "unchunked"
         cut = f", CUT at byte {c.cut_at}" if c.truncated else ""
         lines.append(f"  file {c.path.name}: {_size(c.size)}, {layout}, {chunks}{cut}")
     lines.append(f"truncated: {'yes' if session.truncated else 'no'}")
@@ -106,7 +107,8 @@ def describe_session(path: Path, config: RecordingConfig) -> str:
 
 def _tracker_inputs(session: Session) -> list[str]:
     """Which sensor gives which input of section IV-A, for the sensors present and calibrated."""
-    usable = {role for role, camera in _CAMERA_ROLE.items() if camera in session.roles and role in session.cameras}
+    present = {camera for camera, role in _CAMERA_ROLE.items() if role in session.roles}
+    usable = present & set(session.cameras)
     out = []
     if "tof" in usable:
         out.append("ToF depth -> free 3D points")
@@ -115,7 +117,7 @@ def _tracker_inputs(session: Session) -> list[str]:
     if "left" in usable:
         extra = " and 3D points of face/hands" if "right" in usable else ""
         out.append(f"left colour -> skin-colour 2D lines{extra}")
-    uncalibrated = [session.roles[_CAMERA_ROLE[c]] for c in _CAMERA_ROLE if _CAMERA_ROLE[c] in session.roles and c not in session.cameras]
+    uncalibrated = [session.roles[_CAMERA_ROLE[c]] for c in sorted(present - usable)]
     if uncalibrated:
         out.append(f"unusable without camera info: {', '.join(uncalibrated)}")
     return out or ["none"]

@@ -145,7 +145,9 @@ def stamp_dict(stamp_ns: int) -> dict[str, int]:
 
 
 def header_stamp_ns(message: Any) -> int:
-    """``header.stamp`` of a decoded message in nanoseconds (``sec``/``nanosec`` or ROS 1 ``secs``/``nsecs``)."""
+    """``header.stamp`` of a decoded message in nanoseconds.
+
+    Reads ``sec``/``nanosec``, or the ROS 1 spelling ``secs``/``nsecs``."""
     stamp = message.header.stamp
     return int(field(stamp, "sec", "secs")) * 1_000_000_000 + int(field(stamp, "nanosec", "nsecs"))
 

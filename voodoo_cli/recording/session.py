@@ -174,8 +174,8 @@ class Session:
         span_ns = max(ends) - min(starts) if starts else 0
         self.duration = span_ns * 1e-9
         self.topics = [
-            TopicInfo(name, types[name], counts[name], (counts[name] - 1) / self.duration if self.duration and counts[name] > 1 else 0.0)
-            for name in types
+            TopicInfo(name, types[name], n, (n - 1) / self.duration if self.duration and n > 1 else 0.0)
+            for name, n in ((name, counts[name]) for name in types)
         ]
         self._topic = {t.name: t for t in self.topics}
 
@@ -187,9 +187,13 @@ class Session:
             if t.count:
                 by_type.setdefault(t.type, []).append(t.name)
         image_topics = by_type.get(messages.IMAGE, [])
-        static_names = [n for n in by_type.get(messages.TF_MESSAGE, []) if n == self._config.tf_static_topic or n.endswith("tf_static")]
+        static_names = [
+            n for n in by_type.get(messages.TF_MESSAGE, [])
+            if n == self._config.tf_static_topic or n.endswith("tf_static")
+        ]
         need = {n: min(self._topic[n].count, _HEAD_STAMPS) for n in image_topics}
-        need.update({n: 1 for n in by_type.get(messages.CAMERA_INFO, []) + by_type.get(messages.TF_MESSAGE, [])})
+        firsts = by_type.get(messages.CAMERA_INFO, []) + by_type.get(messages.TF_MESSAGE, [])
+        need.update({n: 1 for n in firsts})
         need.update({n: min(self._topic[n].count, _HEAD_STATIC) for n in static_names})
         self._head_stamps: dict[str, list[int]] = {n: [] for n in image_topics}
         self.image_formats = {}
@@ -260,11 +264,13 @@ class Session:
                     raise VoodooError(
                         f"topic {topic} (recording.{name}) is a {actual}, not a {wanted_type[role]}"
                     )
-                self.roles[role] = topic
+                if self._topic[topic].count:  # a topic without messages plays no role
+                    self.roles[role] = topic
                 claimed.add(topic)
             elif topic and topic != getattr(defaults, name):
                 raise VoodooError(
-                    f"topic {topic} (recording.{name}) is not in {self.path}; it has: {self.describe_topics()}"
+                    f"topic {topic} (recording.{name}) is not in {self.path}; "
+                    f"it has: {self.describe_topics()}"
                 )
         for role, name in fields.items():  # defaults that are absent: the single topic of the kind
             if role in self.roles or not getattr(self._config, name):
@@ -277,8 +283,6 @@ class Session:
             if len(candidates) == 1:
                 self.roles[role] = candidates[0]
                 claimed.add(candidates[0])
-        for role in [r for r, t in self.roles.items() if not self._topic[t].count]:
-            del self.roles[role]  # a topic without messages plays no role
 
     def _gather_cameras(self) -> None:
         self.cameras = {}
@@ -340,7 +344,8 @@ class Session:
         pixels = images.decode_pixels(message, topic)
         stamp = stamp_ns * 1e-9
         if role == "depth":
-            return DepthImage(stamp, message.header.frame_id, images.depth_metres(pixels, message.encoding, topic), camera)
+            metres = images.depth_metres(pixels, message.encoding, topic)
+            return DepthImage(stamp, message.header.frame_id, metres, camera)
         return ColorImage(stamp, message.header.frame_id, images.rgb(pixels, message.encoding, topic), camera)
 
     def frames(self) -> Iterator[Frame]:

@@ -136,7 +136,9 @@ class SessionWriter:
         """/ground_truth/tf: parent world, child = joint name, translation = centre, identity rotation."""
         ns = messages.to_stamp_ns(stamp)
         stamped = [
-            messages.transform_stamped_dict(ns, "world", name, Transform(_IDENTITY, np.asarray(centre, dtype=np.float64)))
+            messages.transform_stamped_dict(
+                ns, "world", name, Transform(_IDENTITY, np.asarray(centre, dtype=np.float64))
+            )
             for name, centre in joints.items()
         ]
         self._write(self.config.ground_truth_topic, messages.TF_MESSAGE, ns, {"transforms": stamped})
