@@ -40,9 +40,9 @@ frontends:
     face_weight: 30.0           # weight of the face ray (paper: 30), times its confidence
     hand_weight: 20.0           # weight of a hand ray (paper: 20), times its confidence
     limb_point_weight: 1.0      # weight of a stereo point on a face/hand blob (skin3d), times confidence
-    prior_mean_rg: [0.46, 0.31] # generic skin prior: mean of normalised r = R/(R+G+B), g = G/(R+G+B)
-    prior_std_rg: [0.04, 0.025] # its standard deviations in r and g
-    prior_corr_rg: -0.3         # its r-g correlation
+    prior_mean_rg: [0.44, 0.318] # generic skin prior: mean of normalised r = R/(R+G+B), g = G/(R+G+B)
+    prior_std_rg: [0.028, 0.012] # its standard deviations in r and g (narrow across the skin line)
+    prior_corr_rg: -0.5         # its r-g correlation (g falls as r rises from light to dark skin)
     threshold_sigma: 2.8        # Mahalanobis distance from the model that still counts as skin
     min_intensity: 40.0         # (R+G+B)/3 below this is too dark to judge (never skin)
     adaptation_rate: 0.1        # share of one frame's accepted blob pixels in the adapted model

@@ -15,7 +15,7 @@ import numpy as np
 
 from voodoo_cli.recording.frames import CameraModel, ColorImage, DepthImage, Frame, Transform
 
-SKIN_RGB = (200, 135, 100)  # r = 0.46, g = 0.31: the prior's mean
+SKIN_RGB = (200, 135, 100)  # r = 0.46, g = 0.31: a mid skin tone
 BACKGROUND, BODY, FACE, L_HAND, R_HAND = 0, 1, 2, 3, 4
 
 

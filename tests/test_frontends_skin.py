@@ -47,6 +47,14 @@ def test_skin_model_accepts_skin_and_rejects_other_colours():
     assert mask.tolist() == [[True, True, True, False, False, False, False, False]]
 
 
+def test_prior_spans_light_to_dark_skin_but_not_grey():
+    config = SkinConfig(open_px=1)
+    tones = [(237, 199, 173), (217, 166, 133), (184, 133, 97), (140, 94, 64), (92, 59, 38)]
+    greys = [(60, 60, 60), (128, 128, 128), (230, 230, 230), (120, 125, 130), (135, 128, 120)]
+    mask = skin_mask(_pixels(*tones, *greys), SkinModel.prior(config), config)
+    assert mask.tolist() == [[True] * 5 + [False] * 5]
+
+
 def test_segmentation_finds_face_and_hands():
     frame, truth = make_frame(room(), tof=False)
     mask = skin_mask(frame.left.rgb, SkinModel.prior(SkinConfig()), SkinConfig())

@@ -50,10 +50,12 @@ class SkinConfig:
     face_weight: float = 30.0  # paper: face tracker weight
     hand_weight: float = 20.0  # paper: hand tracker weight
     limb_point_weight: float = 1.0  # a stereo point of a labelled blob (skin3d), times confidence
-    # Generic prior of skin in normalised rg chromaticity (r = R/(R+G+B), g = G/(R+G+B)).
-    prior_mean_rg: tuple[float, float] = (0.46, 0.31)
-    prior_std_rg: tuple[float, float] = (0.04, 0.025)
-    prior_corr_rg: float = -0.3
+    # Generic prior of skin in normalised rg chromaticity (r = R/(R+G+B), g = G/(R+G+B)): skin
+    # tones from light to dark lie on a line of falling g with rising r that leads on to grey
+    # (1/3, 1/3), so the prior is narrow across that line and stops short of grey along it.
+    prior_mean_rg: tuple[float, float] = (0.44, 0.318)
+    prior_std_rg: tuple[float, float] = (0.028, 0.012)
+    prior_corr_rg: float = -0.5
     threshold_sigma: float = 2.8  # Mahalanobis distance that still counts as skin
     min_intensity: float = 40.0  # (R+G+B)/3 below this: too dark to judge the colour
     adaptation_rate: float = 0.1  # share of an accepted frame's blob statistics in the model
