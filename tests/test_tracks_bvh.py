@@ -12,7 +12,7 @@ from tracks_postures import LIMB_JOINTS, SHAPES, make_postures
 from voodoo_cli.errors import VoodooError
 from voodoo_cli.paths import shared_data_dir
 from voodoo_cli.skeleton import JOINT_INDEX, JOINT_NAMES, JOINT_PARENT
-from voodoo_cli.tracks.bvh import default_limb_joints, export_bvh
+from voodoo_cli.tracks.bvh import limb_joints_of, export_bvh
 from voodoo_cli.tracks.reader import read_track
 from voodoo_cli.tracks.writer import TrackWriter
 
@@ -177,8 +177,8 @@ def test_single_frame_and_empty_tracks(tmp_path):
     assert not (empty / "out.bvh").exists()
 
 
-def test_default_limb_joints_follow_the_body_model():
-    mapping = default_limb_joints()
+def test_limb_joints_of_follow_the_body_model():
+    mapping = limb_joints_of()
     assert mapping["l_upper_arm"] == ["l_shoulder", "l_elbow"]
     assert "skullbase" in mapping["head"]
     assert set(JOINT_NAMES) <= {j for joints in mapping.values() for j in joints}

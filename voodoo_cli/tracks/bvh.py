@@ -31,6 +31,7 @@ from scipy.spatial.transform import Rotation
 
 from voodoo_cli.errors import VoodooError
 from voodoo_cli.skeleton import JOINT_INDEX, JOINT_NAMES, JOINT_PARENT
+from voodoo_cli.tracker.config import BodyModelConfig
 from voodoo_cli.tracks.reader import TrackPoses, read_track, read_track_poses
 
 #: BVH <- world: (x, y, z) z up -> (x, z, -y) y up (a proper rotation).
@@ -42,11 +43,11 @@ SINGLE_FRAME_TIME_S = 1.0 / 30.0
 END_SITE_FRACTION = 0.25
 
 
-def default_limb_joints() -> dict[str, list[str]]:
-    """Which contract joints each limb of the default body model carries (its ``points``)."""
-    from voodoo_cli.tracker.config import BodyModelConfig
-
-    return {limb.name: [p for p in limb.points if p in JOINT_INDEX] for limb in BodyModelConfig().limbs}
+def limb_joints_of(model: BodyModelConfig | None = None) -> dict[str, list[str]]:
+    """Which contract joints each limb of a body model carries (its ``points``); the default
+    model where none is given."""
+    model = BodyModelConfig() if model is None else model
+    return {limb.name: [p for p in limb.points if p in JOINT_INDEX] for limb in model.limbs}
 
 
 def children_of(joint: str) -> list[str]:
@@ -204,7 +205,7 @@ def export_bvh(
     BVH file at ``bvh_path`` (written under a temporary name, then renamed).
 
     ``limb_joints``: the contract joints each limb carries (``points`` of the body model that
-    tracked the session, see :func:`default_limb_joints`); it says which limb turns which bone.
+    tracked the session, see :func:`limb_joints_of`); it says which limb turns which bone.
     """
     tracks_path, bvh_path = Path(tracks_path), Path(bvh_path)
     if tracks_path.suffix.lower() == ".csv":
@@ -212,7 +213,7 @@ def export_bvh(
         poses = TrackPoses(track.stamps, track.joints, {}, {})
     else:
         poses = read_track_poses(tracks_path)
-    offsets, motion, _ = bvh_motion(poses, default_limb_joints() if limb_joints is None else limb_joints)
+    offsets, motion, _ = bvh_motion(poses, limb_joints_of() if limb_joints is None else limb_joints)
     lines = _hierarchy_text(offsets)
     lines += ["MOTION", f"Frames: {motion.shape[0]}", f"Frame Time: {frame_time(poses.stamps):.6f}"]
     body = "\n".join(lines) + "\n"

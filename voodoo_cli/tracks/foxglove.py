@@ -361,12 +361,8 @@ def quaternions(rotations: np.ndarray) -> np.ndarray:
     return np.where(q[:, 3:] < 0, -q, q)
 
 
-_IDENTITY_POSE = {"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}
-
-
-def pose_msg(transform: Transform | None) -> dict[str, Any]:
-    """A foxglove.Pose from ``world <- child``; None is the identity pose."""
-    return poses_msg([transform])[0] if transform is not None else {k: dict(v) for k, v in _IDENTITY_POSE.items()}
+def _identity_pose() -> dict[str, Any]:
+    return {"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}
 
 
 def poses_msg(transforms: list[Transform]) -> list[dict[str, Any]]:
@@ -384,8 +380,9 @@ def frustum_mesh(a0: float, b0: float, a1: float, b1: float, length: float, segm
 
     Vertices (2 * segments + 2, 3) metres: the bottom ring (a0 cos t, b0 sin t, 0), the top ring
     (a1 cos t, b1 sin t, length) at the same angles t, then the centres of both caps; every vertex
-    lies exactly on the frustum surface. Triangles (4 * segments, 3) vertex indices, wound
-    counter-clockwise seen from outside.
+    lies exactly on the frustum surface (the vertex layout of the body model's own
+    ``limb_surface(n_around=segments, n_rings=2)``). Triangles (4 * segments, 3) vertex indices,
+    wound counter-clockwise seen from outside.
     """
     t = np.linspace(0.0, 2.0 * np.pi, segments, endpoint=False)
     bottom = np.column_stack([a0 * np.cos(t), b0 * np.sin(t), np.zeros(segments)])
@@ -436,7 +433,7 @@ def _line_list(points: np.ndarray, rgba, thickness: float) -> dict[str, Any]:
     """A LINE_LIST primitive of one colour: ``points`` (2K, 3) world metres, pairs are segments."""
     return {
         "type": LINE_LIST,
-        "pose": pose_msg(None),
+        "pose": _identity_pose(),
         "thickness": thickness,
         "scale_invariant": True,
         "points": _points_msg(points),

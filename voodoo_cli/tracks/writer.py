@@ -240,21 +240,29 @@ class TrackWriter:
         return Path(path)
 
     def __exit__(self, exc_type, exc, tb) -> None:
-        ok = exc_type is None
         try:
-            if ok:
+            if exc_type is None:
                 self._mcap.finish()
-        finally:
-            for f in (self._mcap_file, self._csv_file):
-                if f is not None:
-                    f.close()
-            self._mcap_file = self._csv_file = None
-            if ok:
+                self._close()
                 os.replace(self._mcap_tmp, self.out_dir / TRACKS_MCAP)
                 os.replace(self._csv_tmp, self.out_dir / TRACKS_CSV)
-            else:
-                for tmp in (self._mcap_tmp, self._csv_tmp):
-                    tmp.unlink(missing_ok=True)
+                return
+        except BaseException:
+            self._discard()
+            raise
+        self._discard()
+
+    def _close(self) -> None:
+        for f in (self._mcap_file, self._csv_file):
+            if f is not None:
+                f.close()
+        self._mcap_file = self._csv_file = None
+
+    def _discard(self) -> None:
+        """Close and remove the temporary files of a run that did not finish."""
+        self._close()
+        for tmp in (self._mcap_tmp, self._csv_tmp):
+            tmp.unlink(missing_ok=True)
 
     # --- frames -------------------------------------------------------------------------------
     def write(self, posture, limb_shapes: Mapping[str, LimbShape] | None = None) -> None:
