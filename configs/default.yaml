@@ -273,4 +273,46 @@ evaluation:
   recover_s: 2.0   # a loss episode longer than this (or still open at the end) gives class 0
   pck_m: 0.10      # PCK threshold: fraction of joint errors at most this
 
-synth: {}
+synth:
+  movements: []          # movements of the generated set; empty = all ten of the motion library
+  subjects: 10           # subjects of the generated set (the first N of the ten)
+  duration_s: 12.0       # length of each generated sequence
+  seed: 0                # everything generated is deterministic by this seed
+  threads: 1             # ray-casting threads per process (the set runs one process per core)
+  tof:
+    width: 160           # pixels (SwissRanger)
+    height: 124
+    fov_x_deg: 47.5      # horizontal field of view; square pixels give the vertical one
+    range_min_m: 0.5     # nearer returns are dropped
+    range_max_m: 7.5     # farther returns are dropped; also the unambiguous range (phase wrap)
+    rate_hz: 20.0        # ToF frames per second (drives the frames and the ground truth)
+    edge_subsamples: 3   # sub-rays per side at depth edges; their phases mix into flying pixels
+    edge_threshold_m: 0.04  # a 3x3 neighbourhood spanning more range than this is a depth edge
+    noise_at_2m_m: 0.01  # range noise std of a frontal target of IR reflectivity 0.5 at 2 m (std ~ 1/sqrt(amplitude))
+    min_amplitude: 0.015 # no return below this amplitude (relative to that target at 2 m)
+    dropout_rate: 0.003  # fraction of pixels without return at random
+  stereo:
+    width: 320           # pixels (mega-d)
+    height: 240
+    fov_x_deg: 58.0      # horizontal field of view
+    baseline_m: 0.09     # distance between the rectified cameras
+    rate_hz: 20.0        # stereo frames per second
+    blur_px: 0.6         # optical blur, Gaussian std in pixels
+    noise_levels: 2.0    # sensor noise std in grey levels (0..255)
+    right_encoding: rgb8 # rgb8 or mono8 for the right image
+  head:
+    height_m: 1.4        # sensor head above the floor (robot at the origin, looking along +x)
+    pitch_deg: 10.0      # how far the head looks down
+    tof_offset_m: [0.0, -0.045, -0.07]  # ToF camera from the left camera (head frame: x fwd, y left, z up)
+  scene:
+    distance_m: [2.3, 3.2]  # range of the person's start distance in front of the robot
+    lateral_m: 0.3       # at most this far to the side
+    yaw_jitter_deg: 15.0 # at most this far from facing the robot
+    start_stamp_s: 1767225600.0  # stamp of the first frame (seconds since the epoch)
+  demo:
+    movement: wave       # movement of recordings/demo.mcap
+    subject: 3           # its subject index
+    seed: 7              # its seed
+    duration_s: 7.0      # its length
+    stereo_rate_hz: 5.0  # stereo at a lower rate than the ToF keeps the file under 10 MB
+    right_encoding: mono8  # grey right image: a third of the bytes of rgb8

@@ -1,6 +1,107 @@
-from dataclasses import dataclass
+"""Settings of the session generator: sensors, their faults, the scene and the 100-sequence set.
+
+Units: metres, seconds, degrees where a key ends in ``_deg``; image noise in grey levels (0..255).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass
+class ToFConfig:
+    """The time-of-flight camera (a SwissRanger like the paper's) and its faults."""
+
+    width: int = 160
+    height: int = 124
+    #: Horizontal field of view; square pixels give the vertical one (about 38 deg at 160 x 124).
+    fov_x_deg: float = 47.5
+    range_min_m: float = 0.5
+    #: Also the unambiguous range of the modulation: sub-ray phases mix on this wavelength.
+    range_max_m: float = 7.5
+    rate_hz: float = 20.0
+    #: Sub-rays per side cast for pixels at depth edges; their phases mix into flying pixels.
+    edge_subsamples: int = 3
+    #: A pixel is at a depth edge where its 3 x 3 neighbourhood spans more than this distance.
+    edge_threshold_m: float = 0.04
+    #: Range noise std of a frontal target of IR reflectivity 0.5 at 2 m; std grows as
+    #: 1 / sqrt(amplitude), that is linearly with range and at grazing or dark surfaces.
+    noise_at_2m_m: float = 0.01
+    #: Pixels whose amplitude (relative to that target at 2 m) is below this give no return.
+    min_amplitude: float = 0.015
+    #: Fraction of pixels that give no return at random.
+    dropout_rate: float = 0.003
+
+
+@dataclass
+class StereoConfig:
+    """The rectified stereo pair (a mega-d like the paper's)."""
+
+    width: int = 320
+    height: int = 240
+    fov_x_deg: float = 58.0
+    baseline_m: float = 0.09
+    rate_hz: float = 20.0
+    #: Optical blur (Gaussian std in pixels) before sensor noise.
+    blur_px: float = 0.6
+    #: Sensor noise std in grey levels.
+    noise_levels: float = 2.0
+    #: Encoding written for the right image: rgb8 or mono8 (mono8 makes files a third smaller).
+    right_encoding: str = "rgb8"
+
+
+@dataclass
+class SensorHeadConfig:
+    """Where the sensors sit on the robot (at the world origin, looking along +x)."""
+
+    height_m: float = 1.4
+    #: How far the head looks down.
+    pitch_deg: float = 10.0
+    #: Position of the ToF camera relative to the left stereo camera, in the head frame
+    #: (x forward, y left, z up): below the stereo pair, between its cameras.
+    tof_offset_m: tuple[float, float, float] = (0.0, -0.045, -0.07)
+
+
+@dataclass
+class SceneConfig:
+    """Where the person stands and how the room looks."""
+
+    #: The person's root starts this far in front of the robot (drawn per sequence).
+    distance_m: tuple[float, float] = (2.3, 3.2)
+    #: ... and at most this far to the side.
+    lateral_m: float = 0.3
+    #: At most this far from facing the robot (drawn per sequence).
+    yaw_jitter_deg: float = 15.0
+    #: Stamp of the first frame (seconds since the epoch).
+    start_stamp_s: float = 1767225600.0
+
+
+@dataclass
+class DemoConfig:
+    """The bundled ``recordings/demo.mcap``: short, stereo at a lower rate, right image grey."""
+
+    movement: str = "wave"
+    subject: int = 3
+    seed: int = 7
+    duration_s: float = 7.0
+    stereo_rate_hz: float = 5.0
+    right_encoding: str = "mono8"
 
 
 @dataclass
 class SynthConfig:
-    """Settings of the session generator (filled in by the synth stage)."""
+    """Settings of the session generator."""
+
+    #: Movements of the generated set; empty = all ten of the motion library.
+    movements: list[str] = field(default_factory=list)
+    #: Subjects of the generated set (the first N of the ten).
+    subjects: int = 10
+    duration_s: float = 12.0
+    seed: int = 0
+    #: Ray-casting threads per process (the set runs one process per core).
+    threads: int = 1
+    tof: ToFConfig = field(default_factory=ToFConfig)
+    stereo: StereoConfig = field(default_factory=StereoConfig)
+    head: SensorHeadConfig = field(default_factory=SensorHeadConfig)
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    demo: DemoConfig = field(default_factory=DemoConfig)
