@@ -190,3 +190,19 @@ def test_writer_leaves_nothing_behind_on_an_exception(tmp_path):
         with SessionWriter(path) as w:
             w.write_image("/tof/depth", 1.0, "tof", np.zeros((2, 2), np.float32), "16UC1")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_chunk_of_an_unknown_compression_is_named(tmp_path):
+    from mcap.data_stream import RecordBuilder
+    from mcap.records import Chunk, Header
+
+    from voodoo_cli.recording.reader import MAGIC
+
+    builder = RecordBuilder()
+    Header(profile="ros2", library="test").write(builder)
+    Chunk(compression="bz2", data=b"BZh9", message_end_time=0, message_start_time=0,
+          uncompressed_crc=0, uncompressed_size=4).write(builder)
+    path = tmp_path / "bz2.mcap"
+    path.write_bytes(MAGIC + builder.end())
+    with pytest.raises(VoodooError, match=r"chunk compressed with 'bz2' at byte \d+; voodoo reads none, zstd, lz4"):
+        Session.open(path)

@@ -26,6 +26,7 @@ from voodoo_cli.errors import VoodooError
 from voodoo_cli.recording.messages import Decoder, make_decoder
 
 MAGIC = b"\x89MCAP0\r\n"
+_COMPRESSIONS = ("", "zstd", "lz4")
 
 
 class _Cut(Exception):
@@ -144,6 +145,11 @@ def _records(path: Path, file: IO[bytes], on_cut: list[int]) -> Iterator:
             except StopIteration:
                 return
             if isinstance(record, Chunk):
+                if record.compression not in _COMPRESSIONS:
+                    raise VoodooError(
+                        f"{path} has a chunk compressed with {record.compression!r} at byte "
+                        f"{whole.record_start}; voodoo reads {', '.join(c or 'none' for c in _COMPRESSIONS)}"
+                    )
                 try:
                     # The CRC catches damage that still decompresses (or was never compressed).
                     inner = breakup_chunk(record, validate_crc=True)
