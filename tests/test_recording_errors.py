@@ -133,7 +133,7 @@ def test_real_rosbag2_bags_read_and_refuse_frames_naming_their_topics(name, topi
     text = describe_session(path, RecordingConfig())
     assert "tracker inputs:\n  none" in text and "ground truth: no" in text
     with pytest.raises(VoodooError) as error:
-        next(session.frames())
+        session.frames()  # refused by the call itself, before reading
     message = str(error.value)
     assert "no depth or stereo image topic" in message and "\n" not in message
     assert all(t in message for t in topics)

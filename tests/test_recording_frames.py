@@ -196,7 +196,7 @@ def test_image_without_camera_info_is_refused_when_frames_are_asked(tmp_path):
         w.write_image("/tof/depth", 1.0, "tof", np.ones(TOF_SIZE[::-1], np.uint16), "16UC1")
     session = Session.open(path)
     with pytest.raises(VoodooError, match="image topic /tof/depth has no camera info"):
-        next(session.frames())
+        session.frames()
 
 
 ROS1_CAMERA_INFO = messages.SCHEMA_TEXTS[messages.CAMERA_INFO].replace("float64[] d\nfloat64[9] k\nfloat64[9] r\nfloat64[12] p",

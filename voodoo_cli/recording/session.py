@@ -353,9 +353,12 @@ class Session:
 
         Raises VoodooError where there is no depth or stereo image topic (naming the topics the
         session has), an image topic without camera info, a calibration whose size differs from
-        its images', or an unknown encoding.
+        its images', or an unknown encoding. The first two are raised by this call itself, before
+        any frame is read.
         """
-        present = self._image_topics_or_fail()
+        return self._frames(self._image_topics_or_fail())
+
+    def _frames(self, present: list[str]) -> Iterator[Frame]:
         driver = self.driver
         others = [r for r in present if r != driver]
         if self.has_ground_truth:
