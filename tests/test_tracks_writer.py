@@ -32,6 +32,7 @@ LOST = {3: ("l_lower_arm", "l_wrist"), 4: ("l_wrist",), 7: tuple(JOINT_NAMES)}
 
 def _write(out: Path, postures, max_lines=50) -> None:
     with TrackWriter(out, SHAPES, max_lines=max_lines) as writer:
+        writer.add_metadata("voodoo.sequence", {"movement": "walk", "subject": "s01"})
         for posture in postures:
             writer.write(posture)
 
@@ -78,6 +79,9 @@ def test_mcap_layout_topics_and_schemas(written):
         assert times == [round(p.stamp * 1e9) for p in postures]
     scene_schema = summary.schemas[by_topic[SCENE_TOPIC].schema_id]
     assert json.loads(scene_schema.data) == foxglove.scene_update_schema()
+    with open(out / "tracks.mcap", "rb") as f:
+        metadata = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
+    assert metadata == {"voodoo.sequence": {"movement": "walk", "subject": "s01"}}
 
 
 def test_tf_messages_hold_joints_and_limb_poses(written):
@@ -197,7 +201,13 @@ def test_empty_run_reads_back_as_an_empty_track(tmp_path):
         assert track.stamps.shape == (0,) and track.joints.shape == (0, 16, 3)
 
 
-def test_reading_something_else_is_a_voodoo_error(tmp_path):
+def test_reading_something_else_is_a_voodoo_error(tmp_path, written):
+    out, _ = written
+    data = (out / "tracks.mcap").read_bytes()
+    for cut in (8, 40, len(data) // 2):
+        (tmp_path / f"cut{cut}.mcap").write_bytes(data[:cut])
+        with pytest.raises(VoodooError):
+            read_track(tmp_path / f"cut{cut}.mcap")
     (tmp_path / "x.mcap").write_bytes(b"not an mcap file at all")
     (tmp_path / "x.csv").write_text("a,b,c\n1,2,3\n")
     (tmp_path / "y.csv").write_text(",".join(CSV_COLUMNS) + "\n0,1.0,l_wrist,1,2\n")

@@ -64,7 +64,7 @@ def read_track_poses(path: Path) -> TrackPoses:
                 else:
                     limb_frames[message.log_time] = {k: (t.rotation, t.translation) for k, t in entries.items()}
             summary = reader.get_summary() if not joint_frames else None
-    except (McapError, ValueError, EOFError) as exc:
+    except (McapError, ValueError, EOFError, OSError) as exc:
         raise VoodooError(f"{path} is not a readable tracks.mcap: {exc}") from None
     has_joints_channel = summary is not None and any(c.topic == JOINTS_TOPIC for c in summary.channels.values())
     if not joint_frames and not has_joints_channel:

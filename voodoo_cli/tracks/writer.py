@@ -264,6 +264,13 @@ class TrackWriter:
         for tmp in (self._mcap_tmp, self._csv_tmp):
             tmp.unlink(missing_ok=True)
 
+    def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
+        """An MCAP metadata record in tracks.mcap, e.g. the session's ``voodoo.sequence`` so the
+        track names its movement and subject like the recording does (values are strings)."""
+        if self._mcap_file is None:
+            raise RuntimeError("TrackWriter.add_metadata outside its with block")
+        self._mcap.add_metadata(name, {str(k): str(v) for k, v in data.items()})
+
     # --- frames -------------------------------------------------------------------------------
     def write(self, posture, limb_shapes: Mapping[str, LimbShape] | None = None) -> None:
         """Append one tracked frame. ``limb_shapes`` replaces the shapes from this frame on
