@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from voodoo_cli.errors import VoodooError
 from voodoo_cli.recording.frames import CameraModel, Transform
 from voodoo_cli.recording.session import Session
 from voodoo_cli.recording.writer import SessionWriter
@@ -36,7 +37,8 @@ def write_bench_session(path: Path, frames: int, compression: str) -> float:
     """A moving scene of sensor-like images (smooth depth with noise, textured colour);
     returns the seconds the writer took."""
     rng = np.random.default_rng(0)
-    tof, left, right = _camera("tof", TOF, 150.0), _camera("left", STEREO, 300.0), _camera("right", STEREO, 300.0, 0.09)
+    tof = _camera("tof", TOF, 150.0)
+    left, right = _camera("left", STEREO, 300.0), _camera("right", STEREO, 300.0, 0.09)
     ty, tx = np.mgrid[0 : TOF[1], 0 : TOF[0]]
     sy, sx = np.mgrid[0 : STEREO[1], 0 : STEREO[0]]
     texture = rng.integers(0, 256, (STEREO[1], STEREO[0] + 2 * frames, 3)).astype(np.uint8)
@@ -93,4 +95,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except VoodooError as error:
+        raise SystemExit(f"bench_reader: error: {error}") from None
