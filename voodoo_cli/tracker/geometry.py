@@ -181,7 +181,7 @@ def closest_points_on_frustum(
 
     ``newton_steps=None`` (default) iterates each point until its Newton step is below
     ANGLE_TOLERANCE (at most MAX_NEWTON_STEPS); the distances then agree with a refined brute
-    force to about 1e-10 m (tests/test_tracker_geometry.py). ``newton_steps=k`` does exactly k
+    force to 1e-12 m (tests/test_tracker_geometry.py). ``newton_steps=k`` does exactly k
     steps for every point, the cheaper mode: the returned point always lies on the surface and
     the distance is its true distance, so fewer steps only overestimate the distance
     (scripts/bench_geometry.py prints the speed and the error for each k).
