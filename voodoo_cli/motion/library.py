@@ -233,9 +233,9 @@ class Body:
 
 def hanging_arms(count: int, body: Body) -> tuple[np.ndarray, np.ndarray]:
     """(T, 2, 3) wrist targets and elbow poles of arms hanging at the sides, palms inwards."""
-    reach = 0.985 * body.arm
+    reach = 0.995 * body.arm
     targets = np.array([[0.02 * reach, 0.04 * reach, -reach], [0.02 * reach, -0.04 * reach, -reach]])
-    poles = np.array([[-1.0, 0.15, 0.0], [-1.0, -0.15, 0.0]])
+    poles = np.array([[-1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])
     return np.broadcast_to(targets, (count, 2, 3)).copy(), np.broadcast_to(poles, (count, 2, 3)).copy()
 
 
@@ -535,15 +535,15 @@ def plan_raise_arms(t: np.ndarray, body: Body, rng: np.random.Generator, style: 
         key_v += [-np.pi / 2, top, top, -np.pi / 2]
         now += up + hold + down + rng.uniform(0.6, 1.4)
     elevation = keyframes(t, key_t, key_v)
+    # Off the body's plane a little once raised, hanging straight at rest.
+    off = 0.02 + 0.1 * smoothstep((elevation + np.pi / 2) / (np.pi / 2))
     for arm, s in enumerate((1.0, -1.0)):
         if forwards:
-            direction = np.column_stack([np.cos(elevation), np.full_like(t, 0.12 * s),
-                                         np.sin(elevation)])
+            direction = np.column_stack([np.cos(elevation) + off, 2 * s * off, np.sin(elevation)])
         else:
-            direction = np.column_stack([np.full_like(t, 0.12), s * np.cos(elevation),
+            direction = np.column_stack([off, s * (np.cos(elevation) + 2 * off),
                                          np.sin(elevation)])
-        direction[:, :] += (elevation < -1.3)[:, None] * 0.0
-        plan.wrist_targets[:, arm] = arm_target(direction, 0.985 * body.arm)
+        plan.wrist_targets[:, arm] = arm_target(direction, 0.995 * body.arm)
         plan.elbow_poles[:, arm] = [-1.0, 0.2 * s, 0.0]
     return plan
 
@@ -662,8 +662,9 @@ def plan_walk(t: np.ndarray, body: Body, rng: np.random.Generator, style: Style)
     plan.pitch += 0.05 * walking
     for arm, s in enumerate((1.0, -1.0)):
         angle = -s * swing
-        direction = np.column_stack([np.sin(angle), np.full_like(t, 0.05 * s), -np.cos(angle)])
-        plan.wrist_targets[:, arm] = arm_target(direction, (0.985 - 0.04 * walking[:, None])
+        direction = np.column_stack([np.sin(angle) + 0.02, np.full_like(t, 0.04 * s),
+                                     -np.cos(angle)])
+        plan.wrist_targets[:, arm] = arm_target(direction, (0.995 - 0.05 * walking[:, None])
                                                 * body.arm)
     return plan
 
