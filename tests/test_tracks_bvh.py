@@ -152,18 +152,20 @@ def test_bones_turn_with_their_limbs(tmp_path):
     assert np.all(positions["skull_vertex"][:, 1] > positions["humanoid_root"][:, 1])
 
 
-def test_bvh_from_csv_turns_bones_by_the_shortest_arc(tmp_path):
-    postures = make_postures(n=10, period=0.05, noise=0.0)
+def test_bvh_from_csv_turns_joints_with_their_bones(tmp_path):
+    """Without limb poses (a tracks.csv) a joint of several bones turns by their rigid fit: on
+    a rigid skeleton every bone then points right, twist included (the torso yaws by ~90 degrees);
+    a joint of one bone turns it by the shortest arc. vc7's bones lie on two limbs (head and
+    torso), so its fit is a compromise: close, not exact."""
+    postures = make_postures(n=100, period=0.05, noise=0.0)
     joints, _, _, motion = _export(tmp_path, postures, "tracks.csv")
     positions, rotations = forward_kinematics(joints, motion)
-    # the first child's bone of every joint turns with its joint (shortest arc from its rest)
-    first_child = {}
     for name, parent, offset, _ in joints:
-        if parent is not None and parent not in first_child:
-            first_child[parent] = (name, offset)
-    for parent, (child, offset) in first_child.items():
+        if parent is None:
+            continue
         turned = np.einsum("fij,j->fi", rotations[parent], offset)
-        np.testing.assert_allclose(turned, positions[child] - positions[parent], atol=1e-5)
+        miss = np.linalg.norm(turned - (positions[name] - positions[parent]), axis=1)
+        assert np.max(miss) < (0.03 if parent == "vc7" else 1e-6), name
 
 
 def test_single_frame_and_empty_tracks(tmp_path):

@@ -15,8 +15,9 @@ the most joints were tracked); every joint's rotation in a frame is the rotation
 that carries its bones since that reference frame, taken from the tracked limb poses (world <-
 limb). The bone from a joint to its child therefore turns with its limb, the position channels
 stay close to the rest offsets, and Blender draws the bones along the limbs. A joint whose limb
-has no pose in the file (a tracks.csv, a limb never tracked) turns its bone by the shortest arc
-from its rest direction. Gaps (a joint or limb lost for a while) are filled with the nearest
+has no pose in the file (a tracks.csv, a limb never tracked) turns with its bones: the best
+rigid fit of its rest bones onto the current ones where it has two or more (Horn), else the
+shortest arc. Gaps (a joint or limb lost for a while) are filled with the nearest
 tracked frame before (else after) them; a joint never tracked sits on its parent.
 """
 
@@ -32,6 +33,7 @@ from scipy.spatial.transform import Rotation
 from voodoo_cli.errors import VoodooError
 from voodoo_cli.skeleton import JOINT_INDEX, JOINT_NAMES, JOINT_PARENT
 from voodoo_cli.tracker.config import BodyModelConfig
+from voodoo_cli.tracker.geometry import horn_batch
 from voodoo_cli.tracks.reader import TrackPoses, read_track, read_track_poses
 
 #: BVH <- world: (x, y, z) z up -> (x, z, -y) y up (a proper rotation).
@@ -103,6 +105,22 @@ def _shortest_arc(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return Rotation.from_rotvec(axis * angle[:, None]).as_matrix()
 
 
+def _turn_bones(rest: np.ndarray, bones: np.ndarray) -> np.ndarray:
+    """(F, 3, 3) rotations of a joint that turn its rest bones (K, 3) onto its bones (F, K, 3):
+    with two or more bones the best rigid fit (weighted Horn, the joint itself as a third point,
+    so the twist is found too), else or where the bones are collinear the shortest arc of the
+    first bone."""
+    n, k = bones.shape[:2]
+    arc = _shortest_arc(rest[0] / np.linalg.norm(rest[0]), bones[:, 0])
+    if k < 2:
+        return arc
+    model = np.broadcast_to(np.vstack([np.zeros(3), rest]), (n, k + 1, 3)).reshape(-1, 3)
+    data = np.concatenate([np.zeros((n, 1, 3)), bones], axis=1).reshape(-1, 3)
+    group = np.repeat(np.arange(n), k + 1)
+    rotation, _, valid = horn_batch(model, data, np.ones(len(group)), group, n)
+    return np.where(valid[:, None, None], rotation, arc)
+
+
 def bvh_motion(poses: TrackPoses, limb_joints: Mapping[str, Sequence[str]]):
     """Offsets, channel values and the reference frame of a track.
 
@@ -137,10 +155,9 @@ def bvh_motion(poses: TrackPoses, limb_joints: Mapping[str, Sequence[str]]):
             continue
         kids = children_of(name)
         if kids:
-            bone = P[:, JOINT_INDEX[kids[0]]] - P[:, JOINT_INDEX[name]]
-            rest = bone[ref]
-            if np.linalg.norm(rest) > 1e-9:
-                W[name] = _shortest_arc(rest / np.linalg.norm(rest), bone)
+            bones = P[:, [JOINT_INDEX[k] for k in kids]] - P[:, JOINT_INDEX[name]][:, None]  # (F, K, 3)
+            if np.linalg.norm(bones[ref, 0]) > 1e-9:
+                W[name] = _turn_bones(bones[ref], bones)
                 continue
         parent = JOINT_PARENT[name]
         W[name] = W[parent] if parent else np.broadcast_to(np.eye(3), (n, 3, 3))
