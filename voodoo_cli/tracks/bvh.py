@@ -122,11 +122,12 @@ def _turn_bones(rest: np.ndarray, bones: np.ndarray) -> np.ndarray:
 
 
 def bvh_motion(poses: TrackPoses, limb_joints: Mapping[str, Sequence[str]]):
-    """Offsets, channel values and the reference frame of a track.
+    """The rest offsets and channel values of a track.
 
-    Returns (offsets {joint: (3,) m, BVH frame}, motion (F, 16, 6) in hierarchy order
-    (position m, then z, x, y rotation degrees), reference frame index). Frames of the BVH
-    world: ``W[joint]`` (F, 3, 3) joint rotations, positions ``P`` (F, 16, 3).
+    Returns (offsets {joint: (3,) metres in the parent joint's rest frame, BVH axes}, motion
+    (F, 16, 6) in :func:`hierarchy_order`: local position (m) then Z, X, Y rotation (degrees)).
+    Inside, ``P`` (F, 16, 3) are the joints and ``W[joint]`` (F, 3, 3) the joints' rotations
+    since the reference frame, both in BVH axes.
     """
     n = len(poses.stamps)
     if n == 0:
@@ -182,7 +183,7 @@ def bvh_motion(poses: TrackPoses, limb_joints: Mapping[str, Sequence[str]]):
         motion[:, k, 3:] = np.degrees(np.unwrap(np.radians(zxy), axis=0))
     offsets = {name: motion[ref, k, :3].copy() for k, name in enumerate(order)}
     offsets["humanoid_root"] = np.zeros(3)
-    return offsets, motion, ref
+    return offsets, motion
 
 
 def frame_time(stamps: np.ndarray) -> float:
@@ -230,7 +231,7 @@ def export_bvh(
         poses = TrackPoses(track.stamps, track.joints, {}, {})
     else:
         poses = read_track_poses(tracks_path)
-    offsets, motion, _ = bvh_motion(poses, limb_joints_of() if limb_joints is None else limb_joints)
+    offsets, motion = bvh_motion(poses, limb_joints_of() if limb_joints is None else limb_joints)
     lines = _hierarchy_text(offsets)
     lines += ["MOTION", f"Frames: {motion.shape[0]}", f"Frame Time: {frame_time(poses.stamps):.6f}"]
     body = "\n".join(lines) + "\n"
