@@ -303,3 +303,18 @@ def test_the_trackers_own_postures_and_model_write_and_read_back(tmp_path):
     ours = np.array([[p["x"], p["y"], p["z"]] for p in mesh["points"]])
     theirs, _ = model.limb_surface("l_lower_arm", n_around=24, n_rings=2)
     np.testing.assert_allclose(ours, theirs, atol=0.5 * 10.0 ** -foxglove.DRAW_DECIMALS)
+
+
+def test_nan_poses_and_correspondences_are_left_out(tmp_path):
+    posture = make_postures(n=1)[0]
+    pose = posture.limb_poses["head"]
+    posture.limb_poses["head"] = type(pose)(np.full((3, 3), np.nan), pose.translation)
+    posture.joints["skullbase"] = np.full(3, np.nan)
+    posture.correspondences.data[0] = np.nan
+    _write(tmp_path, [posture])
+    poses = read_track_poses(tmp_path / "tracks.mcap")
+    assert "head" not in poses.limb_rotations and "torso" in poses.limb_rotations
+    assert np.all(np.isnan(poses.joints[0, JOINT_INDEX["skullbase"]]))
+    _, _, messages, _ = _messages(tmp_path / "tracks.mcap")
+    scene = next(json.loads(m.data) for _, c, m in messages if c.topic == SCENE_TOPIC)
+    assert "limb/head" not in {e["id"] for e in scene["entities"]}

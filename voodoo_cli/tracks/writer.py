@@ -139,7 +139,10 @@ def _correspondence_arrays(posture) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     c = getattr(posture, "correspondences", None)
     if c is None:
         return None
-    return np.asarray(c.data, dtype=np.float64), np.asarray(c.model, dtype=np.float64), np.asarray(c.kind)
+    data = np.asarray(c.data, dtype=np.float64).reshape(-1, 3)
+    model = np.asarray(c.model, dtype=np.float64).reshape(-1, 3)
+    finite = np.all(np.isfinite(data), axis=1) & np.all(np.isfinite(model), axis=1)
+    return data[finite], model[finite], np.asarray(c.kind)[finite]
 
 
 _IDENTITY_QUATERNION = np.array([0.0, 0.0, 0.0, 1.0])
@@ -286,17 +289,23 @@ class TrackWriter:
             if np.all(np.isfinite(p)):  # a NaN joint is one the tracker did not output
                 joints[name] = p
 
-        limbs = list(posture.limb_poses)
+        # a pose with NaN (a tracker's failed fit) is left out like a missing one; JSON has no NaN
+        limb_poses = {
+            name: pose
+            for name, pose in posture.limb_poses.items()
+            if np.all(np.isfinite(pose.rotation)) and np.all(np.isfinite(pose.translation))
+        }
+        limbs = list(limb_poses)
         joint_tf = _tf_message(stamp_ns, list(joints), np.tile(_IDENTITY_QUATERNION, (len(joints), 1)), list(joints.values()))
         limb_tf = _tf_message(
             stamp_ns,
             limbs,
-            foxglove.quaternions(np.array([posture.limb_poses[n].rotation for n in limbs])),
-            [posture.limb_poses[n].translation for n in limbs],
+            foxglove.quaternions(np.array([limb_poses[n].rotation for n in limbs])),
+            [limb_poses[n].translation for n in limbs],
         )
         scene = foxglove.scene_update(
             stamp_ns,
-            posture.limb_poses,
+            limb_poses,
             self.limb_shapes,
             {name: bool(fit.lost) for name, fit in posture.fits.items()},
             joints,
