@@ -16,7 +16,7 @@ from voodoo_cli.tracks.bvh import limb_joints_of, export_bvh
 from voodoo_cli.tracks.reader import read_track
 from voodoo_cli.tracks.writer import TrackWriter
 
-TO_BVH = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+TO_BVH = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])  # BVH (x, y, z) = world (y, z, x)
 
 
 # --- a small BVH reader and forward kinematics, written from the format, not from the exporter --
@@ -128,6 +128,22 @@ def test_bvh_forward_kinematics_reproduces_the_tracked_joints(tmp_path, source):
         worst = max(worst, float(np.max(np.linalg.norm(positions[name][ok] - truth[ok], axis=1))))
     assert worst < 1e-3
     assert np.all(np.isfinite(motion))
+
+
+def test_the_projects_bvh_reader_gives_the_world_joints_back(tmp_path):
+    from voodoo_cli.motion.bvh import read_bvh, to_world
+
+    postures = make_postures(n=15, period=0.05, lost={2: ("r_elbow",)})
+    _export(tmp_path, postures)
+    clip = read_bvh(tmp_path / "out.bvh")
+    assert clip.frame_time == pytest.approx(0.05, abs=1e-6)
+    positions, rotations, _ = clip.forward_kinematics()
+    world, _ = to_world(positions, rotations, 1.0)
+    track = read_track(tmp_path / "tracks.mcap")
+    order = [clip.index(name) for name in JOINT_NAMES]
+    ok = np.isfinite(track.joints)
+    assert np.max(np.abs(world[:, order][ok] - track.joints[ok])) < 1e-3
+    assert not ok.all()  # the lost elbow was really left out of the comparison
 
 
 def test_bones_turn_with_their_limbs(tmp_path):

@@ -6,9 +6,12 @@ The hierarchy is the contract's joint tree (``voodoo_cli.skeleton.JOINT_PARENT``
 capture files do), so the forward kinematics of the file puts every tracked joint exactly where
 the tracker put it, even where the tracker's bone lengths vary from frame to frame.
 
-Coordinates: BVH (x, y, z) = world (x, z, -y) in metres, so Y is up and Blender's default
-import (forward -Z, up Y) shows the person in the original world frame. Rotations are degrees,
-``R = Rz(z) Rx(x) Ry(y)`` in the channel order. Frame time: the median step between stamps.
+Coordinates: metres, Y up, the axes of the project's own BVH reader
+(``voodoo_cli.motion.bvh``, the mocap convention): BVH (x, y, z) = world (y, z, x), so the
+world's forward x is the BVH's facing +Z and ``voodoo_cli.motion.bvh.to_world`` gives the
+world joints back. Blender's default import (forward -Z, up Y) stands the person upright, a
+person facing world +x facing the front view. Rotations are degrees, ``R = Rz(z) Rx(x) Ry(y)``
+in the channel order. Frame time: the median step between stamps.
 
 Rest pose and rotations: the rest pose is the posture of a reference frame (the first in which
 the most joints were tracked); every joint's rotation in a frame is the rotation of the limb
@@ -31,13 +34,14 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from voodoo_cli.errors import VoodooError
+from voodoo_cli.motion.bvh import BVH_TO_WORLD
 from voodoo_cli.skeleton import JOINT_INDEX, JOINT_NAMES, JOINT_PARENT
 from voodoo_cli.tracker.config import BodyModelConfig
 from voodoo_cli.tracker.geometry import horn_batch
 from voodoo_cli.tracks.reader import TrackPoses, read_track, read_track_poses
 
-#: BVH <- world: (x, y, z) z up -> (x, z, -y) y up (a proper rotation).
-BVH_FROM_WORLD = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+#: BVH <- world (a proper rotation): the inverse of the BVH reader's axes.
+BVH_FROM_WORLD = BVH_TO_WORLD.T
 CHANNELS = ("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation")
 #: Frame time of a track with a single frame (nothing to take the period from).
 SINGLE_FRAME_TIME_S = 1.0 / 30.0
