@@ -82,7 +82,7 @@ frontends:
       right_ankle: r_ankle
 
 model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the person's left, z along the limb
-  scale: 1.0  # global scale of every size and offset below (1.0: a person of about 1.76 m; set from the height at initialisation)
+  scale: 1.0  # global scale of every size and offset below (1.0: a person of about 1.72 m; set from the height at initialisation)
   limbs:  # degenerate cylinders in tree order, parents first (the first one is the root)
   - name: torso  # limb name
     parent: null  # parent limb (null for the root)
@@ -90,8 +90,8 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     top: [0.11, 0.17]  # semi-axes (x, y) of the ellipse at z = length, m
     length: 0.55  # m
     offset: [0.0, 0.0, 0.0]  # origin in the parent frame at rest, m
-    rotation: [0.0, 0.0, 0.0]  # rotation vector (axis * angle, rad) parent <- limb at rest (pi about x: pointing down)
-    points: {humanoid_root: [0.0, 0.0, 0.0], vc7: [0.0, 0.0, 0.55], l_shoulder: [0.0, 0.19, 0.5], r_shoulder: [0.0, -0.19, 0.5], l_hip: [0.0, 0.09, 0.0], r_hip: [0.0, -0.09, 0.0]}  # joints and H-Anim feature points in the limb frame, m
+    rotation: [0.0, 0.0, 0.0]  # rotation vector (axis * angle, rad) parent <- limb at rest (about pi about x: pointing down)
+    points: {humanoid_root: [0.0, 0.0, 0.0], vc7: [0.0, 0.0, 0.55], l_shoulder: [0.0, 0.2, 0.5], r_shoulder: [0.0, -0.2, 0.5], l_hip: [0.0, 0.09, 0.0], r_hip: [0.0, -0.09, 0.0]}  # joints and H-Anim feature points in the limb frame, m
   - name: head
     parent: torso
     bottom: [0.06, 0.06]
@@ -105,8 +105,8 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     bottom: [0.05, 0.05]
     top: [0.04, 0.04]
     length: 0.3
-    offset: [0.0, 0.19, 0.5]
-    rotation: [3.141592653589793, 0.0, 0.0]
+    offset: [0.0, 0.2, 0.5]
+    rotation: [3.241592653589793, 0.0, 0.0]
     points: {l_shoulder: [0.0, 0.0, 0.0], l_elbow: [0.0, 0.0, 0.3]}
   - name: l_lower_arm
     parent: l_upper_arm
@@ -121,8 +121,8 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     bottom: [0.05, 0.05]
     top: [0.04, 0.04]
     length: 0.3
-    offset: [0.0, -0.19, 0.5]
-    rotation: [3.141592653589793, 0.0, 0.0]
+    offset: [0.0, -0.2, 0.5]
+    rotation: [3.041592653589793, 0.0, 0.0]
     points: {r_shoulder: [0.0, 0.0, 0.0], r_elbow: [0.0, 0.0, 0.3]}
   - name: r_lower_arm
     parent: r_upper_arm
@@ -252,10 +252,10 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   max_iterations: 8  # steps 1-7 are repeated at most this often per frame
   epsilon: 1.0e-06  # stop when one iteration improves the weighted mean squared distance by less than this, m^2
   prior_weight: 0.5  # weight of six points per limb held in place (keeps underdetermined limbs still)
-  lost_min_points: 8  # a limb with fewer data correspondences than this has a bad frame
+  lost_min_weight: 8.0  # a limb whose data correspondences weigh less than this in all has a bad frame (a ToF point weighs 1)
   lost_frames: 10  # a limb is lost after this many bad frames in a row
   lost_residual: 0.06  # a limb with a weighted RMS residual above this has a bad frame, m
-  reseat_lost: true  # put a lost limb back on its parent in the rest posture (a lost torso restarts the search)
+  reseat_lost: true  # put a limb back on its parent in the rest posture when it and all below it are lost (all lost: search again)
   initialisation: auto  # auto (find the person in the free points) | config (standing at start_position)
   start_position: [0.0, 2.0]  # initialisation config: (x, y) on the floor, m
   start_yaw: -1.5707963267948966  # initialisation config: facing (cos yaw, sin yaw, 0), rad

@@ -2,7 +2,7 @@
 
 Limb frames follow ROS body conventions: x forward, y to the person's left, z along the limb
 (bottom ellipse at z = 0, top ellipse at z = length). Lengths are metres at ``scale`` 1.0, a
-person of about 1.76 m; angles are radians.
+person of about 1.72 m; angles are radians.
 """
 
 from __future__ import annotations
@@ -10,7 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-_DOWN = (math.pi, 0.0, 0.0)  # limb z pointing down, x still forward (arms and legs at rest)
+_DOWN = (math.pi, 0.0, 0.0)  # limb z pointing down, x still forward (legs at rest)
+_ARM_OUT = 0.1  # arms at rest hang this far (rad) out to the side, clear of the legs
 
 
 @dataclass
@@ -56,7 +57,7 @@ class JointConfig:
 def _arm(side: str, sign: float) -> list[LimbConfig]:
     return [
         LimbConfig(f"{side}_upper_arm", "torso", (0.05, 0.05), (0.04, 0.04), 0.30,
-                   (0.0, sign * 0.19, 0.50), _DOWN,
+                   (0.0, sign * 0.20, 0.50), (math.pi + sign * _ARM_OUT, 0.0, 0.0),
                    {f"{side}_shoulder": (0.0, 0.0, 0.0), f"{side}_elbow": (0.0, 0.0, 0.30)}),
         LimbConfig(f"{side}_lower_arm", f"{side}_upper_arm", (0.04, 0.04), (0.035, 0.045), 0.36,
                    (0.0, 0.0, 0.30), (0.0, 0.0, 0.0),
@@ -77,11 +78,11 @@ def _leg(side: str, sign: float) -> list[LimbConfig]:
 
 
 def default_limbs() -> list[LimbConfig]:
-    """The ten limbs of section III-C for a person of about 1.76 m standing upright."""
+    """The ten limbs of section III-C for a person of about 1.72 m standing upright."""
     torso = LimbConfig("torso", None, (0.10, 0.15), (0.11, 0.17), 0.55, (0.0, 0.0, 0.0),
                        (0.0, 0.0, 0.0),
                        {"humanoid_root": (0.0, 0.0, 0.0), "vc7": (0.0, 0.0, 0.55),
-                        "l_shoulder": (0.0, 0.19, 0.50), "r_shoulder": (0.0, -0.19, 0.50),
+                        "l_shoulder": (0.0, 0.20, 0.50), "r_shoulder": (0.0, -0.20, 0.50),
                         "l_hip": (0.0, 0.09, 0.0), "r_hip": (0.0, -0.09, 0.0)})
     head = LimbConfig("head", "torso", (0.06, 0.06), (0.10, 0.085), 0.26, (0.0, 0.0, 0.55),
                       (0.0, 0.0, 0.0),
@@ -132,7 +133,7 @@ class TrackerConfig:
     max_iterations: int = 8
     epsilon: float = 1.0e-6
     prior_weight: float = 0.5
-    lost_min_points: int = 8
+    lost_min_weight: float = 8.0
     lost_frames: int = 10
     lost_residual: float = 0.06
     reseat_lost: bool = True

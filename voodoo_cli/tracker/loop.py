@@ -135,8 +135,9 @@ class LoopResult:
     """Limb poses after the frame's fit and how it went.
 
     ``rotation`` (L, 3, 3), ``translation`` (L, 3) world <- limb; ``n_points`` (L,) data
-    correspondences per limb in the last iteration (bands excluded); ``residual`` (L,) their
-    weighted RMS distance in metres after the last update (NaN without data);
+    correspondences per limb in the last iteration (bands excluded), ``data_weight`` (L,) their
+    summed weights; ``residual`` (L,) their weighted RMS distance in metres after the last
+    update (NaN without data);
     ``seconds`` time per stage summed over iterations.
     """
 
@@ -145,6 +146,7 @@ class LoopResult:
     iterations: int
     converged: bool
     n_points: np.ndarray
+    data_weight: np.ndarray
     residual: np.ndarray
     correspondences: Correspondences
     seconds: dict[str, float] = field(default_factory=dict)
@@ -392,9 +394,9 @@ def fit_frame(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray
     is_data = kind != BAND
     sq = np.sum((model_world - data) ** 2, axis=1)
     n_points = np.bincount(limb[is_data], minlength=n_limbs)
-    w_data = np.bincount(limb[is_data], weights=weight[is_data], minlength=n_limbs)
+    data_weight = np.bincount(limb[is_data], weights=weight[is_data], minlength=n_limbs)
     w_sq = np.bincount(limb[is_data], weights=(weight * sq)[is_data], minlength=n_limbs)
     with np.errstate(invalid="ignore", divide="ignore"):
-        residual = np.where(w_data > 0, np.sqrt(w_sq / w_data), np.nan)
-    return LoopResult(rot, trans, iteration, converged, n_points, residual,
+        residual = np.where(data_weight > 0, np.sqrt(w_sq / data_weight), np.nan)
+    return LoopResult(rot, trans, iteration, converged, n_points, data_weight, residual,
                       Correspondences(data, model_world, limb, kind, weight), seconds)

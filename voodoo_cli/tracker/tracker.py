@@ -5,10 +5,13 @@ Before the first frame in which a person is found it outputs empty postures. Bet
 the model may be replaced (``tracker.model = ...``: a new scale, a resized, added or removed
 limb); limbs kept keep their orientation and are re-seated on their parents.
 
-A limb is lost after ``lost_frames`` consecutive frames with fewer than ``lost_min_points``
-data correspondences or a residual above ``lost_residual``; a lost limb is put back on its
-parent in the rest posture (``reseat_lost``), so it is where its data will reappear when the
-person lowers the limb; a lost torso with automatic initialisation restarts the search.
+A limb is lost after ``lost_frames`` consecutive frames in which its data correspondences
+weigh less than ``lost_min_weight`` in all (a ToF point weighs 1, a face ray 30) or their
+residual exceeds ``lost_residual``. Where a limb and everything below it are lost
+(``reseat_lost``), the limb is put back on its parent in the rest posture, where its data will
+reappear when the person lowers the limb; a limb still held by data further down (a forearm
+followed by a hand tracker in 2D) is left where the bands put it. When the whole body is lost,
+automatic initialisation restarts the search.
 """
 
 from __future__ import annotations
@@ -146,7 +149,7 @@ class Tracker:
                            self.config)
         self.rotation, self.translation = result.rotation, result.translation
         self.last_seconds = result.seconds
-        lost = self._update_lost(result.n_points, result.residual)
+        lost = self._update_lost(result.data_weight, result.residual)
         posture = self._posture(measurements.stamp, result, lost)
         if lost.any() and self.config.reseat_lost:
             self._reseat(lost)
@@ -167,17 +170,20 @@ class Tracker:
         self.start(person)
         return True
 
-    def _update_lost(self, n_points: np.ndarray, residual: np.ndarray) -> np.ndarray:
-        bad = (n_points < self.config.lost_min_points) | (residual > self.config.lost_residual)
+    def _update_lost(self, data_weight: np.ndarray, residual: np.ndarray) -> np.ndarray:
+        bad = (data_weight < self.config.lost_min_weight) | (residual > self.config.lost_residual)
         self._bad_frames = np.where(bad, self._bad_frames + 1, 0)
         return self._bad_frames >= self.config.lost_frames
 
     def _reseat(self, lost: np.ndarray) -> None:
         model = self._model
-        if lost[0] and self.config.initialisation == "auto":
+        subtree_lost = lost.copy()
+        for i in range(len(lost) - 1, 0, -1):  # children come after their parents
+            subtree_lost[model.parent_index[i]] &= subtree_lost[i]
+        if subtree_lost[0] and self.config.initialisation == "auto":
             self.reset()
             return
-        for i in np.nonzero(lost)[0]:  # tree order: a lost parent is re-seated first
+        for i in np.nonzero(subtree_lost)[0]:  # tree order: a lost parent is re-seated first
             p = model.parent_index[i]
             if p < 0:
                 continue
