@@ -167,6 +167,7 @@ def test_csv_equals_mcap_and_read_back(written):
             else:
                 assert np.all(np.isnan(got))
     assert np.all(np.isnan(from_csv.joints[7]))  # a frame with no joint keeps its row and stamp
+    assert np.array_equal(read_track(out).joints, from_mcap.joints, equal_nan=True)  # the folder
     poses = read_track_poses(out / "tracks.mcap")
     assert np.all(np.isnan(poses.limb_rotations["l_lower_arm"][3]))
     np.testing.assert_allclose(poses.limb_rotations["torso"][2], postures[2].limb_poses["torso"].rotation, atol=1e-12)
@@ -211,7 +212,8 @@ def test_reading_something_else_is_a_voodoo_error(tmp_path, written):
     (tmp_path / "x.mcap").write_bytes(b"not an mcap file at all")
     (tmp_path / "x.csv").write_text("a,b,c\n1,2,3\n")
     (tmp_path / "y.csv").write_text(",".join(CSV_COLUMNS) + "\n0,1.0,l_wrist,1,2\n")
-    for name in ("x.mcap", "x.csv", "y.csv", "missing.mcap"):
+    (tmp_path / "empty_folder").mkdir()
+    for name in ("x.mcap", "x.csv", "y.csv", "missing.mcap", "empty_folder"):
         with pytest.raises(VoodooError):
             read_track(tmp_path / name)
 

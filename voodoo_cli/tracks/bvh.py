@@ -38,7 +38,7 @@ from voodoo_cli.motion.bvh import BVH_TO_WORLD
 from voodoo_cli.skeleton import JOINT_INDEX, JOINT_NAMES, JOINT_PARENT
 from voodoo_cli.tracker.config import BodyModelConfig
 from voodoo_cli.tracker.geometry import horn_batch
-from voodoo_cli.tracks.reader import TrackPoses, read_track, read_track_poses
+from voodoo_cli.tracks.reader import TrackPoses, read_track, read_track_poses, track_file
 
 #: BVH <- world (a proper rotation): the inverse of the BVH reader's axes.
 BVH_FROM_WORLD = BVH_TO_WORLD.T
@@ -223,13 +223,13 @@ def export_bvh(
     bvh_path: Path,
     limb_joints: Mapping[str, Sequence[str]] | None = None,
 ) -> None:
-    """Write the track in ``tracks_path`` (tracks.mcap, or tracks.csv without limb poses) as a
-    BVH file at ``bvh_path`` (written under a temporary name, then renamed).
+    """Write the track in ``tracks_path`` (tracks.mcap, or tracks.csv without limb poses, or an
+    output folder holding them) as a BVH file at ``bvh_path`` (written under a temporary name, then renamed).
 
     ``limb_joints``: the contract joints each limb carries (``points`` of the body model that
     tracked the session, see :func:`limb_joints_of`); it says which limb turns which bone.
     """
-    tracks_path, bvh_path = Path(tracks_path), Path(bvh_path)
+    tracks_path, bvh_path = track_file(tracks_path), Path(bvh_path)
     if tracks_path.suffix.lower() == ".csv":
         track = read_track(tracks_path)
         poses = TrackPoses(track.stamps, track.joints, {}, {})

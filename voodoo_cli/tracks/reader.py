@@ -19,7 +19,7 @@ from voodoo_cli.errors import VoodooError
 from voodoo_cli.evaluation.scoring import Track
 from voodoo_cli.recording.messages import transforms
 from voodoo_cli.skeleton import JOINT_INDEX, JOINT_NAMES
-from voodoo_cli.tracks.writer import CSV_COLUMNS, JOINTS_TOPIC, LIMBS_TOPIC
+from voodoo_cli.tracks.writer import CSV_COLUMNS, JOINTS_TOPIC, LIMBS_TOPIC, TRACKS_CSV, TRACKS_MCAP
 
 
 @dataclass
@@ -37,9 +37,22 @@ class TrackPoses:
     limb_translations: dict[str, np.ndarray]
 
 
-def read_track(path: Path) -> Track:
-    """The stamps and joints of a tracks.mcap or tracks.csv (chosen by the file's suffix)."""
+def track_file(path: Path) -> Path:
+    """``path`` itself, or for an output folder of ``voodoo track`` its tracks.mcap (else its
+    tracks.csv)."""
     path = Path(path)
+    if path.is_dir():
+        for name in (TRACKS_MCAP, TRACKS_CSV):
+            if (path / name).is_file():
+                return path / name
+        raise VoodooError(f"folder {path} holds neither {TRACKS_MCAP} nor {TRACKS_CSV}")
+    return path
+
+
+def read_track(path: Path) -> Track:
+    """The stamps and joints of a tracks.mcap or tracks.csv (chosen by the file's suffix), or
+    of the track in an output folder."""
+    path = track_file(path)
     if path.suffix.lower() == ".csv":
         return _read_csv(path)
     poses = read_track_poses(path)
@@ -48,7 +61,7 @@ def read_track(path: Path) -> Track:
 
 def read_track_poses(path: Path) -> TrackPoses:
     """Everything of a tracks.mcap that describes the posture (joints and limb poses)."""
-    path = Path(path)
+    path = track_file(path)
     if not path.is_file():
         raise VoodooError(f"track file not found: {path}")
     joint_frames: dict[int, dict[str, np.ndarray]] = {}
