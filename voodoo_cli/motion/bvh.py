@@ -176,8 +176,9 @@ def parse_bvh(text: str) -> BvhClip:
                     end_sites[-1] = (end_sites[-1][0], offset)
                 else:
                     j = stack[-1]
-                    joints[j] = BvhJoint(joints[j].name, joints[j].parent, offset, joints[j].channels,
-                                         joints[j].first_channel)
+                    old = joints[j]
+                    joints[j] = BvhJoint(old.name, old.parent, offset, old.channels,
+                                         old.first_channel)
                 pos += 4
             elif word == "CHANNELS":
                 n = int(tokens[pos + 1])
@@ -210,7 +211,8 @@ def parse_bvh(text: str) -> BvhClip:
         raise VoodooError("MOTION needs a positive frame count and frame time")
     if values.size < frames * channel_count:
         raise VoodooError(
-            f"MOTION holds {values.size} values, {frames} frames x {channel_count} channels expected"
+            f"MOTION holds {values.size} values, expected {frames} frames x {channel_count}"
+            " channels"
         )
     data = values[: frames * channel_count].reshape(frames, channel_count)
     return BvhClip(tuple(joints), tuple(end_sites), frame_time, data)

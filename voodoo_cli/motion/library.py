@@ -114,7 +114,8 @@ def two_bone_ik(start: np.ndarray, target: np.ndarray, upper: float, lower: floa
     delta = target - start
     dist = np.linalg.norm(delta, axis=-1)
     axis = normalize(delta)
-    reach = np.clip(dist, abs(upper - lower) + 0.02 * (upper + lower), REACH_LIMIT * (upper + lower))
+    total = upper + lower
+    reach = np.clip(dist, abs(upper - lower) + 0.02 * total, REACH_LIMIT * total)
     along = (upper**2 - lower**2 + reach**2) / (2 * reach)
     height = np.sqrt(np.maximum(upper**2 - along**2, 0.0))
     side = normalize(pole - np.sum(pole * axis, axis=-1, keepdims=True) * axis)
@@ -234,9 +235,10 @@ class Body:
 def hanging_arms(count: int, body: Body) -> tuple[np.ndarray, np.ndarray]:
     """(T, 2, 3) wrist targets and elbow poles of arms hanging at the sides, palms inwards."""
     reach = 0.995 * body.arm
-    targets = np.array([[0.02 * reach, 0.04 * reach, -reach], [0.02 * reach, -0.04 * reach, -reach]])
+    targets = reach * np.array([[0.02, 0.04, -1.0], [0.02, -0.04, -1.0]])
     poles = np.array([[-1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])
-    return np.broadcast_to(targets, (count, 2, 3)).copy(), np.broadcast_to(poles, (count, 2, 3)).copy()
+    return (np.broadcast_to(targets, (count, 2, 3)).copy(),
+            np.broadcast_to(poles, (count, 2, 3)).copy())
 
 
 def standing_plan(t: np.ndarray, body: Body, rng: np.random.Generator, sway: float = 0.012
@@ -266,12 +268,6 @@ def standing_plan(t: np.ndarray, body: Body, rng: np.random.Generator, sway: flo
 def arm_target(direction: np.ndarray, reach: float) -> np.ndarray:
     """Wrist target (..., 3) ``reach`` metres from the shoulder along ``direction`` (..., 3)."""
     return reach * normalize(np.asarray(direction, dtype=float))
-
-
-def cycles(start: float, end: float, period: float) -> list[float]:
-    """Start times of whole cycles of ``period`` that fit between ``start`` and ``end``."""
-    n = max(int((end - start) // period), 1)
-    return [start + i * period for i in range(n)]
 
 
 # --- stepping -------------------------------------------------------------------------------------
@@ -331,11 +327,6 @@ class Style:
 
 def _arm_index(side: float) -> int:
     return 0 if side > 0 else 1
-
-
-def _schedule(t_end: float, start: float, cycle: float) -> list[float]:
-    """Start times of repeated cycles from ``start`` leaving a rest at the end."""
-    return cycles(start, t_end - REST_S, cycle)
 
 
 def plan_point(t: np.ndarray, body: Body, rng: np.random.Generator, style: Style) -> BodyPlan:
@@ -608,18 +599,14 @@ def rounded_rectangle(half_x: float, half_y: float, radius: float, left: bool, s
     r = min(radius, half_x, half_y)
     sign = 1.0 if left else -1.0
     centre = np.array([0.0, sign * half_y])
-    corners = [(half_x - r, half_y - r), (-(half_x - r), half_y - r), (-(half_x - r), -(half_y - r)),
-               (half_x - r, -(half_y - r))]
+    inner_x, inner_y = half_x - r, half_y - r
+    # From the middle of the bottom edge (relative to the centre) going +x, the corners in turn
+    # anticlockwise; each corner arc sweeps a quarter turn.
+    corners = [(inner_x, -inner_y), (inner_x, inner_y), (-inner_x, inner_y), (-inner_x, -inner_y)]
     pieces = []
-    # Start at the middle of the bottom edge (relative to the centre), going +x; corners CCW.
-    order = [3, 0, 1, 2]
-    start_angle = -np.pi / 2
-    for i, corner in enumerate(order):
-        cx, cy = corners[corner]
-        a0 = start_angle + i * np.pi / 2
-        theta = np.linspace(a0, a0 + np.pi / 2, 40)
-        arc = np.column_stack([cx + r * np.cos(theta), cy + r * np.sin(theta)])
-        pieces.append(arc)
+    for i, (cx, cy) in enumerate(corners):
+        theta = np.linspace(-np.pi / 2 + i * np.pi / 2, i * np.pi / 2, 40)
+        pieces.append(np.column_stack([cx + r * np.cos(theta), cy + r * np.sin(theta)]))
     loop = np.vstack([[0.0, -half_y]] + pieces + [[0.0, -half_y]])
     loop[:, 1] *= sign
     loop += centre

@@ -218,7 +218,7 @@ def swing_to(frames: np.ndarray, z_axis: np.ndarray) -> np.ndarray:
 
 
 def axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """(..., 3, 3) rotations by ``angle`` (..., radians) about unit ``axis`` (..., 3) (Rodrigues)."""
+    """(..., 3, 3) rotations by ``angle`` (..., radians) about unit ``axis`` (..., 3), Rodrigues."""
     k = np.zeros(np.shape(axis)[:-1] + (3, 3))
     k[..., 0, 1], k[..., 0, 2] = -axis[..., 2], axis[..., 1]
     k[..., 1, 0], k[..., 1, 2] = axis[..., 2], -axis[..., 0]

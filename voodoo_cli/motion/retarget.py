@@ -53,7 +53,8 @@ def clip_orientations(clip: HanimClip) -> np.ndarray:
     q = clip.joints
     count = q.shape[0]
     up = q[:, _j("vc7")] - q[:, _j("humanoid_root")]
-    left = (q[:, _j("l_hip")] - q[:, _j("r_hip")]) + (q[:, _j("l_shoulder")] - q[:, _j("r_shoulder")])
+    left = (q[:, _j("l_hip")] - q[:, _j("r_hip")]
+            + q[:, _j("l_shoulder")] - q[:, _j("r_shoulder")])
     torso = frame_from_z_and_x(up, np.cross(left, normalize(up)))
     forward = torso[..., :, 0]
 
