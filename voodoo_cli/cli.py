@@ -65,6 +65,91 @@ def info(
     typer.echo(describe_session(session, load_config(config).recording))
 
 
+InputsOption = typer.Option(
+    "fused", "--inputs", "-i",
+    help="3d, 2d, fused, or a comma list of sources: tof, stereo, skin2d, skin3d, external.",
+)
+
+
+@app.command()
+def track(
+    session: Path = typer.Argument(..., help="An MCAP file or a rosbag2 folder."),
+    config: Optional[Path] = ConfigOption,
+    out: Path = typer.Option(Path("out"), "--out", "-o", help="Folder for tracks.mcap and tracks.csv."),
+    inputs: str = InputsOption,
+    progress: bool = typer.Option(True, help="Show a progress bar."),
+) -> None:
+    """Track the person through a session; write tracks.mcap (Foxglove) and tracks.csv (pandas)."""
+    from voodoo_cli.frontends.inputs import parse_inputs
+    from voodoo_cli.pipeline import expected_frames, track_session
+    from voodoo_cli.progress import progress_bar
+    from voodoo_cli.recording.session import Session
+
+    settings = load_config(config)
+    selection = parse_inputs(inputs)
+    opened = Session.open(session, settings.recording)
+    with progress_bar(f"tracking {session.name}", expected_frames(opened), enabled=progress) as advance:
+        summary = track_session(session, settings, out, selection, advance=advance, session=opened)
+    residual = f"{summary.mean_residual_m * 1000:.1f} mm" if summary.mean_residual_m == summary.mean_residual_m else "-"
+    typer.echo(
+        f"tracked {summary.frames} frames ({selection.name}), fit failed in {summary.failed_frames}, "
+        f"mean residual {residual}, {summary.frames_per_second:.1f} frames/s "
+        f"({summary.realtime_factor:.2f}x real time)"
+    )
+    typer.echo(f"wrote {summary.tracks} and {summary.csv}")
+
+
+@app.command()
+def evaluate(
+    sequences: Path = typer.Argument(..., help="A folder of sessions (*.mcap files or rosbag2 folders)."),
+    config: Optional[Path] = ConfigOption,
+    out: Path = typer.Option(Path("out/evaluation"), "--out", "-o", help="Folder for the reports and tracks."),
+    inputs: str = typer.Option(
+        "fused", "--inputs", "-i",
+        help="Input configurations, comma separated: 3d, 2d, fused, or sources joined by + (tof+skin2d).",
+    ),
+    workers: Optional[int] = typer.Option(None, "--workers", "-j", help="Worker processes (default: all cores)."),
+    tracks: Optional[Path] = typer.Option(None, "--tracks", help="Reuse the tracks in this folder instead of tracking."),
+    labels: Optional[Path] = typer.Option(None, "--labels", help="CSV sequence,class rated by a person (no ground truth needed)."),
+    progress: bool = typer.Option(True, help="Show a progress bar."),
+) -> None:
+    """Score every session against its ground truth: the paper's 0/1/2 table, MPJPE and PCK."""
+    from voodoo_cli.evaluation.report import write_reports
+    from voodoo_cli.evaluation.runner import evaluate_folder, find_sessions, scores_of_labels
+    from voodoo_cli.progress import progress_bar
+
+    settings = load_config(config)
+    configurations = [c.strip() for c in inputs.split(",") if c.strip()]
+    if not configurations:
+        raise VoodooError("--inputs names no input configuration")
+    if labels is not None:
+        scores = scores_of_labels(sequences, labels, settings, configurations[0])
+    else:
+        total = len(find_sessions(sequences)) * len(configurations)
+        with progress_bar("evaluating", total, unit="sequences", enabled=progress) as advance:
+            scores = evaluate_folder(sequences, settings, configurations, out, workers=workers,
+                                     tracks_dir=tracks, advance=advance)
+    paths = write_reports(scores, out, settings.evaluation)
+    failed = sum(s.klass is None for s in scores)
+    typer.echo(f"scored {len(scores) - failed} of {len(scores)} runs ({failed} failed)")
+    typer.echo(f"wrote {paths['markdown']}, {paths['csv']} and {paths['json']}")
+
+
+@app.command()
+def export(
+    tracks: Path = typer.Argument(..., help="tracks.mcap (or tracks.csv) written by voodoo track."),
+    bvh: Path = typer.Option(..., "--bvh", help="The BVH file to write (opens in Blender)."),
+    config: Optional[Path] = ConfigOption,
+) -> None:
+    """Export a track as a BVH skeleton and motion (Y up) for Blender."""
+    from voodoo_cli.tracks.bvh import export_bvh, limb_joints_of
+
+    if not tracks.is_file():
+        raise VoodooError(f"no such tracks file: {tracks}")
+    export_bvh(tracks, bvh, limb_joints_of(load_config(config).model))
+    typer.echo(f"wrote {bvh}")
+
+
 def main() -> None:
     """Entry point of the ``voodoo`` console script."""
     app()

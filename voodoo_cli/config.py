@@ -21,6 +21,7 @@ from voodoo_cli.frontends.config import FrontendConfig
 from voodoo_cli.recording.config import RecordingConfig
 from voodoo_cli.synth.config import SynthConfig
 from voodoo_cli.tracker.config import BodyModelConfig, TrackerConfig
+from voodoo_cli.tracks.config import TracksConfig
 
 T = TypeVar("T")
 
@@ -33,6 +34,7 @@ class Config:
     frontends: FrontendConfig = dataclasses.field(default_factory=FrontendConfig)
     model: BodyModelConfig = dataclasses.field(default_factory=BodyModelConfig)
     tracker: TrackerConfig = dataclasses.field(default_factory=TrackerConfig)
+    tracks: TracksConfig = dataclasses.field(default_factory=TracksConfig)
     evaluation: EvaluationConfig = dataclasses.field(default_factory=EvaluationConfig)
     synth: SynthConfig = dataclasses.field(default_factory=SynthConfig)
 

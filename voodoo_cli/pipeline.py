@@ -1,0 +1,129 @@
+"""One session through every stage: recording -> frames -> measurements -> tracker -> writers.
+
+The CLI's ``track``, ``render`` and ``evaluate`` commands call these functions; nothing here
+parses options or prints.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Iterator
+
+import numpy as np
+
+from voodoo_cli.config import Config
+from voodoo_cli.frontends.inputs import FrontEnds, InputSelection
+from voodoo_cli.recording.frames import Frame
+from voodoo_cli.recording.session import Session
+from voodoo_cli.tracker.measurements import Measurements
+from voodoo_cli.tracker.tracker import Posture, Tracker
+from voodoo_cli.tracks.writer import TrackWriter, limb_shapes_of
+
+
+@dataclass
+class TrackStep:
+    """One tracked frame: what was read, what was measured, what was fitted."""
+
+    frame: Frame
+    measurements: Measurements
+    posture: Posture
+
+    @property
+    def failed(self) -> bool:
+        """The fit failed: no person yet, or some limb lost."""
+        return not self.posture.initialised or any(f.lost for f in self.posture.fits.values())
+
+
+@dataclass
+class TrackSummary:
+    """What ``voodoo track`` did with one session."""
+
+    session: Path
+    tracks: Path  #: tracks.mcap
+    csv: Path  #: tracks.csv
+    frames: int
+    failed_frames: int
+    mean_residual_m: float  #: mean over frames of the limbs' mean residual (NaN without any)
+    wall_s: float
+    recording_s: float  #: the span of the tracked stamps plus one frame period
+
+    @property
+    def frames_per_second(self) -> float:
+        return self.frames / self.wall_s if self.wall_s > 0 else float("nan")
+
+    @property
+    def realtime_factor(self) -> float:
+        """Recording time per wall-clock time (above 1: faster than real time)."""
+        return self.recording_s / self.wall_s if self.wall_s > 0 else float("nan")
+
+
+def expected_frames(session: Session) -> int | None:
+    """How many frames the session yields (the driving stream's message count), None if unknown."""
+    if session.driver is None:
+        return None
+    topic = session.roles[session.driver]
+    return next((t.count for t in session.topics if t.name == topic), None)
+
+
+def track_steps(session: Session, config: Config, inputs: InputSelection) -> Iterator[TrackStep]:
+    """Track every frame of ``session`` in order; the previous posture steers the skin labels."""
+    frontends = FrontEnds(config.frontends, inputs)
+    tracker = Tracker(config)
+    previous: dict[str, np.ndarray] | None = None
+    for frame in session.frames():
+        measurements = frontends.measure(frame, previous)
+        posture = tracker.step(measurements)
+        previous = posture.points or None
+        yield TrackStep(frame, measurements, posture)
+
+
+def _mean_residual(posture: Posture) -> float:
+    values = [f.residual for f in posture.fits.values() if np.isfinite(f.residual)]
+    return float(np.mean(values)) if values else float("nan")
+
+
+def track_session(
+    session_path: Path,
+    config: Config,
+    out_dir: Path,
+    inputs: InputSelection,
+    *,
+    advance: Callable[[int], None] | None = None,
+    session: Session | None = None,
+) -> TrackSummary:
+    """Track a session into ``out_dir/tracks.mcap`` and ``out_dir/tracks.csv`` (whole or not at all).
+
+    ``advance(1)`` is called after each frame (a progress bar). Bad input raises VoodooError.
+    """
+    session = session or Session.open(Path(session_path), config.recording)
+    tracker_shapes = limb_shapes_of(Tracker(config).model)
+    frames = failed = 0
+    residuals: list[float] = []
+    first = last = None
+    start = time.perf_counter()
+    with TrackWriter(out_dir, tracker_shapes, max_lines=config.tracks.max_lines,
+                     mesh_segments=config.tracks.mesh_segments) as writer:
+        for step in track_steps(session, config, inputs):
+            writer.write(step.posture)
+            frames += 1
+            failed += step.failed
+            residuals.append(_mean_residual(step.posture))
+            first = step.frame.stamp if first is None else first
+            last = step.frame.stamp
+            if advance is not None:
+                advance(1)
+    wall = time.perf_counter() - start
+    finite = [r for r in residuals if np.isfinite(r)]
+    span = (last - first + session.frame_period) if frames else 0.0
+    return TrackSummary(
+        session=Path(session_path),
+        tracks=Path(out_dir) / "tracks.mcap",
+        csv=Path(out_dir) / "tracks.csv",
+        frames=frames,
+        failed_frames=failed,
+        mean_residual_m=float(np.mean(finite)) if finite else float("nan"),
+        wall_s=wall,
+        recording_s=span,
+    )
