@@ -41,8 +41,9 @@ import numpy as np
 #: Iteration cap of the default mode; bisection alone would shrink the bracket below 1e-12 rad.
 MAX_NEWTON_STEPS = 40
 
-#: The default mode stops a point once its accepted Newton step is below this angle (radians):
-#: Newton converges quadratically, so the remaining error is of the order of its square.
+#: The default mode stops a point once its accepted Newton step or its bracket is below this
+#: angle (radians). Newton converges quadratically, so the remaining error is of the order of
+#: the step's square; a bracket holds the solution.
 ANGLE_TOLERANCE = 1e-7
 
 
@@ -53,17 +54,18 @@ def _take(value: np.ndarray, keep: np.ndarray) -> np.ndarray:
 
 def _ruling_s(qx, qy, pzl, c, sn, a0, b0, da, db, l2):
     """Parameter s in [0, 1] of the closest point on the ruling at angle (c, sn) (unit vector),
-    the unclamped value, and the ruling's squared length (all (N,))."""
+    the unclamped value, and the ruling's direction (dx, dy, length) with its squared length
+    dx^2 + dy^2 + l2 (all (N,))."""
     dx = da * c
     dy = db * sn
     squared_length = dx * dx + dy * dy + l2
     raw = ((qx - a0 * c) * dx + (qy - b0 * sn) * dy + pzl) / squared_length
-    return np.clip(raw, 0.0, 1.0), raw, squared_length
+    return np.clip(raw, 0.0, 1.0), raw, dx, dy, squared_length
 
 
 def _ruling_point(qx, qy, pz, c, sn, a0, b0, da, db, length, l2):
     """Closest point (x, y, z) on the ruling at angle (c, sn) and its squared distance."""
-    s, _, _ = _ruling_s(qx, qy, pz * length, c, sn, a0, b0, da, db, l2)
+    s = _ruling_s(qx, qy, pz * length, c, sn, a0, b0, da, db, l2)[0]
     x = (a0 + s * da) * c
     y = (b0 + s * db) * sn
     z = s * length
@@ -74,9 +76,9 @@ def _newton_step(qx, qy, pzl, c, sn, lo_c, lo_s, hi_c, hi_s, a0, b0, da, db, l2)
     """One safeguarded Newton step on g'(theta) = 0 for the angle (c, sn) in the bracket
     [lo, hi] (unit vectors, g' <= 0 at lo, >= 0 at hi).
 
-    Returns the new angle, the new bracket and whether the step was an accepted Newton step
-    smaller than ANGLE_TOLERANCE (the point has converged)."""
-    s, raw, squared_length = _ruling_s(qx, qy, pzl, c, sn, a0, b0, da, db, l2)
+    Returns the new angle, the new bracket and whether the point has converged: an accepted
+    Newton step or the bracket below ANGLE_TOLERANCE."""
+    s, raw, dx, dy, squared_length = _ruling_s(qx, qy, pzl, c, sn, a0, b0, da, db, l2)
     a = a0 + s * da
     b = b0 + s * db
     x = a * c  # the surface point X(theta, s) is (x, y, s length)
@@ -88,7 +90,7 @@ def _newton_step(qx, qy, pzl, c, sn, lo_c, lo_s, hi_c, hi_s, a0, b0, da, db, l2)
     # Half derivatives of f = |X(theta, s) - p|^2 at the ruling's closest point s.
     f_t = ey * y_theta - ex * x_theta
     f_tt = x_theta * x_theta + y_theta * y_theta - ex * x - ey * y
-    f_ts = (db * sn) * y_theta - (da * c) * x_theta + ey * (db * c) - ex * (da * sn)
+    f_ts = dy * y_theta - dx * x_theta + ey * (db * c) - ex * (da * sn)
     # Exact second derivative of g(theta) = min_s f: the s-coupling counts where s is free.
     g_tt = f_tt - (s == raw) * (f_ts * f_ts / squared_length)
     below = f_t < 0.0
@@ -109,7 +111,8 @@ def _newton_step(qx, qy, pzl, c, sn, lo_c, lo_s, hi_c, hi_s, a0, b0, da, db, l2)
     norm = 1.0 / np.sqrt(bc * bc + bs * bs)
     c = np.where(ok, nc, bc * norm)
     sn = np.where(ok, ns, bs * norm)
-    return c, sn, lo_c, lo_s, hi_c, hi_s, ok & (np.abs(step) < ANGLE_TOLERANCE)
+    done = (ok & (np.abs(step) < ANGLE_TOLERANCE)) | (lo_c * hi_s - lo_s * hi_c < ANGLE_TOLERANCE)
+    return c, sn, lo_c, lo_s, hi_c, hi_s, done
 
 
 def _lateral(qx, qy, pz, a0, b0, da, db, length, newton_steps):
@@ -120,13 +123,17 @@ def _lateral(qx, qy, pz, a0, b0, da, db, length, newton_steps):
     pzl = pz * length
     s0 = np.clip(pz / length, 0.0, 1.0)
     # Start at the angle whose ellipse normal points at the point: exact far away and for
-    # circular frustums, a good guess in between. A point on the axis starts at theta = 0.
+    # circular frustums, a good guess in between. Keep it off the quadrant's ends: for a point
+    # in the plane y = 0 (or x = 0) the end is stationary but may be the farthest point.
     gc = (b0 + s0 * db) * qx
     gs = (a0 + s0 * da) * qy
-    r = np.sqrt(gc * gc + gs * gs)
-    on_axis = r == 0.0
-    c = np.where(on_axis, 1.0, gc / np.where(on_axis, 1.0, r))
-    sn = np.where(on_axis, 0.0, gs / np.where(on_axis, 1.0, r))
+    gc, gs = np.maximum(gc, 1e-9 * gs), np.maximum(gs, 1e-9 * gc)
+    on_axis = gc == 0.0  # then g is stationary at both ends and the better end is the answer
+    gc[on_axis] = 1.0
+    gs[on_axis] = 1.0
+    norm = 1.0 / np.sqrt(gc * gc + gs * gs)
+    c = gc * norm
+    sn = gs * norm
     bracket = (np.ones_like(c), np.zeros_like(c), np.zeros_like(c), np.ones_like(c))
     if newton_steps is not None:
         for _ in range(newton_steps):
@@ -150,16 +157,15 @@ def _lateral(qx, qy, pz, a0, b0, da, db, length, newton_steps):
                 index = index[keep]
                 work = [_take(v, keep) for v in work]
     x, y, z, d2 = _ruling_point(qx, qy, pz, c, sn, a0, b0, da, db, length, l2)
-    # The rulings in the planes y = 0 and x = 0 (the bracket ends) hold the minimum when g is
-    # monotonic on the quadrant, which bisection only approaches.
-    one, zero = np.ones_like(qx), np.zeros_like(qx)
-    for ec, es in ((one, zero), (zero, one)):
-        ex, ey, ez, e2 = _ruling_point(qx, qy, pz, ec, es, a0, b0, da, db, length, l2)
-        nearer = e2 < d2
-        d2 = np.where(nearer, e2, d2)
-        x = np.where(nearer, ex, x)
-        y = np.where(nearer, ey, y)
-        z = np.where(nearer, ez, z)
+    if np.any(on_axis):
+        # On the axis the nearest point lies on the ruling in the plane y = 0 or x = 0.
+        axis = [_take(v, on_axis) for v in (qx, qy, pz, a0, b0, da, db, length, l2)]
+        zero, one = np.zeros(np.count_nonzero(on_axis)), np.ones(np.count_nonzero(on_axis))
+        along_x = _ruling_point(*axis[:3], one, zero, *axis[3:])
+        along_y = _ruling_point(*axis[:3], zero, one, *axis[3:])
+        nearer = along_x[3] <= along_y[3]
+        for full, ax, ay in zip((x, y, z, d2), along_x, along_y):
+            full[on_axis] = np.where(nearer, ax, ay)
     return x, y, z, d2
 
 
