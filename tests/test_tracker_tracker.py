@@ -1,0 +1,181 @@
+"""The Tracker API: initialisation, Posture, model changes between frames, lost limbs."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from test_tracker_scene import (background, clutter, ellipsoid_body, joint_errors, posed, tof_cloud,
+                                true_points)
+
+from voodoo_cli.config import Config
+from voodoo_cli.errors import VoodooError
+from voodoo_cli.recording.frames import Transform
+from voodoo_cli.skeleton import JOINT_NAMES
+from voodoo_cli.tracker.config import JointConfig
+from voodoo_cli.tracker.initialise import find_person, largest_person_cluster
+from voodoo_cli.tracker.joints import Bands
+from voodoo_cli.tracker.loop import KINDS
+from voodoo_cli.tracker.measurements import FreePoints, Measurements
+from voodoo_cli.tracker.model import BodyModel, Limb, make_joint
+from voodoo_cli.tracker.tracker import Tracker
+
+
+def cloud_of(model, rot, trans, seed=0, extra=None):
+    mesh = ellipsoid_body(model, rot, trans) + background()
+    if extra is not None:
+        mesh += extra
+    return tof_cloud(mesh, np.random.default_rng(seed), outliers=0.02)
+
+
+def frame(cloud, stamp=0.0):
+    return Measurements(stamp=stamp, free=[FreePoints.make(cloud)])
+
+
+def test_nothing_is_output_before_a_person_is_found():
+    tracker = Tracker(Config())
+    posture = tracker.step(frame(tof_cloud(background(), np.random.default_rng(0)), 1.5))
+    assert posture.stamp == 1.5 and not posture.initialised
+    assert posture.joints == {} and posture.limb_poses == {}
+    assert tracker.step(Measurements()).initialised is False
+
+
+def test_automatic_initialisation_finds_place_height_and_facing():
+    person = BodyModel.from_config(Config().model).scaled(1.1)
+    yaw = float(np.arctan2(-2.8, -0.3))  # facing the robot at the origin
+    rot, trans = person.standing_poses((0.3, 2.8), yaw)
+    cloud = cloud_of(person, rot, trans)
+    estimate = find_person(cloud, Config().tracker, body_depth=0.1)
+    assert estimate is not None
+    assert estimate.height == pytest.approx(person.height(), abs=0.05)
+    assert np.linalg.norm(estimate.position - [0.3, 2.8]) < 0.08
+    assert abs(estimate.yaw - yaw) < np.radians(5)
+
+    tracker = Tracker(Config())
+    posture = tracker.step(frame(cloud))
+    assert posture.initialised
+    assert tracker.model.scale == pytest.approx(1.1, abs=0.04)
+    for k in range(1, 4):
+        posture = tracker.step(frame(cloud_of(person, rot, trans, seed=k), k / 15))
+    errors = joint_errors(posture, true_points(person, rot, trans))
+    assert np.mean(list(errors.values())) < 0.06
+
+
+def test_person_cluster_ignores_walls_floor_and_furniture():
+    model = BodyModel.from_config(Config().model)
+    rot, trans = model.standing_poses((-0.4, 3.0), -np.pi / 2)
+    # the clutter's table stands at x >= 0.4, the wall 0.28 m behind a person at x = 0: the
+    # person here is 0.4 m to the side of that place, clear of the table
+    cloud = cloud_of(model, rot, trans, extra=clutter())
+    cluster = largest_person_cluster(cloud, Config().tracker)
+    assert cluster is not None
+    assert np.all(np.abs(cluster[:, 0] + 0.4) < 0.5)
+    assert np.all(cluster[:, 1] < 3.2)  # not the wall behind
+    assert largest_person_cluster(tof_cloud(background() + clutter(), np.random.default_rng(0)),
+                                  Config().tracker) is None
+
+
+def test_posture_carries_every_joint_point_pose_fit_and_correspondence():
+    config = Config()
+    config.tracker.initialisation = "config"
+    config.tracker.start_position = (0.0, 3.0)
+    tracker = Tracker(config)
+    rot, trans = tracker.model.standing_poses((0.0, 3.0), config.tracker.start_yaw)
+    posture = tracker.step(frame(cloud_of(tracker.model, rot, trans), 0.25))
+    assert posture.stamp == 0.25 and posture.iterations >= 1
+    assert tuple(posture.joints) == JOINT_NAMES
+    assert set(posture.points) == set(tracker.model.point_locations)
+    assert set(posture.limb_poses) == set(posture.fits) == set(tracker.model.names)
+    assert all(isinstance(t, Transform) for t in posture.limb_poses.values())
+    c = posture.correspondences
+    assert c.data.shape == c.model.shape and len(c.limb) == len(c.kind) == len(c.data)
+    assert set(c.kind) <= set(KINDS) and {"free", "band"} <= set(c.kind)
+    # a joint on two limbs is the mean of both limbs' points
+    i, j = tracker.model.index["l_upper_arm"], tracker.model.index["l_lower_arm"]
+    up = tracker.model.limbs[i].points["l_elbow"]
+    expected = 0.5 * (posture.limb_poses["l_upper_arm"].apply(up)
+                      + posture.limb_poses["l_lower_arm"].translation)
+    np.testing.assert_allclose(posture.joints["l_elbow"], expected, atol=1e-12)
+    assert all(f.n_points > 10 and f.residual < 0.03 and not f.lost for f in posture.fits.values())
+
+
+def tracked(bends=None, **settings):
+    config = Config()
+    config.tracker.initialisation = "config"
+    config.tracker.start_position = (0.0, 3.0)
+    for k, v in settings.items():
+        setattr(config.tracker, k, v)
+    tracker = Tracker(config)
+    return tracker, config
+
+
+def test_scale_and_limbs_change_between_frames():
+    tracker, config = tracked()
+    yaw = config.tracker.start_yaw
+    person = tracker.model
+    rot, trans = person.standing_poses((0.0, 3.0), yaw)
+    for k in range(3):
+        tracker.step(frame(cloud_of(person, rot, trans, seed=k)))
+    # a new global scale: limbs keep their orientation, the torso its place
+    tracker.model = tracker.model.scaled(1.05)
+    posture = tracker.step(frame(cloud_of(person, rot, trans, seed=5)))
+    assert tracker.model.scale == 1.05 and posture.iterations >= 1
+    assert np.max(Bands.of(tracker.model).gaps(tracker.rotation, tracker.translation)) < 0.03
+    # a held object: a box in the left hand becomes a limb of its own
+    model = tracker.model
+    hand = model.limbs[model.index["l_lower_arm"]]
+    box = Limb("held_box", "l_lower_arm", (0.12, 0.12), (0.12, 0.12), 0.25,
+               Transform(np.eye(3), np.array([0.0, 0.0, hand.length])),
+               {"l_metacarpal_phalanx_3": np.zeros(3)})
+    tracker.model = model.with_limb(box, make_joint(
+        JointConfig("l_metacarpal_phalanx_3", "l_lower_arm", "held_box"), hand, box))
+    b = tracker.model.index["held_box"]
+    box_mesh = _box_mesh(tracker.rotation[b], tracker.translation[b], 0.12, 0.25)
+    for k in range(3):
+        posture = tracker.step(frame(cloud_of(person, rot, trans, seed=10 + k, extra=box_mesh)))
+    assert posture.fits["held_box"].n_points > 10
+    assert "held_box" in posture.limb_poses
+    # and removed again, with the arm
+    tracker.model = tracker.model.without_limb("l_upper_arm")
+    posture = tracker.step(frame(cloud_of(person, rot, trans, seed=20)))
+    assert "l_elbow" not in posture.joints and "held_box" not in posture.limb_poses
+    # the shoulder stays: the torso carries it too
+    assert set(JOINT_NAMES) - set(posture.joints) == {"l_elbow", "l_wrist"}
+
+
+def _box_mesh(rot, trans, half, length):
+    import open3d as o3d
+    box = o3d.geometry.TriangleMesh.create_box(2 * half, 2 * half, length)
+    box.translate((-half, -half, 0.0))
+    box.rotate(rot, center=(0.0, 0.0, 0.0))
+    return box.translate(trans)
+
+
+def test_a_limb_without_data_is_lost_then_found_again():
+    tracker, config = tracked(lost_frames=4)
+    person = tracker.model
+    rot, trans = person.standing_poses((0.0, 3.0), config.tracker.start_yaw)
+    left = rot[0][:, 1]  # the person's left in world
+    lost_seen = []
+    for k in range(12):
+        cloud = cloud_of(person, rot, trans, seed=k)
+        if 2 <= k < 8:  # the left arm disappears (held behind something)
+            cloud = cloud[(cloud - trans[0]) @ left < 0.17]
+        posture = tracker.step(frame(cloud, k / 15))
+        lost_seen.append(posture.fits["l_lower_arm"].lost)
+    assert lost_seen[:5] == [False] * 5 and lost_seen[6] and not lost_seen[-1]
+    assert not posture.fits["r_lower_arm"].lost
+    errors = joint_errors(posture, true_points(person, rot, trans))
+    assert errors["l_wrist"] < 0.06
+
+
+@pytest.mark.parametrize("key, value, message", [
+    ("overlap", "nearest", "overlap"),
+    ("initialisation", "magic", "initialisation"),
+    ("sampling_factor", 0.0, "sampling_factor"),
+    ("min_points_per_limb", 500, "min_points_per_limb"),
+])
+def test_bad_tracker_settings_are_one_clear_error(key, value, message):
+    config = Config()
+    config.tracker = dataclasses.replace(config.tracker, **{key: value})
+    with pytest.raises(VoodooError, match=message):
+        Tracker(config)
