@@ -273,6 +273,10 @@ evaluation:
   recover_s: 2.0   # a loss episode longer than this (or still open at the end) gives class 0
   pck_m: 0.10      # PCK threshold: fraction of joint errors at most this
 
+tracks:  # what tracks.mcap draws for Foxglove (joints, poses and tracks.csv are always complete)
+  max_lines: 500     # correspondence lines drawn per frame, shared fairly between kinds
+  mesh_segments: 24  # points around each ellipse of a limb's frustum mesh
+
 synth:
   movements: []          # movements of the generated set; empty = all ten of the motion library
   subjects: 10           # subjects of the generated set (the first N of the ten)
