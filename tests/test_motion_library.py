@@ -10,7 +10,7 @@ import pytest
 from voodoo_cli.errors import VoodooError
 from voodoo_cli.motion.motion import SEGMENTS, Motion, mirrored, rot_x, rot_z
 from voodoo_cli.motion.movements import MOVEMENTS, default_mocap_dir, make_motion, mocap_clips
-from voodoo_cli.motion.subjects import make_subjects
+from voodoo_cli.motion.subjects import HEEL_FRACTION, make_subjects
 from voodoo_cli.skeleton import BONES, JOINT_INDEX as J, JOINT_NAMES
 
 SUBJECTS = make_subjects()
@@ -55,6 +55,12 @@ def check_plausible(m: Motion, subject_index: int) -> None:
     # Feet on, not in, the floor.
     ankles = joints[:, [J["l_ankle"], J["r_ankle"]], 2]
     assert ankles.min() > subject.ankle_height_m - 0.02
+    # ... nor the heels or toe tips of the feet (foot convention of motion.py and subjects.py).
+    for ankle in ("l_ankle", "r_ankle"):
+        for along in (-HEEL_FRACTION, 1.0 - HEEL_FRACTION):
+            offset = np.array([along * subject.foot_length_m, 0.0, -subject.ankle_height_m])
+            sole = joints[:, J[ankle]] + orient[:, J[ankle]] @ offset
+            assert sole[:, 2].min() > -0.02
     # Some foot always near the floor (nobody floats), nothing faster than a human can move.
     assert ankles.min(axis=1).max() < subject.ankle_height_m + 0.03
     speed = np.linalg.norm(np.diff(joints, axis=0), axis=2) * m.fps

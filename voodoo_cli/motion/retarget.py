@@ -28,7 +28,7 @@ from voodoo_cli.motion.motion import (
     rot_z,
     swing_to,
 )
-from voodoo_cli.motion.subjects import Subject
+from voodoo_cli.motion.subjects import HEEL_FRACTION, Subject
 from voodoo_cli.skeleton import JOINT_INDEX
 
 #: A clip whose pelvis ends further than this from where it started travels (metres).
@@ -84,11 +84,30 @@ def clip_orientations(clip: HanimClip) -> np.ndarray:
     head = swing_to(head_twist, q[:, _j("skull_vertex")] - q[:, _j("skullbase")])
     orient[:, _j("skullbase")] = head
     orient[:, _j("skull_vertex")] = head
-    flat = rot_z(np.arctan2(forward[c, 1], forward[c, 0]))
-    for side in "lr":
+    for k, side in enumerate("lr"):
         orient[:, _j(f"{side}_wrist")] = calibrated(f"{side}_wrist", orient[c, _j(f"{side}_elbow")])
-        orient[:, _j(f"{side}_ankle")] = calibrated(f"{side}_ankle", flat)
+        orient[:, _j(f"{side}_ankle")] = foot_orientations(q[:, _j(f"{side}_ankle")],
+                                                           clip.toes[:, k], clip.fps)
     return orient
+
+
+def foot_orientations(ankle: np.ndarray, toe: np.ndarray, fps: float) -> np.ndarray:
+    """(T, 3, 3) foot orientations from the ankle and toe joints (T, 3) of a clip.
+
+    The toe joint lies below the ankle; the foot's own pitch is the ankle-to-toe pitch less its
+    pitch while the foot stands on the floor (the frames with the ankle low and still), so a foot
+    in stance is flat. Roll about the foot's long axis is not kept.
+    """
+    up = np.array([0.0, 0.0, 1.0])
+    direction = normalize(toe - ankle)
+    horizontal = normalize(direction * [1.0, 1.0, 0.0])
+    pitch_down = np.arctan2(-direction[:, 2], np.linalg.norm(direction[:, :2], axis=1))
+    speed = np.linalg.norm(np.gradient(ankle, axis=0), axis=1) * fps
+    low = ankle[:, 2] < ankle[:, 2].min() + 0.02
+    stance = low & (speed < np.percentile(speed[low], 50) + 1e-9)
+    pitch = pitch_down - np.median(pitch_down[stance])
+    x = np.cos(pitch)[:, None] * horizontal - np.sin(pitch)[:, None] * up
+    return frame_from_z_and_x(np.cross(x, np.cross(up, x)), x)
 
 
 def interpolate_rotations(rotations: np.ndarray, frames: np.ndarray) -> np.ndarray:
@@ -150,7 +169,33 @@ def retarget(clip: HanimClip, subject: Subject, name: str, *, fps: float, durati
     joints = forward_kinematics(out_root, out_orient, lengths)
     ankles = joints[:, [_j("l_ankle"), _j("r_ankle")], 2].min(axis=1)
     joints[..., 2] += (subject.ankle_height_m - ankles)[:, None]
+    for side in "lr":
+        k = _j(f"{side}_ankle")
+        out_orient[:, k] = soles_above_floor(out_orient[:, k], joints[:, k, 2], subject)
     return Motion(name=name, fps=fps, joints=joints, orientations=out_orient)
+
+
+def soles_above_floor(feet: np.ndarray, ankle_z: np.ndarray, subject: Subject) -> np.ndarray:
+    """Foot orientations (T, 3, 3) pitched no further than keeps toe tip and heel above z = 0.
+
+    A rigid foot has no toes to bend at push-off; ``ankle_z`` (T,) metres. Feet are taken as
+    rolled flat (their y axis horizontal).
+    """
+    up = np.array([0.0, 0.0, 1.0])
+    length, sole = subject.foot_length_m, subject.ankle_height_m
+    heading = normalize(feet[:, :, 0] * [1.0, 1.0, 0.0])
+    pitch = np.arctan2(-feet[:, 2, 0], np.linalg.norm(feet[:, :2, 0], axis=1))
+
+    def limit(reach: float) -> np.ndarray:
+        # reach * sin(p) + sole * cos(p) <= ankle_z bounds the pitch p towards that end.
+        radius = np.hypot(reach, sole)
+        return np.arcsin(np.clip(ankle_z / radius, -1.0, 1.0)) - np.arctan2(sole, reach)
+
+    toe_down = limit((1.0 - HEEL_FRACTION) * length)
+    heel_down = limit(HEEL_FRACTION * length)
+    pitch = np.clip(pitch, -heel_down, toe_down)
+    x = np.cos(pitch)[:, None] * heading - np.sin(pitch)[:, None] * up
+    return frame_from_z_and_x(np.cross(x, np.cross(up, x)), x)
 
 
 def _walk_passes(orient: np.ndarray, root: np.ndarray, count: int, step: float,

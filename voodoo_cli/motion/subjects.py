@@ -24,6 +24,9 @@ UPPER_ARM = 0.186
 FOREARM = 0.146
 HAND = 0.108
 FOOT = 0.152
+#: The foot reaches this fraction of its length behind the ankle (the rest in front); its sole is
+#: the ankle height below the ankle.
+HEEL_FRACTION = 0.25
 #: Torso (pelvis centre to vc7), neck, head (head joint to the vertex); the pelvis centre sits
 #: about 0.015 H above the hip joints (see ``motion.BONE_DIRECTION``).
 TORSO = 0.285
@@ -83,7 +86,7 @@ class Subject:
 
     @property
     def foot_length_m(self) -> float:
-        """Heel to toe tip (m)."""
+        """Heel to toe tip (m); :data:`HEEL_FRACTION` of it behind the ankle."""
         return FOOT * self.height_m
 
 
