@@ -221,6 +221,20 @@ def test_point_holds_the_arm_out_straight():
     assert (edges[1::2] - edges[::2]).max() > 0.8 * m.fps
 
 
+def test_raise_arms_lifts_both_hands_over_the_head_on_their_own_sides():
+    for s in (0, 7):
+        for seed in (0, 2, 4):
+            m = motion("raise_arms", s, seed)
+            top = m.joints[:, J["skull_vertex"], 2]
+            above = ((m.joints[:, J["l_wrist"], 2] > top)
+                     & (m.joints[:, J["r_wrist"], 2] > top))
+            assert above.any()
+            torso = m.orientations[:, J["humanoid_root"]]
+            for wrist, side in (("l_wrist", 1.0), ("r_wrist", -1.0)):
+                rel = np.einsum("tji,tj->ti", torso, m.joints[:, J[wrist]] - m.joints[:, J["vc7"]])
+                assert np.all(side * rel[:, 1] > 0.0)
+
+
 def test_turn_and_squat():
     turn = motion("turn", 6)
     yaw = np.unwrap(np.arctan2(turn.orientations[:, 0, 1, 0], turn.orientations[:, 0, 0, 0]))

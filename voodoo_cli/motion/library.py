@@ -521,7 +521,8 @@ def plan_raise_arms(t: np.ndarray, body: Body, rng: np.random.Generator, style: 
         up, hold, down = 1.5 / style.tempo, rng.uniform(0.6, 1.4), 1.5 / style.tempo
         if now + up + hold + down > t[-1] - REST_S:
             break
-        top = (0.75 + 0.5 * style.amplitude) * np.pi / 2 * rng.uniform(0.85, 1.0)
+        # Up to about vertical (elevation 90 deg), never over to the other side.
+        top = (0.38 + 0.1 * style.amplitude) * np.pi * rng.uniform(0.9, 1.0)
         key_t += [now, now + up, now + up + hold, now + up + hold + down]
         key_v += [-np.pi / 2, top, top, -np.pi / 2]
         now += up + hold + down + rng.uniform(0.6, 1.4)

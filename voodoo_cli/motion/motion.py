@@ -102,7 +102,7 @@ MIRROR_PERMUTATION: np.ndarray = np.array(
 )
 
 
-@dataclass
+@dataclass(eq=False)
 class Motion:
     """A person's movement: joint positions and segment orientations at a fixed frame rate.
 
