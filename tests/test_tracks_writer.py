@@ -60,6 +60,12 @@ def _messages(path: Path):
 def test_mcap_layout_topics_and_schemas(written):
     out, postures = written
     assert sorted(p.name for p in out.iterdir()) == ["tracks.csv", "tracks.mcap"]
+    (out / "ordinary").touch()  # the outputs get the permissions of any file the user makes
+    try:
+        assert (out / "tracks.mcap").stat().st_mode == (out / "ordinary").stat().st_mode
+        assert (out / "tracks.csv").stat().st_mode == (out / "ordinary").stat().st_mode
+    finally:
+        (out / "ordinary").unlink()
     header, summary, messages, _ = _messages(out / "tracks.mcap")
     assert header.profile == "ros2"
     by_topic = {c.topic: c for c in summary.channels.values()}
@@ -320,3 +326,10 @@ def test_nan_poses_and_correspondences_are_left_out(tmp_path):
     _, _, messages, _ = _messages(tmp_path / "tracks.mcap")
     scene = next(json.loads(m.data) for _, c, m in messages if c.topic == SCENE_TOPIC)
     assert "limb/head" not in {e["id"] for e in scene["entities"]}
+
+
+def test_an_output_folder_that_is_a_file_is_a_voodoo_error(tmp_path):
+    (tmp_path / "out").write_text("")
+    with pytest.raises(VoodooError):
+        with TrackWriter(tmp_path / "out", SHAPES):
+            pass

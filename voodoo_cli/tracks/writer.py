@@ -31,7 +31,7 @@ from __future__ import annotations
 import csv
 import json
 import os
-import tempfile
+import secrets
 from pathlib import Path
 from typing import IO, Any, Mapping
 
@@ -203,6 +203,8 @@ class TrackWriter:
         self.max_lines = int(max_lines)
         self.mesh_segments = int(mesh_segments)
         self.frames = 0
+        self._mcap_tmp: Path | None = None
+        self._csv_tmp: Path | None = None
         self._mcap_file: IO[bytes] | None = None
         self._csv_file: IO[str] | None = None
 
@@ -212,10 +214,14 @@ class TrackWriter:
             self.out_dir.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise VoodooError(f"cannot create output folder {self.out_dir}: {exc.strerror}") from None
-        self._mcap_tmp = self._temporary(TRACKS_MCAP)
-        self._csv_tmp = self._temporary(TRACKS_CSV)
-        self._mcap_file = open(self._mcap_tmp, "wb")
-        self._csv_file = open(self._csv_tmp, "w", newline="")
+        try:
+            self._mcap_tmp = self._temporary(TRACKS_MCAP)
+            self._mcap_file = open(self._mcap_tmp, "wb")
+            self._csv_tmp = self._temporary(TRACKS_CSV)
+            self._csv_file = open(self._csv_tmp, "w", newline="")
+        except OSError as exc:
+            self._discard()
+            raise VoodooError(f"cannot write in output folder {self.out_dir}: {exc.strerror}") from None
         self._csv = csv.writer(self._csv_file)
         self._csv.writerow(CSV_COLUMNS)
         self._mcap = Writer(self._mcap_file, compression=CompressionType.ZSTD)
@@ -237,10 +243,11 @@ class TrackWriter:
         return self
 
     def _temporary(self, name: str) -> Path:
-        # A dot name that no reader takes for the finished file, unique per run.
-        fd, path = tempfile.mkstemp(prefix=f".{name}.", suffix=".part", dir=self.out_dir)
-        os.close(fd)
-        return Path(path)
+        # A dot name that no reader takes for the finished file, unique per run; created with
+        # the user's usual permissions (tempfile.mkstemp would make it private).
+        path = self.out_dir / f".{name}.{os.getpid()}-{secrets.token_hex(4)}.part"
+        path.open("xb").close()
+        return path
 
     def __exit__(self, exc_type, exc, tb) -> None:
         try:
@@ -265,7 +272,8 @@ class TrackWriter:
         """Close and remove the temporary files of a run that did not finish."""
         self._close()
         for tmp in (self._mcap_tmp, self._csv_tmp):
-            tmp.unlink(missing_ok=True)
+            if tmp is not None:
+                tmp.unlink(missing_ok=True)
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
         """An MCAP metadata record in tracks.mcap, e.g. the session's ``voodoo.sequence`` so the
