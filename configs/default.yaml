@@ -303,7 +303,7 @@ synth:
     rate_hz: 20.0        # stereo frames per second
     blur_px: 0.6         # optical blur, Gaussian std in pixels
     noise_levels: 2.0    # sensor noise std in grey levels (0..255)
-    right_encoding: rgb8 # rgb8 or mono8 for the right image
+    right_encoding: mono8  # rgb8 or mono8 for the right image (grey: a third of the bytes)
   head:
     height_m: 1.4        # sensor head above the floor (robot at the origin, looking along +x)
     pitch_deg: 10.0      # how far the head looks down
@@ -317,6 +317,6 @@ synth:
     movement: wave       # movement of recordings/demo.mcap
     subject: 3           # its subject index
     seed: 7              # its seed
-    duration_s: 7.0      # its length
-    stereo_rate_hz: 5.0  # stereo at a lower rate than the ToF keeps the file under 10 MB
+    duration_s: 5.0      # its length (ToF at 20 Hz: about 3.3 MB)
+    stereo_rate_hz: 4.0  # every 5th frame (about 0.25 MB each): the file stays under 10 MB
     right_encoding: mono8  # grey right image: a third of the bytes of rgb8

@@ -150,6 +150,38 @@ def export(
     typer.echo(f"wrote {bvh}")
 
 
+@app.command()
+def synth(
+    out_dir: Optional[Path] = typer.Argument(None, help="Folder for <movement>_s<NN>.mcap files."),
+    movements: Optional[str] = typer.Option(None, "--movements", help="Comma-separated, e.g. wave,bow (default: all ten)."),
+    subjects: Optional[int] = typer.Option(None, "--subjects", help="First N of the ten subjects."),
+    duration: Optional[float] = typer.Option(None, "--duration", help="Seconds per sequence."),
+    seed: Optional[int] = typer.Option(None, "--seed", help="Seed of the set (same seed, same files)."),
+    workers: Optional[int] = typer.Option(None, "--workers", help="Processes (default: one per core)."),
+    demo: Optional[Path] = typer.Option(None, "--demo", help="Write the short demo session to this file instead."),
+    config: Optional[Path] = ConfigOption,
+) -> None:
+    """Generate sessions with ground truth: rendered people in a room, seen by ToF and stereo."""
+    import dataclasses
+
+    from voodoo_cli.progress import progress_bar
+    from voodoo_cli.synth.generate import dataset_jobs, generate_dataset, generate_demo
+
+    settings = load_config(config).synth
+    if demo is not None:
+        typer.echo(f"wrote {generate_demo(demo, settings)}")
+        return
+    if out_dir is None:
+        raise VoodooError("give an output folder (or --demo PATH)")
+    changes = {"movements": [m.strip() for m in movements.split(",") if m.strip()] if movements else None,
+               "subjects": subjects, "duration_s": duration, "seed": seed}
+    settings = dataclasses.replace(settings, **{k: v for k, v in changes.items() if v is not None})
+    total = len(dataset_jobs(out_dir, settings))
+    with progress_bar("generating", total, unit="sequences") as advance:
+        paths = generate_dataset(out_dir, settings, workers=workers, on_done=lambda _: advance())
+    typer.echo(f"wrote {len(paths)} sequences to {out_dir}")
+
+
 def main() -> None:
     """Entry point of the ``voodoo`` console script."""
     app()

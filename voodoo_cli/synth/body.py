@@ -234,8 +234,13 @@ def build_body(subject: Subject) -> BodyTemplate:
             rows = [(t, 0.0, hd * w, hw * w, cx * w) for t, hd, hw, cx in _TORSO_PROFILE]
             exponent, n_around = _TORSO_EXPONENT, 32
             length = bones["vc7"]
-            note(part.joint, max(r[2] + abs(r[4]) for r in rows[2:5]))
-            note(part.child, max(r[2] + abs(r[4]) for r in rows[-4:-1]))
+            hips = max(r[2] + abs(r[4]) for r in rows[2:5])
+            shoulders = max(r[2] + abs(r[4]) for r in rows[-5:-1])
+            # The hip and shoulder joints lie inside the torso's ends.
+            for joint in (part.joint, "l_hip", "r_hip"):
+                note(joint, hips)
+            for joint in (part.child, "l_shoulder", "r_shoulder"):
+                note(joint, shoulders)
             ref_radius = 0.14 * w
         elif kind == "head":
             a, b, c, cx = (v * s for v in _HEAD)

@@ -46,8 +46,9 @@ class StereoConfig:
     blur_px: float = 0.6
     #: Sensor noise std in grey levels.
     noise_levels: float = 2.0
-    #: Encoding written for the right image: rgb8 or mono8 (mono8 makes files a third smaller).
-    right_encoding: str = "rgb8"
+    #: Encoding written for the right image: rgb8 or mono8 (grey is what stereo matching needs
+    #: and a third of the bytes; the skin-colour cue uses the left image).
+    right_encoding: str = "mono8"
 
 
 @dataclass
@@ -83,8 +84,8 @@ class DemoConfig:
     movement: str = "wave"
     subject: int = 3
     seed: int = 7
-    duration_s: float = 7.0
-    stereo_rate_hz: float = 5.0
+    duration_s: float = 5.0
+    stereo_rate_hz: float = 4.0
     right_encoding: str = "mono8"
 
 

@@ -181,8 +181,9 @@ def edge_pixels(range_m: np.ndarray, hit: np.ndarray, threshold: float) -> np.nd
 
 
 def _subpixel_offsets(s: int) -> np.ndarray:
-    """(s * s, 2) pixel offsets of a regular grid of sub-rays within a pixel."""
-    steps = (np.arange(s) + 0.5) / s - 0.5
+    """(s * s, 2) pixel offsets of a regular grid of sub-rays over a pixel, borders included:
+    neighbours share their border rays, so an edge anywhere falls between two rays of a pixel."""
+    steps = np.linspace(-0.5, 0.5, s)
     return np.stack(np.meshgrid(steps, steps, indexing="xy"), axis=-1).reshape(-1, 2)
 
 

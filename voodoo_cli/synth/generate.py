@@ -1,0 +1,290 @@
+"""Sessions with ground truth: a subject performs a movement in a room, the robot's sensors see it.
+
+A sequence is fixed by (movement, subject index, seed): the motion library's motion of that
+subject, where the person stands and how the room looks, and every sensor's noise; rendering the
+same sequence twice gives the same bytes. The ten subjects are a fixed cast (``make_subjects``
+with seed 0), so ``s03`` is the same person in every movement and every set.
+
+Frames run at the ToF rate; the stereo pair at the same rate or at a whole fraction of it.
+Stamps are ``scene.start_stamp_s`` plus the time into the sequence.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import multiprocessing
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Iterator, Sequence
+
+import numpy as np
+
+from voodoo_cli.errors import VoodooError
+from voodoo_cli.motion.motion import Motion, rot_z
+from voodoo_cli.motion.movements import MOVEMENTS, default_mocap_dir, make_motion, mocap_clips
+from voodoo_cli.motion.subjects import Subject, make_subjects
+from voodoo_cli.recording.config import RecordingConfig
+from voodoo_cli.recording.writer import SessionWriter
+from voodoo_cli.skeleton import JOINT_NAMES
+from voodoo_cli.synth.body import BodyTemplate, build_body
+from voodoo_cli.synth.cameras import SensorHead, sensor_head
+from voodoo_cli.synth.config import SynthConfig
+from voodoo_cli.synth.render import RenderedFrame, Renderer, millimetres_from_depth
+from voodoo_cli.synth.room import build_chair, build_room
+from voodoo_cli.synth.surface import merge
+
+#: Nearest distance of the person's pelvis to the robot along its view (walks come closer).
+NEAREST_M = 1.8
+#: Number of subjects of the fixed cast.
+CAST = 10
+
+
+@dataclass(frozen=True)
+class SynthSequence:
+    """Everything that stays fixed through one sequence."""
+
+    movement: str
+    subject_index: int
+    seed: int
+    subject: Subject
+    motion: Motion  #: placed in the room, facing the robot
+    body: BodyTemplate
+    head: SensorHead
+    renderer: Renderer
+    distance_m: float
+    yaw_deg: float
+    motion_source: str  #: "procedural" or "mocap"
+
+    def metadata(self, config: SynthConfig, stereo_rate_hz: float) -> dict[str, str]:
+        """The ``voodoo.sequence`` record (all values strings)."""
+        s = self.subject
+        return {
+            "movement": self.movement,
+            "subject": s.name,
+            "subject_index": str(self.subject_index),
+            "seed": str(self.seed),
+            "height_m": f"{s.height_m:.3f}",
+            "build": f"{s.build:.3f}",
+            "skin_rgb": ",".join(f"{c:.3f}" for c in s.skin_rgb),
+            "duration_s": f"{config.duration_s:g}",
+            "tof_rate_hz": f"{config.tof.rate_hz:g}",
+            "stereo_rate_hz": f"{stereo_rate_hz:g}",
+            "distance_m": f"{self.distance_m:.3f}",
+            "yaw_deg": f"{self.yaw_deg:.1f}",
+            "motion_source": self.motion_source,
+            "generator": "voodoo synth",
+        }
+
+
+def _sequence_rng(movement: str, subject_index: int, seed: int, *stream: int) -> np.random.Generator:
+    return np.random.default_rng([seed, MOVEMENTS.index(movement), subject_index, *stream])
+
+
+def place_motion(motion: Motion, rng: np.random.Generator, config: SynthConfig) -> tuple[Motion, float, float]:
+    """The library motion turned to face the robot (with some jitter) and put in front of it.
+
+    The pelvis path's bounding box is centred at a distance drawn from ``scene.distance_m`` and
+    a lateral offset within ``scene.lateral_m``, then pushed back where it would come nearer
+    than :data:`NEAREST_M`. Returns the placed motion, the distance and the yaw (degrees).
+    """
+    scene = config.scene
+    yaw = np.pi + np.radians(rng.uniform(-scene.yaw_jitter_deg, scene.yaw_jitter_deg))
+    distance = float(rng.uniform(*scene.distance_m))
+    lateral = float(rng.uniform(-scene.lateral_m, scene.lateral_m))
+    rot = rot_z(yaw)
+    path = motion.joints[:, 0, :2] @ rot[:2, :2].T
+    centre = 0.5 * (path.min(axis=0) + path.max(axis=0))
+    shift = np.array([distance, lateral]) - centre
+    shift[0] += max(0.0, NEAREST_M - (path[:, 0] + shift[0]).min())
+    if np.ptp(path[:, 1]) > 2 * scene.lateral_m:
+        shift[1] = -centre[1]
+    placed = motion.transformed(rot, np.array([shift[0], shift[1], 0.0]))
+    return placed, float(distance), float(np.degrees(yaw))
+
+
+def prepare_sequence(movement: str, subject_index: int, seed: int, config: SynthConfig) -> SynthSequence:
+    """Subject, placed motion, room, sensors and renderer of one sequence."""
+    if movement not in MOVEMENTS:
+        raise VoodooError(f"unknown movement {movement!r}: choose one of {', '.join(MOVEMENTS)}")
+    if subject_index < 0:
+        raise VoodooError(f"subject index must be 0 or more, not {subject_index}")
+    subject = make_subjects(max(CAST, subject_index + 1), seed=0)[subject_index]
+    mocap = default_mocap_dir()
+    motion = make_motion(movement, subject, seed=seed, duration_s=config.duration_s,
+                         fps=config.tof.rate_hz, mocap_dir=mocap)
+    source = "mocap" if seed % 2 == 1 and mocap_clips(movement, mocap) else "procedural"
+    rng = _sequence_rng(movement, subject_index, seed, 0)
+    placed, distance, yaw = place_motion(motion, rng, config)
+    room_seed = int(rng.integers(2**31))
+    static = [build_room(room_seed)]
+    if "chair" in placed.props:
+        static.append(build_chair(placed.props["chair"], room_seed))
+    head = sensor_head(config.head, config.tof, config.stereo)
+    return SynthSequence(
+        movement=movement, subject_index=subject_index, seed=seed, subject=subject, motion=placed,
+        body=build_body(subject), head=head, renderer=Renderer(merge(static), head, config),
+        distance_m=distance, yaw_deg=yaw, motion_source=source,
+    )
+
+
+def pose_at(motion: Motion, time_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Joints (16, 3) and orientations (16, 3, 3) at ``time_s``, interpolated between frames
+    (orientations blended and made orthonormal again); held at the ends."""
+    x = np.clip(time_s * motion.fps, 0.0, motion.joints.shape[0] - 1)
+    i = int(np.floor(x))
+    w = x - i
+    if w < 1e-9:
+        return motion.joints[i], motion.orientations[i]
+    j = min(i + 1, motion.joints.shape[0] - 1)
+    joints = (1 - w) * motion.joints[i] + w * motion.joints[j]
+    blend = (1 - w) * motion.orientations[i] + w * motion.orientations[j]
+    u, _, vt = np.linalg.svd(blend)
+    return joints, u @ vt
+
+
+def _frames(seq: SynthSequence, config: SynthConfig, times_s: Sequence[float],
+            stereo_every: int | None) -> Iterator[RenderedFrame]:
+    """Render ``times_s``; the stereo pair at every ``stereo_every``-th one (None: at each)."""
+    start = config.scene.start_stamp_s
+    for index, t in enumerate(times_s):
+        joints, orientations = pose_at(seq.motion, float(t))
+        rngs = [_sequence_rng(seq.movement, seq.subject_index, seq.seed, 1, index, camera)
+                for camera in range(3)]
+        truth = {name: joints[k].astype(np.float64) for k, name in enumerate(JOINT_NAMES)}
+        yield seq.renderer.render(
+            seq.body.pose(joints, orientations), rngs, index=index, stamp=start + float(t),
+            ground_truth=truth, stereo=stereo_every is None or index % stereo_every == 0,
+        )
+
+
+def frame_times(config: SynthConfig) -> np.ndarray:
+    """(N,) seconds into the sequence of its ToF frames."""
+    return np.arange(int(round(config.duration_s * config.tof.rate_hz))) / config.tof.rate_hz
+
+
+def synthetic_frames(movement: str, subject_index: int = 0, *, seed: int = 0,
+                     times_s: Sequence[float] | None = None,
+                     config: SynthConfig | None = None) -> Iterator[RenderedFrame]:
+    """Rendered frames (all cameras) of one sequence, without writing a file.
+
+    ``times_s``: seconds into the sequence (default every ToF frame of ``config.duration_s``).
+    Frame ``index`` counts the given times; the noise of a frame depends on its index.
+    """
+    config = config or SynthConfig()
+    seq = prepare_sequence(movement, subject_index, seed, config)
+    times = frame_times(config) if times_s is None else np.asarray(times_s, dtype=float)
+    yield from _frames(seq, config, times, None)
+
+
+def _stereo_every(config: SynthConfig) -> int:
+    ratio = config.tof.rate_hz / config.stereo.rate_hz
+    if config.stereo.rate_hz <= 0 or abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+        raise VoodooError(
+            f"stereo rate {config.stereo.rate_hz:g} Hz must be the ToF rate {config.tof.rate_hz:g} Hz "
+            "divided by a whole number"
+        )
+    return int(round(ratio))
+
+
+def generate_session(path: Path, movement: str, subject_index: int, *, seed: int = 0,
+                     config: SynthConfig | None = None) -> Path:
+    """Write one sequence as a session file (recording-format.md) with ground truth; returns
+    ``path``. The file appears whole or not at all."""
+    config = config or SynthConfig()
+    every = _stereo_every(config)
+    seq = prepare_sequence(movement, subject_index, seed, config)
+    topics = RecordingConfig()
+    head = seq.head
+    start = config.scene.start_stamp_s
+    mono = config.stereo.right_encoding == "mono8"
+    if config.stereo.right_encoding not in ("rgb8", "mono8"):
+        raise VoodooError(f"right image encoding must be rgb8 or mono8, not {config.stereo.right_encoding!r}")
+    with SessionWriter(Path(path), topics) as writer:
+        writer.add_metadata("voodoo.sequence", seq.metadata(config, config.tof.rate_hz / every))
+        writer.write_static_transforms(start, head.world_from_camera())
+        for rendered in _frames(seq, config, frame_times(config), every):
+            frame = rendered.frame
+            stamp = frame.stamp
+            writer.write_camera_info(topics.depth_info_topic, stamp, head.tof.model)
+            writer.write_image(topics.depth_topic, stamp, head.tof.frame_id,
+                               millimetres_from_depth(frame.depth.depth), "16UC1")
+            if frame.left is not None:
+                writer.write_camera_info(topics.left_info_topic, stamp, head.left.model)
+                writer.write_image(topics.left_topic, stamp, head.left.frame_id, frame.left.rgb, "rgb8")
+                writer.write_camera_info(topics.right_info_topic, stamp, head.right.model)
+                right = frame.right.rgb[:, :, 0] if mono else frame.right.rgb
+                writer.write_image(topics.right_topic, stamp, head.right.frame_id, right,
+                                   "mono8" if mono else "rgb8")
+            writer.write_ground_truth(stamp, frame.ground_truth)
+    return Path(path)
+
+
+def sequence_name(movement: str, subject_index: int) -> str:
+    """File name of a sequence of the set: ``<movement>_s<NN>.mcap``."""
+    return f"{movement}_s{subject_index:02d}.mcap"
+
+
+def _job(args: tuple[Path, str, int, int, SynthConfig]) -> Path:
+    path, movement, subject_index, seed, config = args
+    return generate_session(path, movement, subject_index, seed=seed, config=config)
+
+
+def dataset_jobs(out_dir: Path, config: SynthConfig) -> list[tuple[Path, str, int, int, SynthConfig]]:
+    """(path, movement, subject index, seed, config) of every sequence of the set.
+
+    Sequence seeds are ``config.seed + subject index``, so that the motion library alternates
+    between motion capture clips (odd seeds) and its procedural motions across subjects.
+    """
+    movements = list(config.movements) or list(MOVEMENTS)
+    unknown = [m for m in movements if m not in MOVEMENTS]
+    if unknown:
+        raise VoodooError(f"unknown movement {unknown[0]!r}: choose among {', '.join(MOVEMENTS)}")
+    if config.subjects < 1:
+        raise VoodooError(f"need at least one subject, not {config.subjects}")
+    return [(Path(out_dir) / sequence_name(m, s), m, s, config.seed + s, config)
+            for m in movements for s in range(config.subjects)]
+
+
+def generate_dataset(out_dir: Path, config: SynthConfig | None = None, *, workers: int | None = None,
+                     on_done: Callable[[Path], None] | None = None) -> list[Path]:
+    """Write the set (``config.movements`` x ``config.subjects``, default 10 x 10 = 100
+    sequences) into ``out_dir``, one process per core (or ``workers``); ``on_done`` is called
+    with each finished file. Returns the paths in set order."""
+    config = config or SynthConfig()
+    _stereo_every(config)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    jobs = dataset_jobs(out_dir, config)
+    workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
+    if workers == 1:
+        for job in jobs:
+            done = _job(job)
+            if on_done:
+                on_done(done)
+    else:
+        # spawn: ray casting threads of a parent must not be forked into the workers.
+        with multiprocessing.get_context("spawn").Pool(workers) as pool:
+            for done in pool.imap_unordered(_job, jobs):
+                if on_done:
+                    on_done(done)
+    return [job[0] for job in jobs]
+
+
+def demo_config(config: SynthConfig | None = None) -> SynthConfig:
+    """The settings of the bundled demo: ``config.demo`` applied to ``config``."""
+    config = config or SynthConfig()
+    demo = config.demo
+    return dataclasses.replace(
+        config,
+        duration_s=demo.duration_s,
+        stereo=dataclasses.replace(config.stereo, rate_hz=demo.stereo_rate_hz,
+                                   right_encoding=demo.right_encoding),
+    )
+
+
+def generate_demo(path: Path, config: SynthConfig | None = None) -> Path:
+    """Write the short demo session (``config.demo``) to ``path``."""
+    config = demo_config(config)
+    return generate_session(Path(path), config.demo.movement, config.demo.subject,
+                            seed=config.demo.seed, config=config)
