@@ -139,6 +139,18 @@ def test_duration_and_frame_rate_are_honoured():
         make_motion("clap", SUBJECTS[1], duration_s=0.0)
 
 
+@pytest.mark.parametrize("duration", [0.5, 3.0, 30.0])
+def test_short_and_long_motions_stay_plausible(duration):
+    for movement in MOVEMENTS:
+        for seed in (0, 1):
+            m = make_motion(movement, SUBJECTS[8], seed=seed, duration_s=duration, fps=15.0)
+            assert m.joints.shape == (round(duration * 15.0), 16, 3)
+            assert np.isfinite(m.joints).all()
+            speed = np.linalg.norm(np.diff(m.joints, axis=0), axis=2) * m.fps
+            assert speed.max() < 8.0
+            assert np.abs(m.joints[:, J["humanoid_root"], :2]).max() < 1.5
+
+
 @pytest.mark.parametrize("subject", [0, 9])
 def test_wave_raises_a_hand_above_the_shoulder(subject):
     m = motion("wave", subject)

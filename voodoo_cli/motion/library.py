@@ -307,13 +307,14 @@ def stepping(t: np.ndarray, path_xy: np.ndarray, heading: np.ndarray, activity: 
 
 # --- the movements ------------------------------------------------------------------------------
 #
-# Each takes the frame times t (T,), the body, a random generator (tempo, amplitude and timing
-# vary with it) and the side of the acting arm (+1 left, -1 right) and returns a BodyPlan.
+# Each takes the frame times t (T,), the body, a random generator (the timing and targets vary
+# with it) and the Style drawn from the same generator, and returns a BodyPlan.
 
 
 @dataclass(frozen=True)
 class Style:
-    """What a seed varies: ``tempo`` (> 1 faster), ``amplitude`` (x the nominal), ``side``."""
+    """What a seed varies: ``tempo`` (> 1 faster), ``amplitude`` (x the nominal), ``side`` of
+    the acting arm or the turning direction (+1 left, -1 right)."""
 
     tempo: float
     amplitude: float
@@ -342,7 +343,9 @@ def plan_point(t: np.ndarray, body: Body, rng: np.random.Generator, style: Style
         plan_len = (0.9 + targets * (0.8 + 1.8) + 0.9) / style.tempo
         if now + plan_len > t[-1] - REST_S:
             break
-        key_t.append(now), key_v.append(key_v[-1]), key_h.append([0.0, 0.0])
+        key_t += [now]
+        key_v += [key_v[-1]]
+        key_h += [[0.0, 0.0]]
         now += 0.9 / style.tempo
         for _ in range(targets):
             azimuth = s * rng.uniform(-0.3, 1.2)
@@ -356,7 +359,9 @@ def plan_point(t: np.ndarray, body: Body, rng: np.random.Generator, style: Style
             key_v += [value, value]
             key_h += [head, head]
             now += hold + 0.8 / style.tempo
-        key_t.append(now + 0.1), key_v.append(np.r_[rest_target, rest_pole]), key_h.append([0, 0])
+        key_t += [now + 0.1]
+        key_v += [np.r_[rest_target, rest_pole]]
+        key_h += [[0.0, 0.0]]
         now += rng.uniform(0.8, 1.6) / style.tempo
     curve = keyframes(t, key_t, key_v)
     plan.wrist_targets[:, arm] = curve[:, :3]
@@ -584,7 +589,6 @@ def plan_turn(t: np.ndarray, body: Body, rng: np.random.Generator, style: Style)
     yaw = keyframes(t, key_t, key_v)
     rate = np.abs(np.gradient(yaw, t)) if t.shape[0] > 1 else np.zeros_like(t)
     activity = np.clip(rate / 0.5, 0.0, 1.0)
-    activity = np.convolve(activity, np.ones(9) / 9, mode="same")
     plan.yaw += yaw
     plan.ankle_targets, plan.foot_yaw = stepping(t, plan.root_xy, yaw, activity, body,
                                                  step_hz=2.2, lift=0.07)

@@ -71,8 +71,8 @@ def make_motion(movement: str, subject: Subject, *, seed: int = 0, duration_s: f
     """
     if movement not in PLANS:
         raise VoodooError(f"unknown movement {movement!r}: choose one of {', '.join(MOVEMENTS)}")
-    if duration_s <= 0 or fps <= 0:
-        raise VoodooError("a motion needs a positive duration and frame rate")
+    if fps <= 0 or round(duration_s * fps) < 2:
+        raise VoodooError("a motion needs a positive frame rate and at least two frames")
     rng = np.random.default_rng([seed, MOVEMENTS.index(movement)])
     clips = mocap_clips(movement, mocap_dir if mocap_dir is not None else default_mocap_dir())
     if seed % 2 == 1 and clips:
