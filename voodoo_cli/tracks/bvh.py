@@ -105,7 +105,8 @@ def _shortest_arc(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     angle = np.arctan2(sin, cos)
     # antiparallel: any axis normal to u
     normal = np.cross(u, np.eye(3)[int(np.argmin(np.abs(u)))])
-    axis = np.where(sin[:, None] > 1e-12, axis / np.maximum(sin, 1e-12)[:, None], normal / np.linalg.norm(normal))
+    normal = normal / np.linalg.norm(normal)
+    axis = np.where(sin[:, None] > 1e-12, axis / np.maximum(sin, 1e-12)[:, None], normal)
     return Rotation.from_rotvec(axis * angle[:, None]).as_matrix()
 
 
@@ -211,7 +212,8 @@ def _hierarchy_text(offsets: Mapping[str, np.ndarray]) -> list[str]:
             emit(kid, depth + 1)
         if not kids:
             end = END_SITE_FRACTION * offsets[name]
-            lines.extend([f"{pad}\tEnd Site", f"{pad}\t{{", f"{pad}\t\tOFFSET " + " ".join(f"{v:.6f}" for v in end), f"{pad}\t}}"])
+            end_offset = " ".join(f"{v:.6f}" for v in end)
+            lines.extend([f"{pad}\tEnd Site", f"{pad}\t{{", f"{pad}\t\tOFFSET {end_offset}", f"{pad}\t}}"])
         lines.append(f"{pad}}}")
 
     emit("humanoid_root", 0)

@@ -362,7 +362,10 @@ def quaternions(rotations: np.ndarray) -> np.ndarray:
 
 
 def _identity_pose() -> dict[str, Any]:
-    return {"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}
+    return {
+        "position": {"x": 0.0, "y": 0.0, "z": 0.0},
+        "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+    }
 
 
 def poses_msg(transforms: list[Transform]) -> list[dict[str, Any]]:
@@ -371,7 +374,9 @@ def poses_msg(transforms: list[Transform]) -> list[dict[str, Any]]:
     out = []
     for t, (qx, qy, qz, qw) in zip(transforms, q):
         x, y, z = np.asarray(t.translation, dtype=np.float64).tolist()
-        out.append({"position": {"x": x, "y": y, "z": z}, "orientation": {"x": qx, "y": qy, "z": qz, "w": qw}})
+        out.append(
+            {"position": {"x": x, "y": y, "z": z}, "orientation": {"x": qx, "y": qy, "z": qz, "w": qw}}
+        )
     return out
 
 
@@ -503,10 +508,12 @@ def scene_update(
             "colors": [],
             "indices": indices,
         }
-        entities.append(_entity(stamp_ns, f"limb/{name}", triangles=[mesh], metadata=[("lost", str(is_lost).lower())]))
+        metadata = [("lost", str(is_lost).lower())]
+        entities.append(_entity(stamp_ns, f"limb/{name}", triangles=[mesh], metadata=metadata))
     segments_xyz = [np.stack([joints[p], joints[c]]) for p, c in bones if p in joints and c in joints]
     if segments_xyz:
-        entities.append(_entity(stamp_ns, "skeleton", lines=[_line_list(np.concatenate(segments_xyz), SKELETON_COLOR, 3.0)]))
+        bones_list = _line_list(np.concatenate(segments_xyz), SKELETON_COLOR, 3.0)
+        entities.append(_entity(stamp_ns, "skeleton", lines=[bones_list]))
     if correspondences is not None and len(correspondences[0]):
         data, model, kinds = correspondences
         keep = fair_subsample(kinds, max_lines)
@@ -518,7 +525,8 @@ def scene_update(
             pts[0::2] = np.asarray(data, dtype=np.float64)[chosen]
             pts[1::2] = np.asarray(model, dtype=np.float64)[chosen]
             lines.append(_line_list(pts, KIND_COLORS.get(kind, OTHER_KIND_COLOR), 1.0))
-        entities.append(_entity(stamp_ns, "correspondences", lines=lines, metadata=[("kinds", ",".join(np.unique(kept_kinds)))]))
+        metadata = [("kinds", ",".join(np.unique(kept_kinds)))]
+        entities.append(_entity(stamp_ns, "correspondences", lines=lines, metadata=metadata))
     return {
         "deletions": [{"timestamp": _time_msg(stamp_ns), "type": DELETE_ALL, "id": ""}],
         "entities": entities,

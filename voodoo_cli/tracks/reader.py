@@ -69,17 +69,22 @@ def read_track_poses(path: Path) -> TrackPoses:
     try:
         with open(path, "rb") as f:
             reader = make_reader(f, decoder_factories=[DecoderFactory()])
-            for _, channel, message, decoded in reader.iter_decoded_messages(topics=[JOINTS_TOPIC, LIMBS_TOPIC]):
+            messages = reader.iter_decoded_messages(topics=[JOINTS_TOPIC, LIMBS_TOPIC])
+            for _, channel, message, decoded in messages:
                 # log_time is the frame's stamp, also for a frame in which nothing was output.
                 entries = {child: t for _, child, t in transforms(decoded)}
                 if channel.topic == JOINTS_TOPIC:
                     joint_frames[message.log_time] = {k: t.translation for k, t in entries.items()}
                 else:
-                    limb_frames[message.log_time] = {k: (t.rotation, t.translation) for k, t in entries.items()}
+                    limb_frames[message.log_time] = {
+                        k: (t.rotation, t.translation) for k, t in entries.items()
+                    }
             summary = reader.get_summary() if not joint_frames else None
     except (McapError, ValueError, EOFError, OSError) as exc:
         raise VoodooError(f"{path} is not a readable tracks.mcap: {exc}") from None
-    has_joints_channel = summary is not None and any(c.topic == JOINTS_TOPIC for c in summary.channels.values())
+    has_joints_channel = summary is not None and any(
+        c.topic == JOINTS_TOPIC for c in summary.channels.values()
+    )
     if not joint_frames and not has_joints_channel:
         raise VoodooError(f"{path} holds no {JOINTS_TOPIC} messages: not a voodoo track")
     stamps_ns = sorted(joint_frames)
@@ -117,7 +122,9 @@ def _read_csv(path: Path) -> Track:
                 frames.setdefault(frame_i, float(stamp))
                 xyz = tuple(float(v) if v.strip() else np.nan for v in (x, y, z))
             except ValueError:
-                raise VoodooError(f"{path} line {line_no}: expected frame,stamp,joint,x,y,z, got {','.join(row)}") from None
+                raise VoodooError(
+                    f"{path} line {line_no}: expected frame,stamp,joint,x,y,z, got {','.join(row)}"
+                ) from None
             if joint in JOINT_INDEX:
                 rows.append((frame_i, JOINT_INDEX[joint], xyz))
     order = sorted(frames)

@@ -106,7 +106,7 @@ def limb_shapes_of(model) -> dict[str, LimbShape]:
     """``(a0, b0, a1, b1, length)`` per limb of a ``voodoo_cli.tracker.model.BodyModel``
     (its arrays ``names``, ``a0``, ``b0``, ``a1``, ``b1``, ``length``; metres, limb frame)."""
     return {
-        name: (float(model.a0[i]), float(model.b0[i]), float(model.a1[i]), float(model.b1[i]), float(model.length[i]))
+        name: tuple(float(v) for v in (model.a0[i], model.b0[i], model.a1[i], model.b1[i], model.length[i]))
         for i, name in enumerate(model.names)
     }
 
@@ -232,7 +232,9 @@ class TrackWriter:
             foxglove.JSONSCHEMA_ENCODING,
             json.dumps(foxglove.scene_update_schema()).encode(),
         )
-        fit_schema = self._mcap.register_schema(FIT_SCHEMA_NAME, foxglove.JSONSCHEMA_ENCODING, json.dumps(FIT_SCHEMA).encode())
+        fit_schema = self._mcap.register_schema(
+            FIT_SCHEMA_NAME, foxglove.JSONSCHEMA_ENCODING, json.dumps(FIT_SCHEMA).encode()
+        )
         self._channels = {
             JOINTS_TOPIC: self._mcap.register_channel(JOINTS_TOPIC, "cdr", tf_schema),
             LIMBS_TOPIC: self._mcap.register_channel(LIMBS_TOPIC, "cdr", tf_schema),
@@ -304,7 +306,8 @@ class TrackWriter:
             if np.all(np.isfinite(pose.rotation)) and np.all(np.isfinite(pose.translation))
         }
         limbs = list(limb_poses)
-        joint_tf = _tf_message(stamp_ns, list(joints), np.tile(_IDENTITY_QUATERNION, (len(joints), 1)), list(joints.values()))
+        identity = np.tile(_IDENTITY_QUATERNION, (len(joints), 1))
+        joint_tf = _tf_message(stamp_ns, list(joints), identity, list(joints.values()))
         limb_tf = _tf_message(
             stamp_ns,
             limbs,
@@ -335,5 +338,9 @@ class TrackWriter:
 
     def _add(self, topic: str, stamp_ns: int, data: bytes) -> None:
         self._mcap.add_message(
-            channel_id=self._channels[topic], log_time=stamp_ns, publish_time=stamp_ns, data=data, sequence=self.frames
+            channel_id=self._channels[topic],
+            log_time=stamp_ns,
+            publish_time=stamp_ns,
+            data=data,
+            sequence=self.frames,
         )
