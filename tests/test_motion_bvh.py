@@ -104,6 +104,47 @@ def test_unknown_joint_names_are_a_voodoo_error():
         naming_of(parse_bvh(SMALL))
 
 
+def _cmu_asf_text() -> str:
+    """A standing CMU-ASF-named skeleton in centimetres, facing BVH +Z, left at BVH +X."""
+    def leg(side, x):
+        return (f"JOINT {side}femur {{ OFFSET {x} -5 0 CHANNELS 3 Zrotation Xrotation Yrotation "
+                f"JOINT {side}tibia {{ OFFSET 0 -43 0 CHANNELS 3 Zrotation Xrotation Yrotation "
+                f"JOINT {side}foot {{ OFFSET 0 -42 0 CHANNELS 3 Zrotation Xrotation Yrotation "
+                f"JOINT {side}toes {{ OFFSET 0 -5 12 CHANNELS 3 Zrotation Xrotation Yrotation "
+                "End Site { OFFSET 0 0 3 } } } } }")
+
+    def arm(side, x):
+        return (f"JOINT {side}humerus {{ OFFSET {x} -3 0 CHANNELS 3 Zrotation Xrotation Yrotation "
+                f"JOINT {side}radius {{ OFFSET 0 -30 0 CHANNELS 3 Zrotation Xrotation Yrotation "
+                f"JOINT {side}wrist {{ OFFSET 0 -25 0 CHANNELS 3 Zrotation Xrotation Yrotation "
+                "End Site { OFFSET 0 -8 0 } } } }")
+
+    hierarchy = ("HIERARCHY ROOT root { OFFSET 0 0 0 CHANNELS 6 Xposition Yposition Zposition "
+                 "Zrotation Xrotation Yrotation " + leg("l", 9) + " " + leg("r", -9)
+                 + " JOINT lowerneck { OFFSET 0 50 0 CHANNELS 3 Zrotation Xrotation Yrotation "
+                 "JOINT head { OFFSET 0 12 0 CHANNELS 3 Zrotation Xrotation Yrotation } "
+                 + arm("l", 18) + " " + arm("r", -18) + " } }")
+    channels = 6 + 3 * (2 * 4 + 2 + 2 * 3)
+    frame = "0 95 0" + " 0" * (channels - 3)
+    return f"{hierarchy}\nMOTION\nFrames: 1\nFrame Time: 0.01\n{frame}\n"
+
+
+def test_cmu_asf_names_map_to_hanim_in_world_metres():
+    hanim = to_hanim(parse_bvh(_cmu_asf_text()))
+    assert hanim.naming == "cmu-asf" and hanim.unit_m == 0.01
+    joints = hanim.joints[0]
+    np.testing.assert_allclose(joints[J["humanoid_root"]], [0, 0, 0.95], atol=1e-12)
+    np.testing.assert_allclose(joints[J["l_hip"]], [0, 0.09, 0.90], atol=1e-12)
+    np.testing.assert_allclose(joints[J["r_ankle"]], [0, -0.09, 0.05], atol=1e-12)
+    np.testing.assert_allclose(joints[J["l_wrist"]], [0, 0.18, 1.45 - 0.58], atol=1e-12)
+    # The head has no End Site: the vertex is estimated 1.6 neck lengths above the head joint.
+    np.testing.assert_allclose(joints[J["skullbase"]], [0, 0, 1.57], atol=1e-12)
+    np.testing.assert_allclose(joints[J["skull_vertex"]], [0, 0, 1.57 + 1.6 * 0.12], atol=1e-12)
+    # Toes in front (+x), i.e. the BVH +Z facing direction.
+    np.testing.assert_allclose(hanim.toes[0, 0], [0.12, 0.09, 0.0], atol=1e-12)
+    assert hanim.height() == pytest.approx(1.76 + 0.05, abs=0.03)
+
+
 def _mocap_files():
     data = shared_data_dir()
     if data is None or not (data / "mocap").is_dir():
