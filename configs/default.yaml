@@ -52,11 +52,13 @@ frontends:
     max_std_scale: 2.0
     open_px: 3                  # morphological opening/closing kernel, pixels
     min_blob_area_px: 20        # smaller skin blobs are ignored
-    max_blobs: 8                # only the largest blobs are labelled
+    max_blobs: 24               # only the largest blobs are labelled (furniture may break into many)
     gate_m: 0.45                # a blob further than this from its predicted point is not that label
+    depth_gate_m: 0.5           # a blob whose stereo depth is further than this off the prediction is not it
     face_area_m2: 0.025         # expected skin area of a face (for the size check and depth guess)
     hand_area_m2: 0.012         # expected skin area of a hand
     size_tolerance: 5.0         # blob area must lie within expected / tol .. expected * tol
+    reach_m: 0.9                # hands lie within this of the face (labels guessed without a prediction)
     share_area_ratio: 0.7       # a blob this large x (sum of both expected areas) serves two labels
     shared_confidence: 0.5      # confidence factor of a label that shares a merged blob
     unpredicted_confidence: 0.3 # confidence of labels guessed from the image layout (no prediction)
@@ -239,6 +241,7 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     stiffness: 10.0
 
 tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
+  floor_height: 0.1  # step 1: free points lower than this are the floor (and feet) and are dropped, m
   body_box_margin: 0.2  # step 1: enlargement of the whole-body bounding box, m
   kdtree_prune: true  # step 1: also drop free points far from the model surface (Open3D KD-tree search)
   kdtree_radius: 0.1  # step 1: KD-tree pruning keeps points within this distance of the model surface, m
@@ -266,6 +269,8 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   init_max_height: 2.3  # initialisation auto: points above this are ignored (no person is taller), m
   init_max_width: 1.5  # initialisation auto: a person's horizontal extent is at most this, m
   init_min_points: 150  # initialisation auto: a person cluster has at least this many points
+  init_fit_distance: 0.1  # initialisation auto: a cluster point this near the placed standing model is explained by it, m
+  init_min_explained: 0.6  # initialisation auto: the person's cluster has at least this fraction explained (not a cabinet)
 
 evaluation:
   grace_s: 0.5     # first seconds of a sequence not scored (the tracker initialises there)

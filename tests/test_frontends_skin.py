@@ -210,7 +210,7 @@ def test_hungarian_matching_beats_greedy_nearest():
 def test_layout_guess_puts_the_persons_right_hand_on_the_image_left():
     face, left_img, right_img = (Blob(np.array([160.0, 60.0]), 900, 1), Blob(np.array([100.0, 150.0]), 150, 2),
                                  Blob(np.array([220.0, 150.0]), 150, 3))
-    labelled = layout_labels([face, left_img, right_img], SkinConfig())
+    labelled = layout_labels([face, left_img, right_img], np.diag([300.0, 300.0, 1.0]), SkinConfig())
     assert labelled["face"].blob is face
     assert labelled["r_hand"].blob is left_img and labelled["l_hand"].blob is right_img
 

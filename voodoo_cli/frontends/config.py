@@ -65,11 +65,13 @@ class SkinConfig:
     max_std_scale: float = 2.0
     open_px: int = 3  # morphological opening/closing kernel against single-pixel noise
     min_blob_area_px: int = 20
-    max_blobs: int = 8  # the largest blobs considered for labelling
+    max_blobs: int = 24  # the largest blobs considered (skin-coloured furniture breaks into many)
     gate_m: float = 0.45  # a blob centre further than this from the predicted point is not it
+    depth_gate_m: float = 0.5  # a blob whose stereo depth is further off the predicted one is not it
     face_area_m2: float = 0.025  # expected skin area of a face seen from the front
     hand_area_m2: float = 0.012  # expected skin area of a hand
     size_tolerance: float = 5.0  # blob area within expected / tol .. expected * tol
+    reach_m: float = 0.9  # hands lie within this of the face (for the guess without a prediction)
     share_area_ratio: float = 0.7  # a blob this large x (both expected areas) serves two labels
     shared_confidence: float = 0.5  # confidence factor of a label sharing a merged blob
     unpredicted_confidence: float = 0.3  # confidence of a label guessed from the layout alone

@@ -126,7 +126,8 @@ class FrontEnds:
         )
         k_rect = rectified_intrinsics(left.camera)
         rgb = view.left_rgb if view is not None else rectify(left)
-        observation = self.skin_tracker.observe(rgb, k_rect, world_from_rect.inverse(), previous_points)
+        depth = view.depth if view is not None else None
+        observation = self.skin_tracker.observe(rgb, k_rect, world_from_rect.inverse(), previous_points, depth)
         self.last_skin = observation
         if "skin2d" in self.inputs:
             relations = line_relations(observation.features, k_rect, world_from_rect, self.config.skin)

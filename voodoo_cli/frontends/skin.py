@@ -101,33 +101,51 @@ def skin_mask(rgb: np.ndarray, model: SkinModel, config: SkinConfig) -> np.ndarr
 
 @dataclass(frozen=True, eq=False)
 class Blob:
-    """A connected skin region: ``centre`` (2,) (u, v) pixels, ``area`` pixels, its ``component``."""
+    """A connected skin region: ``centre`` (2,) (u, v) pixels, ``area`` pixels, its ``component``.
+
+    ``depth_m`` is the median camera depth of its stereo points and ``area_m2`` its area in
+    square metres at that depth (both NaN where no depth is known).
+    """
 
     centre: np.ndarray
     area: int
     component: int  #: its value in the component image
+    depth_m: float = float("nan")
+    area_m2: float = float("nan")
 
 
-def find_blobs(mask: np.ndarray, config: SkinConfig) -> tuple[np.ndarray, list[Blob]]:
-    """Component image (H, W) int32 and the ``max_blobs`` largest blobs, largest first."""
+def find_blobs(
+    mask: np.ndarray, config: SkinConfig, depth: np.ndarray | None = None, k_rect: np.ndarray | None = None
+) -> tuple[np.ndarray, list[Blob]]:
+    """Component image (H, W) int32 and the ``max_blobs`` largest blobs, largest first.
+
+    ``depth`` (H, W) rectified camera z in metres (NaN: none) and ``k_rect`` (3, 3) give each
+    blob its depth and metric area.
+    """
     count, components, stats, centroids = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
     areas = stats[1:, cv2.CC_STAT_AREA]
-    order = np.argsort(-areas, kind="stable")
-    blobs = [
-        Blob(centroids[1 + i].copy(), int(areas[i]), 1 + int(i))
-        for i in order[: config.max_blobs]
-        if areas[i] >= config.min_blob_area_px
-    ]
+    order = [i for i in np.argsort(-areas, kind="stable")[: config.max_blobs] if areas[i] >= config.min_blob_area_px]
+    blobs = []
+    for i in order:
+        z = float("nan")
+        if depth is not None:
+            inside = depth[components == 1 + i]
+            inside = inside[np.isfinite(inside)]
+            z = float(np.median(inside)) if len(inside) >= max(3, areas[i] // 4) else z
+        area_m2 = areas[i] * z * z / (k_rect[0, 0] * k_rect[1, 1]) if k_rect is not None else float("nan")
+        blobs.append(Blob(centroids[1 + i].copy(), int(areas[i]), 1 + int(i), z, float(area_m2)))
     return components, blobs
 
 
 @dataclass(frozen=True)
 class Prediction:
-    """Where a label is expected: ``centre`` (2,) pixels, ``gate_px``, ``expected_area_px``."""
+    """Where a label is expected: ``centre`` (2,) pixels, ``gate_px``, ``expected_area_px``, and
+    its camera depth ``depth_m`` (NaN where unknown)."""
 
     centre: np.ndarray
     gate_px: float
     expected_area_px: float
+    depth_m: float = float("nan")
 
 
 @dataclass(frozen=True)
@@ -164,15 +182,26 @@ def project_predictions(
     with np.errstate(divide="ignore", invalid="ignore"):
         pixels = (cam @ k_rect.T)[:, :2] / z[:, None]
     return {
-        label: Prediction(pixels[i], config.gate_m * fx / z[i], _area_m2(label, config) * fx * fy / z[i] ** 2)
+        label: Prediction(pixels[i], config.gate_m * fx / z[i], _area_m2(label, config) * fx * fy / z[i] ** 2,
+                          float(z[i]))
         for i, label in enumerate(labels)
         if z[i] > 0.1
     }
 
 
-def _size_fits(blob: Blob, prediction: Prediction, config: SkinConfig) -> bool:
-    ratio = blob.area / max(prediction.expected_area_px, 1.0)
-    return 1.0 / config.size_tolerance <= ratio <= config.size_tolerance
+def _plausible(blob: Blob, label: str, config: SkinConfig, prediction: Prediction | None = None) -> bool:
+    """Whether the blob's size fits the label: in square metres where its depth is known, else
+    in pixels at the predicted depth (no prediction, no depth: anything fits); and whether its
+    depth lies within ``depth_gate_m`` of the predicted one."""
+    if np.isfinite(blob.area_m2):
+        ratio = blob.area_m2 / _area_m2(label, config)
+    elif prediction is not None:
+        ratio = blob.area / max(prediction.expected_area_px, 1.0)
+    else:
+        return True
+    size_fits = 1.0 / config.size_tolerance <= ratio <= config.size_tolerance
+    depth_off = prediction is not None and abs(blob.depth_m - prediction.depth_m) > config.depth_gate_m
+    return size_fits and not depth_off
 
 
 def assign_labels(
@@ -180,8 +209,8 @@ def assign_labels(
 ) -> dict[str, LabelledBlob]:
     """Labels of blobs by Hungarian matching on ``(distance / gate)^2`` to the predictions.
 
-    A pair further than the gate apart, or whose blob area is implausible at the predicted depth,
-    is infeasible; a label may stay unassigned at cost 1 (so a second person's face far from the
+    A pair further than the gate apart, whose blob size is implausible for the label, or whose
+    blob depth (where stereo gives one) is off the predicted depth, is infeasible; a label may stay unassigned at cost 1 (so a second person's face far from the
     predicted one is left out). A label left without a blob shares the blob of another label
     where its prediction lies within the gate and the blob is large enough for both (hands that
     touch in a clap, a hand in front of the face). Confidence ``1 - (distance / gate)^2``.
@@ -193,7 +222,7 @@ def assign_labels(
     predicted = np.array([predictions[label].centre for label in labels])  # (L, 2)
     gates = np.array([predictions[label].gate_px for label in labels])  # (L,)
     normalised = np.linalg.norm(predicted[:, None, :] - centres[None, :, :], axis=-1) / gates[:, None]
-    sizes_fit = np.array([[_size_fits(b, predictions[label], config) for b in blobs] for label in labels])
+    sizes_fit = np.array([[_plausible(b, label, config, predictions[label]) for b in blobs] for label in labels])
     feasible = (normalised <= 1.0) & sizes_fit
     cost = np.where(feasible, normalised**2, _INFEASIBLE)
     unassigned = np.ones((len(labels), len(labels)))
@@ -218,19 +247,52 @@ def assign_labels(
     return result
 
 
-def layout_labels(blobs: list[Blob], config: SkinConfig) -> dict[str, LabelledBlob]:
+def _hands_of(face: Blob, blobs: list[Blob], k_rect: np.ndarray, config: SkinConfig) -> list[Blob]:
+    """Blobs that could be the hands of a person with this face, largest first.
+
+    A hand lies below the face centre, within ``reach_m`` of it (in pixels at the depth the
+    face's size implies), near the face's depth where stereo gives both, and has a hand's size
+    relative to the face (the same depth) or in metres.
+    """
+    fx, fy = k_rect[0, 0], k_rect[1, 1]
+    z_face = face.depth_m if np.isfinite(face.depth_m) else np.sqrt(config.face_area_m2 * fx * fy / face.area)
+    reach_px = config.reach_m * fx / z_face
+    expected_ratio = config.hand_area_m2 / config.face_area_m2
+    hands = []
+    for b in blobs:
+        ratio = b.area / face.area / expected_ratio
+        if (
+            b is not face
+            and b.centre[1] > face.centre[1]
+            and np.linalg.norm(b.centre - face.centre) <= reach_px
+            and 1.0 / config.size_tolerance <= ratio <= config.size_tolerance
+            and _plausible(b, "l_hand", config)
+            and not abs(b.depth_m - face.depth_m) > config.depth_gate_m
+        ):
+            hands.append(b)
+    return hands
+
+
+def layout_labels(blobs: list[Blob], k_rect: np.ndarray, config: SkinConfig) -> dict[str, LabelledBlob]:
     """Labels guessed from the image alone, when nothing predicts where face and hands are.
 
-    The largest blob is the face; of the others below its centre, the leftmost in the image is
-    the person's right hand (a person facing the camera) and the rightmost the left hand. Every
-    guess has ``unpredicted_confidence``: the tracker's first postures then correct it.
+    The face is the blob of a face's size (in metres, where stereo gives blob depths) with the
+    most hand-like blobs around it (:func:`_hands_of`), the larger on a tie: a skin-coloured box
+    has no hands. Of its two largest hands, the leftmost in the image is the person's right hand
+    (a person facing the camera). Every guess has ``unpredicted_confidence``: the tracker's first
+    postures correct it.
     """
-    if not blobs:
+    best = None
+    for face in (b for b in blobs if _plausible(b, "face", config)):
+        hands = _hands_of(face, blobs, k_rect, config)[:2]
+        if best is None or len(hands) > len(best[1]):
+            best = (face, hands)
+    if best is None:
         return {}
+    face, hands = best
     conf = config.unpredicted_confidence
-    face = blobs[0]
     result = {"face": LabelledBlob("face", face, conf)}
-    below = sorted((b for b in blobs[1:3] if b.centre[1] > face.centre[1]), key=lambda b: b.centre[0])
+    below = sorted(hands, key=lambda b: b.centre[0])
     if len(below) == 2:
         result["r_hand"] = LabelledBlob("r_hand", below[0], conf)
         result["l_hand"] = LabelledBlob("l_hand", below[1], conf)
@@ -281,12 +343,15 @@ def skin_features(
 
 def _self_predictions(features: dict[str, SkinFeature], fx: float, fy: float, config: SkinConfig
                       ) -> dict[str, Prediction]:
-    """Predictions for the next frame from this frame's labels, with the depth a region's size implies."""
+    """Predictions for the next frame from this frame's labels, at the blob's stereo depth or
+    else the depth its size implies."""
     predictions = {}
     for label, item in features.items():
         area = len(item.pixels)
-        z = np.sqrt(_area_m2(label, config) * fx * fy / max(area, 1))
-        predictions[label] = Prediction(item.centre, config.gate_m * fx / z, float(area))
+        z = item.blob.depth_m
+        if not np.isfinite(z):
+            z = np.sqrt(_area_m2(label, config) * fx * fy / max(area, 1))
+        predictions[label] = Prediction(item.centre, config.gate_m * fx / z, float(area), float(z))
     return predictions
 
 
@@ -319,20 +384,25 @@ class SkinTracker:
         k_rect: np.ndarray,
         rect_from_world: Transform,
         previous_points: dict[str, np.ndarray] | None,
+        depth_rect: np.ndarray | None = None,
     ) -> SkinObservation:
         """Segment, label and adapt on one rectified left image (H, W, 3) uint8.
 
         Labels come from the projected ``previous_points`` where given, else from this tracker's
-        own labels of the last frame, else from the image layout.
+        own labels of the last frame, else from the image layout. ``depth_rect`` (H, W) camera z
+        of the same pixels (NaN: none), where stereo runs, rules out blobs at the wrong depth or
+        of the wrong size in metres (skin-coloured boxes or doors behind the person).
         """
         mask = skin_mask(rgb_rect, self.model, self.config)
-        components, blobs = find_blobs(mask, self.config)
+        components, blobs = find_blobs(mask, self.config, depth_rect, k_rect)
         predictions = (
             project_predictions(previous_points, k_rect, rect_from_world, self.config)
             if previous_points
             else self._last
         )
-        labelled = assign_labels(blobs, predictions, self.config) if predictions else layout_labels(blobs, self.config)
+        labelled = (
+            assign_labels(blobs, predictions, self.config) if predictions else layout_labels(blobs, k_rect, self.config)
+        )
         labelled = {k: v for k, v in labelled.items() if v.confidence >= self.config.min_confidence}
         features = skin_features(labelled, components, predictions)
         self._last = _self_predictions(features, k_rect[0, 0], k_rect[1, 1], self.config)

@@ -157,11 +157,13 @@ class StereoView:
     """The stereo pair of one frame as the other front-ends need it.
 
     ``left_rgb`` (H, W, 3) rectified left image, ``disparity`` (H, W) pixels (NaN: none),
-    ``points_world`` (H, W, 3) metres in world (NaN: dropped), pixel-aligned with ``left_rgb``.
+    ``depth`` (H, W) z in the rectified left frame, metres, and ``points_world`` (H, W, 3) metres
+    in world (NaN: dropped), all pixel-aligned with ``left_rgb``.
     """
 
     left_rgb: np.ndarray
     disparity: np.ndarray
+    depth: np.ndarray
     points_world: np.ndarray
 
     def free_points(self, weight: float) -> FreePoints:
@@ -189,4 +191,4 @@ def stereo_view(
     # Rectified frame = r @ raw optical frame; NaN rows stay NaN through the rigid transform.
     camera_from_rect = np.asarray(left.camera.r, dtype=np.float64).T
     points_world = world_from_left.apply(points_rect @ camera_from_rect.T)
-    return StereoView(left_rect, disparity, points_world)
+    return StereoView(left_rect, disparity, points_rect[..., 2], points_world)
