@@ -104,9 +104,10 @@ def test_movement_catalogue():
         make_motion("dance", SUBJECTS[0])
 
 
+@pytest.mark.parametrize("seed", [0, 1])
 @pytest.mark.parametrize("movement", MOVEMENTS)
-def test_procedural_movements_start_and_end_in_a_neutral_stance(movement):
-    m = motion(movement, 4)
+def test_movements_start_and_end_in_a_neutral_stance(movement, seed):
+    m = motion(movement, 4, seed)
     rest = int(0.5 * m.fps)
     for frames in (slice(0, rest), slice(-rest // 2, None)):
         orient = m.orientations[frames]

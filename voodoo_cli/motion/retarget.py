@@ -8,7 +8,8 @@ scaled by the ratio of the subject's leg length to the clip's, the clip resample
 frame rate, and the pelvis lowered or raised so the lower ankle stands at the subject's ankle
 height. The result starts with the pelvis above the origin, facing +x.
 
-Clips shorter than the wanted duration repeat: one that stays in place plays forwards and
+The person stands in the neutral stance for the first and last ``REST_S`` seconds (so a tracker
+can initialise) and blends into and out of the clip. Clips shorter than the wanted duration repeat: one that stays in place plays forwards and
 backwards in turn; one that travels (a walk) is cut after a few metres, the person turns round on
 the spot and plays it again the other way, so that walking stays inside about 2.5 x 2.5 m.
 """
@@ -19,7 +20,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from voodoo_cli.motion.hanim import HanimClip
-from voodoo_cli.motion.library import limb_frames
+from voodoo_cli.motion.library import REST_S, limb_frames
 from voodoo_cli.motion.motion import (
     Motion,
     forward_kinematics,
@@ -38,6 +39,8 @@ FIRST_PASS_M = 1.1
 PASS_M = 2.2
 #: Seconds of turning round on the spot between passes.
 TURN_S = 1.2
+#: Seconds of neutral stance at the start and the end, and of blending it into the clip.
+BLEND_S = 0.6
 
 _LIMBS = (("l_shoulder", "l_elbow"), ("l_elbow", "l_wrist"), ("r_shoulder", "r_elbow"),
           ("r_elbow", "r_wrist"), ("l_hip", "l_knee"), ("l_knee", "l_ankle"),
@@ -155,16 +158,22 @@ def retarget(clip: HanimClip, subject: Subject, name: str, *, fps: float, durati
     root = (root - root[0] * [1.0, 1.0, 0.0]) @ turn.T
 
     count = int(round(duration_s * fps))
+    rest, blend = int(round(REST_S * fps)), int(round(BLEND_S * fps))
+    if count < 4 * (rest + blend):
+        rest = blend = 0
+    playing = count - 2 * (rest + blend)
     step = tempo * clip.fps / fps  # clip frames per output frame
     travelled = np.linalg.norm(root[-1, :2] - root[0, :2])
     if travelled < TRAVELLING_M:
         span = root.shape[0] - 1
-        cursor = np.arange(count) * step
+        cursor = np.arange(playing) * step
         frames = span - np.abs(np.mod(cursor, 2 * span) - span) if span > 0 else cursor * 0
         out_orient = interpolate_rotations(orient, frames)
         out_root = _interpolate_points(root, frames)
     else:
-        out_orient, out_root = _walk_passes(orient, root, count, step, int(TURN_S * fps))
+        out_orient, out_root = _walk_passes(orient, root, playing, step, int(TURN_S * fps))
+    if rest + blend:
+        out_orient, out_root = _standing_at_both_ends(out_orient, out_root, rest, blend)
 
     joints = forward_kinematics(out_root, out_orient, lengths)
     ankles = joints[:, [_j("l_ankle"), _j("r_ankle")], 2].min(axis=1)
@@ -196,6 +205,31 @@ def soles_above_floor(feet: np.ndarray, ankle_z: np.ndarray, subject: Subject) -
     pitch = np.clip(pitch, -heel_down, toe_down)
     x = np.cos(pitch)[:, None] * heading - np.sin(pitch)[:, None] * up
     return frame_from_z_and_x(np.cross(x, np.cross(up, x)), x)
+
+
+def _neutral(orientations: np.ndarray) -> np.ndarray:
+    """(16, 3, 3) the neutral stance facing where the torso of ``orientations`` (16, 3, 3) faces."""
+    forward = orientations[_j("humanoid_root"), :, 0]
+    return np.broadcast_to(rot_z(np.arctan2(forward[1], forward[0])), (16, 3, 3))
+
+
+def _standing_at_both_ends(orient: np.ndarray, root: np.ndarray, rest: int, blend: int
+                           ) -> tuple[np.ndarray, np.ndarray]:
+    """The playback (N, 16, 3, 3) and (N, 3) with ``rest`` frames of neutral stance and ``blend``
+    frames of blending before and after it (N + 2 (rest + blend) frames)."""
+    w = np.arange(1, blend + 1) / (blend + 1)
+    w = w * w * (3 - 2 * w)
+    first, last = _neutral(orient[0]), _neutral(orient[-1])
+    ones = np.ones(blend)
+    lead = np.concatenate([np.broadcast_to(first, (rest, 16, 3, 3)),
+                           blend_rotations(first[None] * ones[:, None, None, None],
+                                           orient[0][None] * ones[:, None, None, None], w)])
+    tail = np.concatenate([blend_rotations(orient[-1][None] * ones[:, None, None, None],
+                                           last[None] * ones[:, None, None, None], w),
+                           np.broadcast_to(last, (rest, 16, 3, 3))])
+    n = rest + blend
+    return (np.concatenate([lead, orient, tail]),
+            np.concatenate([np.repeat(root[:1], n, axis=0), root, np.repeat(root[-1:], n, axis=0)]))
 
 
 def _walk_passes(orient: np.ndarray, root: np.ndarray, count: int, step: float,
