@@ -120,8 +120,9 @@ def _clothing(rng: np.random.Generator) -> tuple[float, float, float]:
 
 
 def make_subjects(n: int = 10, seed: int = 0) -> list[Subject]:
-    """``n`` subjects: heights evenly spread over 1.55-1.95 m (shuffled), builds 0.85-1.3, skin
-    tones from light to dark, clothes not skin-coloured; deterministic by ``seed``."""
+    """``n`` subjects: heights evenly spread over 1.55-1.95 m (subject00 the shortest), builds
+    over 0.85-1.3 and skin tones over light..dark in a shuffled order, clothes not
+    skin-coloured; deterministic by ``seed``."""
     rng = np.random.default_rng(seed)
     spread = np.linspace(0.0, 1.0, n) if n > 1 else np.array([0.5])
     heights = 1.55 + 0.40 * spread
