@@ -18,8 +18,8 @@ frontends:
     weight: 1.0                 # weight of one ToF point (paper: 3D points 1.0)
     min_range_m: 0.5            # valid depth range (paper: 0.5 m .. 7.5 m), on the depth z
     max_range_m: 7.5
-    edge_relative: 0.04         # neighbour on the same surface if |dz| <= max(edge_min_m, edge_relative * z)
-    edge_min_m: 0.03
+    edge_relative: 0.02         # neighbour on the same surface if |dz| <= max(edge_min_m, edge_relative * z)
+    edge_min_m: 0.02            # (a surface slanting more than 2 % of its depth per pixel counts as an edge)
     min_surface_neighbours: 3   # fewer such neighbours (of 8): a flying pixel at a depth edge, dropped
   stereo:                       # stereo pair -> OpenCV semi-global matcher -> free 3D points
     weight: 0.5                 # weight of one stereo point (depth error grows with z^2)
@@ -270,7 +270,7 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   init_max_width: 1.5  # initialisation auto: a person's horizontal extent is at most this, m
   init_min_points: 150  # initialisation auto: a person cluster has at least this many points
   init_fit_distance: 0.1  # initialisation auto: a cluster point this near the placed standing model is explained by it, m
-  init_min_explained: 0.6  # initialisation auto: the person's cluster has at least this fraction explained (not a cabinet)
+  init_min_explained: 0.8  # initialisation auto: the person's cluster has at least this fraction explained (not a cabinet)
 
 evaluation:
   grace_s: 0.5     # first seconds of a sequence not scored (the tracker initialises there)

@@ -67,8 +67,9 @@ def test_flying_pixels_between_surfaces_go_and_real_edges_stay():
 
 def test_flying_pixels_keep_a_steeply_slanted_surface():
     config = TofConfig()
-    # a floor seen at a grazing angle: depth grows 2 % per row, a smooth surface
-    rows = 2.0 * 1.02 ** np.arange(60)
+    # a floor seen at a grazing angle: depth grows 1.5 % per row (a floor 3 m away seen from
+    # 1.3 m height at f = 150 px), a smooth surface
+    rows = 2.0 * 1.015 ** np.arange(60)
     depth = np.repeat(rows[:, None], 30, axis=1).astype(np.float32)
     assert not flying_pixels(depth, config).any()
 

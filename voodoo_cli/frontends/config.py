@@ -18,8 +18,8 @@ class TofConfig:
     max_range_m: float = 7.5
     # A neighbour lies on the same surface when |dz| <= max(edge_min_m, edge_relative * z);
     # a pixel with fewer such neighbours (of 8) is a flying pixel between two surfaces.
-    edge_relative: float = 0.04
-    edge_min_m: float = 0.03
+    edge_relative: float = 0.02
+    edge_min_m: float = 0.02
     min_surface_neighbours: int = 3
 
 
