@@ -12,7 +12,7 @@ from voodoo_cli.errors import VoodooError
 from voodoo_cli.recording.frames import Transform
 from voodoo_cli.skeleton import JOINT_NAMES
 from voodoo_cli.tracker.config import JointConfig
-from voodoo_cli.tracker.initialise import find_person, largest_person_cluster
+from voodoo_cli.tracker.initialise import find_person, person_sized_clusters
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.loop import KINDS
 from voodoo_cli.tracker.measurements import FreePoints, Measurements
@@ -44,8 +44,8 @@ def test_automatic_initialisation_finds_place_height_and_facing():
     yaw = float(np.arctan2(-2.8, -0.3))  # facing the robot at the origin
     rot, trans = person.standing_poses((0.3, 2.8), yaw)
     cloud = cloud_of(person, rot, trans)
-    estimate = find_person(cloud, Config().tracker, body_depth=0.1)
-    assert estimate is not None
+    estimate = find_person(cloud, Config().tracker, BodyModel.from_config(Config().model))
+    assert estimate is not None and estimate.explained > 0.8
     assert estimate.height == pytest.approx(person.height(), abs=0.05)
     assert np.linalg.norm(estimate.position - [0.3, 2.8]) < 0.08
     assert abs(estimate.yaw - yaw) < np.radians(5)
@@ -60,18 +60,19 @@ def test_automatic_initialisation_finds_place_height_and_facing():
     assert np.mean(list(errors.values())) < 0.06
 
 
-def test_person_cluster_ignores_walls_floor_and_furniture():
+def test_the_person_is_told_from_walls_floor_furniture_and_a_cabinet():
+    import open3d as o3d
     model = BodyModel.from_config(Config().model)
-    rot, trans = model.standing_poses((-0.4, 3.0), -np.pi / 2)
-    # the clutter's table stands at x >= 0.4, the wall 0.28 m behind a person at x = 0: the
-    # person here is 0.4 m to the side of that place, clear of the table
-    cloud = cloud_of(model, rot, trans, extra=clutter())
-    cluster = largest_person_cluster(cloud, Config().tracker)
-    assert cluster is not None
-    assert np.all(np.abs(cluster[:, 0] + 0.4) < 0.5)
-    assert np.all(cluster[:, 1] < 3.2)  # not the wall behind
-    assert largest_person_cluster(tof_cloud(background() + clutter(), np.random.default_rng(0)),
-                                  Config().tracker) is None
+    rot, trans = model.standing_poses((-0.45, 3.0), -np.pi / 2)
+    # a cabinet of a person's size, nearer than the person and so with more points
+    cabinet = o3d.geometry.TriangleMesh.create_box(0.7, 0.4, 1.8).translate((0.1, 2.0, 0.0))
+    cloud = cloud_of(model, rot, trans, extra=clutter() + cabinet)
+    clusters = person_sized_clusters(cloud, Config().tracker)
+    assert len(clusters) >= 2 and np.median(clusters[0][:, 0]) > 0.1  # the cabinet is larger
+    estimate = find_person(cloud, Config().tracker, model)
+    assert np.linalg.norm(estimate.position - [-0.45, 3.0]) < 0.1
+    empty_room = tof_cloud(background() + clutter() + cabinet, np.random.default_rng(0))
+    assert find_person(empty_room, Config().tracker, model) is None
 
 
 def test_posture_carries_every_joint_point_pose_fit_and_correspondence():

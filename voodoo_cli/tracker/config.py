@@ -120,6 +120,7 @@ class BodyModelConfig:
 class TrackerConfig:
     """The tracking loop of section IV-B, the lost-limb rule and the initialisation."""
 
+    floor_height: float = 0.10
     body_box_margin: float = 0.20
     kdtree_prune: bool = True
     kdtree_radius: float = 0.10
@@ -147,3 +148,5 @@ class TrackerConfig:
     init_max_height: float = 2.3
     init_max_width: float = 1.5
     init_min_points: int = 150
+    init_fit_distance: float = 0.10
+    init_min_explained: float = 0.8

@@ -1,12 +1,15 @@
 """Where the tracking starts, which the paper leaves open (section VII).
 
 Automatic: in the free 3D points of a frame, remove the floor (z near 0), points above any
-person and the far background, join the rest into connected components on a voxel grid, and
-take the largest component whose extent fits a standing person. Its height sets the model's
-global scale, its place the model's place. The person is assumed to face the robot, that is the
-world origin (the free points carry no sensor position); because a depth sensor sees only the
-front of the body, the model is set back from the visible surface by the torso's depth.
-From the config: a standing model at ``start_position``, facing ``start_yaw``.
+person and the far background, and join the rest into connected components on a voxel grid.
+Components whose extent fits a standing person are candidates; for each, a standing model is
+placed and scaled from the component (its height sets the global scale) and the candidate of
+which the model explains the largest fraction of points wins, if that is at least
+``init_min_explained``: a cabinet or a door has the size of a person but not the shape (its
+points fill the gaps between the limbs), and being nearer gives it more points, not a better fit. The person is assumed to face
+the robot, that is the world origin (free points carry no sensor position); because a depth
+sensor sees only the front of the body, the model is set back from the visible surface by the
+torso's depth. From the config: a standing model at ``start_position``, facing ``start_yaw``.
 """
 
 from __future__ import annotations
@@ -17,25 +20,32 @@ import numpy as np
 from scipy import ndimage
 
 from voodoo_cli.tracker.config import TrackerConfig
+from voodoo_cli.tracker.loop import near_model_surface
+from voodoo_cli.tracker.model import BodyModel
+
+#: At most this many of the largest person-sized components are tried.
+MAX_CANDIDATES = 5
 
 
 @dataclass(frozen=True)
 class PersonEstimate:
     """A standing person: ``position`` (2,) metres on the floor, facing (cos yaw, sin yaw, 0),
-    ``height`` metres (top of the head above the floor), ``n_points`` in the cluster."""
+    ``height`` metres (top of the head above the floor, NaN: keep the model's scale),
+    ``n_points`` in the cluster, ``explained`` the fraction of them near the placed model."""
 
     position: np.ndarray
     yaw: float
     height: float
     n_points: int
+    explained: float = float("nan")
 
 
-def largest_person_cluster(points: np.ndarray, config: TrackerConfig) -> np.ndarray | None:
-    """(K, 3) points of the largest person-sized connected cluster, or None.
+def person_sized_clusters(points: np.ndarray, config: TrackerConfig) -> list[np.ndarray]:
+    """Point sets (K, 3) of the person-sized connected clusters, the largest first.
 
     ``points`` (N, 3) metres in world. Components are 26-connected voxels of ``init_voxel``;
-    a component is person-sized when its height (top above the floor) lies within
-    [init_min_height, init_max_height] and its horizontal extent within init_max_width.
+    a component is person-sized when its top lies within [init_min_height, init_max_height],
+    its horizontal extent within init_max_width and it has at least init_min_points points.
     """
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     keep = (np.all(np.isfinite(p), axis=1) & (p[:, 2] > config.init_floor_height)
@@ -43,7 +53,7 @@ def largest_person_cluster(points: np.ndarray, config: TrackerConfig) -> np.ndar
             & (np.hypot(p[:, 0], p[:, 1]) < config.init_max_range))
     p = p[keep]
     if len(p) < config.init_min_points:
-        return None
+        return []
     cell = np.floor((p - p.min(axis=0)) / config.init_voxel).astype(np.int64)
     grid = np.zeros(cell.max(axis=0) + 1, dtype=bool)
     grid[cell[:, 0], cell[:, 1], cell[:, 2]] = True
@@ -51,32 +61,47 @@ def largest_person_cluster(points: np.ndarray, config: TrackerConfig) -> np.ndar
     point_label = labels[cell[:, 0], cell[:, 1], cell[:, 2]]
     counts = np.bincount(point_label, minlength=n + 1)
     index = np.arange(n + 1)
-    top = ndimage.maximum(p[:, 2], point_label, index)
-    extents = [np.asarray(ndimage.maximum(p[:, k], point_label, index))
-               - np.asarray(ndimage.minimum(p[:, k], point_label, index)) for k in (0, 1)]
-    width = np.hypot(extents[0], extents[1])
-    fits = ((np.asarray(top) >= config.init_min_height) & (width <= config.init_max_width)
+    top = np.asarray(ndimage.maximum(p[:, 2], point_label, index))
+    extent = [np.asarray(ndimage.maximum(p[:, k], point_label, index))
+              - np.asarray(ndimage.minimum(p[:, k], point_label, index)) for k in (0, 1)]
+    fits = ((top >= config.init_min_height) & (np.hypot(*extent) <= config.init_max_width)
             & (counts >= config.init_min_points))
     fits[0] = False  # label 0 is the empty background of the grid
-    if not fits.any():
-        return None
-    best = int(np.argmax(np.where(fits, counts, -1)))
-    return p[point_label == best]
+    order = np.argsort(-np.where(fits, counts, -1))[: int(fits.sum())]
+    return [p[point_label == label] for label in order]
 
 
-def find_person(points: np.ndarray, config: TrackerConfig, body_depth: float) -> PersonEstimate | None:
-    """The standing person among the (N, 3) points, or None where there is none.
-
-    ``body_depth`` (metres) is how far behind the visible front surface the body axis lies.
-    """
-    cluster = largest_person_cluster(points, config)
-    if cluster is None:
-        return None
+def place_person(cluster: np.ndarray, model: BodyModel) -> PersonEstimate:
+    """A standing person facing the world origin, behind the visible surface ``cluster`` by
+    the torso's depth (at the scale the cluster's height gives the model)."""
+    height = float(np.percentile(cluster[:, 2], 99.5))
+    depth = float(model.a0[0]) * height / model.height()
     centre = np.median(cluster[:, :2], axis=0)
     toward_robot = -centre / max(float(np.linalg.norm(centre)), 1e-9)
     yaw = float(np.arctan2(toward_robot[1], toward_robot[0]))
-    height = float(np.percentile(cluster[:, 2], 99.5))
-    return PersonEstimate(centre - body_depth * toward_robot, yaw, height, len(cluster))
+    return PersonEstimate(centre - depth * toward_robot, yaw, height, len(cluster))
+
+
+def explained_fraction(cluster: np.ndarray, model: BodyModel, person: PersonEstimate,
+                       distance: float) -> float:
+    """Fraction of the cluster's points within ``distance`` of the model placed at ``person``."""
+    scaled = model.scaled(model.scale * person.height / model.height())
+    rot, trans = scaled.standing_poses(person.position, person.yaw)
+    local, limb = scaled.surface_samples(0.05)
+    surface = np.einsum("mij,mj->mi", rot[limb], local) + trans[limb]
+    return float(np.mean(near_model_surface(cluster, surface, distance)))
+
+
+def find_person(points: np.ndarray, config: TrackerConfig, model: BodyModel) -> PersonEstimate | None:
+    """The standing person among the (N, 3) points, or None where there is none."""
+    best = None
+    for cluster in person_sized_clusters(points, config)[:MAX_CANDIDATES]:
+        person = place_person(cluster, model)
+        explained = explained_fraction(cluster, model, person, config.init_fit_distance)
+        if explained >= config.init_min_explained and (best is None or explained > best.explained):
+            best = PersonEstimate(person.position, person.yaw, person.height, person.n_points,
+                                  explained)
+    return best
 
 
 def start_from_config(config: TrackerConfig) -> PersonEstimate:

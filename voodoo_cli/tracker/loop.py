@@ -307,7 +307,7 @@ def fit_frame(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray
     t0 = clock()
     free, free_w = frame.free_points, frame.free_weights
     lo, hi = body_box(model, rot, trans, config.body_box_margin)
-    inside = in_box(free, lo, hi)
+    inside = in_box(free, lo, hi) & (free[:, 2] > config.floor_height)
     free, free_w = free[inside], free_w[inside]
     if config.kdtree_prune and len(free):
         local, limb_of = model.surface_samples(config.kdtree_spacing)

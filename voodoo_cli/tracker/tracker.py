@@ -162,9 +162,7 @@ class Tracker:
         clouds = [m.points for m in measurements.free] + [m.points for m in measurements.body]
         if not clouds:
             return False
-        torso = 0
-        person = find_person(np.concatenate(clouds), self.config,
-                             body_depth=float(self._model.a0[torso]))
+        person = find_person(np.concatenate(clouds), self.config, self._model)
         if person is None:
             return False
         self.start(person)
