@@ -238,9 +238,30 @@ def _quaternion_matrix(q: np.ndarray) -> np.ndarray:
 
 
 #: A group's rotation counts as determined when the gap between the two largest eigenvalues of
-#: Horn's 4x4 matrix exceeds this fraction of the largest (the gap is zero for fewer than three
-#: points, for collinear points and for data all at one place).
+#: Horn's 4x4 matrix exceeds this fraction of its bound W sigma_model sigma_data (the gap is zero
+#: for fewer than three points and for collinear points) and both spreads sigma exceed this
+#: fraction of their centroid's distance from the origin (points all at one place).
 RANK_TOLERANCE = 1e-9
+
+
+def _group_sums(group: np.ndarray, weights: np.ndarray, columns, n_groups: int, width: int) -> np.ndarray:
+    """Per group weighted sums sum_i w_i columns_i, (n_groups, width).
+
+    ``columns(block)`` gives the (width, B) values of a slice of correspondences, one row per
+    quantity, so that numpy works along long rows. Blocks of HORN_BLOCK keep the temporaries
+    small (see BLOCK_POINTS); a (group x correspondence) weight matrix does the summing."""
+    total = np.zeros((width, n_groups))
+    for start in range(0, len(group), HORN_BLOCK):
+        block = slice(start, start + HORN_BLOCK)
+        g = group[block]
+        w = np.zeros((len(g), n_groups))
+        w[np.arange(len(g)), g] = weights[block]
+        total += columns(block) @ w
+    return total.T
+
+
+#: Correspondences per block in horn_batch: its (15, B) products then stay below 128 KiB.
+HORN_BLOCK = 1024
 
 
 def horn_batch(
@@ -253,31 +274,30 @@ def horn_batch(
     return value: (R, t, valid).
 
     Precisely: ``valid[g]`` is True when group g's rotation is determined (at least three
-    correspondences with positive weight, not all on one line, data not all at one place).
-    An invalid group gets R = identity and the translation that is best without rotation,
-    t = weighted mean of data - weighted mean of model (t = 0 when its total weight is zero).
-    Units are those of the points; weights are relative.
+    correspondences with positive weight, model points not all on one line, neither model nor
+    data points all at one place; see RANK_TOLERANCE). An invalid group gets R = identity and
+    the translation that is best without rotation, t = weighted mean of data - weighted mean of
+    model (t = 0 when its total weight is zero). Units are those of the points; weights are
+    relative.
     """
-    m = np.asarray(model, dtype=np.float64).reshape(-1, 3)
-    d = np.asarray(data, dtype=np.float64).reshape(-1, 3)
+    m = np.ascontiguousarray(np.asarray(model, dtype=np.float64).reshape(-1, 3).T)  # (3, N)
+    d = np.ascontiguousarray(np.asarray(data, dtype=np.float64).reshape(-1, 3).T)
     w = np.asarray(weights, dtype=np.float64).reshape(-1)
     g = np.asarray(group, dtype=np.intp).reshape(-1)
     total = np.bincount(g, weights=w, minlength=n_groups)
-    count = np.bincount(g, weights=(w > 0).astype(np.float64), minlength=n_groups)
-    safe = np.where(total > 0, total, 1.0)
-    m_mean = np.stack([np.bincount(g, weights=w * m[:, k], minlength=n_groups) for k in range(3)], 1)
-    d_mean = np.stack([np.bincount(g, weights=w * d[:, k], minlength=n_groups) for k in range(3)], 1)
-    m_mean /= safe[:, None]
-    d_mean /= safe[:, None]
-    mc = m - m_mean[g]
-    dc = d - d_mean[g]
-    # S[j, k] = sum_i w_i mc_ij dc_ik per group, via one bincount per entry.
-    wm = w[:, None] * mc
-    s = np.stack(
-        [np.bincount(g, weights=wm[:, j] * dc[:, k], minlength=n_groups) for j in range(3) for k in range(3)],
-        axis=1,
-    )
-    sxx, sxy, sxz, syx, syy, syz, szx, szy, szz = s.T
+    count = np.bincount(g[w > 0], minlength=n_groups)
+    safe = np.where(total > 0, total, 1.0)[:, None]
+    means = _group_sums(g, w, lambda b: np.concatenate([m[:, b], d[:, b]]), n_groups, 6) / safe
+    m_mean, d_mean = means[:, :3], means[:, 3:]
+
+    def centred_products(block: slice) -> np.ndarray:
+        # Centred on the exact group means, so that degenerate groups give exact zeros.
+        mc = m[:, block] - m_mean.T[:, g[block]]
+        dc = d[:, block] - d_mean.T[:, g[block]]
+        return np.concatenate([(mc[:, None, :] * dc[None, :, :]).reshape(9, -1), mc * mc, dc * dc])
+
+    sums = _group_sums(g, w, centred_products, n_groups, 15)
+    sxx, sxy, sxz, syx, syy, syz, szx, szy, szz = sums[:, :9].T
     n = np.stack(
         [
             np.stack([sxx + syy + szz, syz - szy, szx - sxz, sxy - syx], -1),
@@ -288,9 +308,15 @@ def horn_batch(
         axis=1,
     )
     eigenvalues, eigenvectors = np.linalg.eigh(n)
-    gap = eigenvalues[:, 3] - eigenvalues[:, 2]
-    scale = np.abs(eigenvalues).max(axis=1)
-    valid = (count >= 3) & (total > 0) & (gap > RANK_TOLERANCE * scale)
+    sigma_m = np.sqrt(sums[:, 9:12].sum(1) / safe[:, 0])
+    sigma_d = np.sqrt(sums[:, 12:15].sum(1) / safe[:, 0])
+    valid = (
+        (count >= 3)
+        & (total > 0)
+        & (sigma_m > RANK_TOLERANCE * np.linalg.norm(m_mean, axis=1))
+        & (sigma_d > RANK_TOLERANCE * np.linalg.norm(d_mean, axis=1))
+        & (eigenvalues[:, 3] - eigenvalues[:, 2] > RANK_TOLERANCE * total * sigma_m * sigma_d)
+    )
     rotation = _quaternion_matrix(eigenvectors[:, :, 3])
     rotation[~valid] = np.eye(3)
     translation = d_mean - np.einsum("gij,gj->gi", rotation, m_mean)
