@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from voodoo_cli.errors import VoodooError
 from voodoo_cli.motion.bvh import parse_bvh, read_bvh, to_world
 from voodoo_cli.motion.hanim import NAME_MAPS, naming_of, to_hanim
+from voodoo_cli.motion.retarget import retarget
+from voodoo_cli.motion.subjects import make_subjects
 from voodoo_cli.paths import shared_data_dir
 from voodoo_cli.skeleton import JOINT_INDEX as J
 
@@ -129,6 +133,11 @@ def _cmu_asf_text() -> str:
     return f"{hierarchy}\nMOTION\nFrames: 1\nFrame Time: 0.01\n{frame}\n"
 
 
+#: Column of the lhumerus Zrotation channel in :func:`_cmu_asf_text` (root 6, two legs of 4
+#: joints, lowerneck, head, 3 channels each).
+LHUMERUS_Z = 6 + 3 * (2 * 4 + 2)
+
+
 def test_cmu_asf_names_map_to_hanim_in_world_metres():
     hanim = to_hanim(parse_bvh(_cmu_asf_text()))
     assert hanim.naming == "cmu-asf" and hanim.unit_m == 0.01
@@ -143,6 +152,31 @@ def test_cmu_asf_names_map_to_hanim_in_world_metres():
     # Toes in front (+x), i.e. the BVH +Z facing direction.
     np.testing.assert_allclose(hanim.toes[0, 0], [0.12, 0.09, 0.0], atol=1e-12)
     assert hanim.height() == pytest.approx(1.76 + 0.05, abs=0.03)
+
+
+def test_retarget_keeps_the_clip_bone_directions_with_the_subject_lengths():
+    base = parse_bvh(_cmu_asf_text())
+    # Ten frames at 10 fps: the left arm rises sideways (about the facing axis) to horizontal.
+    frames = np.repeat(base.channels, 10, axis=0)
+    frames[:, LHUMERUS_Z] = np.linspace(0.0, 90.0, 10)
+    clip = to_hanim(dataclasses.replace(base, channels=frames, frame_time=0.1))
+    subject = make_subjects()[9]
+    m = retarget(clip, subject, "raise", fps=10.0, duration_s=1.0)
+    lengths = subject.bone_lengths()
+    # Frame 0 is the neutral stance: every segment oriented as the torso, facing +x.
+    np.testing.assert_allclose(m.orientations[0], np.broadcast_to(np.eye(3), (16, 3, 3)),
+                               atol=1e-9)
+    assert m.joints[0, J["l_ankle"], 2] == pytest.approx(subject.ankle_height_m)
+    # Frame 9: the left upper arm and forearm point to the person's left (+y), horizontal.
+    last = m.joints[9]
+    np.testing.assert_allclose(last[J["l_elbow"]] - last[J["l_shoulder"]],
+                               [0, lengths["l_elbow"], 0], atol=1e-9)
+    np.testing.assert_allclose(last[J["l_wrist"]] - last[J["l_elbow"]],
+                               [0, lengths["l_wrist"], 0], atol=1e-9)
+    # The hand follows (it hangs along its -z), the right arm still hangs.
+    np.testing.assert_allclose(-m.orientations[9, J["l_wrist"], :, 2], [0, 1, 0], atol=1e-9)
+    np.testing.assert_allclose(last[J["r_wrist"]] - last[J["r_shoulder"]],
+                               [0, 0, -(lengths["r_elbow"] + lengths["r_wrist"])], atol=1e-9)
 
 
 def _mocap_files():
