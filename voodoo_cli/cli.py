@@ -137,15 +137,15 @@ def evaluate(
 
 @app.command()
 def export(
-    tracks: Path = typer.Argument(..., help="tracks.mcap (or tracks.csv) written by voodoo track."),
+    tracks: Path = typer.Argument(..., help="tracks.mcap, tracks.csv or the folder voodoo track wrote."),
     bvh: Path = typer.Option(..., "--bvh", help="The BVH file to write (opens in Blender)."),
     config: Optional[Path] = ConfigOption,
 ) -> None:
     """Export a track as a BVH skeleton and motion (Y up) for Blender."""
     from voodoo_cli.tracks.bvh import export_bvh, limb_joints_of
 
-    if not tracks.is_file():
-        raise VoodooError(f"no such tracks file: {tracks}")
+    if not tracks.exists():
+        raise VoodooError(f"no such tracks file or folder: {tracks}")
     export_bvh(tracks, bvh, limb_joints_of(load_config(config).model))
     typer.echo(f"wrote {bvh}")
 

@@ -18,6 +18,7 @@ from voodoo_cli.frontends.inputs import FrontEnds, InputSelection
 from voodoo_cli.recording.frames import Frame
 from voodoo_cli.recording.session import Session
 from voodoo_cli.tracker.measurements import Measurements
+from voodoo_cli.tracker.model import BodyModel
 from voodoo_cli.tracker.tracker import Posture, Tracker
 from voodoo_cli.tracks.writer import TrackWriter, limb_shapes_of
 
@@ -29,6 +30,7 @@ class TrackStep:
     frame: Frame
     measurements: Measurements
     posture: Posture
+    model: BodyModel  #: the body model as fitted in this frame (its scale is set at initialisation)
 
     @property
     def failed(self) -> bool:
@@ -76,7 +78,7 @@ def track_steps(session: Session, config: Config, inputs: InputSelection) -> Ite
         measurements = frontends.measure(frame, previous)
         posture = tracker.step(measurements)
         previous = posture.points or None
-        yield TrackStep(frame, measurements, posture)
+        yield TrackStep(frame, measurements, posture, tracker.model)
 
 
 def _mean_residual(posture: Posture) -> float:
@@ -98,15 +100,20 @@ def track_session(
     ``advance(1)`` is called after each frame (a progress bar). Bad input raises VoodooError.
     """
     session = session or Session.open(Path(session_path), config.recording)
-    tracker_shapes = limb_shapes_of(Tracker(config).model)
     frames = failed = 0
     residuals: list[float] = []
     first = last = None
     start = time.perf_counter()
-    with TrackWriter(out_dir, tracker_shapes, max_lines=config.tracks.max_lines,
+    with TrackWriter(out_dir, max_lines=config.tracks.max_lines,
                      mesh_segments=config.tracks.mesh_segments) as writer:
+        if session.sequence:
+            writer.add_metadata("voodoo.sequence", session.sequence)
+        writer.add_metadata("voodoo.track", {"session": str(session_path), "inputs": inputs.name})
+        model = None
         for step in track_steps(session, config, inputs):
-            writer.write(step.posture)
+            # the model changes between frames (scale at initialisation, limbs added or removed)
+            writer.write(step.posture, None if step.model is model else limb_shapes_of(step.model))
+            model = step.model
             frames += 1
             failed += step.failed
             residuals.append(_mean_residual(step.posture))
