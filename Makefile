@@ -12,7 +12,7 @@ $(STAMP): pyproject.toml scripts/setup.sh
 	touch $@
 
 demo: $(STAMP)
-	$(VENV)/bin/voodoo info recordings/demo.mcap
+	$(VENV)/bin/voodoo track recordings/demo.mcap -o out/demo
 
 test: $(STAMP)
 	$(VENV)/bin/python -m pytest -q
