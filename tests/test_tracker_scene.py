@@ -14,6 +14,7 @@ import pytest
 
 from voodoo_cli.config import Config
 from voodoo_cli.recording.frames import Transform
+from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.measurements import FreePoints, Measurements
 from voodoo_cli.tracker.model import BodyModel, rotation_from_vector, rotation_z
 from voodoo_cli.tracker.tracker import Tracker
@@ -111,13 +112,17 @@ POSTURES = {
 }
 
 
-def track_posture(bends, frames: int = 12, seed: int = 0, **tracker_settings):
+def track_posture(bends, frames: int = 16, seed: int = 0, stiffness: float | None = None,
+                  **tracker_settings):
     """Track a person moving from the rest posture into ``bends`` over ``frames`` frames.
 
-    Returns (final Posture, true points, model, true poses). The tracker starts at the true
-    rest posture (initialisation is tested on its own).
+    Returns (final Posture, true points, tracker, true poses). The tracker starts at the true
+    rest posture (initialisation is tested on its own); ``stiffness`` overrides every joint's.
     """
     config = Config()
+    if stiffness is not None:
+        for joint in config.model.joints:
+            joint.stiffness = stiffness
     config.tracker.initialisation = "config"
     config.tracker.start_position = (0.0, 3.0)
     config.tracker.start_yaw = -np.pi / 2
@@ -162,8 +167,19 @@ def test_posed_rest_posture_stands_on_the_floor():
 def test_whole_body_recovers_a_known_posture(name):
     posture, truth, tracker, _ = track_posture(POSTURES[name])
     errors = joint_errors(posture, truth)
-    print(name, {k: round(v, 3) for k, v in errors.items()})
+    gap = float(np.max(Bands.of(tracker.model).gaps(tracker.rotation, tracker.translation)))
+    print(name, "largest band gap %.3f m," % gap, {k: round(v, 3) for k, v in errors.items()})
     assert len(errors) == 16
-    assert np.mean(list(errors.values())) < 0.06
-    assert max(errors.values()) < 0.15
+    assert np.mean(list(errors.values())) < 0.03
+    assert max(errors.values()) < 0.10
     assert not any(f.lost for f in posture.fits.values())
+    assert gap < 0.03  # the elastic bands keep adjacent limbs together
+
+
+def test_without_bands_the_limbs_drift_apart():
+    """The same arms-raised sequence with every band's stiffness at zero: joints open up."""
+    config_free = track_posture(POSTURES["arms_raised"], stiffness=0.0)
+    config_held = track_posture(POSTURES["arms_raised"])
+    gaps = [float(np.max(Bands.of(t.model).gaps(t.rotation, t.translation)))
+            for _, _, t, _ in (config_free, config_held)]
+    assert gaps[0] > 2 * gaps[1]
