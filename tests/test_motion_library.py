@@ -80,6 +80,18 @@ def check_plausible(m: Motion, subject_index: int) -> None:
         thigh = orient[:, J[f"{side}_hip"]]
         assert np.all(np.einsum("ti,ti->t", shin, thigh[:, :, 0]) < 0.02)
         assert angle_deg(shin, -thigh[:, :, 2]).max() < 150.0
+        # The foot stays within the ankle's range of the shin, the toes ahead of the heel.
+        assert rotation_angle_deg(orient[:, J[f"{side}_knee"]],
+                                  orient[:, J[f"{side}_ankle"]]).max() < 90.0
+    # Neck and head turn and nod within their range.
+    assert rotation_angle_deg(orient[:, J["humanoid_root"]], orient[:, J["vc7"]]).max() < 60.0
+    assert rotation_angle_deg(orient[:, J["vc7"]], orient[:, J["skullbase"]]).max() < 60.0
+
+
+def rotation_angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(T,) angle of the rotation between frames a and b (T, 3, 3)."""
+    rel = np.swapaxes(a, -1, -2) @ b
+    return np.degrees(np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1) / 2, -1, 1)))
 
 
 @pytest.mark.parametrize("movement", MOVEMENTS)
@@ -114,9 +126,7 @@ def test_movements_start_and_end_in_a_neutral_stance(movement, seed):
         torso = orient[:, J["humanoid_root"]]
         # Every segment close to the torso's orientation, standing upright.
         for name in SEGMENTS:
-            rel = np.swapaxes(torso, -1, -2) @ orient[:, J[name]]
-            angle = np.degrees(np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1) / 2, -1, 1)))
-            assert angle.max() < 12.0, name
+            assert rotation_angle_deg(torso, orient[:, J[name]]).max() < 12.0, name
         assert angle_deg(torso[:, :, 2], np.array([0.0, 0, 1])).max() < 5.0
     speed = np.linalg.norm(np.diff(m.joints[: rest + 1], axis=0), axis=2) * m.fps
     assert speed.max() < 0.3

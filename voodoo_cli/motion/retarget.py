@@ -90,27 +90,37 @@ def clip_orientations(clip: HanimClip) -> np.ndarray:
     for k, side in enumerate("lr"):
         orient[:, _j(f"{side}_wrist")] = calibrated(f"{side}_wrist", orient[c, _j(f"{side}_elbow")])
         orient[:, _j(f"{side}_ankle")] = foot_orientations(q[:, _j(f"{side}_ankle")],
-                                                           clip.toes[:, k], clip.fps)
+                                                           clip.toes[:, k], forward, clip.fps)
     return orient
 
 
-def foot_orientations(ankle: np.ndarray, toe: np.ndarray, fps: float) -> np.ndarray:
+def foot_orientations(ankle: np.ndarray, toe: np.ndarray, forward: np.ndarray, fps: float
+                      ) -> np.ndarray:
     """(T, 3, 3) foot orientations from the ankle and toe joints (T, 3) of a clip.
 
     The toe joint lies below the ankle; the foot's own pitch is the ankle-to-toe pitch less its
     pitch while the foot stands on the floor (the frames with the ankle low and still), so a foot
-    in stance is flat. Roll about the foot's long axis is not kept.
+    in stance is flat. The foot's heading is the toe's, turned to the side of the torso's
+    ``forward`` (T, 3) where the toes point down past the vertical. Roll is not kept.
     """
-    up = np.array([0.0, 0.0, 1.0])
     direction = normalize(toe - ankle)
-    horizontal = normalize(direction * [1.0, 1.0, 0.0])
-    pitch_down = np.arctan2(-direction[:, 2], np.linalg.norm(direction[:, :2], axis=1))
+    horizontal = direction * [1.0, 1.0, 0.0]
+    ahead = np.sign(np.sum(horizontal * forward, axis=1, keepdims=True) + 1e-12)
+    heading = normalize(ahead * horizontal + 0.05 * normalize(forward * [1.0, 1.0, 0.0]))
+    pitch_down = np.arctan2(-direction[:, 2], np.sum(direction * heading, axis=1))
     speed = np.linalg.norm(np.gradient(ankle, axis=0), axis=1) * fps
     low = ankle[:, 2] < ankle[:, 2].min() + 0.02
     stance = low & (speed < np.percentile(speed[low], 50) + 1e-9)
-    pitch = pitch_down - np.median(pitch_down[stance])
-    x = np.cos(pitch)[:, None] * horizontal - np.sin(pitch)[:, None] * up
-    return frame_from_z_and_x(np.cross(x, np.cross(up, x)), x)
+    return foot_frames(heading, pitch_down - np.median(pitch_down[stance]))
+
+
+def foot_frames(heading: np.ndarray, pitch: np.ndarray) -> np.ndarray:
+    """(T, 3, 3) feet rolled flat: +x along horizontal ``heading`` (T, 3) pitched toes-down by
+    ``pitch`` (T,) radians, +y horizontal to the left."""
+    up = np.array([0.0, 0.0, 1.0])
+    x = np.cos(pitch)[:, None] * heading - np.sin(pitch)[:, None] * up
+    y = normalize(np.cross(up, heading))
+    return np.stack([x, y, np.cross(x, y)], axis=-1)
 
 
 def interpolate_rotations(rotations: np.ndarray, frames: np.ndarray) -> np.ndarray:
@@ -190,21 +200,21 @@ def soles_above_floor(feet: np.ndarray, ankle_z: np.ndarray, subject: Subject) -
     A rigid foot has no toes to bend at push-off; ``ankle_z`` (T,) metres. Feet are taken as
     rolled flat (their y axis horizontal).
     """
-    up = np.array([0.0, 0.0, 1.0])
     length, sole = subject.foot_length_m, subject.ankle_height_m
-    heading = normalize(feet[:, :, 0] * [1.0, 1.0, 0.0])
-    pitch = np.arctan2(-feet[:, 2, 0], np.linalg.norm(feet[:, :2, 0], axis=1))
+    # Feet are rolled flat, so the left axis is horizontal and gives the heading.
+    heading = normalize(np.cross(feet[:, :, 1], [0.0, 0.0, 1.0]))
+    pitch = np.arctan2(-feet[:, 2, 0], np.sum(feet[:, :, 0] * heading, axis=1))
 
     def limit(reach: float) -> np.ndarray:
         # reach * sin(p) + sole * cos(p) <= ankle_z bounds the pitch p towards that end.
+        # An ankle higher than that end can reach leaves the pitch free.
         radius = np.hypot(reach, sole)
-        return np.arcsin(np.clip(ankle_z / radius, -1.0, 1.0)) - np.arctan2(sole, reach)
+        bound = np.arcsin(np.clip(ankle_z / radius, -1.0, 1.0)) - np.arctan2(sole, reach)
+        return np.where(ankle_z >= radius, np.pi, bound)
 
     toe_down = limit((1.0 - HEEL_FRACTION) * length)
     heel_down = limit(HEEL_FRACTION * length)
-    pitch = np.clip(pitch, -heel_down, toe_down)
-    x = np.cos(pitch)[:, None] * heading - np.sin(pitch)[:, None] * up
-    return frame_from_z_and_x(np.cross(x, np.cross(up, x)), x)
+    return foot_frames(heading, np.clip(pitch, -heel_down, toe_down))
 
 
 def _neutral(orientations: np.ndarray) -> np.ndarray:
