@@ -1,17 +1,19 @@
 """Motion capture retargeted to a subject: bone directions from the clip, lengths from the subject.
 
 From a clip on the H-Anim joints (:mod:`hanim`) each limb's orientation is built from the clip's
-joint positions (so the bone directions are the clip's); the twist of the head, the hands and the
-feet comes from the clip's joint rotations, calibrated at the clip's most neutral frame (where
-they are taken to equal the torso's, as the orientation convention has it). The pelvis path is
-scaled by the ratio of the subject's leg length to the clip's, the clip resampled to the wanted
-frame rate, and the pelvis lowered or raised so the lower ankle stands at the subject's ankle
-height. The result starts with the pelvis above the origin, facing +x.
+joint positions (so the bone directions are the clip's); the twist of the neck, head and hands
+comes from the clip's joint rotations, calibrated at the clip's most neutral frame (where they
+are taken to equal the torso's, as the orientation convention has it); the feet point from the
+ankle to the toe joint, flat where the foot stands. The pelvis path is scaled by the ratio of
+the subject's leg length to the clip's, the clip resampled to the wanted frame rate, and the
+pelvis lowered or raised so the lower ankle stands at the subject's ankle height, the heels and
+toes above the floor. The result starts with the pelvis above the origin, facing +x.
 
 The person stands in the neutral stance for the first and last ``REST_S`` seconds (so a tracker
-can initialise) and blends into and out of the clip. Clips shorter than the wanted duration repeat: one that stays in place plays forwards and
-backwards in turn; one that travels (a walk) is cut after a few metres, the person turns round on
-the spot and plays it again the other way, so that walking stays inside about 2.5 x 2.5 m.
+can initialise) and blends into and out of the clip. Clips shorter than the wanted duration
+repeat: one that stays in place plays forwards and backwards in turn; one that travels (a walk)
+is cut after a few metres, the person turns round on the spot and plays it again the other way,
+so that walking stays inside about 2.5 x 2.5 m.
 """
 
 from __future__ import annotations
