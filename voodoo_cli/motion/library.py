@@ -626,11 +626,11 @@ def rounded_rectangle(half_x: float, half_y: float, radius: float, left: bool, s
 
 
 def plan_walk(t: np.ndarray, body: Body, rng: np.random.Generator, style: Style) -> BodyPlan:
-    """Walk a loop inside about 2.4 x 2.4 m: towards, sideways, away, turning at the corners."""
+    """Walk a loop of about 2 x 1 m: towards, sideways, away, sideways, turning at the corners."""
     plan = standing_plan(t, body, rng, sway=0.004)
     scale = body.subject.height_m / 1.75
     half_x = rng.uniform(0.8, 1.1)
-    half_y = rng.uniform(0.3, 0.9)
+    half_y = rng.uniform(0.3, 0.6)
     points, heading, arc = rounded_rectangle(half_x, half_y, 0.3, left=style.side > 0)
     curvature = np.abs(np.gradient(heading, arc))
     speed_at = 1.0 * scale * style.tempo * (1.0 - 0.45 * np.clip(curvature * 0.3, 0.0, 1.0))
