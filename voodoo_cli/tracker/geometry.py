@@ -46,13 +46,23 @@ MAX_NEWTON_STEPS = 40
 #: the step's square; a bracket holds the solution.
 ANGLE_TOLERANCE = 1e-7
 
+#: Points per block of the frustum computation. Blocks keep numpy's temporaries small: they
+#: stay in cache and below glibc's mmap threshold (128 KiB), beyond which temporaries cost
+#: fresh page faults; on 20k-point arrays that made each operation several times slower.
+BLOCK_POINTS = 8192
 
-def _take(value: np.ndarray, keep: np.ndarray) -> np.ndarray:
-    """The kept entries of a per-point array; a scalar limb parameter stays a scalar."""
+
+def _take(value: np.ndarray, keep) -> np.ndarray:
+    """The kept entries (a mask, an index array or a slice) of a per-point array; a scalar
+    limb parameter stays a scalar."""
     return value if value.ndim == 0 else value[keep]
 
 
-def _ruling_s(qx, qy, pzl, c, sn, a0, b0, da, db, l2):
+def _blocks(n: int):
+    return (slice(start, start + BLOCK_POINTS) for start in range(0, n, BLOCK_POINTS))
+
+
+def _ruling_s(qx, qy, pzl, a0, b0, da, db, l2, c, sn):
     """Parameter s in [0, 1] of the closest point on the ruling at angle (c, sn) (unit vector),
     the unclamped value, and the ruling's direction (dx, dy, length) with its squared length
     dx^2 + dy^2 + l2 (all (N,))."""
@@ -63,22 +73,39 @@ def _ruling_s(qx, qy, pzl, c, sn, a0, b0, da, db, l2):
     return np.clip(raw, 0.0, 1.0), raw, dx, dy, squared_length
 
 
-def _ruling_point(qx, qy, pz, c, sn, a0, b0, da, db, length, l2):
+def _ruling_point(qx, qy, pz, a0, b0, da, db, length, c, sn):
     """Closest point (x, y, z) on the ruling at angle (c, sn) and its squared distance."""
-    s = _ruling_s(qx, qy, pz * length, c, sn, a0, b0, da, db, l2)[0]
+    s = _ruling_s(qx, qy, pz * length, a0, b0, da, db, length * length, c, sn)[0]
     x = (a0 + s * da) * c
     y = (b0 + s * db) * sn
     z = s * length
     return x, y, z, (x - qx) ** 2 + (y - qy) ** 2 + (z - pz) ** 2
 
 
-def _newton_step(qx, qy, pzl, c, sn, lo_c, lo_s, hi_c, hi_s, a0, b0, da, db, l2):
+def _initial_angle(qx, qy, pz, a0, b0, da, db, length):
+    """Start of the search, a unit vector (c, sn) in the quadrant.
+
+    The angle whose ellipse normal points at the point: exact far away and for circular
+    frustums, a good guess in between. It is kept off the quadrant's ends: for a point in the
+    plane y = 0 (or x = 0) the end is stationary but may be the farthest point."""
+    s0 = np.clip(pz / length, 0.0, 1.0)
+    gc = (b0 + s0 * db) * qx
+    gs = (a0 + s0 * da) * qy
+    gc, gs = np.maximum(gc, 1e-9 * gs), np.maximum(gs, 1e-9 * gc)
+    on_axis = gc == 0.0  # the answer is then one of the ends (see _closest_in_block)
+    gc[on_axis] = 1.0
+    gs[on_axis] = 1.0
+    norm = 1.0 / np.sqrt(gc * gc + gs * gs)
+    return gc * norm, gs * norm
+
+
+def _newton_step(qx, qy, pzl, a0, b0, da, db, l2, c, sn, lo_c, lo_s, hi_c, hi_s):
     """One safeguarded Newton step on g'(theta) = 0 for the angle (c, sn) in the bracket
     [lo, hi] (unit vectors, g' <= 0 at lo, >= 0 at hi).
 
     Returns the new angle, the new bracket and whether the point has converged: an accepted
     Newton step or the bracket below ANGLE_TOLERANCE."""
-    s, raw, dx, dy, squared_length = _ruling_s(qx, qy, pzl, c, sn, a0, b0, da, db, l2)
+    s, raw, dx, dy, squared_length = _ruling_s(qx, qy, pzl, a0, b0, da, db, l2, c, sn)
     a = a0 + s * da
     b = b0 + s * db
     x = a * c  # the surface point X(theta, s) is (x, y, s length)
@@ -115,64 +142,36 @@ def _newton_step(qx, qy, pzl, c, sn, lo_c, lo_s, hi_c, hi_s, a0, b0, da, db, l2)
     return c, sn, lo_c, lo_s, hi_c, hi_s, done
 
 
-def _lateral(qx, qy, pz, a0, b0, da, db, length, newton_steps):
-    """Closest point on the lateral surface for folded points (qx, qy >= 0).
+def _search_angles(problem: list, c: np.ndarray, sn: np.ndarray, newton_steps: int | None) -> None:
+    """Safeguarded Newton on the angle of every point, in place on c and sn.
 
-    Returns (x, y, z, squared distance), each (N,)."""
-    l2 = length * length
-    pzl = pz * length
-    s0 = np.clip(pz / length, 0.0, 1.0)
-    # Start at the angle whose ellipse normal points at the point: exact far away and for
-    # circular frustums, a good guess in between. Keep it off the quadrant's ends: for a point
-    # in the plane y = 0 (or x = 0) the end is stationary but may be the farthest point.
-    gc = (b0 + s0 * db) * qx
-    gs = (a0 + s0 * da) * qy
-    gc, gs = np.maximum(gc, 1e-9 * gs), np.maximum(gs, 1e-9 * gc)
-    on_axis = gc == 0.0  # then g is stationary at both ends and the better end is the answer
-    gc[on_axis] = 1.0
-    gs[on_axis] = 1.0
-    norm = 1.0 / np.sqrt(gc * gc + gs * gs)
-    c = gc * norm
-    sn = gs * norm
-    bracket = (np.ones_like(c), np.zeros_like(c), np.zeros_like(c), np.ones_like(c))
-    if newton_steps is not None:
-        for _ in range(newton_steps):
-            c, sn, *bracket, _ = _newton_step(qx, qy, pzl, c, sn, *bracket, a0, b0, da, db, l2)
-    else:
-        # Iterate only the points that have not converged, compacting the working set when
-        # it has shrunk enough to pay for the copies.
-        index = np.arange(len(qx))
-        work = [qx, qy, pzl, c, sn, *bracket, a0, b0, da, db, l2]
-        c, sn = c.copy(), sn.copy()
-        for _ in range(MAX_NEWTON_STEPS):
-            new_c, new_s, *new_bracket, done = _newton_step(*work)
-            c[index] = new_c
-            sn[index] = new_s
-            work[3:9] = [new_c, new_s, *new_bracket]
-            n_done = np.count_nonzero(done)
+    ``problem`` is (qx, qy, pzl, a0, b0, da, db, l2), scalars or (N,). A fixed number of steps
+    runs on all points; the default mode drops converged points from the working set, so that
+    the few slow ones do not cost full-size steps."""
+    n = len(c)
+    state = [c, sn, np.ones(n), np.zeros(n), np.zeros(n), np.ones(n)]  # angle, bracket lo, hi
+    active = np.arange(n)
+    for _ in range(MAX_NEWTON_STEPS if newton_steps is None else newton_steps):
+        done = np.empty(len(active), dtype=bool)
+        for block in _blocks(len(active)):
+            *new, done[block] = _newton_step(*(_take(v, block) for v in problem + state))
+            for array, value in zip(state, new):
+                array[block] = value
+        if newton_steps is not None:
+            continue
+        n_done = np.count_nonzero(done)
+        if n_done == len(done) or n_done > len(done) // 4:
+            # Compact: save the converged angles, keep working on the rest.
+            c[active[done]] = state[0][done]
+            sn[active[done]] = state[1][done]
             if n_done == len(done):
-                break
-            if n_done > len(done) // 4:
-                keep = ~done
-                index = index[keep]
-                work = [_take(v, keep) for v in work]
-    x, y, z, d2 = _ruling_point(qx, qy, pz, c, sn, a0, b0, da, db, length, l2)
-    if np.any(on_axis):
-        # On the axis the nearest point lies on the ruling in the plane y = 0 or x = 0.
-        axis = [_take(v, on_axis) for v in (qx, qy, pz, a0, b0, da, db, length, l2)]
-        zero, one = np.zeros(np.count_nonzero(on_axis)), np.ones(np.count_nonzero(on_axis))
-        along_x = _ruling_point(*axis[:3], one, zero, *axis[3:])
-        along_y = _ruling_point(*axis[:3], zero, one, *axis[3:])
-        nearer = along_x[3] <= along_y[3]
-        for full, ax, ay in zip((x, y, z, d2), along_x, along_y):
-            full[on_axis] = np.where(nearer, ax, ay)
-    return x, y, z, d2
-
-
-#: Points per block of the frustum computation. Blocks keep numpy's temporaries small: they
-#: stay in cache, and below glibc's mmap threshold (128 KiB) beyond which every temporary
-#: costs fresh page faults, which made 20k-point arrays about ten times slower per element.
-BLOCK_POINTS = 8192
+                return
+            keep = ~done
+            active = active[keep]
+            problem = [_take(v, keep) for v in problem]
+            state = [v[keep] for v in state]
+    c[active] = state[0]
+    sn[active] = state[1]
 
 
 def closest_points_on_frustum(
@@ -185,33 +184,51 @@ def closest_points_on_frustum(
     metres, all > 0. Returns (closest (N, 3), distance (N,)); points inside the solid map to the
     nearest surface point too.
 
-    ``newton_steps=None`` (default) iterates each point until its Newton step is below
-    ANGLE_TOLERANCE (at most MAX_NEWTON_STEPS); the distances then agree with a refined brute
-    force to 1e-12 m (tests/test_tracker_geometry.py). ``newton_steps=k`` does exactly k
+    ``newton_steps=None`` (default) iterates each point until its Newton step or bracket is
+    below ANGLE_TOLERANCE (at most MAX_NEWTON_STEPS); the distances then agree with a refined
+    brute force to 1e-12 m (tests/test_tracker_geometry.py). ``newton_steps=k`` does exactly k
     steps for every point, the cheaper mode: the returned point always lies on the surface and
     the distance is its true distance, so fewer steps only overestimate the distance
     (scripts/bench_geometry.py prints the speed and the error for each k).
     """
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     n = len(p)
-    params = [np.asarray(v, dtype=np.float64) for v in (a0, b0, a1, b1, length)]
-    for v in params:
+    a0, b0, a1, b1, length = (np.asarray(v, dtype=np.float64) for v in (a0, b0, a1, b1, length))
+    for v in (a0, b0, a1, b1, length):
         if v.ndim > 1 or (v.ndim == 1 and len(v) != n):
             raise ValueError(f"frustum parameters must be scalars or ({n},) arrays, not {v.shape}")
+    px, py, pz = p[:, 0], p[:, 1], np.ascontiguousarray(p[:, 2])
+    qx, qy = np.abs(px), np.abs(py)  # folded into the quadrant x, y >= 0
+    da, db = a1 - a0, b1 - b0
+    c, sn = np.empty(n), np.empty(n)
+    for block in _blocks(n):
+        c[block], sn[block] = _initial_angle(*(_take(v, block) for v in (qx, qy, pz, a0, b0, da, db, length)))
+    _search_angles([qx, qy, pz * length, a0, b0, da, db, length * length], c, sn, newton_steps)
     closest = np.empty_like(p)
     distance = np.empty(n)
-    for start in range(0, n, BLOCK_POINTS):
-        block = slice(start, start + BLOCK_POINTS)
-        _closest_in_block(p[block], *(v if v.ndim == 0 else v[block] for v in params),
-                          newton_steps, closest[block], distance[block])
+    for block in _blocks(n):
+        _closest_in_block(*(_take(v, block) for v in (px, py, pz, a0, b0, a1, b1, length, c, sn)),
+                          closest[block], distance[block])
     return closest, distance
 
 
-def _closest_in_block(p, a0, b0, a1, b1, length, newton_steps, closest, distance) -> None:
-    """closest_points_on_frustum for one block of points, written into closest and distance."""
-    px, py, pz = p[:, 0], p[:, 1], p[:, 2]
+def _closest_in_block(px, py, pz, a0, b0, a1, b1, length, c, sn, closest, distance) -> None:
+    """The answer for one block of points given their lateral angles (c, sn), written into
+    closest (B, 3) and distance (B,)."""
     qx, qy = np.abs(px), np.abs(py)
-    x, y, z, d2 = _lateral(qx, qy, pz, a0, b0, a1 - a0, b1 - b0, length, newton_steps)
+    da, db = a1 - a0, b1 - b0
+    x, y, z, d2 = _ruling_point(qx, qy, pz, a0, b0, da, db, length, c, sn)
+    on_axis = (qx == 0.0) & (qy == 0.0)
+    if np.any(on_axis):
+        # On the axis g is stationary at both ends of the quadrant and the better one is the
+        # answer: the ruling in the plane y = 0 or the one in x = 0.
+        axis = [_take(v, on_axis) for v in (qx, qy, pz, a0, b0, da, db, length)]
+        zero, one = np.zeros(np.count_nonzero(on_axis)), np.ones(np.count_nonzero(on_axis))
+        along_x = _ruling_point(*axis, one, zero)
+        along_y = _ruling_point(*axis, zero, one)
+        nearer = along_x[3] <= along_y[3]
+        for full, ax, ay in zip((x, y, z, d2), along_x, along_y):
+            full[on_axis] = np.where(nearer, ax, ay)
     # A cap's rim belongs to the lateral surface (s = 0 or 1), so only its inner part is left:
     # a point over the cap's ellipse projects onto it.
     bottom = np.where((qx / a0) ** 2 + (qy / b0) ** 2 <= 1.0, pz * pz, np.inf)
