@@ -10,7 +10,7 @@ from voodoo_cli.synth.body import HAIR, PARTS, SKIN, build_body, segment_frames
 from voodoo_cli.synth.cameras import sensor_head
 from voodoo_cli.synth.config import SynthConfig
 from voodoo_cli.synth.room import build_room
-from voodoo_cli.synth.surface import Material, albedo, merge, value_noise
+from voodoo_cli.synth.surface import albedo, merge, value_noise
 
 SUBJECTS = make_subjects(10, seed=0)
 

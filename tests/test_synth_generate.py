@@ -11,7 +11,7 @@ from voodoo_cli.errors import VoodooError
 from voodoo_cli.motion.movements import MOVEMENTS, make_motion
 from voodoo_cli.motion.subjects import make_subjects
 from voodoo_cli.recording.session import Session
-from voodoo_cli.skeleton import JOINT_INDEX, JOINT_NAMES
+from voodoo_cli.skeleton import JOINT_NAMES
 from voodoo_cli.synth.config import SynthConfig
 from voodoo_cli.synth.generate import (
     NEAREST_M,
@@ -103,6 +103,8 @@ def test_session_reads_back_with_every_stream_metadata_and_consistent_stamps(tmp
     assert len(frames) == len(frame_times(config)) == 20
     stamps = np.array([f.stamp for f in frames])
     np.testing.assert_allclose(np.diff(stamps), 1.0 / config.tof.rate_hz, atol=1e-6)
+    stereo_stamps = np.array([f.left.stamp for f in frames if f.left is not None])
+    np.testing.assert_allclose(np.diff(stereo_stamps), 1.0 / config.stereo.rate_hz, atol=1e-6)
     for f, r in zip(frames, expected):
         assert f.stamp == pytest.approx(r.stamp, abs=1e-6)
         np.testing.assert_array_equal(f.depth.depth, r.frame.depth.depth)
@@ -150,6 +152,11 @@ def test_cli_writes_the_set_and_reports_bad_input_in_one_line(tmp_path):
                                  "--duration", "0.2", "--workers", "1"])
     assert result.exit_code == 0, result.output
     assert (tmp_path / "set" / "clap_s00.mcap").is_file()
+    settings = tmp_path / "short.yaml"
+    settings.write_text("synth:\n  demo:\n    duration_s: 0.5\n")
+    result = runner.invoke(app, ["synth", "--demo", str(tmp_path / "demo.mcap"), "-c", str(settings)])
+    assert result.exit_code == 0, result.output
+    assert Session.open(tmp_path / "demo.mcap").sequence["movement"] == SynthConfig().demo.movement
     result = runner.invoke(app, ["synth", str(tmp_path / "set"), "--movements", "dance"])
     assert result.exit_code != 0
     assert "dance" in result.output and "Traceback" not in result.output

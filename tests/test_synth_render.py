@@ -172,3 +172,32 @@ def test_rendering_only_the_body_rectangle_equals_casting_everything(standing):
     np.testing.assert_array_equal(rendered.frame.right.rgb, brute.frame.right.rgb)
     np.testing.assert_array_equal(rendered.tof_labels, brute.tof_labels)
     np.testing.assert_array_equal(rendered.left_labels, brute.left_labels)
+
+
+def test_dropouts_at_random_and_outside_the_range():
+    cfg = level_config(dropout_rate=0.05)
+    head = sensor_head(cfg.head, cfg.tof, cfg.stereo)
+    lost = {}
+    for distance in (0.4, 2.0, 8.0):
+        wall = flat_scene([((distance + 0.05, 0.0, 1.4), (0.1, 40.0, 40.0))])
+        r = Renderer(wall, head, cfg).render(empty_mesh(), rngs(), index=0, stamp=0.0,
+                                             ground_truth=None, stereo=False)
+        lost[distance] = float(np.mean(np.isnan(r.frame.depth.depth)))
+    assert lost[2.0] == pytest.approx(0.05, abs=0.01)
+    assert lost[0.4] == 1.0 and lost[8.0] == 1.0
+
+
+def test_dark_surfaces_at_grazing_angles_give_no_return():
+    cfg = SynthConfig()
+    cfg.tof = dataclasses.replace(cfg.tof, dropout_rate=0.0)
+    head = sensor_head(cfg.head, cfg.tof, cfg.stereo)
+    # A dark floor seen from the head: the part 5 m away (within the range) is hit at a grazing
+    # angle and returns too little light; the part below the robot returns enough.
+    floor = flat_scene([((5.0, 0.0, -0.05), (10.0, 20.0, 0.1))], reflectivity=0.1)
+    r = Renderer(floor, head, cfg).render(empty_mesh(), rngs(), index=0, stamp=0.0,
+                                          ground_truth=None, stereo=False)
+    near_rows, far_rows = slice(114, 124), slice(80, 84)
+    assert np.nanmax(r.tof_true_depth[near_rows]) < 3.0
+    assert 4.0 < np.nanmin(r.tof_true_depth[far_rows]) and np.nanmax(r.tof_true_depth[far_rows]) < 6.0
+    lost = np.isnan(r.frame.depth.depth)
+    assert lost[near_rows].mean() < 0.05 and lost[far_rows].mean() > 0.95

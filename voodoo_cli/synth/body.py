@@ -75,10 +75,11 @@ PARTS: tuple[_Part, ...] = (
 _Rows = list[tuple[float, float, float, float, float]]
 
 
-def _capsule_rows(length: float, r0: tuple[float, float], r1: tuple[float, float], n_along: int = 6,
-                  n_cap: int = 4) -> _Rows:
-    """A tapered tube from radius r0 at the joint to r1 at the child, closed by half-ellipsoids."""
-    del length  # rows are fractions of whatever length the bone has when posed
+def _capsule_rows(r0: tuple[float, float], r1: tuple[float, float], n_along: int = 6, n_cap: int = 4) -> _Rows:
+    """A tapered tube from radius r0 at the joint to r1 at the child, closed by half-ellipsoids.
+
+    The tube's rings sit at fractions of the bone, so it stretches with the posed bone length.
+    """
     rows: _Rows = []
     cap0, cap1 = 0.5 * sum(r0), 0.5 * sum(r1)
     for phi in np.linspace(np.pi / 2, 0.0, n_cap, endpoint=False):
@@ -270,7 +271,7 @@ def build_body(subject: Subject) -> BodyTemplate:
             r0 = (r0[0] * w, r0[1] * w)
             r1 = (r1[0] * w, r1[1] * w)
             length = bones[part.child]
-            rows = _capsule_rows(length, r0, r1)
+            rows = _capsule_rows(r0, r1)
             note(part.joint, max(r0))
             note(part.child, max(r1))
             ref_radius = 0.5 * (max(r0) + max(r1))

@@ -4,7 +4,8 @@ ToF: one ray per pixel; where a pixel's 3 x 3 neighbourhood spans a depth edge, 
 cast again with ``edge_subsamples``^2 sub-rays whose returns mix as the sensor mixes them: phasors
 of amplitude ``reflectivity * cos(incidence) / range^2`` and phase ``2 pi range / R`` (R the
 unambiguous range) add up, so a pixel that sees foreground and background measures a range in
-between (a flying pixel) while a pixel on a flat surface measures its true range. Then range
+between (a flying pixel) while a pixel on a flat surface measures its true range (phases are
+taken about the mean range: no wrap-around, beyond R nothing returns). Then range
 noise of std ``noise_at_2m / sqrt(amplitude)`` and no return where the amplitude is too low,
 outside the range, or at random. Depth is written as z in whole millimetres.
 
@@ -260,10 +261,15 @@ def _mix_edges(centre: _Layer, rect: tuple[slice, slice], camera: Camera, scenes
     sub_range, sub_amp = _returns_among(scenes, camera.world_from_camera.translation, sub_dirs)
     sub_range = sub_range.reshape(len(v), -1)
     sub_amp = sub_amp.reshape(len(v), -1)
-    wavelength = cfg.range_max_m  # the unambiguous range is one turn of the phase
-    phasor = np.mean(sub_amp * np.exp(2j * np.pi * sub_range / wavelength), axis=1)
+    k = 2 * np.pi / cfg.range_max_m  # the unambiguous range is one turn of the phase
+    # Phases are taken relative to the amplitude-weighted mean range, so that mixing moves a
+    # pixel between its surfaces without wrapping it around the unambiguous range (a surface
+    # beyond the range gives no return, as the configured sensor does).
+    weight = sub_amp.sum(axis=1)
+    mean_range = np.where(weight > 0, (sub_amp * sub_range).sum(axis=1) / np.maximum(weight, 1e-12), 0.0)
+    phasor = np.mean(sub_amp * np.exp(1j * k * (sub_range - mean_range[:, None])), axis=1)
     amp[v, u] = np.abs(phasor)
-    range_m[v, u] = np.mod(np.angle(phasor), 2 * np.pi) * wavelength / (2 * np.pi)
+    range_m[v, u] = mean_range + np.angle(phasor) / k
     return range_m, amp
 
 
