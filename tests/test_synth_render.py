@@ -201,3 +201,18 @@ def test_dark_surfaces_at_grazing_angles_give_no_return():
     assert 4.0 < np.nanmin(r.tof_true_depth[far_rows]) and np.nanmax(r.tof_true_depth[far_rows]) < 6.0
     lost = np.isnan(r.frame.depth.depth)
     assert lost[near_rows].mean() < 0.05 and lost[far_rows].mean() > 0.95
+
+
+def test_stereo_pair_is_rectified_with_the_disparity_of_its_baseline():
+    cfg = level_config()
+    head = sensor_head(cfg.head, cfg.tof, cfg.stereo)
+    plaster = Material("plaster", (0.7, 0.7, 0.65), (0.3, 0.3, 0.3), "blotches", scale_m=0.05, grain=0.2)
+    wall = _mesh([(np.array([2.55, 0.0, 1.4]), np.array([0.1, 20.0, 20.0]), 0.0, 0)], (plaster,))
+    r = Renderer(wall, head, cfg).render(empty_mesh(), rngs(), index=0, stamp=0.0, ground_truth=None)
+    left = cv2.cvtColor(r.frame.left.rgb, cv2.COLOR_RGB2GRAY)
+    right = r.frame.right.rgb[:, :, 0]
+    matcher = cv2.StereoSGBM_create(minDisparity=0, numDisparities=32, blockSize=7)
+    disparity = matcher.compute(left, right).astype(np.float32) / 16.0
+    expected = head.left.model.p[0, 0] * cfg.stereo.baseline_m / 2.5
+    centre = disparity[80:160, 100:220]
+    assert np.median(centre[centre > 0]) == pytest.approx(expected, abs=0.25)
