@@ -71,6 +71,12 @@ class Bands:
                 np.concatenate([self.parent, self.child]),
                 np.concatenate([self.weight, self.weight]))
 
+    def midpoints(self, rot: np.ndarray, trans: np.ndarray) -> np.ndarray:
+        """(2B, 3) the data side of :meth:`correspondences` alone (the band midpoints twice)."""
+        p, c = self.ends_world(rot, trans)
+        mid = 0.5 * (p + c)
+        return np.concatenate([mid, mid])
+
     def gaps(self, rot: np.ndarray, trans: np.ndarray) -> np.ndarray:
         """(B,) distance in metres between the two ends of each band."""
         p, c = self.ends_world(rot, trans)

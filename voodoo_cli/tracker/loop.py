@@ -243,10 +243,15 @@ def assign_to_limbs(local: np.ndarray, model: BodyModel, margin: float, policy: 
     if policy == "shared":
         limb, point = np.nonzero(inside)
         return point, limb
-    dist = np.where(inside, approximate_surface_distance(local, model), np.inf)
-    nearest = np.argmin(dist, axis=0)
+    # Only points in several boxes need the distances; most points are in one box only.
+    count = inside.sum(axis=0)
+    nearest = np.argmax(inside, axis=0)
+    overlap = np.nonzero(count > 1)[0]
+    if len(overlap):
+        dist = approximate_surface_distance(local[:, :, overlap], model)
+        nearest[overlap] = np.argmin(np.where(inside[:, overlap], dist, np.inf), axis=0)
     if policy == "exclusive":
-        point = np.nonzero(inside.any(axis=0))[0]
+        point = np.nonzero(count > 0)[0]
         return point, nearest[point]
     limb, point = np.nonzero(inside & model.adjacent[:, nearest])
     return point, limb
@@ -290,10 +295,10 @@ def _world(rot, trans, limb, local):
     return np.einsum("mij,mj->mi", rot[limb], local) + trans[limb]
 
 
-def _quality(rot, trans, limb, model_pts, data, weight, total_weight) -> float:
+def _mean_squared(rot, trans, limb, model_pts, data, weight) -> float:
     """The quality measure of section III-B: weighted mean squared distance, metres squared."""
     sq = np.sum((_world(rot, trans, limb, model_pts) - data) ** 2, axis=1)
-    return float(np.dot(weight, sq) / total_weight)
+    return float(np.dot(weight, sq) / max(float(np.sum(weight)), 1e-12))
 
 
 def fit_frame(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray,
@@ -313,33 +318,48 @@ def fit_frame(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray
         local, limb_of = model.surface_samples(config.kdtree_spacing)
         near = near_model_surface(free, _world(rot, trans, limb_of, local), config.kdtree_radius)
         free, free_w = free[near], free_w[near]
-    seconds["prefilter"] += clock() - t0
+    # body points join after step 1; the box test of later iterations passes them always
+    cloud = np.concatenate([free, frame.body_points])
+    cloud_w = np.concatenate([free_w, frame.body_weights])
+    cloud_kind = np.repeat(np.array([FREE, BODY]), [len(free), len(frame.body_points)])
+    limb_points_given = len(frame.limb_points) > 0
+
+    # Correspondences whose model side is fixed for the frame, in the order of their data:
+    # point relations, rays, bands, and last the prior's anchors (not part of the quality).
+    _, band_model, band_limb, band_w = bands.correspondences(rot, trans)
     anchors_local, anchors_limb = prior_anchors(model)
-    anchors_w = np.full(len(anchors_limb), config.prior_weight)
+    fixed_model = np.concatenate([frame.relation_local, frame.ray_local, band_model, anchors_local])
+    fixed_limb = np.concatenate([frame.relation_limb, frame.ray_limb, band_limb, anchors_limb])
+    fixed_w = np.concatenate([frame.relation_weights, frame.ray_weights, band_w,
+                              np.full(len(anchors_limb), config.prior_weight)])
+    fixed_kind = np.repeat(np.array([POINT, LINE, BAND]),
+                           [len(frame.relation_limb), len(frame.ray_limb), len(band_limb)])
+    n_anchors = len(anchors_limb)
+    seconds["prefilter"] += clock() - t0
 
     converged = False
     for iteration in range(1, config.max_iterations + 1):
         t0 = clock()
         if iteration > 1:  # step 1 again, on the survivors of the frame's first filter
             lo, hi = body_box(model, rot, trans, config.body_box_margin)
-            inside = in_box(free, lo, hi)
-            free, free_w = free[inside], free_w[inside]
-        cloud = np.concatenate([free, frame.body_points])
-        cloud_w = np.concatenate([free_w, frame.body_weights])
-        cloud_kind = np.repeat([FREE, BODY], [len(free), len(frame.body_points)])
+            inside = in_box(cloud, lo, hi) | (cloud_kind == BODY)
+            if not inside.all():
+                cloud, cloud_w, cloud_kind = cloud[inside], cloud_w[inside], cloud_kind[inside]
         t1 = clock()
         seconds["prefilter"] += t1 - t0
 
         local_all = to_limb_frames(cloud, rot, trans)
         point, limb = assign_to_limbs(local_all, model, config.limb_box_margin, config.overlap)
         local = local_all[:, limb, point].T
-        limb_local = np.einsum("mji,mj->mi", rot[frame.limb_limb],
-                               frame.limb_points - trans[frame.limb_limb])
-        data = np.concatenate([cloud[point], frame.limb_points])
-        weight = np.concatenate([cloud_w[point], frame.limb_weights])
-        kind = np.concatenate([cloud_kind[point], np.full(len(frame.limb_points), LIMB)])
-        local = np.concatenate([local, limb_local])
-        limb = np.concatenate([limb, frame.limb_limb])
+        data, weight, kind = cloud[point], cloud_w[point], cloud_kind[point]
+        if limb_points_given:  # limb points join after step 2
+            given = frame.limb_limb
+            local = np.concatenate([local, np.einsum("mji,mj->mi", rot[given],
+                                                     frame.limb_points - trans[given])])
+            data = np.concatenate([data, frame.limb_points])
+            weight = np.concatenate([weight, frame.limb_weights])
+            kind = np.concatenate([kind, np.full(len(given), LIMB)])
+            limb = np.concatenate([limb, given])
         t2 = clock()
         seconds["assign"] += t2 - t1
 
@@ -358,38 +378,34 @@ def fit_frame(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray
         t4 = clock()
         seconds["closest"] += t4 - t3
 
-        ray_model_world = _world(rot, trans, frame.ray_limb, frame.ray_local)
-        ray_targets = geometry.closest_points_on_lines(ray_model_world, frame.ray_origins,
-                                                       frame.ray_directions)
+        ray_targets = geometry.closest_points_on_lines(
+            _world(rot, trans, frame.ray_limb, frame.ray_local), frame.ray_origins,
+            frame.ray_directions)
         t5 = clock()
         seconds["relations"] += t5 - t4
 
-        band_data, band_model, band_limb, band_w = bands.correspondences(rot, trans)
-        data = np.concatenate([data, frame.relation_points, ray_targets, band_data])
-        model_pts = np.concatenate([model_pts, frame.relation_local, frame.ray_local, band_model])
-        limb = np.concatenate([limb, frame.relation_limb, frame.ray_limb, band_limb])
-        weight = np.concatenate([weight, frame.relation_weights, frame.ray_weights, band_w])
-        kind = np.concatenate([kind, np.full(len(frame.relation_limb), POINT),
-                               np.full(len(frame.ray_limb), LINE),
-                               np.full(len(band_limb), BAND)])
+        data = np.concatenate([data, frame.relation_points, ray_targets,
+                               bands.midpoints(rot, trans),
+                               _world(rot, trans, anchors_limb, anchors_local)])
+        model_pts = np.concatenate([model_pts, fixed_model])
+        limb = np.concatenate([limb, fixed_limb])
+        weight = np.concatenate([weight, fixed_w])
+        kind = np.concatenate([kind, fixed_kind])
         t6 = clock()
         seconds["bands"] += t6 - t5
 
-        total_weight = max(float(np.sum(weight)), 1e-12)
-        before = _quality(rot, trans, limb, model_pts, data, weight, total_weight)
-        new_rot, new_trans, valid = geometry.horn_batch(
-            np.concatenate([model_pts, anchors_local]),
-            np.concatenate([data, _world(rot, trans, anchors_limb, anchors_local)]),
-            np.concatenate([weight, anchors_w]),
-            np.concatenate([limb, anchors_limb]), n_limbs)
+        q = slice(0, len(limb) - n_anchors)
+        before = _mean_squared(rot, trans, limb[q], model_pts[q], data[q], weight[q])
+        new_rot, new_trans, valid = geometry.horn_batch(model_pts, data, weight, limb, n_limbs)
         rot = np.where(valid[:, None, None], new_rot, rot)
         trans = np.where(valid[:, None], new_trans, trans)
-        after = _quality(rot, trans, limb, model_pts, data, weight, total_weight)
+        after = _mean_squared(rot, trans, limb[q], model_pts[q], data[q], weight[q])
         seconds["fit"] += clock() - t6
         if before - after < config.epsilon:
             converged = True
             break
 
+    data, model_pts, limb, weight = data[q], model_pts[q], limb[q], weight[q]
     model_world = _world(rot, trans, limb, model_pts)
     is_data = kind != BAND
     sq = np.sum((model_world - data) ** 2, axis=1)
