@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from voodoo_cli.synth.config import SynthConfig
-from voodoo_cli.synth.generate import _sequence_rng, generate_demo, generate_session, pose_at, prepare_sequence
+from voodoo_cli.synth.generate import frame_rngs, generate_demo, generate_session, pose_at, prepare_sequence
 
 
 def render_speed(movement: str, frames: int, config: SynthConfig) -> tuple[float, float]:
@@ -28,8 +28,7 @@ def render_speed(movement: str, frames: int, config: SynthConfig) -> tuple[float
         joints, orientations = pose_at(seq.motion, t)
         body = seq.body.pose(joints, orientations)
         c1 = time.process_time()
-        rngs = [_sequence_rng(movement, 4, 1, 1, index, k) for k in range(3)]
-        seq.renderer.render(body, rngs, index=index, stamp=t, ground_truth=None)
+        seq.renderer.render(body, frame_rngs(seq, index), index=index, stamp=t, ground_truth=None)
         c2 = time.process_time()
         pose_s += c1 - c0
         render_s += c2 - c1

@@ -81,6 +81,12 @@ def _sequence_rng(movement: str, subject_index: int, seed: int, *stream: int) ->
     return np.random.default_rng([seed, MOVEMENTS.index(movement), subject_index, *stream])
 
 
+def frame_rngs(seq: SynthSequence, index: int) -> list[np.random.Generator]:
+    """Noise generators of the ToF, left and right camera for frame ``index`` of ``seq``; a
+    frame's noise depends only on the sequence and its index, not on the frames before it."""
+    return [_sequence_rng(seq.movement, seq.subject_index, seq.seed, 1, index, camera) for camera in range(3)]
+
+
 def place_motion(motion: Motion, rng: np.random.Generator, config: SynthConfig) -> tuple[Motion, float, float]:
     """The library motion turned to face the robot (with some jitter) and put in front of it.
 
@@ -149,8 +155,7 @@ def _frames(seq: SynthSequence, config: SynthConfig, times_s: Sequence[float],
     start = config.scene.start_stamp_s
     for index, t in enumerate(times_s):
         joints, orientations = pose_at(seq.motion, float(t))
-        rngs = [_sequence_rng(seq.movement, seq.subject_index, seq.seed, 1, index, camera)
-                for camera in range(3)]
+        rngs = frame_rngs(seq, index)
         truth = {name: joints[k].astype(np.float64) for k, name in enumerate(JOINT_NAMES)}
         yield seq.renderer.render(
             seq.body.pose(joints, orientations), rngs, index=index, stamp=start + float(t),
