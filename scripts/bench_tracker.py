@@ -29,7 +29,7 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from test_tracker_scene import (  # noqa: E402
-    POSTURES, background, clutter, ellipsoid_body, posed, tof_cloud)
+    POSTURES, background, clutter, ellipsoid_body, joint_errors, posed, tof_cloud, true_points)
 
 from voodoo_cli.config import Config  # noqa: E402
 from voodoo_cli.tracker import loop  # noqa: E402
@@ -57,7 +57,7 @@ def scene_cloud(model, cluttered: bool = False, resolution: float = 1.0) -> np.n
 
 
 def time_steps(tracker: Tracker, cloud: np.ndarray, frames: int):
-    """(median, best) CPU seconds per step and the mean seconds per stage."""
+    """(median, best, mean) CPU seconds per step and the mean seconds per stage."""
     measurements = Measurements(0.0, [FreePoints.make(cloud)])
     start = (tracker.rotation.copy(), tracker.translation.copy())
     tracker.step(measurements)  # warm-up
@@ -70,7 +70,7 @@ def time_steps(tracker: Tracker, cloud: np.ndarray, frames: int):
         times.append(time.process_time() - t0)
         for k, v in tracker.last_seconds.items():
             stages[k] = stages.get(k, 0.0) + v / frames
-    return statistics.median(times), min(times), stages
+    return statistics.median(times), min(times), statistics.mean(times), stages
 
 
 def started(**settings) -> Tracker:
@@ -89,25 +89,33 @@ def main() -> None:
     print(f"ToF cloud: {len(cloud)} points (160 x 124, person + floor + wall)")
     print("\nframes/s of step (CPU time, one thread):")
     for iterations in (3, 8, 15):
-        median, best, _ = time_steps(started(max_iterations=iterations), cloud, frames)
+        median, best, _, _ = time_steps(started(max_iterations=iterations), cloud, frames)
         print(f"  {iterations:2d} iterations: {1 / median:6.1f} frames/s median "
               f"({median * 1e3:5.2f} ms), best {1 / best:6.1f} frames/s")
 
-    median, _, stages = time_steps(started(max_iterations=8), cloud, frames)
-    print("\ntime per stage, 8 iterations (ms per frame, summed over iterations):")
+    _, _, mean, stages = time_steps(started(max_iterations=8), cloud, frames)
+    print("\ntime per stage, 8 iterations (mean ms per frame, summed over iterations):")
     for name, seconds in stages.items():
         print(f"  {name:11s} {seconds * 1e3:6.2f}")
-    print(f"  {'other':11s} {(median - sum(stages.values())) * 1e3:6.2f}  (gathering, output)")
+    print(f"  {'other':11s} {(mean - sum(stages.values())) * 1e3:6.2f}  (gathering the "
+          "measurements, the Posture)")
 
     print("\ngrowth with the number of points on the person (no downsampling, 8 iterations):")
-    print("  resolution  cloud  on model   ms/frame   us per model point")
-    for resolution in (0.5, 1.0, 1.5, 2.0):
+    print("  resolution  cloud  on model   ms/frame")
+    used_points, milliseconds = [], []
+    for resolution in (0.5, 1.0, 1.5, 2.0, 3.0):
         t = started(max_iterations=8, sampling_factor=1.0, max_points_per_limb=10**6)
         c = scene_cloud(t.model, resolution=resolution)
-        median, _, _ = time_steps(t, c, max(frames // 4, 5))
+        median, _, _, _ = time_steps(t, c, max(frames // 4, 5))
         used = int(sum(f.n_points for f in t.step(Measurements(0.0, [FreePoints.make(c)])).fits.values()))
-        print(f"  {resolution:10.1f} {len(c):6d} {used:9d} {median * 1e3:10.2f} "
-              f"{median * 1e6 / max(used, 1):12.2f}")
+        used_points.append(used)
+        milliseconds.append(median * 1e3)
+        print(f"  {resolution:10.1f} {len(c):6d} {used:9d} {median * 1e3:10.2f}")
+    slope, intercept = np.polyfit(used_points, milliseconds, 1)
+    worst = max(abs(m - (slope * u + intercept)) / m for u, m in zip(used_points, milliseconds))
+    print(f"  linear fit: {intercept:.2f} ms + {slope * 1e3:.2f} us per point on the model "
+          f"(largest deviation {worst:.0%}); per frame with the default downsampling the point "
+          "count per limb is capped, so the fixed part dominates")
 
     print("\nKD-tree pruning against the model surface (8 iterations):")
     for cluttered in (False, True):
@@ -121,11 +129,26 @@ def main() -> None:
                 local, limb = t.model.surface_samples(t.config.kdtree_spacing)
                 surface = np.einsum("mij,mj->mi", t.rotation[limb], local) + t.translation[limb]
                 kept = int(loop.near_model_surface(in_box, surface, t.config.kdtree_radius).sum())
-            median, _, stages = time_steps(t, c, frames)
+            median, _, _, stages = time_steps(t, c, frames)
             print(f"  {'cluttered' if cluttered else 'open     '} prune={str(prune):5s}: "
                   f"{len(in_box):5d} points in the body box, {kept:5d} to the loop, "
                   f"{median * 1e3:6.2f} ms/frame (prefilter {stages['prefilter'] * 1e3:5.2f}, "
                   f"assign {stages['assign'] * 1e3:5.2f})")
+
+
+    print("\nand what it does for the fit in the cluttered scene (16 frames into the step posture):")
+    for prune in (False, True):
+        t = started(kdtree_prune=prune, epsilon=1e-6)
+        rng = np.random.default_rng(1)
+        for k in range(1, 17):
+            f = min(1.0, k / 14)
+            rot, trans = posed(t.model, (0.0, 3.0), -np.pi / 2,
+                               {n: tuple(f * np.asarray(v)) for n, v in POSTURES["step"].items()})
+            mesh = ellipsoid_body(t.model, rot, trans) + background() + clutter()
+            posture = t.step(Measurements(k / 15, [FreePoints.make(tof_cloud(mesh, rng, outliers=0.02))]))
+        errors = joint_errors(posture, true_points(t.model, rot, trans))
+        print(f"  prune={str(prune):5s}: mean joint error {np.mean(list(errors.values())) * 100:5.1f} cm, "
+              f"largest {max(errors.values()) * 100:5.1f} cm ({max(errors, key=errors.get)})")
 
 
 if __name__ == "__main__":
