@@ -198,6 +198,8 @@ def generate_session(path: Path, movement: str, subject_index: int, *, seed: int
     ``path``. The file appears whole or not at all."""
     config = config or SynthConfig()
     every = _stereo_every(config)
+    if len(frame_times(config)) < 1:
+        raise VoodooError(f"a sequence of {config.duration_s:g} s has no frame at {config.tof.rate_hz:g} Hz")
     seq = prepare_sequence(movement, subject_index, seed, config)
     topics = RecordingConfig()
     head = seq.head
