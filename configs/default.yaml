@@ -56,11 +56,11 @@ frontends:
     gate_m: 0.45                # a blob further than this from its predicted point is not that label
     depth_gate_m: 0.5           # a blob whose stereo depth is further than this off the prediction is not it
     face_area_m2: 0.025         # expected skin area of a face (for the size check and depth guess)
-    hand_area_m2: 0.012         # expected skin area of a hand
+    hand_area_m2: 0.008         # expected skin area of a hand (0.004 edge-on .. 0.012 palm)
     size_tolerance: 5.0         # blob area must lie within expected / tol .. expected * tol
     reach_m: 0.9                # hands lie within this of the face (labels guessed without a prediction)
-    share_area_ratio: 0.7       # a blob this large x (sum of both expected areas) serves two labels
     shared_confidence: 0.5      # confidence factor of a label that shares a merged blob
+    split_min_gates: 0.15       # a shared blob is split only between predictions this many gates apart
     unpredicted_confidence: 0.3 # confidence of labels guessed from the image layout (no prediction)
     min_confidence: 0.05        # labels below this confidence give no relation
     erode_px: 2                 # blob erosion before taking its stereo points, pixels

@@ -76,7 +76,7 @@ def _run(positions, *, predicted=True, config=None):
     Returns, per frame, {label: rendered code under the blob} for every labelled blob, and the
     measurements.
     """
-    fe = FrontEnds(config or FrontendConfig(), parse_inputs("skin2d,skin3d"))
+    fe = FrontEnds(config or FrontendConfig(), parse_inputs("2d"))
     previous = None
     out = []
     for i, pose in enumerate(positions):

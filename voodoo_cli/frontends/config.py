@@ -69,11 +69,11 @@ class SkinConfig:
     gate_m: float = 0.45  # a blob centre further than this from the predicted point is not it
     depth_gate_m: float = 0.5  # a blob whose stereo depth is further off the predicted one is not it
     face_area_m2: float = 0.025  # expected skin area of a face seen from the front
-    hand_area_m2: float = 0.012  # expected skin area of a hand
+    hand_area_m2: float = 0.008  # expected skin area of a hand (0.004 edge-on .. 0.012 palm)
     size_tolerance: float = 5.0  # blob area within expected / tol .. expected * tol
     reach_m: float = 0.9  # hands lie within this of the face (for the guess without a prediction)
-    share_area_ratio: float = 0.7  # a blob this large x (both expected areas) serves two labels
     shared_confidence: float = 0.5  # confidence factor of a label sharing a merged blob
+    split_min_gates: float = 0.15  # a shared blob is split only between predictions this many gates apart
     unpredicted_confidence: float = 0.3  # confidence of a label guessed from the layout alone
     min_confidence: float = 0.05  # labels below this give no relation
     erode_px: int = 2  # blob erosion before its stereo points are taken (edges mix background)

@@ -212,8 +212,9 @@ def assign_labels(
     A pair further than the gate apart, whose blob size is implausible for the label, or whose
     blob depth (where stereo gives one) is off the predicted depth, is infeasible; a label may stay unassigned at cost 1 (so a second person's face far from the
     predicted one is left out). A label left without a blob shares the blob of another label
-    where its prediction lies within the gate and the blob is large enough for both (hands that
-    touch in a clap, a hand in front of the face). Confidence ``1 - (distance / gate)^2``.
+    where both predictions lie within one gate of each other and of the blob: the two merged into
+    one skin region (hands that touch in a clap, a hand in front of the face). Confidence
+    ``1 - (distance / gate)^2``, times ``shared_confidence`` for a shared blob.
     """
     labels = [label for label in LABELS if label in predictions]
     if not labels or not blobs:
@@ -236,14 +237,16 @@ def assign_labels(
     for row, label in enumerate(labels):
         if label in result:
             continue
-        for owner, col in list(column.items()):
-            needed = config.share_area_ratio * (
-                predictions[label].expected_area_px + predictions[owner].expected_area_px
-            )
-            if normalised[row, col] <= 1.0 and blobs[col].area >= needed:
-                confidence = config.shared_confidence * (1.0 - normalised[row, col] ** 2)
-                result[label] = LabelledBlob(label, blobs[col], float(confidence))
-                break
+        owners = [
+            (normalised[row, col], col)
+            for owner, col in column.items()
+            if normalised[row, col] <= 1.0
+            and np.linalg.norm(predictions[label].centre - predictions[owner].centre) <= predictions[label].gate_px
+        ]
+        if owners:
+            distance, col = min(owners)
+            confidence = config.shared_confidence * (1.0 - distance**2)
+            result[label] = LabelledBlob(label, blobs[col], float(confidence))
     return result
 
 
@@ -307,8 +310,8 @@ class SkinFeature:
     """The image region that measures one label: its pixels and their centre.
 
     ``pixels`` (M, 2) int (row v, column u); ``centre`` (2,) (u, v) their mean. A blob shared by
-    several labels is split between them, each pixel to the nearest predicted position, so that
-    a hand in front of the face or two clapping hands give each label its own side of the blob.
+    several labels is split between them (:func:`_split`), so that a hand in front of the face or
+    two clapping hands give each label its own side of the blob.
     """
 
     label: str
@@ -318,21 +321,51 @@ class SkinFeature:
     centre: np.ndarray
 
 
+def _split(pixels: np.ndarray, centres: np.ndarray, iterations: int = 8) -> np.ndarray:
+    """(M,) index of the part of each pixel (M, 2): k-means started at the predicted centres (K, 2).
+
+    The predictions lag the hands by a frame; a few k-means steps move the parts onto the two
+    lobes of the merged region while the start keeps each part's label.
+    """
+    for _ in range(iterations):
+        nearest = np.argmin(np.linalg.norm(pixels[:, None, :] - centres[None], axis=-1), axis=1)
+        counts = np.bincount(nearest, minlength=len(centres))
+        sums = np.stack([np.bincount(nearest, weights=pixels[:, i], minlength=len(centres)) for i in (0, 1)], axis=1)
+        centres = np.where(counts[:, None] > 0, sums / np.maximum(counts, 1)[:, None], centres)
+    return np.argmin(np.linalg.norm(pixels[:, None, :] - centres[None], axis=-1), axis=1)
+
+
+def _separable(predictions: list[Prediction], config: SkinConfig) -> bool:
+    centres = np.array([p.centre for p in predictions])
+    apart = np.linalg.norm(centres[:, None] - centres[None], axis=-1)[np.triu_indices(len(centres), 1)]
+    return bool(apart.min() >= config.split_min_gates * min(p.gate_px for p in predictions))
+
+
 def skin_features(
-    labelled: dict[str, LabelledBlob], components: np.ndarray, predictions: dict[str, Prediction]
+    labelled: dict[str, LabelledBlob],
+    components: np.ndarray,
+    predictions: dict[str, Prediction],
+    config: SkinConfig,
 ) -> dict[str, SkinFeature]:
-    """The region of every labelled blob (split where labels share a blob), by label."""
+    """The region of every labelled blob, by label.
+
+    A blob shared by several labels is split between them where their predictions lie at least
+    ``split_min_gates`` gates apart; closer predictions cannot tell the lobes apart (clapping
+    hands that overlap in the image), so each label then measures the whole blob.
+    """
     by_blob: dict[int, list[LabelledBlob]] = {}
     for item in labelled.values():
         by_blob.setdefault(item.blob.component, []).append(item)
     features = {}
     for component, items in by_blob.items():
         pixels = np.argwhere(components == component)  # (M, 2) rows, columns
-        if len(items) == 1 or any(item.label not in predictions for item in items):
+        if len(items) == 1 or any(item.label not in predictions for item in items) or not _separable(
+            [predictions[item.label] for item in items], config
+        ):
             parts = [pixels] * len(items)
         else:
-            predicted = np.array([predictions[item.label].centre[::-1] for item in items])  # (K, 2) v, u
-            nearest = np.argmin(np.linalg.norm(pixels[:, None, :] - predicted[None], axis=-1), axis=1)
+            centres = np.array([predictions[item.label].centre[::-1] for item in items])  # (K, 2) v, u
+            nearest = _split(pixels.astype(np.float64), centres)
             parts = [pixels[nearest == i] for i in range(len(items))]
         for item, part in zip(items, parts):
             if len(part):
@@ -404,7 +437,7 @@ class SkinTracker:
             assign_labels(blobs, predictions, self.config) if predictions else layout_labels(blobs, k_rect, self.config)
         )
         labelled = {k: v for k, v in labelled.items() if v.confidence >= self.config.min_confidence}
-        features = skin_features(labelled, components, predictions)
+        features = skin_features(labelled, components, predictions, self.config)
         self._last = _self_predictions(features, k_rect[0, 0], k_rect[1, 1], self.config)
         accepted = [f.pixels for f in features.values() if f.confidence >= self.config.accept_confidence]
         if accepted:
