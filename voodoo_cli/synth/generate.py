@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterator, Sequence
 
+import cv2
 import numpy as np
 
 from voodoo_cli.errors import VoodooError
@@ -237,6 +238,11 @@ def _job(args: tuple[Path, str, int, int, SynthConfig]) -> Path:
     return generate_session(path, movement, subject_index, seed=seed, config=config)
 
 
+def _worker_start() -> None:
+    # One process per core: OpenCV's own threads would only compete with the other workers.
+    cv2.setNumThreads(1)
+
+
 def dataset_jobs(out_dir: Path, config: SynthConfig) -> list[tuple[Path, str, int, int, SynthConfig]]:
     """(path, movement, subject index, seed, config) of every sequence of the set.
 
@@ -271,7 +277,7 @@ def generate_dataset(out_dir: Path, config: SynthConfig | None = None, *, worker
                 on_done(done)
     else:
         # spawn: ray casting threads of a parent must not be forked into the workers.
-        with multiprocessing.get_context("spawn").Pool(workers) as pool:
+        with multiprocessing.get_context("spawn").Pool(workers, initializer=_worker_start) as pool:
             for done in pool.imap_unordered(_job, jobs):
                 if on_done:
                     on_done(done)
