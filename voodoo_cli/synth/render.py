@@ -342,7 +342,7 @@ class Renderer:
         """The static layer with the body pasted where it is nearer; and the body's rectangle."""
         rect = self._rect(camera, body)
         if rect is None:
-            return static, None
+            return static.copy(), None  # a copy: callers own what a frame holds
         mine = _cast_layer(body, camera, rect, tof)
         out = static.copy()
         out.paste(rect, mine, mine.t < static.t[rect])
