@@ -160,3 +160,18 @@ def test_cli_writes_the_set_and_reports_bad_input_in_one_line(tmp_path):
     result = runner.invoke(app, ["synth", str(tmp_path / "set"), "--movements", "dance"])
     assert result.exit_code != 0
     assert "dance" in result.output and "Traceback" not in result.output
+
+
+def test_bundled_demo_is_small_and_complete():
+    from voodoo_cli.paths import REPO_ROOT
+
+    path = REPO_ROOT / "recordings" / "demo.mcap"
+    assert path.stat().st_size <= 10_000_000
+    session = Session.open(path)
+    demo = SynthConfig().demo
+    assert session.sequence["movement"] == demo.movement
+    assert session.sequence["stereo_rate_hz"] == f"{demo.stereo_rate_hz:g}"
+    frames = list(session.frames())
+    assert len(frames) == round(demo.duration_s * SynthConfig().tof.rate_hz)
+    assert all(f.depth is not None and f.ground_truth is not None for f in frames)
+    assert sum(f.left is not None and f.right is not None for f in frames) == round(demo.duration_s * demo.stereo_rate_hz)
