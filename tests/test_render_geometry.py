@@ -252,3 +252,15 @@ def test_dots_are_drawn_whole_and_clipped_at_the_border():
     draw.draw_dots(image, np.array([[5.0, 5.0], [0.0, 0.0], [np.nan, 1.0]]), (255, 0, 0), 1)
     assert (image[..., 0] > 0).sum() == 9 + 4
     assert image[5, 5, 0] == 255 and image[4, 5, 0] == 255 and image[6, 6, 0] == 255
+
+
+def test_limbs_are_filled_in_their_colour_and_lost_limbs_grey():
+    camera = CameraModel("cam", 101, 101, np.array([[80.0, 0, 50.0], [0, 80.0, 50.0], [0, 0, 1]]), np.zeros(5),
+                         np.eye(3), np.zeros((3, 4)))
+    pose = Transform(np.eye(3), np.zeros(3))
+    across = rotation_from_vector([0.0, np.pi / 2, 0.0])  # limb z along x: seen side on
+    for lost, colour in ((False, draw.limb_colour("l_lower_arm")), (True, draw.LOST_COLOUR)):
+        limbs = _limbs(["l_lower_arm"], [(0.1, 0.1, 0.1, 0.1, 0.6)], [across], [[-0.3, 0.0, 2.0]], [lost])
+        panel = draw_limbs(np.zeros((101, 101, 3), np.uint8), limbs, camera, pose, 24, 1.0)
+        np.testing.assert_array_equal(panel[50, 50], colour)
+        assert not panel[10, 50].any()  # above the limb: 2 m away a 0.1 m radius is 4 px

@@ -24,7 +24,7 @@ class RenderConfig:
     ellipse_samples: int = 24
     view_azimuth_deg: float = 40.0
     view_elevation_deg: float = 20.0
-    view_distance: float = 3.8
+    view_distance: float = 3.2
     view_fov_deg: float = 50.0
     grid_spacing: float = 0.5
     grid_extent: float = 3.0

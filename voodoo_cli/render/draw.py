@@ -90,6 +90,22 @@ def fill_convex(image: np.ndarray, polygon: np.ndarray, colour: Colour) -> None:
         cv2.fillConvexPoly(image, _fixed(polygon), colour, cv2.LINE_AA, SHIFT)
 
 
+def paint_polygons(image: np.ndarray, groups: list[np.ndarray], order: np.ndarray, fills: np.ndarray,
+                   edges: np.ndarray) -> None:
+    """Fill convex polygons one after the other (a painter's algorithm: the last drawn is on
+    top), each outlined in its edge colour.
+
+    ``groups``: arrays (P_g, K_g, 2) pixels of polygons with K_g vertices; ``order`` (N, 2) int
+    rows (group, polygon) in drawing order; ``fills`` and ``edges`` (N, 3) colours in that order.
+    Polygons with an undrawable vertex are left out."""
+    fixed = [_fixed(np.nan_to_num(g)) for g in groups]
+    ok = [_drawable(np.asarray(g, dtype=np.float64).reshape(len(g), -1)) for g in groups]
+    for (g, i), fill, edge in zip(order, fills.tolist(), edges.tolist()):
+        if ok[g][i]:
+            cv2.fillConvexPoly(image, fixed[g][i], fill, cv2.LINE_AA, SHIFT)
+            cv2.polylines(image, fixed[g][i][None], True, edge, 1, cv2.LINE_AA, SHIFT)
+
+
 def convex_hull(uv: np.ndarray) -> np.ndarray:
     """(H, 2) the convex hull of points (N, 2) in drawing order."""
     uv = np.asarray(uv, dtype=np.float32).reshape(-1, 2)
@@ -125,7 +141,10 @@ def draw_crosses(image: np.ndarray, uv: np.ndarray, colour: Colour, size: float 
 def put_text(image: np.ndarray, text: str, origin: tuple[int, int], scale: float = 0.5, colour: Colour = (255, 255, 255)) -> None:
     """Text with its baseline's left end at ``origin`` (pixels), outlined dark for contrast."""
     font = cv2.FONT_HERSHEY_SIMPLEX
-    cv2.putText(image, text, origin, font, scale, (0, 0, 0), 3, cv2.LINE_AA)
+    x, y = origin
+    # Shifted copies of the same thin text: a thicker stroke would advance its glyphs further.
+    for dx, dy in ((-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (1, 1), (-1, 1), (1, -1)):
+        cv2.putText(image, text, (x + dx, y + dy), font, scale, (0, 0, 0), 1, cv2.LINE_AA)
     cv2.putText(image, text, origin, font, scale, colour, 1, cv2.LINE_AA)
 
 

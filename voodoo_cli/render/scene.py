@@ -14,7 +14,7 @@ from typing import Mapping
 
 import numpy as np
 
-from voodoo_cli.recording.frames import Frame, Transform
+from voodoo_cli.recording.frames import Frame
 from voodoo_cli.skeleton import BONES
 from voodoo_cli.tracker.measurements import Measurements
 
@@ -245,7 +245,3 @@ def camera_positions(frame: Frame) -> tuple[tuple[str, ...], np.ndarray]:
     """The cameras' frame ids and (C, 3) positions in world."""
     names = tuple(frame.world_from_camera)
     return names, np.array([frame.world_from_camera[n].translation for n in names], dtype=np.float64).reshape(-1, 3)
-
-
-def identity() -> Transform:
-    return Transform(np.eye(3), np.zeros(3))

@@ -47,6 +47,8 @@ _CAMERA_COLOUR = (200, 200, 200)
 _AMBIENT = 0.35
 #: Correspondence kinds that come by the thousand (drawn as single pixels).
 _POINT_CLOUD_KINDS = ("free", "body", "limb")
+#: Opacity of the point-cloud correspondences over the image.
+_CLOUD_ALPHA = 0.6
 
 
 def _image_panel(image: np.ndarray, config: RenderConfig, sensor: CameraModel,
@@ -97,19 +99,30 @@ def draw_limbs(panel: np.ndarray, limbs: PlacedLimbs, camera: CameraModel, pose:
 
 
 def draw_correspondences(panel: np.ndarray, corr: Correspondences, camera: CameraModel, pose: Transform,
-                         cloud_lines: bool = True) -> None:
-    """Data points as dots in their kind's colour, joined by short lines to their model points;
-    the many 3D points as single pixels (their lines only with ``cloud_lines``), the few
-    relations and bands as larger dots."""
+                         cloud_lines: bool = True) -> np.ndarray:
+    """Data points as dots in their kind's colour, joined by short lines to their model points.
+
+    The 3D points, which come by the thousand, are single pixels whose lines (only with
+    ``cloud_lines``) are blended at :data:`_CLOUD_ALPHA` so that the image still shows through;
+    relations and bands are opaque larger dots. Returns the panel (a new array)."""
+    cloud = panel.copy()
     for kind, colour in draw.KIND_COLOURS.items():
         mine = corr.kind == kind
-        if not np.any(mine):
+        if not np.any(mine) or kind not in _POINT_CLOUD_KINDS:
             continue
-        if cloud_lines or kind not in _POINT_CLOUD_KINDS:
-            a, b = project_segments(corr.data[mine], corr.model[mine], camera, pose)
-            draw.draw_segments(panel, a, b, colour)
+        if cloud_lines:
+            draw.draw_segments(cloud, *project_segments(corr.data[mine], corr.model[mine], camera, pose), colour)
         uv, valid = project(corr.data[mine], camera, pose)
-        draw.draw_dots(panel, uv[valid], colour, 0 if kind in _POINT_CLOUD_KINDS else 2)
+        draw.draw_dots(cloud, uv[valid], colour, 0)
+    panel = draw.blend(panel, cloud, _CLOUD_ALPHA)
+    for kind, colour in draw.KIND_COLOURS.items():
+        mine = corr.kind == kind
+        if not np.any(mine) or kind in _POINT_CLOUD_KINDS:
+            continue
+        draw.draw_segments(panel, *project_segments(corr.data[mine], corr.model[mine], camera, pose), colour)
+        uv, valid = project(corr.data[mine], camera, pose)
+        draw.draw_dots(panel, uv[valid], colour, 2)
+    return panel
 
 
 def draw_joints(panel: np.ndarray, joints, camera: CameraModel, pose: Transform, radius: int = 2) -> None:
@@ -168,7 +181,7 @@ def depth_panel(frame: Frame, posture, limbs: PlacedLimbs, corr: Correspondences
         _caption(panel, f"no pose of {depth.frame_id}", -2)
     else:
         panel = draw_limbs(panel, limbs, camera, pose, config.ellipse_samples, 0.0, 1)
-        draw_correspondences(panel, corr, camera, pose)
+        panel = draw_correspondences(panel, corr, camera, pose)
     _caption(panel, f"depth {config.depth_min:g}-{config.depth_max:g} m", 0)
     _legend(panel)
     return panel
@@ -218,7 +231,7 @@ def scene_panel(frame: Frame, posture, limbs: PlacedLimbs, corr: Correspondences
     draw.draw_segments(panel, a, b, draw.KIND_COLOURS["line"])
 
     _paint_faces(panel, limbs, camera, pose, eye, config.ellipse_samples)
-    draw_correspondences(panel, corr, camera, pose, cloud_lines=False)
+    panel = draw_correspondences(panel, corr, camera, pose, cloud_lines=False)
     a, b = project_segments(*bone_segments(getattr(posture, "joints", None)), camera, pose)
     draw.draw_segments(panel, a, b, _JOINT_COLOUR)
     draw_joints(panel, getattr(posture, "joints", None), camera, pose)
@@ -252,8 +265,6 @@ def _paint_faces(panel: np.ndarray, limbs: PlacedLimbs, camera: CameraModel, pos
     base = np.array([draw.limb_colour(n, lost) for n, lost in zip(limbs.names, limbs.lost)], dtype=np.float64)
     colours = np.clip(base[limb_of] * shade[:, None], 0, 255).astype(int)
     n_sides = len(faces.sides)
-    for f in visible[np.argsort(-distance[visible])]:
-        polygon = uv_polys[0][f] if f < n_sides else uv_polys[1][f - n_sides]
-        colour = tuple(int(c) for c in colours[f])
-        draw.fill_convex(panel, polygon, colour)
-        draw.draw_polylines(panel, polygon[None], tuple(int(c * 0.8) for c in colour), True, 1)
+    drawn = visible[np.argsort(-distance[visible])]
+    order = np.stack([(drawn >= n_sides).astype(int), np.where(drawn >= n_sides, drawn - n_sides, drawn)], axis=1)
+    draw.paint_polygons(panel, uv_polys, order, colours[drawn], (colours[drawn] * 0.8).astype(int))
