@@ -10,7 +10,7 @@ import pytest
 from voodoo_cli.errors import VoodooError
 from voodoo_cli.recording.frames import CameraModel, ColorImage, DepthImage, Frame
 from voodoo_cli.render import draw
-from voodoo_cli.render.compose import FrameWriter, check_config, frame_name, limb_shapes, render_frame
+from voodoo_cli.render.compose import FrameWriter, check_config, frame_name, limb_shapes, render_frame, render_frames
 from voodoo_cli.render.config import RenderConfig
 from voodoo_cli.render.projection import look_at, pinhole_camera, project, scaled_camera
 from voodoo_cli.render.tracks import TrackPostures, scale_of_poses
@@ -219,3 +219,40 @@ def test_scale_of_poses_is_one_for_the_model_itself_and_without_pairs():
 def test_limb_shapes_of_a_model_and_of_a_mapping_agree():
     model = _model()
     assert limb_shapes(model) == limb_shapes(limb_shapes_of(model))
+
+
+def test_render_frames_renders_a_run(tmp_path):
+    model = _model()
+    frames = [_frame(i) for i in range(5)]
+    items = ((f, _posture(model, f.stamp) if f.index != 2 else None, model, None) for f in frames)
+    paths = render_frames(items, tmp_path / "out", every=2, config=CONFIG)
+    assert [p.name for p in paths] == [frame_name(i) for i in (0, 2, 4)]
+    assert all(p.is_file() for p in paths)
+
+
+def test_camera_without_pose_shows_its_image_without_overlays():
+    model = _model()
+    frame = _frame()
+    frame.world_from_camera = {"tof": frame.world_from_camera["tof"]}
+    picture = render_frame(frame, _posture(model), model, config=CONFIG)
+    plain = cv2.resize(frame.left.rgb, (160, 120), interpolation=cv2.INTER_LINEAR)
+    np.testing.assert_array_equal(picture[50:100, :, :][:, :160], plain[50:100])  # the caption is below
+
+
+def test_generated_frame_without_posture_shows_the_sensor_images():
+    from voodoo_cli.synth.generate import synthetic_frames
+
+    frame = next(synthetic_frames("wave", 0, times_s=[0.0])).frame
+    config = RenderConfig()
+    picture = render_frame(frame, None, {}, config=config)
+    assert picture.shape == (config.panel_height, 3 * config.panel_width, 3)
+    plain = cv2.resize(frame.left.rgb, (config.panel_width, config.panel_height), interpolation=cv2.INTER_LINEAR)
+    # all but the caption lines at the top are the image itself
+    np.testing.assert_array_equal(picture[60:, :config.panel_width], plain[60:])
+    depth = picture[:, config.panel_width:2 * config.panel_width]
+    blank = np.zeros((*frame.depth.depth.shape, 3), np.uint8)
+    _, (sx, sy), (x0, y0) = draw.fit_image(blank, config.panel_width, config.panel_height, cv2.INTER_NEAREST_EXACT)
+    v, u = np.nonzero(np.isnan(frame.depth.depth[20:-10]))  # clear of the captions
+    rows = np.round((v + 20 + 0.5) * sy - 0.5).astype(int) + y0
+    cols = np.round((u + 0.5) * sx - 0.5).astype(int) + x0
+    assert len(v) and not depth[rows, cols].any()

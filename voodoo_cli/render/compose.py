@@ -1,7 +1,7 @@
 """One frame's picture (three panels side by side) and the run's output: a folder of PNGs and
 an optional mp4 video.
 
-Typical use, once per frame of a run::
+Typical use, once per frame of a run (or :func:`render_frames` on an iterable of the same)::
 
     with FrameWriter(out_dir, every=k, video=path) as writer:
         for frame, posture, measurements in run:
@@ -15,7 +15,7 @@ from __future__ import annotations
 import os
 import tempfile
 from pathlib import Path
-from typing import Mapping
+from typing import Iterable, Mapping
 
 import cv2
 import numpy as np
@@ -58,7 +58,9 @@ def check_config(config: RenderConfig) -> None:
 def limb_shapes(model) -> dict[str, LimbShape]:
     """``(a0, b0, a1, b1, length)`` per limb from a mapping of those, or from a body model
     (``voodoo_cli.tracker.model.BodyModel``: arrays ``names``, ``a0``, ``b0``, ``a1``, ``b1``,
-    ``length``)."""
+    ``length``); None gives none."""
+    if model is None:
+        return {}
     if isinstance(model, Mapping):
         return {name: tuple(float(v) for v in shape) for name, shape in model.items()}
     return {
@@ -86,6 +88,20 @@ def render_frame(frame: Frame, posture, model_shapes, measurements: Measurements
         depth_panel(frame, posture, limbs, corr, config),
         scene_panel(frame, posture, limbs, corr, measurements, config),
     ])
+
+
+def render_frames(items: Iterable[tuple[Frame, object, object, Measurements | None]], out_dir: Path, every: int = 1,
+                  video: Path | None = None, config: RenderConfig | None = None) -> list[Path]:
+    """Render a run: ``items`` yields ``(frame, posture, model_shapes, measurements)`` per frame
+    (see :func:`render_frame`); every ``every``-th frame by ``frame.index`` becomes a PNG in
+    ``out_dir``, and all of them the video where one is given. Returns the PNG paths."""
+    config = config or RenderConfig()
+    check_config(config)
+    with FrameWriter(out_dir, every, video, config.video_fps) as writer:
+        for frame, posture, shapes, measurements in items:
+            if writer.wants(frame.index):
+                writer.write(frame.index, frame.stamp, render_frame(frame, posture, shapes, measurements, config))
+    return writer.written
 
 
 def frame_name(index: int) -> str:
