@@ -82,7 +82,8 @@ def _brute_force_distance(points: np.ndarray, shape) -> np.ndarray:
 
 
 def _test_points(shape, rng: np.random.Generator) -> np.ndarray:
-    """Points inside, outside, near the rims, on the axis, beyond the caps and far away."""
+    """Points inside, outside, near the rims, on the axis, beyond the caps, far away and in the
+    symmetry planes."""
     a0, b0, a1, b1, length = shape
     m = max(a0, b0, a1, b1)
     box = rng.uniform([-1.5 * m, -1.5 * m, -0.3 * length], [1.5 * m, 1.5 * m, 1.3 * length], (60, 3))
@@ -97,7 +98,11 @@ def _test_points(shape, rng: np.random.Generator) -> np.ndarray:
     beyond[:, 2] += rng.uniform(0.001, 0.2, 10) * np.where(np.arange(10) % 2, 1, -1)
     beyond[1::2, 2] -= length  # every other one below the bottom cap
     far = rng.normal(size=(10, 3)) * 5.0
-    return np.concatenate([box, inside, rims, axis, beyond, far])
+    # In the planes y = 0 and x = 0, inside and out: an end of the quadrant is stationary there.
+    planes = rng.uniform([-1.5 * m, -1.5 * m, 0.0], [1.5 * m, 1.5 * m, length], (20, 3))
+    planes[:10, 1] = 0.0
+    planes[10:, 0] = 0.0
+    return np.concatenate([box, inside, rims, axis, beyond, far, planes])
 
 
 def _on_surface_residual(closest: np.ndarray, shape) -> np.ndarray:
@@ -178,8 +183,9 @@ def test_one_call_for_all_limbs_equals_one_call_per_limb():
     for k, shape in enumerate(shapes):
         mine = limb == k
         c_k, d_k = closest_points_on_frustum(points[mine], *shape)
-        np.testing.assert_allclose(closest[mine], c_k, rtol=0, atol=1e-14)
-        np.testing.assert_allclose(distance[mine], d_k, rtol=0, atol=1e-14)
+        # Each point's answer is its own: the same to the last bit whoever shares the call.
+        np.testing.assert_array_equal(closest[mine], c_k)
+        np.testing.assert_array_equal(distance[mine], d_k)
 
 
 @pytest.mark.parametrize("steps", [0, 1, 3])
@@ -198,6 +204,26 @@ def test_five_newton_steps_are_exact_for_limb_like_frustums():
     points = np.random.default_rng(8).normal(scale=0.1, size=(2000, 3)) + [0, 0, 0.13]
     exact = closest_points_on_frustum(points, *shape)[1]
     assert np.abs(closest_points_on_frustum(points, *shape, newton_steps=5)[1] - exact).max() < 1e-9
+
+
+def _segment_distance_2d(q: np.ndarray, start, end) -> np.ndarray:
+    start, end = np.asarray(start, float), np.asarray(end, float)
+    t = np.clip((q - start) @ (end - start) / np.sum((end - start) ** 2), 0.0, 1.0)
+    return np.linalg.norm(q - (start + t[:, None] * (end - start)), axis=1)
+
+
+@pytest.mark.parametrize("name", ["elongated", "cross_tapered", "cone_like"])
+def test_points_on_the_axis_are_exact_without_any_newton_step(name):
+    a0, b0, a1, b1, length = SHAPES[name]
+    z = np.linspace(-0.5 * length, 1.5 * length, 101)
+    points = np.stack([np.zeros_like(z), np.zeros_like(z), z], 1)
+    _, distance = closest_points_on_frustum(points, a0, b0, a1, b1, length, newton_steps=0)
+    # The nearest point lies in the plane y = 0 or x = 0: an edge of one of the two sections.
+    q = np.stack([np.zeros_like(z), z], 1)
+    caps = np.minimum(np.abs(z), np.abs(length - z))
+    expected = np.minimum.reduce([_segment_distance_2d(q, (a0, 0.0), (a1, length)),
+                                  _segment_distance_2d(q, (b0, 0.0), (b1, length)), caps])
+    np.testing.assert_allclose(distance, expected, rtol=0, atol=1e-15)
 
 
 def test_frustum_rejects_parameters_of_the_wrong_length():

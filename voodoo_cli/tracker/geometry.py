@@ -20,9 +20,10 @@ How the frustum's closest point is found (all in the frustum frame, axis z):
   form, so the squared distance reduces to one smooth function g(theta) on [0, pi/2] with
   g'(0) <= 0 <= g'(pi/2). Its stationary point is found by Newton steps on g' (the exact
   reduced second derivative) safeguarded by bisection of that bracket. The angle is carried as
-  a unit vector (cos, sin) so that no iteration calls a trigonometric function. The two
-  bracket ends (the rulings in the planes y = 0 and x = 0) are evaluated too, which catches
-  minima on the ends, e.g. for points on the axis.
+  a unit vector (cos, sin) so that no iteration calls a trigonometric function. g' is
+  strictly negative at 0 unless y = 0 and strictly positive at pi/2 unless x = 0, so only a
+  point on the axis can have its minimum at an end: it takes the better of the two end
+  rulings (in the planes y = 0 and x = 0).
 * Caps: a cap's rim is the lateral surface's edge (s = 0 or 1), already covered above, so a
   cap only adds its inner part: a point over the cap's ellipse projects onto the cap.
 * The answer is the nearest of lateral surface, ruling ends and caps.
@@ -41,10 +42,11 @@ import numpy as np
 #: Iteration cap of the default mode; bisection alone would shrink the bracket below 1e-12 rad.
 MAX_NEWTON_STEPS = 40
 
-#: The default mode stops a point once its accepted Newton step or its bracket is below this
-#: angle (radians). Newton converges quadratically, so the remaining error is of the order of
-#: the step's square; a bracket holds the solution.
-ANGLE_TOLERANCE = 1e-7
+#: The default mode stops a point once its accepted Newton step is below NEWTON_TOLERANCE
+#: (radians; Newton converges quadratically, so the remaining error is of the order of the
+#: step's square) or its bracket, which holds the solution, is below BRACKET_TOLERANCE.
+NEWTON_TOLERANCE = 1e-5
+BRACKET_TOLERANCE = 1e-10
 
 #: Points per block of the frustum computation. Blocks keep numpy's temporaries small: they
 #: stay in cache and below glibc's mmap threshold (128 KiB), beyond which temporaries cost
@@ -91,7 +93,7 @@ def _initial_angle(qx, qy, pz, a0, b0, da, db, length):
     s0 = np.clip(pz / length, 0.0, 1.0)
     gc = (b0 + s0 * db) * qx
     gs = (a0 + s0 * da) * qy
-    gc, gs = np.maximum(gc, 1e-9 * gs), np.maximum(gs, 1e-9 * gc)
+    gc, gs = np.maximum(gc, 1e-12 * gs), np.maximum(gs, 1e-12 * gc)
     on_axis = gc == 0.0  # the answer is then one of the ends (see _closest_in_block)
     gc[on_axis] = 1.0
     gs[on_axis] = 1.0
@@ -104,7 +106,7 @@ def _newton_step(qx, qy, pzl, a0, b0, da, db, l2, c, sn, lo_c, lo_s, hi_c, hi_s)
     [lo, hi] (unit vectors, g' <= 0 at lo, >= 0 at hi).
 
     Returns the new angle, the new bracket and whether the point has converged: an accepted
-    Newton step or the bracket below ANGLE_TOLERANCE."""
+    Newton step below NEWTON_TOLERANCE or the bracket below BRACKET_TOLERANCE."""
     s, raw, dx, dy, squared_length = _ruling_s(qx, qy, pzl, a0, b0, da, db, l2, c, sn)
     a = a0 + s * da
     b = b0 + s * db
@@ -138,7 +140,7 @@ def _newton_step(qx, qy, pzl, a0, b0, da, db, l2, c, sn, lo_c, lo_s, hi_c, hi_s)
     norm = 1.0 / np.sqrt(bc * bc + bs * bs)
     c = np.where(ok, nc, bc * norm)
     sn = np.where(ok, ns, bs * norm)
-    done = (ok & (np.abs(step) < ANGLE_TOLERANCE)) | (lo_c * hi_s - lo_s * hi_c < ANGLE_TOLERANCE)
+    done = (ok & (np.abs(step) < NEWTON_TOLERANCE)) | (lo_c * hi_s - lo_s * hi_c < BRACKET_TOLERANCE)
     return c, sn, lo_c, lo_s, hi_c, hi_s, done
 
 
@@ -146,11 +148,14 @@ def _search_angles(problem: list, c: np.ndarray, sn: np.ndarray, newton_steps: i
     """Safeguarded Newton on the angle of every point, in place on c and sn.
 
     ``problem`` is (qx, qy, pzl, a0, b0, da, db, l2), scalars or (N,). A fixed number of steps
-    runs on all points; the default mode drops converged points from the working set, so that
-    the few slow ones do not cost full-size steps."""
+    runs on all points. The default mode keeps each point's angle from the step at which it
+    converged (so a point's answer does not depend on the others in the call) and drops
+    converged points from the working set once they are many, so that the few slow ones do
+    not cost full-size steps."""
     n = len(c)
-    state = [c, sn, np.ones(n), np.zeros(n), np.zeros(n), np.ones(n)]  # angle, bracket lo, hi
-    active = np.arange(n)
+    state = [c.copy(), sn.copy(), np.ones(n), np.zeros(n), np.zeros(n), np.ones(n)]
+    active = np.arange(n)  # working set: indices into c and sn
+    saved = np.zeros(n, dtype=bool)  # working-set points whose angle is already in c and sn
     for _ in range(MAX_NEWTON_STEPS if newton_steps is None else newton_steps):
         done = np.empty(len(active), dtype=bool)
         for block in _blocks(len(active)):
@@ -159,19 +164,20 @@ def _search_angles(problem: list, c: np.ndarray, sn: np.ndarray, newton_steps: i
                 array[block] = value
         if newton_steps is not None:
             continue
-        n_done = np.count_nonzero(done)
-        if n_done == len(done) or n_done > len(done) // 4:
-            # Compact: save the converged angles, keep working on the rest.
-            c[active[done]] = state[0][done]
-            sn[active[done]] = state[1][done]
-            if n_done == len(done):
-                return
-            keep = ~done
-            active = active[keep]
+        newly = done & ~saved
+        c[active[newly]] = state[0][newly]
+        sn[active[newly]] = state[1][newly]
+        saved |= newly
+        n_saved = np.count_nonzero(saved)
+        if n_saved == len(saved):
+            return
+        if n_saved > len(saved) // 4:
+            keep = ~saved
+            active, saved = active[keep], saved[keep]
             problem = [_take(v, keep) for v in problem]
             state = [v[keep] for v in state]
-    c[active] = state[0]
-    sn[active] = state[1]
+    c[active[~saved]] = state[0][~saved]
+    sn[active[~saved]] = state[1][~saved]
 
 
 def closest_points_on_frustum(
@@ -184,8 +190,8 @@ def closest_points_on_frustum(
     metres, all > 0. Returns (closest (N, 3), distance (N,)); points inside the solid map to the
     nearest surface point too.
 
-    ``newton_steps=None`` (default) iterates each point until its Newton step or bracket is
-    below ANGLE_TOLERANCE (at most MAX_NEWTON_STEPS); the distances then agree with a refined
+    ``newton_steps=None`` (default) iterates each point until it has converged (see
+    NEWTON_TOLERANCE; at most MAX_NEWTON_STEPS); the distances then agree with a refined
     brute force to 1e-12 m (tests/test_tracker_geometry.py). ``newton_steps=k`` does exactly k
     steps for every point, the cheaper mode: the returned point always lies on the surface and
     the distance is its true distance, so fewer steps only overestimate the distance
