@@ -93,7 +93,8 @@ def place_motion(motion: Motion, rng: np.random.Generator, config: SynthConfig) 
 
     The pelvis path's bounding box is centred at a distance drawn from ``scene.distance_m`` and
     a lateral offset within ``scene.lateral_m``, then pushed back where it would come nearer
-    than :data:`NEAREST_M`. Returns the placed motion, the distance and the yaw (degrees).
+    than :data:`NEAREST_M`. Returns the placed motion, the pelvis's distance in front of the
+    robot at the start (m) and the yaw (degrees).
     """
     scene = config.scene
     yaw = np.pi + np.radians(rng.uniform(-scene.yaw_jitter_deg, scene.yaw_jitter_deg))
@@ -107,7 +108,7 @@ def place_motion(motion: Motion, rng: np.random.Generator, config: SynthConfig) 
     if np.ptp(path[:, 1]) > 2 * scene.lateral_m:
         shift[1] = -centre[1]
     placed = motion.transformed(rot, np.array([shift[0], shift[1], 0.0]))
-    return placed, float(distance), float(np.degrees(yaw))
+    return placed, float(placed.joints[0, 0, 0]), float(np.degrees(yaw))
 
 
 def prepare_sequence(movement: str, subject_index: int, seed: int, config: SynthConfig) -> SynthSequence:
