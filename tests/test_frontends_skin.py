@@ -30,6 +30,12 @@ from voodoo_cli.tracker.measurements import FACE_POINT, HAND_POINTS
 CODES = {"face": FACE, "l_hand": L_HAND, "r_hand": R_HAND}
 
 
+def _blob(u, v, area, component):
+    """A square blob of ``area`` pixels centred at (u, v)."""
+    side = int(np.sqrt(area))
+    return Blob(np.array([u, v]), area, component, (int(u) - side // 2, int(v) - side // 2, side, side))
+
+
 def _iou(a, b):
     return (a & b).sum() / max((a | b).sum(), 1)
 
@@ -189,7 +195,7 @@ def test_a_second_persons_face_is_not_taken_for_the_tracked_one():
 
 def test_the_face_alone_in_view_is_no_hand():
     # a bystander's face close to where a hand is predicted, but of a face's size at that depth
-    blobs = [Blob(np.array([100.0, 60.0]), 900, 1), Blob(np.array([160.0, 150.0]), 150, 2)]
+    blobs = [_blob(100.0, 60.0, 900, 1), _blob(160.0, 150.0, 150, 2)]
     predictions = {"face": Prediction(np.array([102.0, 62.0]), 50.0, 800.0),
                    "l_hand": Prediction(np.array([170.0, 70.0]), 40.0, 150.0),
                    "r_hand": Prediction(np.array([150.0, 148.0]), 40.0, 150.0)}
@@ -200,7 +206,7 @@ def test_the_face_alone_in_view_is_no_hand():
 
 def test_hungarian_matching_beats_greedy_nearest():
     # blob A is nearest to both predictions; the right answer sends l_hand to B
-    a, b = Blob(np.array([100.0, 100.0]), 150, 1), Blob(np.array([100.0, 130.0]), 150, 2)
+    a, b = _blob(100.0, 100.0, 150, 1), _blob(100.0, 130.0, 150, 2)
     predictions = {"l_hand": Prediction(np.array([100.0, 108.0]), 40.0, 150.0),
                    "r_hand": Prediction(np.array([100.0, 95.0]), 40.0, 150.0)}
     labelled = assign_labels([a, b], predictions, SkinConfig())
@@ -208,8 +214,8 @@ def test_hungarian_matching_beats_greedy_nearest():
 
 
 def test_layout_guess_puts_the_persons_right_hand_on_the_image_left():
-    face, left_img, right_img = (Blob(np.array([160.0, 60.0]), 900, 1), Blob(np.array([100.0, 150.0]), 150, 2),
-                                 Blob(np.array([220.0, 150.0]), 150, 3))
+    face, left_img, right_img = (_blob(160.0, 60.0, 900, 1), _blob(100.0, 150.0, 150, 2),
+                                 _blob(220.0, 150.0, 150, 3))
     labelled = layout_labels([face, left_img, right_img], np.diag([300.0, 300.0, 1.0]), SkinConfig())
     assert labelled["face"].blob is face
     assert labelled["r_hand"].blob is left_img and labelled["l_hand"].blob is right_img

@@ -36,9 +36,9 @@ _INFEASIBLE = 1e6  # Hungarian cost of a pair outside the gate
 
 
 def chromaticity(rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Normalised ``(r, g)`` (H, W, 2) float32 and intensity ``(R+G+B)/3`` (H, W) of an RGB image."""
+    """Normalised ``(r, g)`` (..., 2) float32 and intensity ``(R+G+B)/3`` (...) of (..., 3) RGB."""
     rgb = rgb.astype(np.float32)
-    total = rgb.sum(axis=-1)
+    total = rgb[..., 0] + rgb[..., 1] + rgb[..., 2]  # faster than a sum over the short last axis
     rg = rgb[..., :2] / np.maximum(total, 1.0)[..., None]
     return rg, total / 3.0
 
@@ -58,9 +58,10 @@ class SkinModel:
 
     def mahalanobis_sq(self, rg: np.ndarray) -> np.ndarray:
         """(...) squared Mahalanobis distances of (..., 2) chromaticities."""
-        diff = rg - self.mean.astype(rg.dtype)
-        inv = np.linalg.inv(self.cov).astype(rg.dtype)
-        return np.einsum("...i,ij,...j->...", diff, inv, diff)
+        (a, b), (_, c) = np.linalg.inv(self.cov)
+        dr = rg[..., 0] - rg.dtype.type(self.mean[0])
+        dg = rg[..., 1] - rg.dtype.type(self.mean[1])
+        return rg.dtype.type(a) * dr * dr + rg.dtype.type(2 * b) * dr * dg + rg.dtype.type(c) * dg * dg
 
     def adapted(self, samples: np.ndarray, prior: "SkinModel", config: SkinConfig) -> "SkinModel":
         """The model moved towards the statistics of (N, 2) accepted skin chromaticities.
@@ -110,6 +111,7 @@ class Blob:
     centre: np.ndarray
     area: int
     component: int  #: its value in the component image
+    box: tuple[int, int, int, int]  #: bounding box x, y, width, height in pixels
     depth_m: float = float("nan")
     area_m2: float = float("nan")
 
@@ -129,11 +131,14 @@ def find_blobs(
     for i in order:
         z = float("nan")
         if depth is not None:
-            inside = depth[components == 1 + i]
+            x, y, w, h = stats[1 + i, :4]
+            window = (slice(y, y + h), slice(x, x + w))
+            inside = depth[window][components[window] == 1 + i]
             inside = inside[np.isfinite(inside)]
             z = float(np.median(inside)) if len(inside) >= max(3, areas[i] // 4) else z
         area_m2 = areas[i] * z * z / (k_rect[0, 0] * k_rect[1, 1]) if k_rect is not None else float("nan")
-        blobs.append(Blob(centroids[1 + i].copy(), int(areas[i]), 1 + int(i), z, float(area_m2)))
+        box = tuple(int(v) for v in stats[1 + i, :4])
+        blobs.append(Blob(centroids[1 + i].copy(), int(areas[i]), 1 + int(i), box, z, float(area_m2)))
     return components, blobs
 
 
@@ -358,7 +363,8 @@ def skin_features(
         by_blob.setdefault(item.blob.component, []).append(item)
     features = {}
     for component, items in by_blob.items():
-        pixels = np.argwhere(components == component)  # (M, 2) rows, columns
+        x, y, w, h = items[0].blob.box
+        pixels = np.argwhere(components[y : y + h, x : x + w] == component) + (y, x)  # (M, 2) rows, columns
         if len(items) == 1 or any(item.label not in predictions for item in items) or not _separable(
             [predictions[item.label] for item in items], config
         ):
@@ -441,9 +447,9 @@ class SkinTracker:
         self._last = _self_predictions(features, k_rect[0, 0], k_rect[1, 1], self.config)
         accepted = [f.pixels for f in features.values() if f.confidence >= self.config.accept_confidence]
         if accepted:
-            rg, _ = chromaticity(rgb_rect)
             rows, cols = np.concatenate(accepted).T
-            self.model = self.model.adapted(rg[rows, cols], self.prior, self.config)
+            rg, _ = chromaticity(rgb_rect[rows, cols])
+            self.model = self.model.adapted(rg.astype(np.float64), self.prior, self.config)
         return SkinObservation(features, components, mask)
 
 

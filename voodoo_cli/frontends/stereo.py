@@ -140,15 +140,15 @@ def disparity_to_points(disparity: np.ndarray, q: np.ndarray, config: StereoConf
     Invalid disparities and depths outside ``[min_range_m, max_range_m]`` (far-off matches, or
     matches at the far end of the search range that lie behind the room) are dropped.
     """
-    height, width = disparity.shape
-    v, u = np.mgrid[0:height, 0:width]
-    pixels = np.stack([u, v, disparity, np.ones_like(disparity)], axis=-1).astype(np.float64)
-    homogeneous = pixels @ q.T
+    points = np.full(disparity.shape + (3,), np.nan)
+    v, u = np.nonzero(np.isfinite(disparity))
+    d = disparity[v, u].astype(np.float64)
+    # Q @ (u, v, d, 1) written out: a BLAS call per frame costs more than it saves here
+    homogeneous = u[:, None] * q[:, 0] + v[:, None] * q[:, 1] + d[:, None] * q[:, 2] + q[:, 3]
     with np.errstate(invalid="ignore", divide="ignore"):
-        points = homogeneous[..., :3] / homogeneous[..., 3:]
-        z = points[..., 2]
-        keep = np.isfinite(z) & (z >= config.min_range_m) & (z <= config.max_range_m)
-    points[~keep] = np.nan
+        xyz = homogeneous[:, :3] / homogeneous[:, 3:]
+    keep = (xyz[:, 2] >= config.min_range_m) & (xyz[:, 2] <= config.max_range_m)
+    points[v[keep], u[keep]] = xyz[keep]
     return points
 
 

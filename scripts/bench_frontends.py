@@ -1,0 +1,209 @@
+"""Time each sensor front-end stage on generated frames; with --quality, measure how well they work.
+
+Usage: .venv/bin/python scripts/bench_frontends.py [--movement wave] [--frames 5] [--repeat 10]
+       .venv/bin/python scripts/bench_frontends.py --quality [--subjects 3] [--seconds 4]
+
+The frames come from the session generator (voodoo_cli.synth.generate); every stage runs
+``--repeat`` times on each frame and the median is printed, with the whole fused ``measure``.
+``--quality`` prints, per movement and input selection, the skin labels' right-rate and the
+rendered-mask IoU of the labelled regions, and the ToF and stereo clouds' errors against the
+true surfaces. The previous posture that the skin labels follow is the previous frame's truth.
+On a shared machine, run with ``OPENBLAS_NUM_THREADS=1`` for steady figures; OpenCV runs on
+one thread here (the figures are per frame of one process).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import cv2
+import numpy as np
+from scipy.spatial import cKDTree
+
+from voodoo_cli.frontends.config import FrontendConfig
+from voodoo_cli.frontends.inputs import FrontEnds, parse_inputs
+from voodoo_cli.frontends.skin import SkinTracker, limb_points, line_relations
+from voodoo_cli.frontends.stereo import (
+    DisparityMatcher,
+    disparity_to_points,
+    grey,
+    rectified_intrinsics,
+    rectify,
+    reprojection_matrix,
+)
+from voodoo_cli.frontends.tof import depth_to_camera_points, tof_points
+from voodoo_cli.recording.frames import Transform
+from voodoo_cli.synth.generate import synthetic_frames
+from voodoo_cli.tracker.measurements import FACE_POINT, HAND_POINTS
+
+
+def _median_ms(fn, repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return 1000.0 * statistics.median(times)
+
+
+def _previous_points(frame) -> dict[str, np.ndarray] | None:
+    """Face and hand points of the true posture (head centre, 8 cm beyond the wrists)."""
+    gt = frame.ground_truth
+    if not gt:
+        return None
+    points = {FACE_POINT: 0.5 * (gt["skullbase"] + gt["skull_vertex"])}
+    for side in "lr":
+        forearm = gt[f"{side}_wrist"] - gt[f"{side}_elbow"]
+        points[HAND_POINTS[side]] = gt[f"{side}_wrist"] + 0.08 * forearm / np.linalg.norm(forearm)
+    return points
+
+
+_CODES = {"face": 2, "l_hand": 3, "r_hand": 4}
+
+
+def _label_quality(movement: str, subject: int, inputs: str, seconds: float, rate_hz: float):
+    """Labelled regions: counts of (right, labelled, visible) and the IoUs, over one sequence."""
+    fe = FrontEnds(FrontendConfig(), parse_inputs(inputs))
+    previous = None
+    right = labelled = visible = 0
+    ious = {label: [] for label in _CODES}
+    for rendered in synthetic_frames(movement, subject, times_s=np.arange(0.0, seconds, 1.0 / rate_hz)):
+        fe.measure(rendered.frame, previous)
+        labels = rendered.left_labels
+        for label, code in _CODES.items():
+            visible += int((labels == code).sum() >= 20)
+            feature = fe.last_skin.features.get(label)
+            if feature is None:
+                continue
+            shown = labels[feature.pixels[:, 0], feature.pixels[:, 1]]
+            labelled += 1
+            right += bool(np.mean(shown == code) >= 1 / 3)
+            region = np.zeros(labels.shape, dtype=bool)
+            region[feature.pixels[:, 0], feature.pixels[:, 1]] = True
+            truth = labels == code
+            ious[label].append((region & truth).sum() / max((region | truth).sum(), 1))
+        previous = _previous_points(rendered.frame)
+    return right, labelled, visible, ious
+
+
+def _cloud_quality(movement: str, subject: int) -> dict[str, float]:
+    """ToF and stereo cloud errors (metres) against the true surfaces of one frame."""
+    rendered = next(iter(synthetic_frames(movement, subject, times_s=[1.0])))
+    frame = rendered.frame
+    config = FrontendConfig()
+    camera, pose = frame.depth.camera, frame.world_from_camera[frame.depth.frame_id]
+    true = rendered.tof_true_depth
+    truth = cKDTree(pose.apply(depth_to_camera_points(true, camera, np.isfinite(true))))
+    tof = tof_points(frame.depth, pose, config.tof).points
+    tof_error, _ = truth.query(tof)
+    raw = pose.apply(depth_to_camera_points(frame.depth.depth, camera, np.isfinite(frame.depth.depth)))
+    raw_error, _ = truth.query(raw)
+    from voodoo_cli.frontends.stereo import stereo_view
+
+    view = stereo_view(frame.left, frame.right, frame.world_from_camera[frame.left.frame_id],
+                       DisparityMatcher(config.stereo))
+    on_person = view.points_world[(rendered.left_labels > 0) & np.isfinite(view.points_world[..., 2])]
+    stereo_truth, _ = truth.query(on_person)
+    stereo_tof, _ = cKDTree(tof).query(on_person)
+    return {
+        "tof median": float(np.median(tof_error)),
+        "tof p90": float(np.quantile(tof_error, 0.9)),
+        "tof >10cm kept / raw": float((tof_error > 0.1).sum() / max((raw_error > 0.1).sum(), 1)),
+        "stereo-on-person vs truth median": float(np.median(stereo_truth)),
+        "stereo-on-person vs truth p90": float(np.quantile(stereo_truth, 0.9)),
+        "stereo-on-person vs tof median": float(np.median(stereo_tof)),
+        "stereo-on-person vs tof p90": float(np.quantile(stereo_tof, 0.9)),
+    }
+
+
+def quality(subjects: int, seconds: float, rate_hz: float) -> None:
+    print(f"skin labels, {subjects} subjects, {seconds:g} s at {rate_hz:g} Hz each "
+          "(right = a third of the region shows the label)")
+    for movement in ("wave", "clap"):
+        for inputs in ("2d", "fused"):
+            totals = np.zeros(3, dtype=int)
+            ious = {label: [] for label in _CODES}
+            for subject in range(subjects):
+                right, labelled, visible, sub_ious = _label_quality(movement, subject, inputs, seconds, rate_hz)
+                totals += (right, labelled, visible)
+                for label in _CODES:
+                    ious[label].extend(sub_ious[label])
+            iou = "  ".join(f"IoU {label} {np.mean(v):.2f}" for label, v in ious.items() if v)
+            print(f"  {movement:5s} {inputs:6s} right {totals[0]}/{totals[1]} = {totals[0] / max(totals[1], 1):.3f}"
+                  f"  labelled/visible {totals[1] / max(totals[2], 1):.3f}  {iou}")
+    print("clouds of one frame (metres)")
+    for subject in range(subjects):
+        figures = _cloud_quality("wave", subject)
+        print(f"  subject {subject}: " + ", ".join(f"{k} {v:.3f}" for k, v in figures.items()))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--movement", default="wave")
+    parser.add_argument("--frames", type=int, default=5)
+    parser.add_argument("--repeat", type=int, default=10)
+    parser.add_argument("--quality", action="store_true", help="measure labels, IoU and cloud errors")
+    parser.add_argument("--subjects", type=int, default=3)
+    parser.add_argument("--seconds", type=float, default=4.0)
+    parser.add_argument("--rate", type=float, default=20.0, help="frames per second of --quality")
+    args = parser.parse_args()
+    cv2.setNumThreads(1)
+    if args.quality:
+        quality(args.subjects, args.seconds, args.rate)
+        return
+
+    config = FrontendConfig()
+    matcher = DisparityMatcher(config.stereo)
+    rows: dict[str, list[float]] = {}
+    counts: dict[str, list[int]] = {}
+    frames = [r.frame for _, r in zip(range(args.frames), synthetic_frames(args.movement))]
+    fused = FrontEnds(config, parse_inputs("fused"))
+    for frame in frames:
+        previous = _previous_points(frame)
+        depth, left, right = frame.depth, frame.left, frame.right
+        pose_tof = frame.world_from_camera[depth.frame_id]
+        pose_left = frame.world_from_camera[left.frame_id]
+        world_from_rect = Transform(pose_left.rotation @ left.camera.r.T, pose_left.translation)
+        k_rect = rectified_intrinsics(left.camera)
+        left_rect, right_rect = rectify(left), rectify(right)
+        left_grey, right_grey = grey(left_rect), grey(right_rect)
+        disparity = matcher.disparity(left_grey, right_grey)
+        q = reprojection_matrix(left.camera, right.camera)
+        points_rect = disparity_to_points(disparity, q, config.stereo)
+        skin = SkinTracker(config.skin)
+        observation = skin.observe(left_rect, k_rect, world_from_rect.inverse(), previous)
+        stages = {
+            "tof: depth -> points": lambda: tof_points(depth, pose_tof, config.tof),
+            "stereo: rectify both": lambda: (rectify(left), rectify(right)),
+            "stereo: SGBM disparity": lambda: matcher.disparity(left_grey, right_grey),
+            "stereo: reproject -> world": lambda: pose_left.apply(
+                disparity_to_points(disparity, q, config.stereo) @ left.camera.r
+            ),
+            "skin: segment + label + adapt": lambda: skin.observe(
+                left_rect, k_rect, world_from_rect.inverse(), previous
+            ),
+            "skin: rays + limb points": lambda: (
+                line_relations(observation.features, k_rect, world_from_rect, config.skin),
+                limb_points(observation, pose_left.apply(points_rect @ left.camera.r), config.skin),
+            ),
+            "all (fused measure)": lambda: fused.measure(frame, previous),
+        }
+        for name, fn in stages.items():
+            rows.setdefault(name, []).append(_median_ms(fn, args.repeat))
+        m = fused.measure(frame, previous)
+        counts.setdefault("tof points", []).append(sum(len(f.points) for f in m.free if f.source == "tof"))
+        counts.setdefault("stereo points", []).append(sum(len(f.points) for f in m.free if f.source == "stereo"))
+        counts.setdefault("skin rays", []).append(sum(len(r.model_points) for r in m.line_relations))
+        counts.setdefault("skin3d limb points", []).append(sum(len(lp.points) for lp in m.limb))
+
+    print(f"front-ends on {len(frames)} generated '{args.movement}' frames, median of {args.repeat} runs each")
+    for name, values in rows.items():
+        print(f"  {name:32s} {statistics.median(values):8.2f} ms")
+    for name, values in counts.items():
+        print(f"  {name:32s} {statistics.median(values):8.0f}")
+
+
+if __name__ == "__main__":
+    main()
