@@ -31,6 +31,12 @@ def test_parse_inputs(text, sources, name):
     assert all((s in selection) == (s in sources) for s in SOURCES)
 
 
+@pytest.mark.parametrize("text", ["3d", "tof+skin2d", "stereo,skin3d,external", "fused"])
+def test_a_selections_name_parses_back_to_it(text):
+    selection = parse_inputs(text)
+    assert parse_inputs(selection.name) == selection
+
+
 @pytest.mark.parametrize("text", ["lidar", "tof,sonar", "", " , "])
 def test_bad_inputs_name_the_valid_choices(text):
     with pytest.raises(VoodooError) as error:

@@ -50,11 +50,12 @@ class InputSelection:
 
 
 def parse_inputs(text: str) -> InputSelection:
-    """``3d``, ``2d``, ``fused`` or a comma list of sources (and presets), e.g. ``tof,skin2d``.
+    """``3d``, ``2d``, ``fused`` or a list of sources (and presets), e.g. ``tof,skin2d``.
 
-    Raises VoodooError naming the valid choices for an unknown or empty name.
+    Items are separated by ``,`` or ``+`` (so a selection's ``name`` parses back to it). Raises
+    VoodooError naming the valid choices for an unknown or empty name.
     """
-    items = [item.strip().lower() for item in str(text).split(",")]
+    items = [item.strip().lower() for item in str(text).replace("+", ",").split(",")]
     if not any(items):
         raise VoodooError(_choices("no input given"))
     sources: set[str] = set()
