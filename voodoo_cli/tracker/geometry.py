@@ -38,6 +38,7 @@ dense brute force for circular, limb-like, very elongated, cone-like, flat and c
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse
 
 #: Iteration cap of the default mode; bisection alone would shrink the bracket below 1e-12 rad.
 MAX_NEWTON_STEPS = 40
@@ -267,26 +268,6 @@ def _quaternion_matrix(q: np.ndarray) -> np.ndarray:
 RANK_TOLERANCE = 1e-9
 
 
-def _group_sums(group: np.ndarray, weights: np.ndarray, columns, n_groups: int, width: int) -> np.ndarray:
-    """Per group weighted sums sum_i w_i columns_i, (n_groups, width).
-
-    ``columns(block)`` gives the (width, B) values of a slice of correspondences, one row per
-    quantity, so that numpy works along long rows. Blocks of HORN_BLOCK keep the temporaries
-    small (see BLOCK_POINTS); a (group x correspondence) weight matrix does the summing."""
-    total = np.zeros((width, n_groups))
-    for start in range(0, len(group), HORN_BLOCK):
-        block = slice(start, start + HORN_BLOCK)
-        g = group[block]
-        w = np.zeros((len(g), n_groups))
-        w[np.arange(len(g)), g] = weights[block]
-        total += columns(block) @ w
-    return total.T
-
-
-#: Correspondences per block in horn_batch: its (15, B) products then stay below 128 KiB.
-HORN_BLOCK = 1024
-
-
 def horn_batch(
     model, data, weights, group, n_groups: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -301,25 +282,30 @@ def horn_batch(
     data points all at one place; see RANK_TOLERANCE). An invalid group gets R = identity and
     the translation that is best without rotation, t = weighted mean of data - weighted mean of
     model (t = 0 when its total weight is zero). Units are those of the points; weights are
-    relative.
+    relative. The cost grows with N + n_groups, so thousands of small groups are fine too.
     """
-    m = np.ascontiguousarray(np.asarray(model, dtype=np.float64).reshape(-1, 3).T)  # (3, N)
-    d = np.ascontiguousarray(np.asarray(data, dtype=np.float64).reshape(-1, 3).T)
+    m = np.asarray(model, dtype=np.float64).reshape(-1, 3)
+    d = np.asarray(data, dtype=np.float64).reshape(-1, 3)
     w = np.asarray(weights, dtype=np.float64).reshape(-1)
     g = np.asarray(group, dtype=np.intp).reshape(-1)
-    total = np.bincount(g, weights=w, minlength=n_groups)
+    n = len(g)
+    # Sparse (group x correspondence) weight matrix: one product sums any columns per group.
+    weight_matrix = scipy.sparse.csc_matrix((w, g, np.arange(n + 1)), shape=(n_groups, n))
+    total = weight_matrix @ np.ones(n)
     count = np.bincount(g[w > 0], minlength=n_groups)
     safe = np.where(total > 0, total, 1.0)[:, None]
-    means = _group_sums(g, w, lambda b: np.concatenate([m[:, b], d[:, b]]), n_groups, 6) / safe
-    m_mean, d_mean = means[:, :3], means[:, 3:]
-
-    def centred_products(block: slice) -> np.ndarray:
-        # Centred on the exact group means, so that degenerate groups give exact zeros.
-        mc = m[:, block] - m_mean.T[:, g[block]]
-        dc = d[:, block] - d_mean.T[:, g[block]]
-        return np.concatenate([(mc[:, None, :] * dc[None, :, :]).reshape(9, -1), mc * mc, dc * dc])
-
-    sums = _group_sums(g, w, centred_products, n_groups, 15)
+    m_mean = weight_matrix @ m / safe
+    d_mean = weight_matrix @ d / safe
+    # Centred on the exact group means, so that degenerate groups give exact zeros. Rows of
+    # (3, N) keep numpy on long contiguous loops.
+    mc = np.ascontiguousarray(m.T) - np.take(m_mean.T, g, axis=1)
+    dc = np.ascontiguousarray(d.T) - np.take(d_mean.T, g, axis=1)
+    products = np.empty((11, n))  # the nine m_j d_k, then |m|^2 and |d|^2
+    for j in range(3):
+        np.multiply(mc[j], dc, out=products[3 * j : 3 * j + 3])
+    np.einsum("jn,jn->n", mc, mc, out=products[9])
+    np.einsum("jn,jn->n", dc, dc, out=products[10])
+    sums = weight_matrix @ products.T
     sxx, sxy, sxz, syx, syy, syz, szx, szy, szz = sums[:, :9].T
     n = np.stack(
         [
@@ -331,8 +317,8 @@ def horn_batch(
         axis=1,
     )
     eigenvalues, eigenvectors = np.linalg.eigh(n)
-    sigma_m = np.sqrt(sums[:, 9:12].sum(1) / safe[:, 0])
-    sigma_d = np.sqrt(sums[:, 12:15].sum(1) / safe[:, 0])
+    sigma_m = np.sqrt(sums[:, 9] / safe[:, 0])
+    sigma_d = np.sqrt(sums[:, 10] / safe[:, 0])
     valid = (
         (count >= 3)
         & (total > 0)
