@@ -408,14 +408,13 @@ class SkinTracker:
     """The skin-colour tracker's state over frames: the adapted model and its last labels."""
 
     config: SkinConfig
-    model: SkinModel | None = None
-    prior: SkinModel | None = None
-    _last: dict[str, Prediction] = field(default_factory=dict)
+    prior: SkinModel = field(init=False)
+    model: SkinModel = field(init=False)  #: the adapted model, the prior at first
+    _last: dict[str, Prediction] = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self):
         self.prior = SkinModel.prior(self.config)
-        if self.model is None:
-            self.model = SkinModel.prior(self.config)
+        self.model = SkinModel.prior(self.config)
 
     def observe(
         self,
