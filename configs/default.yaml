@@ -282,6 +282,23 @@ tracks:  # what tracks.mcap draws for Foxglove (joints, poses and tracks.csv are
   max_lines: 500     # correspondence lines drawn per frame, shared fairly between kinds
   mesh_segments: 24  # points around each ellipse of a limb's frustum mesh
 
+render:  # voodoo render: pictures like the paper's Fig. 4 (colour | depth | 3D view)
+  panel_width: 480          # width of each of the three panels, pixels (even)
+  panel_height: 360         # height of the picture, pixels (even)
+  depth_min: 0.5            # depth drawn brightest, m
+  depth_max: 7.5            # depth drawn darkest, m
+  depth_colormap: bone      # OpenCV colour map of the depth panel (bone, jet, turbo, ...)
+  fill_alpha: 0.35          # opacity of the limb silhouettes over the colour image
+  ellipse_samples: 24       # points sampled around each limb ellipse
+  view_azimuth_deg: 40.0    # 3D view: turned about the vertical from the direction towards the robot
+  view_elevation_deg: 20.0  # 3D view: raised above the horizontal
+  view_distance: 3.2        # 3D view: distance from the person's root, m
+  view_fov_deg: 50.0        # 3D view: horizontal field of view
+  grid_spacing: 0.5         # floor grid line spacing, m
+  grid_extent: 3.0          # floor grid reach around the person, m
+  ray_overshoot: 0.5        # measured rays drawn this far past their model point, m
+  video_fps: 0.0            # video frame rate; 0: from the stamps of the rendered frames
+
 synth:
   movements: []          # movements of the generated set; empty = all ten of the motion library
   subjects: 10           # subjects of the generated set (the first N of the ten)

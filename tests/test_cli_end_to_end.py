@@ -153,3 +153,34 @@ def test_evaluate_empty_folder(tmp_path):
 
 def test_export_missing_tracks(tmp_path):
     _assert_one_line_error(_invoke("export", str(tmp_path / "tracks.mcap"), "--bvh", str(tmp_path / "x.bvh")))
+
+
+def test_render_pictures_and_video_from_tracking_and_from_tracks(sequences, tmp_path):
+    import cv2
+
+    session = str(sequences / "wave_s00.mcap")
+    frames = tmp_path / "frames"
+    result = _invoke("render", session, "-o", str(frames), "--every", "10", "--video", str(tmp_path / "v.mp4"),
+                     "--no-progress")
+    assert result.exit_code == 0, result.output
+    names = sorted(p.name for p in frames.glob("*.png"))
+    assert names == [f"frame_{i:06d}.png" for i in (0, 10, 20, 30)]
+    picture = cv2.imread(str(frames / names[-1]))
+    assert picture is not None and picture.shape[0] > 0 and picture.shape[1] == 3 * picture.shape[0] * 4 // 3
+    video = cv2.VideoCapture(str(tmp_path / "v.mp4"))
+    assert int(video.get(cv2.CAP_PROP_FRAME_COUNT)) == 4
+    # from a tracks file: same pictures' names and size, model drawn from the stored poses
+    out = tmp_path / "out"
+    assert _invoke("track", session, "-o", str(out), "--no-progress").exit_code == 0
+    again = tmp_path / "again"
+    result = _invoke("render", session, "--tracks", str(out / "tracks.mcap"), "-o", str(again), "--every", "10",
+                     "--no-progress")
+    assert result.exit_code == 0, result.output
+    assert sorted(p.name for p in again.glob("*.png")) == names
+    assert cv2.imread(str(again / names[-1])).shape == picture.shape
+
+
+def test_render_bad_every(sequences, tmp_path):
+    result = _invoke("render", str(sequences / "wave_s00.mcap"), "-o", str(tmp_path / "f"), "--every", "0",
+                     "--no-progress")
+    _assert_one_line_error(result, "every")

@@ -182,6 +182,34 @@ def synth(
     typer.echo(f"wrote {len(paths)} sequences to {out_dir}")
 
 
+@app.command()
+def render(
+    session: Path = typer.Argument(..., help="An MCAP file or a rosbag2 folder."),
+    out: Path = typer.Option(..., "--out", "-o", help="Folder for the PNG pictures (frame_NNNNNN.png)."),
+    tracks: Optional[Path] = typer.Option(None, "--tracks", help="tracks.mcap of this session; tracked here when not given."),
+    every: int = typer.Option(1, "--every", help="Draw every K-th frame."),
+    video: Optional[Path] = typer.Option(None, "--video", help="Also write the pictures as this .mp4 video."),
+    config: Optional[Path] = ConfigOption,
+    inputs: str = InputsOption,
+    progress: bool = typer.Option(True, help="Show a progress bar."),
+) -> None:
+    """Draw the model over the sensor data, frame by frame, like the paper's Fig. 4."""
+    from voodoo_cli.frontends.inputs import parse_inputs
+    from voodoo_cli.pipeline import expected_frames, render_session
+    from voodoo_cli.progress import progress_bar
+    from voodoo_cli.recording.session import Session
+
+    settings = load_config(config)
+    selection = parse_inputs(inputs)
+    if tracks is not None and not tracks.exists():
+        raise VoodooError(f"no such tracks file: {tracks}")
+    opened = Session.open(session, settings.recording)
+    with progress_bar(f"rendering {session.name}", expected_frames(opened), enabled=progress) as advance:
+        written = render_session(opened, settings, out, selection, every=every, video=video,
+                                 tracks=tracks, advance=advance)
+    typer.echo(f"wrote {len(written)} pictures to {out}" + (f" and the video {video}" if video else ""))
+
+
 def main() -> None:
     """Entry point of the ``voodoo`` console script."""
     app()

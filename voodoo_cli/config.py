@@ -19,6 +19,7 @@ from voodoo_cli.errors import VoodooError
 from voodoo_cli.evaluation.config import EvaluationConfig
 from voodoo_cli.frontends.config import FrontendConfig
 from voodoo_cli.recording.config import RecordingConfig
+from voodoo_cli.render.config import RenderConfig
 from voodoo_cli.synth.config import SynthConfig
 from voodoo_cli.tracker.config import BodyModelConfig, TrackerConfig
 from voodoo_cli.tracks.config import TracksConfig
@@ -36,6 +37,7 @@ class Config:
     tracker: TrackerConfig = dataclasses.field(default_factory=TrackerConfig)
     tracks: TracksConfig = dataclasses.field(default_factory=TracksConfig)
     evaluation: EvaluationConfig = dataclasses.field(default_factory=EvaluationConfig)
+    render: RenderConfig = dataclasses.field(default_factory=RenderConfig)
     synth: SynthConfig = dataclasses.field(default_factory=SynthConfig)
 
 

@@ -134,3 +134,44 @@ def track_session(
         wall_s=wall,
         recording_s=span,
     )
+
+
+def render_session(
+    session: Session,
+    config: Config,
+    out_dir: Path,
+    inputs: InputSelection,
+    *,
+    every: int = 1,
+    video: Path | None = None,
+    tracks: Path | None = None,
+    advance: Callable[[int], None] | None = None,
+) -> list[Path]:
+    """Pictures like the paper's Fig. 4 of every ``every``-th frame into ``out_dir`` (and a video).
+
+    With ``tracks`` (a tracks.mcap) the postures are read from it, without correspondences;
+    otherwise every frame is tracked here (tracking needs every frame, drawing only some).
+    """
+    from voodoo_cli.render.compose import FrameWriter, render_frame
+    from voodoo_cli.render.tracks import TrackPostures
+
+    if tracks is not None:
+        track = TrackPostures.read(tracks, config.model)
+
+        def items():
+            for frame in session.frames():
+                posture, shapes = track.at(frame.stamp, tolerance=session.frame_period / 2 or 1e-3)
+                yield frame, posture, shapes, None
+    else:
+        def items():
+            for step in track_steps(session, config, inputs):
+                yield step.frame, step.posture, step.model, step.measurements
+
+    with FrameWriter(out_dir, every, video, config.render.video_fps) as writer:
+        for frame, posture, shapes, measurements in items():
+            if writer.wants(frame.index):
+                writer.write(frame.index, frame.stamp,
+                             render_frame(frame, posture, shapes, measurements, config.render))
+            if advance is not None:
+                advance(1)
+    return writer.written
