@@ -226,6 +226,15 @@ def test_points_on_the_axis_are_exact_without_any_newton_step(name):
     np.testing.assert_allclose(distance, expected, rtol=0, atol=1e-15)
 
 
+def test_empty_inputs_give_empty_answers():
+    closest, distance = closest_points_on_frustum(np.zeros((0, 3)), 0.1, 0.1, 0.1, 0.1, 0.3)
+    assert closest.shape == (0, 3) and distance.shape == (0,)
+    r, t, valid = horn_batch(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0, int), 2)
+    np.testing.assert_array_equal(r, np.broadcast_to(np.eye(3), (2, 3, 3)))
+    np.testing.assert_array_equal(t, 0.0)
+    assert not valid.any()
+
+
 def test_frustum_rejects_parameters_of_the_wrong_length():
     with pytest.raises(ValueError):
         closest_points_on_frustum(np.zeros((4, 3)), np.ones(3), 1.0, 1.0, 1.0, 1.0)

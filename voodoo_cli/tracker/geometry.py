@@ -62,6 +62,7 @@ def _take(value: np.ndarray, keep) -> np.ndarray:
 
 
 def _blocks(n: int):
+    """Slices of BLOCK_POINTS covering range(n)."""
     return (slice(start, start + BLOCK_POINTS) for start in range(0, n, BLOCK_POINTS))
 
 
