@@ -253,6 +253,7 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   max_points_per_limb: 150  # step 3: a limb keeps at most this many points
   max_distance: 0.1  # step 4: correspondences further than this from the limb surface are dropped, m
   max_iterations: 8  # steps 1-7 are repeated at most this often per frame
+  prediction: 0.5  # start each frame this fraction of each limb's last motion ahead (0: from the last poses, 1: constant velocity)
   epsilon: 1.0e-06  # stop when one iteration improves the weighted mean squared distance by less than this, m^2
   prior_weight: 0.5  # weight of six points per limb held in place (keeps underdetermined limbs still)
   lost_min_weight: 8.0  # a limb whose data correspondences weigh less than this in all has a bad frame (a ToF point weighs 1)

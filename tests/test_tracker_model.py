@@ -144,3 +144,12 @@ def test_bad_model_settings_are_one_clear_error(change, message):
     change(config)
     with pytest.raises(VoodooError, match=message):
         BodyModel.from_config(config)
+
+
+def test_rotation_vectors_round_trip():
+    from voodoo_cli.tracker.model import rotation_vectors, rotations_from_vectors
+    v = np.random.default_rng(4).uniform(-1.5, 1.5, (20, 3))
+    r = rotations_from_vectors(v)
+    np.testing.assert_allclose(r[3], rotation_from_vector(v[3]), atol=1e-12)
+    np.testing.assert_allclose(rotation_vectors(r), v, atol=1e-9)
+    np.testing.assert_allclose(rotation_vectors(np.eye(3)[None]), [[0.0, 0.0, 0.0]])

@@ -180,3 +180,18 @@ def test_bad_tracker_settings_are_one_clear_error(key, value, message):
     config.tracker = dataclasses.replace(config.tracker, **{key: value})
     with pytest.raises(VoodooError, match=message):
         Tracker(config)
+
+
+def test_prediction_follows_a_steady_motion_closer():
+    """A person sliding sideways 5 cm per frame: constant-velocity prediction lags less."""
+    errors = []
+    for prediction in (0.0, 1.0):
+        tracker, config = tracked(prediction=prediction)
+        person = tracker.model
+        for k in range(8):
+            rot, trans = person.standing_poses((0.05 * k, 3.0), config.tracker.start_yaw)
+            posture = tracker.step(frame(cloud_of(person, rot, trans, seed=k), k / 15))
+        truth = true_points(person, rot, trans)
+        errors.append(np.mean(list(joint_errors(posture, truth).values())))
+    print("mean joint error without and with prediction:", errors)
+    assert errors[1] < 0.05 and errors[0] > 2 * errors[1]

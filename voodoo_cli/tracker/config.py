@@ -132,6 +132,7 @@ class TrackerConfig:
     max_points_per_limb: int = 150
     max_distance: float = 0.10
     max_iterations: int = 8
+    prediction: float = 0.5
     epsilon: float = 1.0e-6
     prior_weight: float = 0.5
     lost_min_weight: float = 8.0

@@ -34,6 +34,28 @@ def rotation_from_vector(rotvec) -> np.ndarray:
     return np.eye(3) + np.sin(angle) * kx + (1.0 - np.cos(angle)) * kx @ kx
 
 
+def rotations_from_vectors(rotvecs: np.ndarray) -> np.ndarray:
+    """(K, 3, 3) rotations of (K, 3) rotation vectors (Rodrigues' formula, all at once)."""
+    v = np.asarray(rotvecs, dtype=np.float64).reshape(-1, 3)
+    angle = np.linalg.norm(v, axis=1)
+    k = v / np.maximum(angle, 1e-300)[:, None]
+    kx = np.zeros((len(v), 3, 3))
+    kx[:, 0, 1], kx[:, 0, 2], kx[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
+    kx -= np.transpose(kx, (0, 2, 1))
+    s, c = np.sin(angle)[:, None, None], np.cos(angle)[:, None, None]
+    return np.eye(3) + s * kx + (1.0 - c) * kx @ kx
+
+
+def rotation_vectors(rotations: np.ndarray) -> np.ndarray:
+    """(K, 3) rotation vectors of (K, 3, 3) rotations with angles below pi."""
+    r = np.asarray(rotations, dtype=np.float64).reshape(-1, 3, 3)
+    angle = np.arccos(np.clip((np.trace(r, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0))
+    skew = np.stack([r[:, 2, 1] - r[:, 1, 2], r[:, 0, 2] - r[:, 2, 0], r[:, 1, 0] - r[:, 0, 1]], 1)
+    # angle / (2 sin angle) tends to 1/2 for small angles
+    factor = np.where(angle > 1e-8, angle / (2.0 * np.sin(np.maximum(angle, 1e-8))), 0.5)
+    return skew * factor[:, None]
+
+
 def rotation_z(angle: float) -> np.ndarray:
     c, s = np.cos(angle), np.sin(angle)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])

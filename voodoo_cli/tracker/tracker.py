@@ -28,7 +28,7 @@ from voodoo_cli.tracker.initialise import PersonEstimate, find_person, start_fro
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.loop import KINDS, FrameInput, check_config, fit_frame
 from voodoo_cli.tracker.measurements import Measurements
-from voodoo_cli.tracker.model import BodyModel
+from voodoo_cli.tracker.model import BodyModel, rotation_vectors, rotations_from_vectors
 
 INITIALISATIONS = ("auto", "config")
 _KIND_NAMES = np.array(KINDS)
@@ -93,6 +93,8 @@ class Tracker:
         self.rotation: np.ndarray | None = None  #: (L, 3, 3) world <- limb, None before start
         self.translation: np.ndarray | None = None  #: (L, 3)
         self._bad_frames = np.zeros(len(self._model.names), dtype=int)
+        #: the poses of the frame before the last (None: no motion known yet)
+        self._previous: tuple[np.ndarray, np.ndarray] | None = None
         #: seconds per loop stage of the last frame (for the benchmark)
         self.last_seconds: dict[str, float] = {}
 
@@ -125,10 +127,12 @@ class Tracker:
         self._bad_frames = np.array([bad.get(n, 0) for n in model.names], dtype=int)
         self._model = model
         self._bands = Bands.of(model)
+        self._previous = None
 
     def reset(self) -> None:
         """Forget the poses: the next frame initialises again."""
         self.rotation = self.translation = None
+        self._previous = None
         self._bad_frames[:] = 0
 
     def start(self, person: PersonEstimate) -> None:
@@ -137,6 +141,7 @@ class Tracker:
             self.model = self._model.scaled(self._model.scale * person.height
                                             / self._model.height())
         self.rotation, self.translation = self._model.standing_poses(person.position, person.yaw)
+        self._previous = None
         self._bad_frames[:] = 0
 
     # --- one frame ----------------------------------------------------------------------------
@@ -145,8 +150,9 @@ class Tracker:
         if self.rotation is None and not self._try_start(measurements):
             return Posture(stamp=measurements.stamp)
         frame = FrameInput.gather(measurements, self._model)
-        result = fit_frame(self._model, self._bands, self.rotation, self.translation, frame,
-                           self.config)
+        start_rot, start_trans = self._predicted()
+        result = fit_frame(self._model, self._bands, start_rot, start_trans, frame, self.config)
+        self._previous = (self.rotation, self.translation)
         self.rotation, self.translation = result.rotation, result.translation
         self.last_seconds = result.seconds
         lost = self._update_lost(result.data_weight, result.residual)
@@ -154,6 +160,22 @@ class Tracker:
         if lost.any() and self.config.reseat_lost:
             self._reseat(lost)
         return posture
+
+    def _predicted(self) -> tuple[np.ndarray, np.ndarray]:
+        """The start poses of the next fit: the last poses moved on by ``prediction`` times
+        each limb's motion between the last two frames (its origin's shift, its rotation).
+
+        Only limbs that data held in the last frame are moved on: the drift of a limb that only
+        its bands and the prior moved is no motion to extrapolate.
+        """
+        if self._previous is None or self.config.prediction == 0.0:
+            return self.rotation, self.translation
+        prev_rot, prev_trans = self._previous
+        factor = np.where(self._bad_frames == 0, self.config.prediction, 0.0)
+        turn = self.rotation @ np.transpose(prev_rot, (0, 2, 1))
+        step = rotations_from_vectors(factor[:, None] * rotation_vectors(turn))
+        return (step @ self.rotation,
+                self.translation + factor[:, None] * (self.translation - prev_trans))
 
     def _try_start(self, measurements: Measurements) -> bool:
         if self.config.initialisation == "config":
@@ -188,6 +210,8 @@ class Tracker:
             self.rotation[i] = self.rotation[p] @ model.placement_rotation[i]
             self.translation[i] = (self.rotation[p] @ model.placement_translation[i]
                                    + self.translation[p])
+            if self._previous is not None:  # a re-seated limb has no motion to predict
+                self._previous[0][i], self._previous[1][i] = self.rotation[i], self.translation[i]
 
     def _posture(self, stamp: float, result, lost: np.ndarray) -> Posture:
         model, rot, trans = self._model, result.rotation, result.translation
