@@ -133,17 +133,20 @@ def test_frustum_matches_refined_brute_force(name):
     assert (reference - distance).max() < 1e-12
 
 
+def _segment_distance_2d(q: np.ndarray, start, end) -> np.ndarray:
+    """Distance of 2D points q (M, 2) to the segment from start to end."""
+    start, end = np.asarray(start, float), np.asarray(end, float)
+    t = np.clip((q - start) @ (end - start) / np.sum((end - start) ** 2), 0.0, 1.0)
+    return np.linalg.norm(q - (start + t[:, None] * (end - start)), axis=1)
+
+
 def _trapezoid_distance(points: np.ndarray, r0: float, r1: float, length: float) -> np.ndarray:
     """Closed form for circular frustums: distance in the (r, z) half plane to the bottom,
     slanted and top edges of the trapezoid (0, 0), (r0, 0), (r1, length), (0, length)."""
     q = np.stack([np.hypot(points[:, 0], points[:, 1]), points[:, 2]], 1)
-    edges = [((0.0, 0.0), (r0, 0.0)), ((r0, 0.0), (r1, length)), ((r1, length), (0.0, length))]
-    best = np.full(len(q), np.inf)
-    for start, end in edges:
-        start, end = np.array(start), np.array(end)
-        t = np.clip((q - start) @ (end - start) / np.sum((end - start) ** 2), 0.0, 1.0)
-        best = np.minimum(best, np.linalg.norm(q - (start + t[:, None] * (end - start)), axis=1))
-    return best
+    return np.minimum.reduce([_segment_distance_2d(q, (0.0, 0.0), (r0, 0.0)),
+                              _segment_distance_2d(q, (r0, 0.0), (r1, length)),
+                              _segment_distance_2d(q, (r1, length), (0.0, length))])
 
 
 @pytest.mark.parametrize("r0, r1, length", [(0.05, 0.03, 0.25), (0.02, 0.09, 0.1), (0.1, 0.001, 0.4), (0.06, 0.06, 0.3)])
@@ -206,12 +209,6 @@ def test_five_newton_steps_are_exact_for_limb_like_frustums():
     assert np.abs(closest_points_on_frustum(points, *shape, newton_steps=5)[1] - exact).max() < 1e-9
 
 
-def _segment_distance_2d(q: np.ndarray, start, end) -> np.ndarray:
-    start, end = np.asarray(start, float), np.asarray(end, float)
-    t = np.clip((q - start) @ (end - start) / np.sum((end - start) ** 2), 0.0, 1.0)
-    return np.linalg.norm(q - (start + t[:, None] * (end - start)), axis=1)
-
-
 @pytest.mark.parametrize("name", ["elongated", "cross_tapered", "cone_like"])
 def test_points_on_the_axis_are_exact_without_any_newton_step(name):
     a0, b0, a1, b1, length = SHAPES[name]
@@ -264,9 +261,12 @@ def test_horn_recovers_an_exact_motion():
     np.testing.assert_allclose(t, translation, rtol=0, atol=1e-12)
 
 
-@pytest.mark.parametrize("case", ["noise", "dominant_weight", "zero_weights", "reflection", "planar"])
+HORN_CASES = ["noise", "dominant_weight", "zero_weights", "reflection", "planar"]
+
+
+@pytest.mark.parametrize("case", HORN_CASES)
 def test_horn_agrees_with_weighted_svd(case):
-    rng = np.random.default_rng(["noise", "dominant_weight", "zero_weights", "reflection", "planar"].index(case))
+    rng = np.random.default_rng(HORN_CASES.index(case))
     model = rng.normal(size=(40, 3))
     if case == "planar":
         model[:, 2] = 0.0
