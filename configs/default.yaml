@@ -44,7 +44,7 @@ frontends:
     prior_std_rg: [0.028, 0.012] # its standard deviations in r and g (narrow across the skin line)
     prior_corr_rg: -0.5         # its r-g correlation (g falls as r rises from light to dark skin)
     threshold_sigma: 2.8        # Mahalanobis distance from the model that still counts as skin
-    min_intensity: 40.0         # (R+G+B)/3 below this is too dark to judge (never skin)
+    min_intensity: 15.0         # (R+G+B)/3 below this is too dark to judge (never skin)
     adaptation_rate: 0.1        # share of one frame's accepted blob pixels in the adapted model
     accept_confidence: 0.5      # labels at least this confident adapt the model
     max_drift_sigma: 2.5        # adapted mean further than this from the prior: back to the prior
@@ -59,7 +59,9 @@ frontends:
     hand_area_m2: 0.008         # expected skin area of a hand (0.004 edge-on .. 0.012 palm)
     size_tolerance: 5.0         # blob area must lie within expected / tol .. expected * tol
     reach_m: 0.9                # hands lie within this of the face (labels guessed without a prediction)
+    person_range_m: [1.0, 6.0]  # a guessed face lies this far from the camera (by stereo depth or its size)
     shared_confidence: 0.5      # confidence factor of a label that shares a merged blob
+    share_gates: 0.5            # a label shares a blob only within this many gates of it and of its owner
     split_min_gates: 0.15       # a shared blob is split only between predictions this many gates apart
     unpredicted_confidence: 0.3 # confidence of labels guessed from the image layout (no prediction)
     min_confidence: 0.05        # labels below this confidence give no relation

@@ -57,7 +57,7 @@ class SkinConfig:
     prior_std_rg: tuple[float, float] = (0.028, 0.012)
     prior_corr_rg: float = -0.5
     threshold_sigma: float = 2.8  # Mahalanobis distance that still counts as skin
-    min_intensity: float = 40.0  # (R+G+B)/3 below this: too dark to judge the colour
+    min_intensity: float = 15.0  # (R+G+B)/3 below this: too dark to judge the colour
     adaptation_rate: float = 0.1  # share of an accepted frame's blob statistics in the model
     accept_confidence: float = 0.5  # blobs labelled at least this surely adapt the model
     max_drift_sigma: float = 2.5  # an adapted mean further from the prior resets the model
@@ -72,7 +72,9 @@ class SkinConfig:
     hand_area_m2: float = 0.008  # expected skin area of a hand (0.004 edge-on .. 0.012 palm)
     size_tolerance: float = 5.0  # blob area within expected / tol .. expected * tol
     reach_m: float = 0.9  # hands lie within this of the face (for the guess without a prediction)
+    person_range_m: tuple[float, float] = (1.0, 6.0)  # where a guessed face may be (by depth or size)
     shared_confidence: float = 0.5  # confidence factor of a label sharing a merged blob
+    share_gates: float = 0.5  # a label shares a blob only within this many gates of it and its owner
     split_min_gates: float = 0.15  # a shared blob is split only between predictions this many gates apart
     unpredicted_confidence: float = 0.3  # confidence of a label guessed from the layout alone
     min_confidence: float = 0.05  # labels below this give no relation

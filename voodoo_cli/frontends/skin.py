@@ -217,7 +217,7 @@ def assign_labels(
     A pair further than the gate apart, whose blob size is implausible for the label, or whose
     blob depth (where stereo gives one) is off the predicted depth, is infeasible; a label may stay unassigned at cost 1 (so a second person's face far from the
     predicted one is left out). A label left without a blob shares the blob of another label
-    where both predictions lie within one gate of each other and of the blob: the two merged into
+    where both predictions lie within ``share_gates`` gates of each other and of the blob: the two merged into
     one skin region (hands that touch in a clap, a hand in front of the face). Confidence
     ``1 - (distance / gate)^2``, times ``shared_confidence`` for a shared blob.
     """
@@ -242,17 +242,25 @@ def assign_labels(
     for row, label in enumerate(labels):
         if label in result:
             continue
+        reach = config.share_gates * predictions[label].gate_px
         owners = [
             (normalised[row, col], col)
             for owner, col in column.items()
-            if normalised[row, col] <= 1.0
-            and np.linalg.norm(predictions[label].centre - predictions[owner].centre) <= predictions[label].gate_px
+            if normalised[row, col] <= config.share_gates
+            and np.linalg.norm(predictions[label].centre - predictions[owner].centre) <= reach
         ]
         if owners:
             distance, col = min(owners)
             confidence = config.shared_confidence * (1.0 - distance**2)
             result[label] = LabelledBlob(label, blobs[col], float(confidence))
     return result
+
+
+def _face_depth(face: Blob, k_rect: np.ndarray, config: SkinConfig) -> float:
+    """Camera depth of a face blob: from stereo, else from its size."""
+    if np.isfinite(face.depth_m):
+        return face.depth_m
+    return float(np.sqrt(config.face_area_m2 * k_rect[0, 0] * k_rect[1, 1] / face.area))
 
 
 def _hands_of(face: Blob, blobs: list[Blob], k_rect: np.ndarray, config: SkinConfig) -> list[Blob]:
@@ -262,9 +270,8 @@ def _hands_of(face: Blob, blobs: list[Blob], k_rect: np.ndarray, config: SkinCon
     face's size implies), near the face's depth where stereo gives both, and has a hand's size
     relative to the face (the same depth) or in metres.
     """
-    fx, fy = k_rect[0, 0], k_rect[1, 1]
-    z_face = face.depth_m if np.isfinite(face.depth_m) else np.sqrt(config.face_area_m2 * fx * fy / face.area)
-    reach_px = config.reach_m * fx / z_face
+    fx = k_rect[0, 0]
+    reach_px = config.reach_m * fx / _face_depth(face, k_rect, config)
     expected_ratio = config.hand_area_m2 / config.face_area_m2
     hands = []
     for b in blobs:
@@ -284,14 +291,16 @@ def _hands_of(face: Blob, blobs: list[Blob], k_rect: np.ndarray, config: SkinCon
 def layout_labels(blobs: list[Blob], k_rect: np.ndarray, config: SkinConfig) -> dict[str, LabelledBlob]:
     """Labels guessed from the image alone, when nothing predicts where face and hands are.
 
-    The face is the blob of a face's size (in metres, where stereo gives blob depths) with the
-    most hand-like blobs around it (:func:`_hands_of`), the larger on a tie: a skin-coloured box
-    has no hands. Of its two largest hands, the leftmost in the image is the person's right hand
+    The face is the blob of a face's size (in metres, where stereo gives blob depths), within
+    ``person_range_m`` of the camera, with the most hand-like blobs around it
+    (:func:`_hands_of`), the larger on a tie: a skin-coloured box has no hands. Of its two largest hands, the leftmost in the image is the person's right hand
     (a person facing the camera). Every guess has ``unpredicted_confidence``: the tracker's first
     postures correct it.
     """
     best = None
-    for face in (b for b in blobs if _plausible(b, "face", config)):
+    near, far = config.person_range_m
+    faces = (b for b in blobs if _plausible(b, "face", config) and near <= _face_depth(b, k_rect, config) <= far)
+    for face in faces:
         hands = _hands_of(face, blobs, k_rect, config)[:2]
         if best is None or len(hands) > len(best[1]):
             best = (face, hands)
