@@ -13,7 +13,6 @@ import open3d as o3d
 import pytest
 
 from voodoo_cli.config import Config
-from voodoo_cli.recording.frames import Transform
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.measurements import FreePoints, Measurements
 from voodoo_cli.tracker.model import BodyModel, rotation_from_vector, rotation_z

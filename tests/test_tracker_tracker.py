@@ -4,7 +4,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from test_tracker_scene import (background, clutter, ellipsoid_body, joint_errors, posed, tof_cloud,
+from test_tracker_scene import (background, clutter, ellipsoid_body, joint_errors, tof_cloud,
                                 true_points)
 
 from voodoo_cli.config import Config

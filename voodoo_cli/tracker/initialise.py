@@ -6,10 +6,12 @@ Components whose extent fits a standing person are candidates; for each, a stand
 placed and scaled from the component (its height sets the global scale) and the candidate of
 which the model explains the largest fraction of points wins, if that is at least
 ``init_min_explained``: a cabinet or a door has the size of a person but not the shape (its
-points fill the gaps between the limbs), and being nearer gives it more points, not a better fit. The person is assumed to face
-the robot, that is the world origin (free points carry no sensor position); because a depth
-sensor sees only the front of the body, the model is set back from the visible surface by the
-torso's depth. From the config: a standing model at ``start_position``, facing ``start_yaw``.
+points fill the gaps between the limbs), and being nearer gives it more points, not a better
+fit. The person is assumed to face the robot, that is the world origin (free points carry no
+sensor position); because a depth sensor sees only the front of the body, the model is set
+back from the visible surface by the torso's depth.
+
+From the config: a standing model at ``start_position``, facing ``start_yaw``.
 """
 
 from __future__ import annotations
@@ -92,7 +94,8 @@ def explained_fraction(cluster: np.ndarray, model: BodyModel, person: PersonEsti
     return float(np.mean(near_model_surface(cluster, surface, distance)))
 
 
-def find_person(points: np.ndarray, config: TrackerConfig, model: BodyModel) -> PersonEstimate | None:
+def find_person(points: np.ndarray, config: TrackerConfig,
+                model: BodyModel) -> PersonEstimate | None:
     """The standing person among the (N, 3) points, or None where there is none."""
     best = None
     for cluster in person_sized_clusters(points, config)[:MAX_CANDIDATES]:

@@ -1,9 +1,10 @@
 """The fusion ICP loop of section IV-B, steps 1 to 7, on all limbs at once.
 
-One frame: the limb poses of the last frame are the start; the free points are prefiltered by
-the whole-body bounding box (step 1) and, optionally, by a KD-tree search against points sampled
-on the model surface; then, until the quality measure improves by less than ``epsilon`` or
-``max_iterations`` are done:
+One frame: the (predicted) limb poses of the last frame are the start; the free points are
+prefiltered by the whole-body bounding box and the floor height (step 1) and, optionally, by a
+KD-tree search against points sampled on the model surface; then, until one iteration's fit
+improves the quality measure of section III-B (the weighted mean squared distance of its
+correspondences) by less than ``epsilon``, or ``max_iterations`` are done:
 
 1. whole-body bounding box (enlarged) on the free points that survived the frame's prefilter;
    body points join here;
@@ -365,7 +366,8 @@ def fit_frame(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray
 
         keep = downsample(limb, n_limbs, config.sampling_factor, config.min_points_per_limb,
                           config.max_points_per_limb)
-        data, weight, kind, local, limb = data[keep], weight[keep], kind[keep], local[keep], limb[keep]
+        data, weight, kind = data[keep], weight[keep], kind[keep]
+        local, limb = local[keep], limb[keep]
         t3 = clock()
         seconds["downsample"] += t3 - t2
 

@@ -311,7 +311,8 @@ class BodyModel:
         local = np.stack([a * np.cos(theta), b * np.sin(theta), s * self.length[limb]], axis=1)
         return local, limb
 
-    def limb_surface(self, name: str, n_around: int = 16, n_rings: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    def limb_surface(self, name: str, n_around: int = 16,
+                     n_rings: int = 2) -> tuple[np.ndarray, np.ndarray]:
         """A triangle mesh of one limb's closed frustum in its own frame, for drawing.
 
         Returns (vertices (n_rings * n_around + 2, 3), triangles (T, 3) int): rings from bottom to

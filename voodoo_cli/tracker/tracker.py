@@ -1,6 +1,7 @@
 """The tracker's API: ``Tracker(config).step(measurements) -> Posture``, one call per frame.
 
-The tracker holds the body model and each limb's pose (world <- limb) from the last frame.
+The tracker holds the body model and each limb's pose (world <- limb) from the last frame;
+each fit starts from those poses moved on by ``prediction`` times each limb's last motion.
 Before the first frame in which a person is found it outputs empty postures. Between frames
 the model may be replaced (``tracker.model = ...``: a new scale, a resized, added or removed
 limb); limbs kept keep their orientation and are re-seated on their parents.
@@ -85,8 +86,8 @@ class Tracker:
     def __init__(self, config: Config):
         check_config(config.tracker)
         if config.tracker.initialisation not in INITIALISATIONS:
-            raise VoodooError("tracker.initialisation must be one of "
-                              f"{', '.join(INITIALISATIONS)}, not {config.tracker.initialisation!r}")
+            raise VoodooError(f"tracker.initialisation must be one of {', '.join(INITIALISATIONS)},"
+                              f" not {config.tracker.initialisation!r}")
         self.config = config.tracker
         self._model = BodyModel.from_config(config.model)
         self._bands = Bands.of(self._model)
