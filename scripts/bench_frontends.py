@@ -126,12 +126,15 @@ def quality(subjects: int, seconds: float, rate_hz: float) -> None:
             totals = np.zeros(3, dtype=int)
             ious = {label: [] for label in _CODES}
             for subject in range(subjects):
-                right, labelled, visible, sub_ious = _label_quality(movement, subject, inputs, seconds, rate_hz)
+                right, labelled, visible, sub_ious = _label_quality(
+                    movement, subject, inputs, seconds, rate_hz
+                )
                 totals += (right, labelled, visible)
                 for label in _CODES:
                     ious[label].extend(sub_ious[label])
             iou = "  ".join(f"IoU {label} {np.mean(v):.2f}" for label, v in ious.items() if v)
-            print(f"  {movement:5s} {inputs:6s} right {totals[0]}/{totals[1]} = {totals[0] / max(totals[1], 1):.3f}"
+            rate = totals[0] / max(totals[1], 1)
+            print(f"  {movement:5s} {inputs:6s} right {totals[0]}/{totals[1]} = {rate:.3f}"
                   f"  labelled/visible {totals[1] / max(totals[2], 1):.3f}  {iou}")
     print("clouds of one frame (metres)")
     for subject in range(subjects):
@@ -194,11 +197,13 @@ def main() -> None:
             rows.setdefault(name, []).append(_median_ms(fn, args.repeat))
         m = fused.measure(frame, previous)
         counts.setdefault("tof points", []).append(sum(len(f.points) for f in m.free if f.source == "tof"))
-        counts.setdefault("stereo points", []).append(sum(len(f.points) for f in m.free if f.source == "stereo"))
+        stereo_points = sum(len(f.points) for f in m.free if f.source == "stereo")
+        counts.setdefault("stereo points", []).append(stereo_points)
         counts.setdefault("skin rays", []).append(sum(len(r.model_points) for r in m.line_relations))
         counts.setdefault("skin3d limb points", []).append(sum(len(lp.points) for lp in m.limb))
 
-    print(f"front-ends on {len(frames)} generated '{args.movement}' frames, median of {args.repeat} runs each")
+    print(f"front-ends on {len(frames)} generated '{args.movement}' frames, "
+          f"median of {args.repeat} runs each")
     for name, values in rows.items():
         print(f"  {name:32s} {statistics.median(values):8.2f} ms")
     for name, values in counts.items():

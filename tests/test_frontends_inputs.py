@@ -129,7 +129,8 @@ def test_external_keypoints_with_distortion_and_own_intrinsics():
     import cv2
 
     (uv,), _ = cv2.projectPoints(point.reshape(1, 1, 3), np.zeros(3), np.zeros(3), k, d)
-    message = {"type": "keypoints_2d", "frame_id": "det", "camera": {"k": k.ravel().tolist(), "d": d.tolist()},
+    camera = {"k": k.ravel().tolist(), "d": d.tolist()}
+    message = {"type": "keypoints_2d", "frame_id": "det", "camera": camera,
                "names": ["sellion"], "uv": uv.tolist()}
     lines = keypoint_relations(parse_external(message), frame, ExternalConfig())
     assert lines.model_points == (FACE_POINT,)
@@ -178,7 +179,8 @@ def test_bad_external_messages_are_one_clear_error(message, words):
 
 def test_external_input_in_an_unknown_frame_is_one_clear_error():
     frame = Frame(index=0, stamp=0.0)
-    item = parse_external({"type": "markers_3d", "frame_id": "mocap", "names": ["vc7"], "positions": [[0, 0, 1]]})
+    marker = {"type": "markers_3d", "frame_id": "mocap", "names": ["vc7"], "positions": [[0, 0, 1]]}
+    item = parse_external(marker)
     with pytest.raises(VoodooError, match="world -> mocap"):
         marker_relations(item, frame, ExternalConfig())
     item = parse_external({"type": "keypoints_2d", "frame_id": "cam9", "names": ["vc7"], "uv": [[1, 1]]})

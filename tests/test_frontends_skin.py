@@ -117,7 +117,8 @@ def test_labels_follow_hands_that_cross_and_rise_above_the_head():
 
 def test_clapping_hands_share_their_merged_blob():
     # in front of the chest, touching at 4 cm from the middle (hand spheres of 5.5 cm radius)
-    positions = [dict(l_hand=(g, 1.2), r_hand=(-g, 1.2), hand_y=-0.35) for g in (0.2, 0.1, 0.05, 0.04, 0.1, 0.2)]
+    gaps = (0.2, 0.1, 0.05, 0.04, 0.1, 0.2)
+    positions = [dict(l_hand=(g, 1.2), r_hand=(-g, 1.2), hand_y=-0.35) for g in gaps]
     results = _run(positions)
     for labels, m, obs in results:
         assert set(labels) == {"face", "l_hand", "r_hand"}
@@ -240,16 +241,16 @@ def test_model_adapts_to_the_persons_skin_and_returns_from_drift():
 
 def test_tracker_adapts_its_model_on_a_person_with_other_skin():
     darker = (170, 105, 70)  # r = 0.49, g = 0.30
-    scene = [Sphere(s.centre, s.radius, darker, s.label) if isinstance(s, Sphere) and s.colour == SKIN_RGB else s
+    scene = [Sphere(s.centre, s.radius, darker, s.label)
+             if isinstance(s, Sphere) and s.colour == SKIN_RGB else s
              for s in room()]
     frame, truth = make_frame(scene, tof=False)
     fe = FrontEnds(FrontendConfig(), parse_inputs("2d"))
-    first = None
     for _ in range(15):
         fe.measure(frame, person_points())
-        first = first if first is not None else fe.skin_tracker.model.mean.copy()
     rg, _ = chromaticity(np.array([[darker]], dtype=np.uint8))
-    assert np.linalg.norm(fe.skin_tracker.model.mean - rg[0, 0]) < np.linalg.norm(SkinModel.prior(SkinConfig()).mean - rg[0, 0]) / 2
+    prior_off = np.linalg.norm(SkinModel.prior(SkinConfig()).mean - rg[0, 0])
+    assert np.linalg.norm(fe.skin_tracker.model.mean - rg[0, 0]) < prior_off / 2
     skin_truth = np.isin(truth["left_labels"], [FACE, L_HAND, R_HAND])
     assert _iou(fe.last_skin.mask, skin_truth) > 0.9
 

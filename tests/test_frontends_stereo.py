@@ -3,7 +3,7 @@
 import cv2
 import numpy as np
 import pytest
-from test_frontends_scenes import Plane, Sphere, look_at, render, stereo_rig
+from test_frontends_scenes import Plane, Sphere, render, stereo_rig
 
 from voodoo_cli.errors import VoodooError
 from voodoo_cli.frontends.config import StereoConfig
@@ -91,7 +91,8 @@ def _stereo_errors(**rig):
     metres = np.minimum(np.minimum(to_wall, to_floor), to_ball)
     z = (points - pose_l.translation) @ pose_l.rotation[:, 2]
     pixels = left.p[0, 0] * 0.09 * metres / z**2
-    return {"m": metres, "px": pixels, "ball_m": to_ball[to_ball < 0.1], "found": len(points) / (320 * 240)}, view
+    found = len(points) / (320 * 240)
+    return {"m": metres, "px": pixels, "ball_m": to_ball[to_ball < 0.1], "found": found}, view
 
 
 def _assert_accurate(errors, found=0.6):

@@ -151,7 +151,9 @@ def keypoint_relations(item: ExternalKeypoints, frame: Frame, config: ExternalCo
         cameras = [img.camera for img in (frame.left, frame.right, frame.depth) if img is not None]
         match = [c for c in cameras if c.frame_id == item.frame_id]
         if not match:
-            raise VoodooError(f"external keypoints in {item.frame_id!r}: no camera of that frame_id in the session")
+            raise VoodooError(
+                f"external keypoints in {item.frame_id!r}: no camera of that frame_id in the session"
+            )
         k, d = np.asarray(match[0].k, dtype=np.float64), np.asarray(match[0].d, dtype=np.float64)
     names, keep = _kept(item.names, item.confidence, config)
     if not keep.any():
@@ -172,4 +174,5 @@ def marker_relations(item: ExternalMarkers, frame: Frame, config: ExternalConfig
         return None
     points = _pose(frame, item.frame_id).apply(item.positions[keep])
     kept_names = [n for n, k_ in zip(names, keep) if k_]
-    return PointRelations.make(kept_names, points, config.marker_weight * item.confidence[keep], source="external")
+    weights = config.marker_weight * item.confidence[keep]
+    return PointRelations.make(kept_names, points, weights, source="external")

@@ -25,7 +25,13 @@ from voodoo_cli.frontends.external import (
     parse_external,
 )
 from voodoo_cli.frontends.skin import SkinObservation, SkinTracker, limb_points, line_relations
-from voodoo_cli.frontends.stereo import DisparityMatcher, StereoView, rectified_intrinsics, rectify, stereo_view
+from voodoo_cli.frontends.stereo import (
+    DisparityMatcher,
+    StereoView,
+    rectified_intrinsics,
+    rectify,
+    stereo_view,
+)
 from voodoo_cli.frontends.tof import tof_points
 from voodoo_cli.recording.frames import Frame, Transform
 from voodoo_cli.tracker.measurements import Measurements
@@ -128,7 +134,8 @@ class FrontEnds:
         k_rect = rectified_intrinsics(left.camera)
         rgb = view.left_rgb if view is not None else rectify(left)
         depth = view.depth if view is not None else None
-        observation = self.skin_tracker.observe(rgb, k_rect, world_from_rect.inverse(), previous_points, depth)
+        rect_from_world = world_from_rect.inverse()
+        observation = self.skin_tracker.observe(rgb, k_rect, rect_from_world, previous_points, depth)
         self.last_skin = observation
         if "skin2d" in self.inputs:
             relations = line_relations(observation.features, k_rect, world_from_rect, self.config.skin)

@@ -77,7 +77,9 @@ class SkinModel:
         mean = (1 - a) * self.mean + a * samples.mean(axis=0)
         cov = (1 - a) * self.cov + a * np.cov(samples, rowvar=False)
         prior_std = np.sqrt(np.diag(prior.cov))
-        std = np.clip(np.sqrt(np.diag(cov)), config.min_std_scale * prior_std, config.max_std_scale * prior_std)
+        std = np.clip(
+            np.sqrt(np.diag(cov)), config.min_std_scale * prior_std, config.max_std_scale * prior_std
+        )
         corr = np.clip(cov[0, 1] / np.sqrt(cov[0, 0] * cov[1, 1]), -0.95, 0.95)
         cov = np.array([[std[0] ** 2, corr * std[0] * std[1]], [corr * std[0] * std[1], std[1] ** 2]])
         if float(prior.mahalanobis_sq(mean)) > config.max_drift_sigma**2:
@@ -124,9 +126,10 @@ def find_blobs(
     ``depth`` (H, W) rectified camera z in metres (NaN: none) and ``k_rect`` (3, 3) give each
     blob its depth and metric area.
     """
-    count, components, stats, centroids = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    _, components, stats, centroids = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
     areas = stats[1:, cv2.CC_STAT_AREA]
-    order = [i for i in np.argsort(-areas, kind="stable")[: config.max_blobs] if areas[i] >= config.min_blob_area_px]
+    largest = np.argsort(-areas, kind="stable")[: config.max_blobs]
+    order = [i for i in largest if areas[i] >= config.min_blob_area_px]
     blobs = []
     for i in order:
         z = float("nan")
@@ -215,10 +218,11 @@ def assign_labels(
     """Labels of blobs by Hungarian matching on ``(distance / gate)^2`` to the predictions.
 
     A pair further than the gate apart, whose blob size is implausible for the label, or whose
-    blob depth (where stereo gives one) is off the predicted depth, is infeasible; a label may stay unassigned at cost 1 (so a second person's face far from the
-    predicted one is left out). A label left without a blob shares the blob of another label
-    where both predictions lie within ``share_gates`` gates of each other and of the blob: the two merged into
-    one skin region (hands that touch in a clap, a hand in front of the face). Confidence
+    blob depth (where stereo gives one) is off the predicted depth, is infeasible; a label may
+    stay unassigned at cost 1 (so a second person's face far from the predicted one is left
+    out). A label left without a blob shares the blob of another label where both predictions
+    lie within ``share_gates`` gates of each other and of the blob: the two merged into one skin
+    region (hands that touch in a clap, a hand in front of the face). Confidence
     ``1 - (distance / gate)^2``, times ``shared_confidence`` for a shared blob.
     """
     labels = [label for label in LABELS if label in predictions]
@@ -228,7 +232,7 @@ def assign_labels(
     predicted = np.array([predictions[label].centre for label in labels])  # (L, 2)
     gates = np.array([predictions[label].gate_px for label in labels])  # (L,)
     normalised = np.linalg.norm(predicted[:, None, :] - centres[None, :, :], axis=-1) / gates[:, None]
-    sizes_fit = np.array([[_plausible(b, label, config, predictions[label]) for b in blobs] for label in labels])
+    sizes_fit = np.array([[_plausible(b, lb, config, predictions[lb]) for b in blobs] for lb in labels])
     feasible = (normalised <= 1.0) & sizes_fit
     cost = np.where(feasible, normalised**2, _INFEASIBLE)
     unassigned = np.ones((len(labels), len(labels)))
@@ -237,7 +241,8 @@ def assign_labels(
     column: dict[str, int] = {}
     for row, col in zip(rows, cols):
         if col < len(blobs) and feasible[row, col]:
-            result[labels[row]] = LabelledBlob(labels[row], blobs[col], float(1.0 - normalised[row, col] ** 2))
+            confidence = float(1.0 - normalised[row, col] ** 2)
+            result[labels[row]] = LabelledBlob(labels[row], blobs[col], confidence)
             column[labels[row]] = col
     for row, label in enumerate(labels):
         if label in result:
@@ -293,13 +298,15 @@ def layout_labels(blobs: list[Blob], k_rect: np.ndarray, config: SkinConfig) -> 
 
     The face is the blob of a face's size (in metres, where stereo gives blob depths), within
     ``person_range_m`` of the camera, with the most hand-like blobs around it
-    (:func:`_hands_of`), the larger on a tie: a skin-coloured box has no hands. Of its two largest hands, the leftmost in the image is the person's right hand
-    (a person facing the camera). Every guess has ``unpredicted_confidence``: the tracker's first
-    postures correct it.
+    (:func:`_hands_of`), the larger on a tie: a skin-coloured box has no hands. Of its two
+    largest hands, the leftmost in the image is the person's right hand (a person facing the
+    camera). Every guess has ``unpredicted_confidence``: the tracker's first postures correct it.
     """
     best = None
     near, far = config.person_range_m
-    faces = (b for b in blobs if _plausible(b, "face", config) and near <= _face_depth(b, k_rect, config) <= far)
+    faces = (
+        b for b in blobs if _plausible(b, "face", config) and near <= _face_depth(b, k_rect, config) <= far
+    )
     for face in faces:
         hands = _hands_of(face, blobs, k_rect, config)[:2]
         if best is None or len(hands) > len(best[1]):
@@ -344,7 +351,9 @@ def _split(pixels: np.ndarray, centres: np.ndarray, iterations: int = 8) -> np.n
     for _ in range(iterations):
         nearest = np.argmin(np.linalg.norm(pixels[:, None, :] - centres[None], axis=-1), axis=1)
         counts = np.bincount(nearest, minlength=len(centres))
-        sums = np.stack([np.bincount(nearest, weights=pixels[:, i], minlength=len(centres)) for i in (0, 1)], axis=1)
+        sums = np.stack(
+            [np.bincount(nearest, weights=pixels[:, i], minlength=len(centres)) for i in (0, 1)], axis=1
+        )
         centres = np.where(counts[:, None] > 0, sums / np.maximum(counts, 1)[:, None], centres)
     return np.argmin(np.linalg.norm(pixels[:, None, :] - centres[None], axis=-1), axis=1)
 
@@ -447,9 +456,10 @@ class SkinTracker:
             if previous_points
             else self._last
         )
-        labelled = (
-            assign_labels(blobs, predictions, self.config) if predictions else layout_labels(blobs, k_rect, self.config)
-        )
+        if predictions:
+            labelled = assign_labels(blobs, predictions, self.config)
+        else:
+            labelled = layout_labels(blobs, k_rect, self.config)
         labelled = {k: v for k, v in labelled.items() if v.confidence >= self.config.min_confidence}
         features = skin_features(labelled, components, predictions, self.config)
         self._last = _self_predictions(features, k_rect[0, 0], k_rect[1, 1], self.config)
@@ -477,7 +487,8 @@ def line_relations(
     origins = np.broadcast_to(world_from_rect.translation, directions.shape)
     base = np.array([config.face_weight if it.label == "face" else config.hand_weight for it in items])
     weights = base * np.array([it.confidence for it in items])
-    return LineRelations.make([MODEL_POINT[it.label] for it in items], origins, directions, weights, source="skin2d")
+    names = [MODEL_POINT[it.label] for it in items]
+    return LineRelations.make(names, origins, directions, weights, source="skin2d")
 
 
 def limb_points(
