@@ -4,14 +4,17 @@ import dataclasses
 
 import numpy as np
 import pytest
+import yaml
 
+from voodoo_cli.config import load_config, to_dict
 from voodoo_cli.errors import VoodooError
 from voodoo_cli.recording.frames import Transform
 from voodoo_cli.skeleton import JOINT_NAMES
 from voodoo_cli.tracker.config import BodyModelConfig, JointConfig, LimbConfig
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.measurements import FACE_POINT, HAND_POINTS
-from voodoo_cli.tracker.model import BodyModel, Limb, band_points, make_joint, rotation_from_vector
+from voodoo_cli.tracker.model import (BodyModel, Limb, band_points, make_joint, rotation_from_vector,
+                                      rotation_vectors, rotations_from_vectors)
 
 LIMBS = ("torso head l_upper_arm l_lower_arm r_upper_arm r_lower_arm l_upper_leg l_lower_leg "
          "r_upper_leg r_lower_leg").split()
@@ -147,9 +150,25 @@ def test_bad_model_settings_are_one_clear_error(change, message):
 
 
 def test_rotation_vectors_round_trip():
-    from voodoo_cli.tracker.model import rotation_vectors, rotations_from_vectors
     v = np.random.default_rng(4).uniform(-1.5, 1.5, (20, 3))
     r = rotations_from_vectors(v)
     np.testing.assert_allclose(r[3], rotation_from_vector(v[3]), atol=1e-12)
     np.testing.assert_allclose(rotation_vectors(r), v, atol=1e-9)
     np.testing.assert_allclose(rotation_vectors(np.eye(3)[None]), [[0.0, 0.0, 0.0]])
+
+
+def test_a_yaml_file_can_change_the_scale_and_give_a_limb_more(tmp_path):
+    model = to_dict(BodyModelConfig())
+    model["scale"] = 1.1
+    model["limbs"].append({"name": "held_box", "parent": "r_lower_arm", "bottom": [0.1, 0.1],
+                           "top": [0.1, 0.1], "length": 0.2, "offset": [0.0, 0.0, 0.36],
+                           "points": {"box_handle": [0.0, 0.0, 0.0]}})
+    model["joints"].append({"name": "box_handle", "parent": "r_lower_arm", "child": "held_box"})
+    path = tmp_path / "box.yaml"
+    path.write_text(yaml.safe_dump({"model": model}))
+    body = BodyModel.from_config(load_config(path).model)
+    assert body.names[-1] == "held_box" and len(body.names) == 11
+    assert body.scale == 1.1 and body.length[-1] == pytest.approx(0.22)
+    assert body.joints[-1].type == "universal" and body.joints[-1].stiffness == JointConfig("", "", "").stiffness
+    rot, trans = body.standing_poses((0.0, 0.0), 0.0)
+    assert np.max(Bands.of(body).gaps(rot, trans)) < 1e-12
