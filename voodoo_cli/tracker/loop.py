@@ -219,7 +219,15 @@ def approximate_surface_distance(local: np.ndarray, model: BodyModel) -> np.ndar
     zc = np.clip(z, 0.0, length)
     r0 = (0.5 * (model.a0 + model.b0))[:, None]
     r1 = (0.5 * (model.a1 + model.b1))[:, None]
-    return np.sqrt(x * x + y * y + (z - zc) ** 2) - (r0 + (zc / length) * (r1 - r0))
+    radius = zc * ((r1 - r0) / length)
+    radius += r0
+    dz = z - zc
+    d = x * x
+    d += y * y
+    d += dz * dz
+    np.sqrt(d, out=d)
+    d -= radius
+    return d
 
 
 def assign_to_limbs(local: np.ndarray, model: BodyModel, margin: float, policy: str):
@@ -244,15 +252,11 @@ def assign_to_limbs(local: np.ndarray, model: BodyModel, margin: float, policy: 
     if policy == "shared":
         limb, point = np.nonzero(inside)
         return point, limb
-    # Only points in several boxes need the distances; most points are in one box only.
-    count = inside.sum(axis=0)
-    nearest = np.argmax(inside, axis=0)
-    overlap = np.nonzero(count > 1)[0]
-    if len(overlap):
-        dist = approximate_surface_distance(local[:, :, overlap], model)
-        nearest[overlap] = np.argmin(np.where(inside[:, overlap], dist, np.inf), axis=0)
+    dist = approximate_surface_distance(local, model)
+    dist[~inside] = np.inf
+    nearest = np.argmin(dist, axis=0)
     if policy == "exclusive":
-        point = np.nonzero(count > 0)[0]
+        point = np.nonzero(inside.any(axis=0))[0]
         return point, nearest[point]
     limb, point = np.nonzero(inside & model.adjacent[:, nearest])
     return point, limb
