@@ -30,6 +30,7 @@ from voodoo_cli.frontends.stereo import (
     disparity_to_points,
     grey,
     rectified_intrinsics,
+    rectified_to_world,
     rectify,
     reprojection_matrix,
 )
@@ -175,21 +176,22 @@ def main() -> None:
         disparity = matcher.disparity(left_grey, right_grey)
         q = reprojection_matrix(left.camera, right.camera)
         points_rect = disparity_to_points(disparity, q, config.stereo)
+        points_world = rectified_to_world(points_rect, left.camera, pose_left)
         skin = SkinTracker(config.skin)
         observation = skin.observe(left_rect, k_rect, world_from_rect.inverse(), previous)
         stages = {
             "tof: depth -> points": lambda: tof_points(depth, pose_tof, config.tof),
             "stereo: rectify both": lambda: (rectify(left), rectify(right)),
             "stereo: SGBM disparity": lambda: matcher.disparity(left_grey, right_grey),
-            "stereo: reproject -> world": lambda: pose_left.apply(
-                disparity_to_points(disparity, q, config.stereo) @ left.camera.r
+            "stereo: reproject -> world": lambda: rectified_to_world(
+                disparity_to_points(disparity, q, config.stereo), left.camera, pose_left
             ),
             "skin: segment + label + adapt": lambda: skin.observe(
                 left_rect, k_rect, world_from_rect.inverse(), previous
             ),
             "skin: rays + limb points": lambda: (
                 line_relations(observation.features, k_rect, world_from_rect, config.skin),
-                limb_points(observation, pose_left.apply(points_rect @ left.camera.r), config.skin),
+                limb_points(observation, points_world, config.skin),
             ),
             "all (fused measure)": lambda: fused.measure(frame, previous),
         }

@@ -142,14 +142,28 @@ def disparity_to_points(disparity: np.ndarray, q: np.ndarray, config: StereoConf
     """
     points = np.full(disparity.shape + (3,), np.nan)
     v, u = np.nonzero(np.isfinite(disparity))
-    d = disparity[v, u].astype(np.float64)
-    # Q @ (u, v, d, 1) written out: a BLAS call per frame costs more than it saves here
-    homogeneous = u[:, None] * q[:, 0] + v[:, None] * q[:, 1] + d[:, None] * q[:, 2] + q[:, 3]
+    pixel = (u.astype(np.float64), v.astype(np.float64), disparity[v, u].astype(np.float64))
+    # Q @ (u, v, d, 1) row by row on flat arrays: cheaper than an (N, 4) product
+    x, y, z, w = (q[i, 0] * pixel[0] + q[i, 1] * pixel[1] + q[i, 2] * pixel[2] + q[i, 3] for i in range(4))
     with np.errstate(invalid="ignore", divide="ignore"):
-        xyz = homogeneous[:, :3] / homogeneous[:, 3:]
+        xyz = np.column_stack([x / w, y / w, z / w])
     keep = (xyz[:, 2] >= config.min_range_m) & (xyz[:, 2] <= config.max_range_m)
     points[v[keep], u[keep]] = xyz[keep]
     return points
+
+
+def rectified_to_world(
+    points_rect: np.ndarray, camera: CameraModel, world_from_camera: Transform
+) -> np.ndarray:
+    """(H, W, 3) world points of (H, W, 3) rectified-camera points (NaN stays NaN).
+
+    The rectified frame is the raw optical frame turned by ``r``: ``p_camera = r.T @ p_rect``.
+    """
+    valid = np.isfinite(points_rect[..., 2])
+    rotation = world_from_camera.rotation @ np.asarray(camera.r, dtype=np.float64).T
+    points_world = np.full_like(points_rect, np.nan)
+    points_world[valid] = points_rect[valid] @ rotation.T + world_from_camera.translation
+    return points_world
 
 
 @dataclass
@@ -188,7 +202,5 @@ def stereo_view(
     disparity = matcher.disparity(grey(left_rect), grey(right_rect))
     q = reprojection_matrix(left.camera, right.camera)
     points_rect = disparity_to_points(disparity, q, matcher.config)
-    # Rectified frame = r @ raw optical frame; NaN rows stay NaN through the rigid transform.
-    camera_from_rect = np.asarray(left.camera.r, dtype=np.float64).T
-    points_world = world_from_left.apply(points_rect @ camera_from_rect.T)
+    points_world = rectified_to_world(points_rect, left.camera, world_from_left)
     return StereoView(left_rect, disparity, points_rect[..., 2], points_world)
