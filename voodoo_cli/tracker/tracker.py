@@ -96,7 +96,7 @@ class Tracker:
         self._bad_frames = np.zeros(len(self._model.names), dtype=int)
         #: the poses of the frame before the last (None: no motion known yet)
         self._previous: tuple[np.ndarray, np.ndarray] | None = None
-        #: seconds per loop stage of the last frame (for the benchmark)
+        #: CPU seconds per loop stage of the last frame (for the benchmark)
         self.last_seconds: dict[str, float] = {}
 
     # --- the model ----------------------------------------------------------------------------
