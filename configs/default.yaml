@@ -274,6 +274,9 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   init_min_points: 150  # initialisation auto: a person cluster has at least this many points
   init_fit_distance: 0.1  # initialisation auto: a cluster point this near the placed standing model is explained by it, m
   init_min_explained: 0.8  # initialisation auto: the person's cluster has at least this fraction explained (not a cabinet)
+  init_ray_distance: 2.5  # initialisation auto, 2D input only: face put this far along its ray where its height crossing is unusable, m
+  init_ray_min: 1.0  # initialisation auto, 2D input only: nearest face crossing along the ray that is believed, m
+  init_ray_max: 4.0  # initialisation auto, 2D input only: furthest face crossing along the ray that is believed, m
 
 evaluation:
   grace_s: 0.5     # first seconds of a sequence not scored (the tracker initialises there)

@@ -195,3 +195,27 @@ def test_prediction_follows_a_steady_motion_closer():
         errors.append(np.mean(list(joint_errors(posture, truth).values())))
     print("mean joint error without and with prediction:", errors)
     assert errors[1] < 0.05 and errors[0] > 2 * errors[1]
+
+
+def test_2d_input_alone_starts_the_model_with_its_face_on_the_face_ray():
+    """Without any 3D point the tracker starts from the face ray, and the fit keeps the face on it."""
+    from voodoo_cli.tracker.measurements import FACE_POINT, LineRelations
+
+    camera = np.array([0.0, 0.0, 1.4])
+    face = np.array([2.6, 0.3, 1.60])  # a face 2.6 m in front, a little to the left, at 1.6 m
+    direction = (face - camera) / np.linalg.norm(face - camera)
+    tracker = Tracker(Config())
+    m = Measurements(stamp=0.0, line_relations=[LineRelations.make([FACE_POINT], [camera], [direction], 30.0)])
+    posture = tracker.step(m)
+    assert posture.initialised
+    to_face = posture.points[FACE_POINT] - camera
+    off_ray = np.linalg.norm(to_face - (to_face @ direction) * direction)
+    assert off_ray < 0.01
+    # standing upright, facing the camera: the head above the root, the face between root and camera
+    assert posture.joints["skull_vertex"][2] > posture.joints["humanoid_root"][2] + 0.5
+    root_xy = posture.joints["humanoid_root"][:2]
+    assert np.linalg.norm(posture.points[FACE_POINT][:2]) < np.linalg.norm(root_xy)
+
+
+def test_without_any_measurement_the_tracker_waits():
+    assert not Tracker(Config()).step(Measurements(stamp=0.0)).initialised

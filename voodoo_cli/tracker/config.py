@@ -151,3 +151,6 @@ class TrackerConfig:
     init_min_points: int = 150
     init_fit_distance: float = 0.10
     init_min_explained: float = 0.8
+    init_ray_distance: float = 2.5
+    init_ray_min: float = 1.0
+    init_ray_max: float = 4.0

@@ -11,6 +11,13 @@ fit. The person is assumed to face the robot, that is the world origin (free poi
 sensor position); because a depth sensor sees only the front of the body, the model is set
 back from the visible surface by the torso's depth.
 
+Without 3D points (2D input only), from the face ray: a standing model of the model's own
+scale facing along the ray back to its camera, with its face point on the ray where the ray
+passes the face's standing height. Depth along a ray is not observable in 2D; where that
+crossing is ill-conditioned (a ray nearly level with the face) or outside
+[``init_ray_min``, ``init_ray_max``] from the camera, the face is put ``init_ray_distance``
+along the ray.
+
 From the config: a standing model at ``start_position``, facing ``start_yaw``.
 """
 
@@ -23,6 +30,7 @@ from scipy import ndimage
 
 from voodoo_cli.tracker.config import TrackerConfig
 from voodoo_cli.tracker.loop import near_model_surface
+from voodoo_cli.tracker.measurements import FACE_POINT, LineRelations
 from voodoo_cli.tracker.model import BodyModel
 
 #: At most this many of the largest person-sized components are tried.
@@ -111,3 +119,28 @@ def start_from_config(config: TrackerConfig) -> PersonEstimate:
     """The start posture of the config (no scale change)."""
     return PersonEstimate(np.asarray(config.start_position, dtype=np.float64),
                           float(config.start_yaw), float("nan"), 0)
+
+
+def person_from_face_ray(lines: list[LineRelations], config: TrackerConfig,
+                         model: BodyModel) -> PersonEstimate | None:
+    """A standing person whose face point lies on the heaviest face ray, None without one."""
+    best = None
+    for relations in lines:
+        for i, name in enumerate(relations.model_points):
+            if name == FACE_POINT and (best is None or relations.weights[i] > best[2]):
+                best = (relations.origins[i], relations.directions[i], relations.weights[i])
+    if best is None or FACE_POINT not in model.point_locations:
+        return None
+    origin, direction, _ = best
+    toward_camera = -direction[:2] / max(float(np.linalg.norm(direction[:2])), 1e-9)
+    yaw = float(np.arctan2(toward_camera[1], toward_camera[0]))
+    rot, trans = model.standing_poses((0.0, 0.0), yaw)
+    limb, local = model.point_locations[FACE_POINT][0]
+    face = rot[limb] @ local + trans[limb]  # (3,) with the person standing at the origin
+    distance = config.init_ray_distance
+    if abs(direction[2]) > 1e-6:
+        crossing = (face[2] - origin[2]) / direction[2]
+        if config.init_ray_min <= crossing <= config.init_ray_max:
+            distance = crossing
+    on_ray = origin + distance * direction
+    return PersonEstimate(on_ray[:2] - face[:2], yaw, float("nan"), 0)

@@ -25,7 +25,12 @@ from voodoo_cli.config import Config
 from voodoo_cli.errors import VoodooError
 from voodoo_cli.recording.frames import Transform
 from voodoo_cli.skeleton import JOINT_NAMES
-from voodoo_cli.tracker.initialise import PersonEstimate, find_person, start_from_config
+from voodoo_cli.tracker.initialise import (
+    PersonEstimate,
+    find_person,
+    person_from_face_ray,
+    start_from_config,
+)
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.loop import KINDS, FrameInput, check_config, fit_frame
 from voodoo_cli.tracker.measurements import Measurements
@@ -183,9 +188,10 @@ class Tracker:
             self.start(start_from_config(self.config))
             return True
         clouds = [m.points for m in measurements.free] + [m.points for m in measurements.body]
-        if not clouds:
-            return False
-        person = find_person(np.concatenate(clouds), self.config, self._model)
+        if clouds:
+            person = find_person(np.concatenate(clouds), self.config, self._model)
+        else:  # 2D input only: the face ray is all there is
+            person = person_from_face_ray(measurements.line_relations, self.config, self._model)
         if person is None:
             return False
         self.start(person)
