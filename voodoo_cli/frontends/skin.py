@@ -90,16 +90,29 @@ class SkinModel:
 def skin_mask(rgb: np.ndarray, model: SkinModel, config: SkinConfig) -> np.ndarray:
     """(H, W) bool skin pixels of an (H, W, 3) uint8 RGB image, opened and closed against noise.
 
+    Opening cuts the thin bridges of noise that would join a face to the background; regions
+    that are thin all over (an edge-on hand) are kept as found.
+
     Pixels darker than ``min_intensity`` are never skin: their chromaticity is noise.
     """
     rg, intensity = chromaticity(rgb)
     mask = (model.mahalanobis_sq(rg) <= config.threshold_sigma**2) & (intensity >= config.min_intensity)
-    mask = mask.astype(np.uint8)
-    if config.open_px > 1:
-        kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (config.open_px, config.open_px))
-        mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, kernel)
-        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, kernel)
-    return mask.astype(bool)
+    raw = mask.astype(np.uint8)
+    if config.open_px <= 1:
+        return raw.astype(bool)
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (config.open_px, config.open_px))
+    opened = cv2.morphologyEx(raw, cv2.MORPH_OPEN, kernel)
+    mask = cv2.morphologyEx(opened, cv2.MORPH_CLOSE, kernel).astype(bool)
+    # The opening also wipes out thin regions whole: a hand seen edge-on is two pixels wide.
+    # Skin regions of a blob's size that lost every pixel to it come back as they were, where
+    # they are two pixels wide over half a blob (not a one-pixel line along an edge).
+    count, regions, stats, _ = cv2.connectedComponentsWithStats(raw, connectivity=8)
+    survived = np.bincount(regions[opened.astype(bool)], minlength=count) > 0
+    two_wide = cv2.morphologyEx(raw, cv2.MORPH_OPEN, np.ones((2, 2), np.uint8)).astype(bool)
+    thick_enough = np.bincount(regions[two_wide], minlength=count) >= config.min_blob_area_px // 2
+    restore = (stats[:, cv2.CC_STAT_AREA] >= config.min_blob_area_px) & ~survived & thick_enough
+    restore[0] = False
+    return mask | restore[regions]
 
 
 @dataclass(frozen=True, eq=False)
@@ -445,9 +458,11 @@ class SkinTracker:
         """Segment, label and adapt on one rectified left image (H, W, 3) uint8.
 
         Labels come from the projected ``previous_points`` where given, else from this tracker's
-        own labels of the last frame, else from the image layout. ``depth_rect`` (H, W) camera z
-        of the same pixels (NaN: none), where stereo runs, rules out blobs at the wrong depth or
-        of the wrong size in metres (skin-coloured boxes or doors behind the person).
+        own labels of the last frame, else from the image layout. A label the posture no longer
+        finds follows this tracker's own last position, at ``own_track_confidence``.
+        ``depth_rect`` (H, W) camera z of the same pixels (NaN: none), where stereo runs, rules
+        out blobs at the wrong depth or of the wrong size in metres (skin-coloured boxes or doors
+        behind the person).
         """
         mask = skin_mask(rgb_rect, self.model, self.config)
         components, blobs = find_blobs(mask, self.config, depth_rect, k_rect)
@@ -458,6 +473,16 @@ class SkinTracker:
         )
         if predictions:
             labelled = assign_labels(blobs, predictions, self.config)
+            lost = {k: p for k, p in self._last.items() if k not in labelled}
+            if previous_points and lost:
+                # The posture lost a feature this tracker still had: follow it on the blobs left
+                # over, less surely, so that its ray can pull the posture back.
+                taken = {id(v.blob) for v in labelled.values()}
+                free = [b for b in blobs if id(b) not in taken]
+                for label, item in assign_labels(free, lost, self.config).items():
+                    confidence = item.confidence * self.config.own_track_confidence
+                    labelled[label] = LabelledBlob(label, item.blob, confidence)
+                    predictions = {**predictions, label: lost[label]}
         else:
             labelled = layout_labels(blobs, k_rect, self.config)
         labelled = {k: v for k, v in labelled.items() if v.confidence >= self.config.min_confidence}
