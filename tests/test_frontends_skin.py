@@ -257,3 +257,28 @@ def test_tracker_adapts_its_model_on_a_person_with_other_skin():
 
 def test_model_point_names_are_the_measurement_contract():
     assert MODEL_POINT == {"face": FACE_POINT, "l_hand": HAND_POINTS["l"], "r_hand": HAND_POINTS["r"]}
+
+
+def test_an_edge_on_hand_two_pixels_wide_survives_the_opening():
+    config = SkinConfig()
+    rgb = np.full((40, 40, 3), (90, 110, 150), dtype=np.uint8)
+    rgb[5:20, 10:12] = SKIN_RGB  # a hand seen edge-on: 2 x 15 pixels
+    rgb[5:35, 30] = SKIN_RGB  # a one-pixel line of skin colour along an edge: noise
+    rgb[25:27, 5:7] = SKIN_RGB  # a speck
+    mask = skin_mask(rgb, SkinModel.prior(config), config)
+    assert mask[5:20, 10:12].all()
+    assert not mask[:, 30].any() and not mask[25:27, 5:7].any()
+
+
+def test_a_label_the_posture_lost_follows_its_own_last_blob():
+    pose = dict(l_hand=(0.3, 1.0), r_hand=(-0.3, 1.0))
+    frame, truth = make_frame(room(**pose), tof=False)
+    fe = FrontEnds(FrontendConfig(), parse_inputs("2d"))
+    fe.measure(frame, person_points(**pose))
+    # the posture's left hand jumps far off (a lost forearm); the skin tracker keeps it
+    lost = person_points(**pose)
+    lost[HAND_POINTS["l"]] = lost[HAND_POINTS["l"]] + np.array([0.0, 0.0, 0.8])
+    (lines,) = fe.measure(frame, lost).line_relations
+    weights = dict(zip(lines.model_points, lines.weights))
+    assert _label_of(fe.last_skin.features["l_hand"], truth["left_labels"]) == L_HAND
+    assert weights[HAND_POINTS["l"]] <= 0.4 * 20.0 + 1e-9 and weights[HAND_POINTS["r"]] > 15
