@@ -11,8 +11,8 @@ import csv
 import io
 from pathlib import Path
 
+from voodoo_cli.atomic import write_text_atomically
 from voodoo_cli.errors import VoodooError
-from voodoo_cli.evaluation.files import write_text_atomically
 from voodoo_cli.evaluation.scoring import SOURCE_LABELS, SequenceScore, failed_score
 
 HEADER = ("sequence", "class")
@@ -77,7 +77,7 @@ def write_labels(labels: dict[str, int], path: Path) -> None:
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(HEADER)
     writer.writerows((name, klass) for name, klass in labels.items())
-    write_text_atomically(Path(path), buffer.getvalue())
+    write_text_atomically(Path(path), buffer.getvalue(), make_folder=True)
 
 
 def scores_from_labels(

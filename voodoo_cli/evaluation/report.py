@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from voodoo_cli.atomic import write_text_atomically
 from voodoo_cli.evaluation.config import EvaluationConfig
-from voodoo_cli.evaluation.files import write_text_atomically
 from voodoo_cli.evaluation.scoring import SequenceScore
 
 #: Table I of Knoop, Vacek and Dillmann (ICRA 2006): sequences of classes 0, 1, 2, and phi.
@@ -293,5 +293,5 @@ def write_reports(scores: list[SequenceScore], out_dir: Path, config: Evaluation
     }
     paths = {kind: Path(out_dir) / REPORT_NAMES[kind] for kind in texts}
     for kind, text in texts.items():
-        write_text_atomically(paths[kind], text)
+        write_text_atomically(paths[kind], text, make_folder=True)
     return paths

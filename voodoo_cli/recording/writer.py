@@ -6,7 +6,6 @@ only on a clean close. ``log_time`` (receive time) is written equal to ``header.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
 
@@ -14,6 +13,7 @@ import numpy as np
 from mcap.writer import CompressionType, IndexType, Writer
 
 from voodoo_cli import __version__
+from voodoo_cli.atomic import TemporaryBeside, write_failed
 from voodoo_cli.errors import VoodooError
 from voodoo_cli.recording import images, messages
 from voodoo_cli.recording.config import RecordingConfig
@@ -42,7 +42,7 @@ class SessionWriter:
         self._compression = _COMPRESSIONS[compression]
         self._chunked = chunked
         self._indexed = indexed
-        self._temporary = self.path.with_name(f".{self.path.name}.{os.getpid()}.part")
+        self._temporary: TemporaryBeside | None = None
         self._file = None
         self._writer: Writer | None = None
         self._schemas: dict[str, int] = {}
@@ -53,7 +53,12 @@ class SessionWriter:
     def __enter__(self) -> "SessionWriter":
         if not self.path.parent.is_dir():
             raise VoodooError(f"cannot write {self.path}: folder {self.path.parent} does not exist")
-        self._file = open(self._temporary, "wb")
+        self._temporary = TemporaryBeside(self.path)
+        try:
+            self._file = open(self._temporary.path, "wb")
+        except OSError as exc:
+            self._temporary.discard()
+            raise write_failed(self.path, exc) from None
         self._writer = Writer(
             self._file,
             chunk_size=self.config.chunk_size_bytes,
@@ -73,12 +78,15 @@ class SessionWriter:
         try:
             if not failed:
                 self._writer.finish()
+        except BaseException:
+            failed = True
+            raise
         finally:
             self._file.close()
             if failed:
-                self._temporary.unlink(missing_ok=True)
+                self._temporary.discard()
         if not failed:
-            os.replace(self._temporary, self.path)
+            self._temporary.commit()
 
     # --- records --------------------------------------------------------------------------
 

@@ -12,14 +12,13 @@ Typical use, once per frame of a run (or :func:`render_frames` on an iterable of
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 from typing import Iterable, Mapping
 
 import cv2
 import numpy as np
 
+from voodoo_cli.atomic import TemporaryBeside, write_bytes_atomically
 from voodoo_cli.errors import VoodooError
 from voodoo_cli.recording.frames import Frame
 from voodoo_cli.render.config import RenderConfig
@@ -109,18 +108,6 @@ def frame_name(index: int) -> str:
     return f"frame_{index:06d}.png"
 
 
-def _replace_atomically(path: Path, data: bytes) -> None:
-    """Write ``data`` under a temporary name beside ``path``, then rename it into place."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 class FrameWriter:
     """Writes every ``every``-th frame's picture as ``out_dir/frame_NNNNNN.png`` and, where
     ``video`` is given, all written pictures as an mp4 (``mp4v``) when the ``with`` block ends
@@ -176,10 +163,7 @@ class FrameWriter:
         if not ok:
             raise VoodooError(f"could not encode the picture of frame {index} as PNG")
         path = self.out_dir / frame_name(index)
-        try:
-            _replace_atomically(path, png.tobytes())
-        except OSError as exc:
-            raise VoodooError(f"cannot write {path}: {exc.strerror}") from None
+        write_bytes_atomically(path, png.tobytes())
         self.written.append(path)
         self.stamps.append(float(stamp))
         return path
@@ -198,17 +182,12 @@ class FrameWriter:
             return
         h, w = self._shape[:2]
         # OpenCV picks the container by the suffix, so the temporary name keeps ".mp4".
-        fd, tmp = tempfile.mkstemp(prefix=f".{self.video.stem}.", suffix=".part.mp4", dir=self.video.parent)
-        os.close(fd)
-        writer = cv2.VideoWriter(tmp, cv2.VideoWriter_fourcc(*"mp4v"), self.video_fps(), (w, h))
-        try:
-            if not writer.isOpened():
-                raise VoodooError(f"OpenCV cannot write an mp4v video to {self.video}")
-            for path in self.written:
-                writer.write(cv2.imread(str(path), cv2.IMREAD_COLOR))
-            writer.release()
-            os.replace(tmp, self.video)
-        except BaseException:
-            writer.release()
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        with TemporaryBeside(self.video, suffix=".part.mp4") as temporary:
+            writer = cv2.VideoWriter(str(temporary), cv2.VideoWriter_fourcc(*"mp4v"), self.video_fps(), (w, h))
+            try:
+                if not writer.isOpened():
+                    raise VoodooError(f"OpenCV cannot write an mp4v video to {self.video}")
+                for path in self.written:
+                    writer.write(cv2.imread(str(path), cv2.IMREAD_COLOR))
+            finally:
+                writer.release()

@@ -33,6 +33,7 @@ from typing import Mapping, Sequence
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from voodoo_cli.atomic import TemporaryBeside
 from voodoo_cli.errors import VoodooError
 from voodoo_cli.motion.bvh import BVH_TO_WORLD
 from voodoo_cli.skeleton import JOINT_INDEX, JOINT_NAMES, JOINT_PARENT
@@ -242,15 +243,6 @@ def export_bvh(
     lines += ["MOTION", f"Frames: {motion.shape[0]}", f"Frame Time: {frame_time(poses.stamps):.6f}"]
     body = "\n".join(lines) + "\n"
     rows = motion.reshape(motion.shape[0], -1)
-    tmp = bvh_path.with_name(f".{bvh_path.name}.part")
-    try:
-        with open(tmp, "w") as f:
-            f.write(body)
-            np.savetxt(f, rows, fmt="%.6f", delimiter=" ")
-        tmp.replace(bvh_path)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise VoodooError(f"cannot write {bvh_path}: {exc.strerror}") from None
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    with TemporaryBeside(bvh_path) as temporary, open(temporary, "w") as f:
+        f.write(body)
+        np.savetxt(f, rows, fmt="%.6f", delimiter=" ")

@@ -30,14 +30,13 @@ from __future__ import annotations
 
 import csv
 import json
-import os
-import secrets
 from pathlib import Path
 from typing import IO, Any, Mapping
 
 import numpy as np
 from mcap.writer import CompressionType, Writer
 
+from voodoo_cli.atomic import TemporaryBeside, write_failed
 from voodoo_cli.errors import VoodooError
 from voodoo_cli.recording.messages import (
     SCHEMA_TEXTS,
@@ -203,8 +202,8 @@ class TrackWriter:
         self.max_lines = int(max_lines)
         self.mesh_segments = int(mesh_segments)
         self.frames = 0
-        self._mcap_tmp: Path | None = None
-        self._csv_tmp: Path | None = None
+        self._mcap_tmp: TemporaryBeside | None = None
+        self._csv_tmp: TemporaryBeside | None = None
         self._mcap_file: IO[bytes] | None = None
         self._csv_file: IO[str] | None = None
 
@@ -215,13 +214,15 @@ class TrackWriter:
         except OSError as exc:
             raise VoodooError(f"cannot create output folder {self.out_dir}: {exc.strerror}") from None
         try:
-            self._mcap_tmp = self._temporary(TRACKS_MCAP)
-            self._mcap_file = open(self._mcap_tmp, "wb")
-            self._csv_tmp = self._temporary(TRACKS_CSV)
-            self._csv_file = open(self._csv_tmp, "w", newline="")
-        except OSError as exc:
+            self._mcap_tmp = TemporaryBeside(self.out_dir / TRACKS_MCAP)
+            self._mcap_file = open(self._mcap_tmp.path, "wb")
+            self._csv_tmp = TemporaryBeside(self.out_dir / TRACKS_CSV)
+            self._csv_file = open(self._csv_tmp.path, "w", newline="")
+        except (OSError, VoodooError) as exc:
             self._discard()
-            raise VoodooError(f"cannot write in output folder {self.out_dir}: {exc.strerror}") from None
+            if isinstance(exc, VoodooError):
+                raise
+            raise write_failed(self.out_dir, exc) from None
         self._csv = csv.writer(self._csv_file)
         self._csv.writerow(CSV_COLUMNS)
         self._mcap = Writer(self._mcap_file, compression=CompressionType.ZSTD)
@@ -244,20 +245,13 @@ class TrackWriter:
         self._encode_tf = make_encoder(TF_MESSAGE)
         return self
 
-    def _temporary(self, name: str) -> Path:
-        # A dot name that no reader takes for the finished file, unique per run; created with
-        # the user's usual permissions (tempfile.mkstemp would make it private).
-        path = self.out_dir / f".{name}.{os.getpid()}-{secrets.token_hex(4)}.part"
-        path.open("xb").close()
-        return path
-
     def __exit__(self, exc_type, exc, tb) -> None:
         try:
             if exc_type is None:
                 self._mcap.finish()
                 self._close()
-                os.replace(self._mcap_tmp, self.out_dir / TRACKS_MCAP)
-                os.replace(self._csv_tmp, self.out_dir / TRACKS_CSV)
+                self._mcap_tmp.commit()
+                self._csv_tmp.commit()
                 return
         except BaseException:
             self._discard()
@@ -275,7 +269,7 @@ class TrackWriter:
         self._close()
         for tmp in (self._mcap_tmp, self._csv_tmp):
             if tmp is not None:
-                tmp.unlink(missing_ok=True)
+                tmp.discard()
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
         """An MCAP metadata record in tracks.mcap, e.g. the session's ``voodoo.sequence`` so the
