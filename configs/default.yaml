@@ -65,6 +65,7 @@ frontends:
     split_min_gates: 0.15       # a shared blob is split only between predictions this many gates apart
     unpredicted_confidence: 0.3 # confidence of labels guessed from the image layout (no prediction)
     own_track_confidence: 0.4   # factor for a label followed from its own last blob where the posture lost it
+    own_track_frames: 10        # ... for at most this many frames after the posture last confirmed it
     min_confidence: 0.05        # labels below this confidence give no relation
     erode_px: 2                 # blob erosion before taking its stereo points, pixels
     max_point_spread_m: 0.15    # blob stereo points further than this from their median are dropped

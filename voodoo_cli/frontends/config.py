@@ -78,6 +78,7 @@ class SkinConfig:
     split_min_gates: float = 0.15  # a shared blob is split only between predictions this many gates apart
     unpredicted_confidence: float = 0.3  # confidence of a label guessed from the layout alone
     own_track_confidence: float = 0.4  # factor for a label followed from its own last blob, not the posture
+    own_track_frames: int = 10  # ... for at most this many frames after the posture last confirmed it
     min_confidence: float = 0.05  # labels below this give no relation
     erode_px: int = 2  # blob erosion before its stereo points are taken (edges mix background)
     max_point_spread_m: float = 0.15  # blob stereo points further than this from its median: out

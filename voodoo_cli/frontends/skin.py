@@ -442,6 +442,8 @@ class SkinTracker:
     prior: SkinModel = field(init=False)
     model: SkinModel = field(init=False)  #: the adapted model, the prior at first
     _last: dict[str, Prediction] = field(default_factory=dict, init=False, repr=False)
+    #: Frames since the posture last confirmed each label (labels it never confirmed: absent).
+    _unconfirmed: dict[str, int] = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self):
         self.prior = SkinModel.prior(self.config)
@@ -459,7 +461,8 @@ class SkinTracker:
 
         Labels come from the projected ``previous_points`` where given, else from this tracker's
         own labels of the last frame, else from the image layout. A label the posture no longer
-        finds follows this tracker's own last position, at ``own_track_confidence``.
+        finds follows this tracker's own last position, at ``own_track_confidence``, for at most
+        ``own_track_frames`` frames after the posture last confirmed it.
         ``depth_rect`` (H, W) camera z of the same pixels (NaN: none), where stereo runs, rules
         out blobs at the wrong depth or of the wrong size in metres (skin-coloured boxes or doors
         behind the person).
@@ -471,23 +474,31 @@ class SkinTracker:
             if previous_points
             else self._last
         )
+        unconfirmed: dict[str, int] = {}
         if predictions:
             labelled = assign_labels(blobs, predictions, self.config)
-            lost = {k: p for k, p in self._last.items() if k not in labelled}
-            if previous_points and lost:
-                # The posture lost a feature this tracker still had: follow it on the blobs left
-                # over, less surely, so that its ray can pull the posture back.
+            if previous_points:
+                unconfirmed = {label: 0 for label in labelled}
+                # The posture lost a feature it had lately confirmed: follow it on the blobs
+                # left over, less surely and for a while, so that its ray can pull it back.
+                lost = {
+                    k: p for k, p in self._last.items()
+                    if k not in labelled and self._unconfirmed.get(k, self.config.own_track_frames)
+                    < self.config.own_track_frames
+                }
                 taken = {id(v.blob) for v in labelled.values()}
                 free = [b for b in blobs if id(b) not in taken]
-                for label, item in assign_labels(free, lost, self.config).items():
+                for label, item in (assign_labels(free, lost, self.config) if lost else {}).items():
                     confidence = item.confidence * self.config.own_track_confidence
                     labelled[label] = LabelledBlob(label, item.blob, confidence)
                     predictions = {**predictions, label: lost[label]}
+                    unconfirmed[label] = self._unconfirmed[label] + 1
         else:
             labelled = layout_labels(blobs, k_rect, self.config)
         labelled = {k: v for k, v in labelled.items() if v.confidence >= self.config.min_confidence}
         features = skin_features(labelled, components, predictions, self.config)
         self._last = _self_predictions(features, k_rect[0, 0], k_rect[1, 1], self.config)
+        self._unconfirmed = {k: v for k, v in unconfirmed.items() if k in features}
         accepted = [f.pixels for f in features.values() if f.confidence >= self.config.accept_confidence]
         if accepted:
             rows, cols = np.concatenate(accepted).T
