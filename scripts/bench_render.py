@@ -17,11 +17,12 @@ import numpy as np
 
 from voodoo_cli.config import Config
 from voodoo_cli.frontends.inputs import FrontEnds, parse_inputs
-from voodoo_cli.render.compose import FrameWriter, limb_shapes, render_frame
+from voodoo_cli.render.compose import FrameWriter, render_frame
 from voodoo_cli.render.config import RenderConfig
 from voodoo_cli.render.scene import correspondences_of, placed_limbs
 from voodoo_cli.render.views import colour_panel, depth_panel, scene_panel
 from voodoo_cli.synth.generate import synthetic_frames
+from voodoo_cli.tracker.model import limb_shapes
 from voodoo_cli.tracker.tracker import Tracker
 
 

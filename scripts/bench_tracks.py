@@ -17,11 +17,11 @@ import numpy as np
 from voodoo_cli.recording.frames import Transform
 from voodoo_cli.tracker.config import BodyModelConfig
 from voodoo_cli.tracker.loop import KINDS
-from voodoo_cli.tracker.model import BodyModel
+from voodoo_cli.tracker.model import BodyModel, limb_shapes
 from voodoo_cli.tracker.tracker import LimbFit, Posture, PostureCorrespondences
 from voodoo_cli.tracks.bvh import export_bvh
 from voodoo_cli.tracks.reader import read_track
-from voodoo_cli.tracks.writer import TrackWriter, limb_shapes_of
+from voodoo_cli.tracks.writer import TrackWriter
 
 
 def postures(n: int, m: int, period: float = 1 / 20):
@@ -54,7 +54,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         t0 = time.perf_counter()
-        with TrackWriter(out, limb_shapes_of(items[0][0]), max_lines=args.max_lines) as writer:
+        with TrackWriter(out, limb_shapes(items[0][0]), max_lines=args.max_lines) as writer:
             for _, posture in items:
                 writer.write(posture)
         t_write = time.perf_counter() - t0

@@ -10,15 +10,15 @@ import pytest
 from voodoo_cli.errors import VoodooError
 from voodoo_cli.recording.frames import CameraModel, ColorImage, DepthImage, Frame
 from voodoo_cli.render import draw
-from voodoo_cli.render.compose import FrameWriter, check_config, frame_name, limb_shapes, render_frame, render_frames
+from voodoo_cli.render.compose import FrameWriter, check_config, frame_name, render_frame, render_frames
 from voodoo_cli.render.config import RenderConfig
 from voodoo_cli.render.projection import look_at, pinhole_camera, project, scaled_camera
 from voodoo_cli.render.tracks import TrackPostures, scale_of_poses
 from voodoo_cli.skeleton import JOINT_NAMES
 from voodoo_cli.tracker.config import BodyModelConfig
-from voodoo_cli.tracker.model import BodyModel
+from voodoo_cli.tracker.model import BodyModel, limb_shapes
 from voodoo_cli.tracker.tracker import Posture, PostureCorrespondences
-from voodoo_cli.tracks.writer import TrackWriter, limb_shapes_of
+from voodoo_cli.tracks.writer import TrackWriter
 
 CONFIG = RenderConfig(panel_width=160, panel_height=120)
 PANEL = (120, 160)
@@ -189,7 +189,7 @@ def test_bad_settings_are_named(change, key):
 def test_track_postures_read_back_with_the_trackers_scale(tmp_path):
     model = _model(scale=1.1)  # the tracker rescaled its model to a taller person
     stamps = [100.0, 100.05]
-    with TrackWriter(tmp_path, limb_shapes_of(model)) as writer:
+    with TrackWriter(tmp_path, limb_shapes(model)) as writer:
         for stamp in stamps:
             writer.write(_posture(model, stamp))
     track = TrackPostures.read(tmp_path / "tracks.mcap", BodyModelConfig())
@@ -200,7 +200,7 @@ def test_track_postures_read_back_with_the_trackers_scale(tmp_path):
         np.testing.assert_allclose(posture.joints[name], expected.joints[name], atol=1e-9)
     for name, pose in expected.limb_poses.items():
         np.testing.assert_allclose(posture.limb_poses[name].rotation, pose.rotation, atol=1e-9)
-    for name, shape in limb_shapes_of(model).items():
+    for name, shape in limb_shapes(model).items():
         np.testing.assert_allclose(shapes[name], shape, rtol=1e-6)
     assert track.at(100.5)[0] is None
     picture = render_frame(_frame(), posture, shapes, config=CONFIG)
@@ -218,7 +218,7 @@ def test_scale_of_poses_is_one_for_the_model_itself_and_without_pairs():
 
 def test_limb_shapes_of_a_model_and_of_a_mapping_agree():
     model = _model()
-    assert limb_shapes(model) == limb_shapes(limb_shapes_of(model))
+    assert limb_shapes(model) == limb_shapes(limb_shapes(model))
 
 
 def test_render_frames_renders_a_run(tmp_path):

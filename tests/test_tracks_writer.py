@@ -274,13 +274,12 @@ def test_scene_update_schema_has_the_official_fields():
 
 def test_the_trackers_own_postures_and_model_write_and_read_back(tmp_path):
     from voodoo_cli.tracker.config import BodyModelConfig
-    from voodoo_cli.tracker.model import BodyModel
+    from voodoo_cli.tracker.model import BodyModel, limb_shapes
     from voodoo_cli.tracker.tracker import LimbFit, Posture, PostureCorrespondences
     from voodoo_cli.recording.frames import Transform
-    from voodoo_cli.tracks.writer import limb_shapes_of
 
     model = BodyModel.from_config(BodyModelConfig())
-    shapes = limb_shapes_of(model)
+    shapes = limb_shapes(model)
     assert shapes["torso"] == (0.10, 0.15, 0.11, 0.17, 0.55)
     rot, trans = model.standing_poses((0.0, 2.0), 0.3)
     poses = {n: Transform(rot[i], trans[i]) for i, n in enumerate(model.names)}

@@ -18,9 +18,9 @@ from voodoo_cli.frontends.inputs import FrontEnds, InputSelection
 from voodoo_cli.recording.frames import Frame
 from voodoo_cli.recording.session import Session
 from voodoo_cli.tracker.measurements import Measurements
-from voodoo_cli.tracker.model import BodyModel
+from voodoo_cli.tracker.model import BodyModel, limb_shapes
 from voodoo_cli.tracker.tracker import Posture, Tracker
-from voodoo_cli.tracks.writer import TrackWriter, limb_shapes_of
+from voodoo_cli.tracks.writer import TrackWriter
 
 
 @dataclass
@@ -112,7 +112,7 @@ def track_session(
         model = None
         for step in track_steps(session, config, inputs):
             # the model changes between frames (scale at initialisation, limbs added or removed)
-            writer.write(step.posture, None if step.model is model else limb_shapes_of(step.model))
+            writer.write(step.posture, None if step.model is model else limb_shapes(step.model))
             model = step.model
             frames += 1
             failed += step.failed

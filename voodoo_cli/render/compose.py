@@ -13,7 +13,7 @@ Typical use, once per frame of a run (or :func:`render_frames` on an iterable of
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Iterable, Mapping
+from typing import Iterable
 
 import cv2
 import numpy as np
@@ -23,9 +23,10 @@ from voodoo_cli.errors import VoodooError
 from voodoo_cli.recording.frames import Frame
 from voodoo_cli.render.config import RenderConfig
 from voodoo_cli.render.draw import colormap_code
-from voodoo_cli.render.scene import LimbShape, correspondences_of, placed_limbs
+from voodoo_cli.render.scene import correspondences_of, placed_limbs
 from voodoo_cli.render.views import colour_panel, depth_panel, scene_panel
 from voodoo_cli.tracker.measurements import Measurements
+from voodoo_cli.tracker.model import limb_shapes
 
 #: Frames per second of a video whose frames all carry one stamp (a single picture).
 _FALLBACK_FPS = 10.0
@@ -52,20 +53,6 @@ def check_config(config: RenderConfig) -> None:
         raise VoodooError("render.grid_spacing must be positive and render.grid_extent not negative")
     if config.video_fps < 0:
         raise VoodooError("render.video_fps must not be negative (0: from the stamps)")
-
-
-def limb_shapes(model) -> dict[str, LimbShape]:
-    """``(a0, b0, a1, b1, length)`` per limb from a mapping of those, or from a body model
-    (``voodoo_cli.tracker.model.BodyModel``: arrays ``names``, ``a0``, ``b0``, ``a1``, ``b1``,
-    ``length``); None gives none."""
-    if model is None:
-        return {}
-    if isinstance(model, Mapping):
-        return {name: tuple(float(v) for v in shape) for name, shape in model.items()}
-    return {
-        name: (float(model.a0[i]), float(model.b0[i]), float(model.a1[i]), float(model.b1[i]), float(model.length[i]))
-        for i, name in enumerate(model.names)
-    }
 
 
 def render_frame(frame: Frame, posture, model_shapes, measurements: Measurements | None = None,

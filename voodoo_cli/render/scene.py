@@ -4,7 +4,7 @@
 Limb shapes follow the tracker's body model (``voodoo_cli.tracker.model``): an elliptic frustum
 in the limb frame with axis z, bottom ellipse of semi-axes ``(a0, b0)`` at z = 0 and top ellipse
 ``(a1, b1)`` at z = ``length``; :data:`LimbShape` is ``(a0, b0, a1, b1, length)`` metres, the
-tuple that :func:`voodoo_cli.tracks.writer.limb_shapes_of` gives.
+tuple that :func:`voodoo_cli.tracker.model.limb_shapes` gives.
 """
 
 from __future__ import annotations
@@ -17,8 +17,7 @@ import numpy as np
 from voodoo_cli.recording.frames import Frame
 from voodoo_cli.skeleton import BONES
 from voodoo_cli.tracker.measurements import Measurements
-
-LimbShape = tuple[float, float, float, float, float]
+from voodoo_cli.tracker.model import LimbShape
 
 
 @dataclass(frozen=True)

@@ -14,11 +14,9 @@ from pathlib import Path
 import numpy as np
 
 from voodoo_cli.recording.frames import Transform
-from voodoo_cli.render.compose import limb_shapes
-from voodoo_cli.render.scene import LimbShape
 from voodoo_cli.skeleton import JOINT_NAMES
 from voodoo_cli.tracker.config import BodyModelConfig
-from voodoo_cli.tracker.model import BodyModel
+from voodoo_cli.tracker.model import BodyModel, LimbShape, limb_shapes
 from voodoo_cli.tracker.tracker import Posture
 from voodoo_cli.tracks.reader import TrackPoses, read_track_poses
 

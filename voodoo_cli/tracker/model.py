@@ -12,6 +12,7 @@ first) so that the loop works on all limbs at once.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,6 +22,9 @@ from voodoo_cli.recording.frames import Transform
 from voodoo_cli.tracker.config import BodyModelConfig, JointConfig, LimbConfig
 
 JOINT_TYPES = ("universal", "hinge", "elliptic")
+
+#: A limb's elliptic frustum in its own frame: ``(a0, b0, a1, b1, length)`` metres.
+LimbShape = tuple[float, float, float, float, float]
 
 
 def rotation_from_vector(rotvec) -> np.ndarray:
@@ -339,6 +343,19 @@ class BodyModel:
             np.stack([np.full(n_around, bottom_c), (kk + 1) % n_around, kk], 1),
             np.stack([np.full(n_around, top_c), top0 + kk, top0 + (kk + 1) % n_around], 1)])
         return vertices, np.concatenate([side, caps])
+
+
+def limb_shapes(model: "BodyModel | Mapping[str, LimbShape] | None") -> dict[str, LimbShape]:
+    """:data:`LimbShape` per limb name of a body model (its arrays ``names``, ``a0``, ``b0``,
+    ``a1``, ``b1``, ``length``), or of a mapping of those as plain floats; None gives none."""
+    if model is None:
+        return {}
+    if isinstance(model, Mapping):
+        return {name: tuple(float(v) for v in shape) for name, shape in model.items()}
+    return {
+        name: (float(model.a0[i]), float(model.b0[i]), float(model.a1[i]), float(model.b1[i]), float(model.length[i]))
+        for i, name in enumerate(model.names)
+    }
 
 
 def _limb_from_config(config: LimbConfig, scale: float) -> Limb:

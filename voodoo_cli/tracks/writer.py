@@ -46,6 +46,7 @@ from voodoo_cli.recording.messages import (
     to_stamp_ns,
 )
 from voodoo_cli.skeleton import BONES, JOINT_NAMES
+from voodoo_cli.tracker.model import LimbShape
 from voodoo_cli.tracks import foxglove
 
 TRACKS_MCAP = "tracks.mcap"
@@ -97,18 +98,6 @@ FIT_SCHEMA: dict[str, Any] = {
     },
     "required": ["timestamp", "iterations", "converged", "lost", "limbs"],
 }
-
-LimbShape = tuple[float, float, float, float, float]
-
-
-def limb_shapes_of(model) -> dict[str, LimbShape]:
-    """``(a0, b0, a1, b1, length)`` per limb of a ``voodoo_cli.tracker.model.BodyModel``
-    (its arrays ``names``, ``a0``, ``b0``, ``a1``, ``b1``, ``length``; metres, limb frame)."""
-    return {
-        name: tuple(float(v) for v in (model.a0[i], model.b0[i], model.a1[i], model.b1[i], model.length[i]))
-        for i, name in enumerate(model.names)
-    }
-
 
 def fit_status(posture) -> dict[str, Any]:
     """The FIT_SCHEMA message of a posture (``stamp``, ``iterations``, ``converged``, ``fits``)."""
@@ -171,7 +160,8 @@ class TrackWriter:
     """Writes one tracked session's postures to ``out_dir/tracks.mcap`` and ``out_dir/tracks.csv``.
 
     ``limb_shapes``: limb -> (a_bottom, b_bottom, a_top, b_top, length) metres of its elliptic
-    frustum in the limb frame (axis z, bottom ellipse at z = 0; see :func:`limb_shapes_of`);
+    frustum in the limb frame (axis z, bottom ellipse at z = 0; see
+    :func:`voodoo_cli.tracker.model.limb_shapes`);
     limbs without a shape get no mesh in the scene. ``max_lines`` bounds the correspondence
     lines drawn per frame; ``mesh_segments`` is the number of points around each ellipse of a
     limb's mesh.
