@@ -323,26 +323,8 @@ class BodyModel:
         top, then the centres of the bottom and top caps.
         """
         i = self._limb_index(name)
-        s = np.linspace(0.0, 1.0, n_rings)[:, None]
-        theta = 2 * np.pi * np.arange(n_around)[None, :] / n_around
-        a = self.a0[i] + s * (self.a1[i] - self.a0[i])
-        b = self.b0[i] + s * (self.b1[i] - self.b0[i])
-        ring = np.stack([a * np.cos(theta), b * np.sin(theta),
-                         np.broadcast_to(s * self.length[i], (n_rings, n_around))],
-                        axis=-1).reshape(-1, 3)
-        vertices = np.vstack([ring, [0.0, 0.0, 0.0], [0.0, 0.0, self.length[i]]])
-        r, k = np.meshgrid(np.arange(n_rings - 1), np.arange(n_around), indexing="ij")
-        v00 = (r * n_around + k).ravel()
-        v01 = (r * n_around + (k + 1) % n_around).ravel()
-        v10, v11 = v00 + n_around, v01 + n_around
-        side = np.concatenate([np.stack([v00, v01, v11], 1), np.stack([v00, v11, v10], 1)])
-        kk = np.arange(n_around)
-        bottom_c, top_c = len(ring), len(ring) + 1
-        top0 = (n_rings - 1) * n_around
-        caps = np.concatenate([
-            np.stack([np.full(n_around, bottom_c), (kk + 1) % n_around, kk], 1),
-            np.stack([np.full(n_around, top_c), top0 + kk, top0 + (kk + 1) % n_around], 1)])
-        return vertices, np.concatenate([side, caps])
+        return frustum_mesh(self.a0[i], self.b0[i], self.a1[i], self.b1[i], self.length[i],
+                            segments=n_around, rings=n_rings)
 
 
 def limb_shapes(model: "BodyModel | Mapping[str, LimbShape] | None") -> dict[str, LimbShape]:
@@ -356,6 +338,37 @@ def limb_shapes(model: "BodyModel | Mapping[str, LimbShape] | None") -> dict[str
         name: (float(model.a0[i]), float(model.b0[i]), float(model.a1[i]), float(model.b1[i]), float(model.length[i]))
         for i, name in enumerate(model.names)
     }
+
+
+def frustum_mesh(a0: float, b0: float, a1: float, b1: float, length: float, segments: int = 24,
+                 rings: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    """A closed triangle mesh of an elliptic frustum (:data:`LimbShape`) in its limb frame.
+
+    Vertices (rings * segments + 2, 3) metres: ``rings`` rings from the bottom ellipse
+    (a0 cos t, b0 sin t, 0) to the top one (a1 cos t, b1 sin t, length) at the same angles t,
+    then the centres of the bottom and top caps; every vertex lies on the frustum surface, those
+    of the end rings exactly. Triangles (2 * rings * segments, 3) vertex indices, wound
+    counter-clockwise seen from outside: the sides band by band, then the bottom and top caps.
+    """
+    t = np.linspace(0.0, 2.0 * np.pi, segments, endpoint=False)
+    s = np.linspace(0.0, 1.0, rings)[:, None]  # 0 at the bottom ellipse, 1 at the top one
+    # (1 - s) a0 + s a1 rather than a0 + s (a1 - a0): the end rings get a0 and a1 exactly
+    a, b = (1.0 - s) * a0 + s * a1, (1.0 - s) * b0 + s * b1
+    z = np.broadcast_to(s * float(length), (rings, segments))
+    ring = np.stack([a * np.cos(t), b * np.sin(t), z], axis=-1).reshape(-1, 3)
+    vertices = np.vstack([ring, [[0.0, 0.0, 0.0]], [[0.0, 0.0, float(length)]]])
+    r, k = np.meshgrid(np.arange(rings - 1), np.arange(segments), indexing="ij")
+    bi, bj = (r * segments + k).ravel(), (r * segments + (k + 1) % segments).ravel()
+    ti, tj = bi + segments, bj + segments
+    k = np.arange(segments)
+    top = (rings - 1) * segments
+    triangles = np.vstack([
+        np.column_stack([bi, bj, ti]),
+        np.column_stack([ti, bj, tj]),
+        np.column_stack([np.full(segments, rings * segments), (k + 1) % segments, k]),
+        np.column_stack([np.full(segments, rings * segments + 1), top + k, top + (k + 1) % segments]),
+    ])
+    return vertices, triangles
 
 
 def _limb_from_config(config: LimbConfig, scale: float) -> Limb:

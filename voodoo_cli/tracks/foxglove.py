@@ -22,6 +22,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from voodoo_cli.recording.frames import Transform
+from voodoo_cli.tracker.model import frustum_mesh
 
 #: The schema name Foxglove recognises, and the encodings of channel and schema.
 SCENE_UPDATE_SCHEMA_NAME = "foxglove.SceneUpdate"
@@ -378,35 +379,6 @@ def poses_msg(transforms: list[Transform]) -> list[dict[str, Any]]:
             {"position": {"x": x, "y": y, "z": z}, "orientation": {"x": qx, "y": qy, "z": qz, "w": qw}}
         )
     return out
-
-
-def frustum_mesh(a0: float, b0: float, a1: float, b1: float, length: float, segments: int = 24):
-    """A closed triangle mesh of the elliptic frustum in its limb frame.
-
-    Vertices (2 * segments + 2, 3) metres: the bottom ring (a0 cos t, b0 sin t, 0), the top ring
-    (a1 cos t, b1 sin t, length) at the same angles t, then the centres of both caps; every vertex
-    lies exactly on the frustum surface (the vertex layout of the body model's own
-    ``limb_surface(n_around=segments, n_rings=2)``). Triangles (4 * segments, 3) vertex indices,
-    wound counter-clockwise seen from outside.
-    """
-    t = np.linspace(0.0, 2.0 * np.pi, segments, endpoint=False)
-    bottom = np.column_stack([a0 * np.cos(t), b0 * np.sin(t), np.zeros(segments)])
-    top = np.column_stack([a1 * np.cos(t), b1 * np.sin(t), np.full(segments, float(length))])
-    vertices = np.vstack([bottom, top, [[0.0, 0.0, 0.0]], [[0.0, 0.0, float(length)]]])
-    i = np.arange(segments)
-    j = (i + 1) % segments
-    bi, bj, ti, tj = i, j, i + segments, j + segments
-    bottom_centre = np.full(segments, 2 * segments)
-    top_centre = np.full(segments, 2 * segments + 1)
-    triangles = np.vstack(
-        [
-            np.column_stack([bi, bj, ti]),
-            np.column_stack([ti, bj, tj]),
-            np.column_stack([bottom_centre, bj, bi]),
-            np.column_stack([top_centre, ti, tj]),
-        ]
-    )
-    return vertices, triangles
 
 
 def fair_subsample(kinds: np.ndarray, budget: int) -> np.ndarray:
