@@ -282,3 +282,20 @@ def test_a_label_the_posture_lost_follows_its_own_last_blob():
     weights = dict(zip(lines.model_points, lines.weights))
     assert _label_of(fe.last_skin.features["l_hand"], truth["left_labels"]) == L_HAND
     assert weights[HAND_POINTS["l"]] <= 0.4 * 20.0 + 1e-9 and weights[HAND_POINTS["r"]] > 15
+
+
+def test_stereo_depth_cuts_a_hand_free_of_the_skin_coloured_box_behind_it():
+    mask = np.zeros((60, 80), dtype=bool)
+    mask[10:50, 30:70] = True  # a box, 4.2 m away
+    mask[20:30, 20:34] = True  # a hand overlapping its left edge, 2.4 m away
+    depth = np.full(mask.shape, 4.2)
+    depth[20:30, 20:34] = 2.4
+    k = np.diag([300.0, 300.0, 1.0])
+    _, merged = find_blobs(mask, SkinConfig())
+    assert len(merged) == 1
+    _, cut = find_blobs(mask, SkinConfig(), depth, k)
+    near = [b for b in cut if abs(b.depth_m - 2.4) < 0.01]
+    far = [b for b in cut if abs(b.depth_m - 4.2) < 0.01]
+    assert len(near) == 1 and len(far) == 1
+    # the hand keeps what lies clear of the step: 10 x 14 pixels less the cut column and its rim
+    assert 0.6 * 140 <= near[0].area <= 140 and np.allclose(near[0].centre, [26, 24.5], atol=1.5)

@@ -131,14 +131,30 @@ class Blob:
     area_m2: float = float("nan")
 
 
+def _depth_edges(depth: np.ndarray, step_m: float) -> np.ndarray:
+    """(H, W) bool: pixels next to a depth step larger than ``step_m`` (NaN neighbours: no step)."""
+    edges = np.zeros(depth.shape, dtype=bool)
+    with np.errstate(invalid="ignore"):
+        rows = np.abs(np.diff(depth, axis=0)) > step_m
+        cols = np.abs(np.diff(depth, axis=1)) > step_m
+    edges[1:] |= rows
+    edges[:-1] |= rows
+    edges[:, 1:] |= cols
+    edges[:, :-1] |= cols
+    return edges
+
+
 def find_blobs(
     mask: np.ndarray, config: SkinConfig, depth: np.ndarray | None = None, k_rect: np.ndarray | None = None
 ) -> tuple[np.ndarray, list[Blob]]:
     """Component image (H, W) int32 and the ``max_blobs`` largest blobs, largest first.
 
     ``depth`` (H, W) rectified camera z in metres (NaN: none) and ``k_rect`` (3, 3) give each
-    blob its depth and metric area.
+    blob its depth and metric area. Where depth jumps by more than ``depth_gate_m`` between
+    neighbours the mask is cut, so that a hand in front of a skin-coloured box is a blob of its own.
     """
+    if depth is not None:
+        mask = mask & ~_depth_edges(depth, config.depth_gate_m)
     _, components, stats, centroids = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
     areas = stats[1:, cv2.CC_STAT_AREA]
     largest = np.argsort(-areas, kind="stable")[: config.max_blobs]
