@@ -87,6 +87,31 @@ def keyframes(t: np.ndarray, key_times: list[float], key_values: list) -> np.nda
     return (1 - w) * values[k] + w * values[k1]
 
 
+def repeated_holds(t: np.ndarray, rng: np.random.Generator, *, start_s: tuple[float, float],
+                   go_s: float, hold_s: tuple[float, float], back_s: float,
+                   level: tuple[float, float, float], pause_s: tuple[float, float],
+                   rest: float = 0.0) -> np.ndarray:
+    """(T,) a value at times ``t`` that goes from ``rest`` to a level, holds it and comes back,
+    again and again while a whole repeat ends ``REST_S`` before the last time.
+
+    The first repeat starts at ``REST_S`` plus a draw from ``start_s``; each one goes over
+    ``go_s`` seconds, holds a drawn ``hold_s``, comes back over ``back_s`` and pauses a drawn
+    ``pause_s``. Its level is ``factor * uniform(low, high)`` with ``level = (low, high, factor)``.
+    Draws in the order start, then per repeat hold, level, pause.
+    """
+    key_t, key_v = [0.0], [rest]
+    now = REST_S + rng.uniform(*start_s)
+    while True:
+        hold = rng.uniform(*hold_s)
+        if now + go_s + hold + back_s > t[-1] - REST_S:
+            break
+        peak = level[2] * rng.uniform(level[0], level[1])
+        key_t += [now, now + go_s, now + go_s + hold, now + go_s + hold + back_s]
+        key_v += [rest, peak, peak, rest]
+        now += go_s + hold + back_s + rng.uniform(*pause_s)
+    return keyframes(t, key_t, key_v)
+
+
 def envelope(t: np.ndarray, start: float, end: float, ramp: float) -> np.ndarray:
     """(T,) 0 before ``start``, 1 from ``start + ramp`` to ``end - ramp``, 0 after ``end``."""
     return smoothstep((t - start) / ramp) * smoothstep((end - t) / ramp)
@@ -435,17 +460,9 @@ def plan_shake_hands(t: np.ndarray, body: Body, rng: np.random.Generator, style:
 def plan_bow(t: np.ndarray, body: Body, rng: np.random.Generator, style: Style) -> BodyPlan:
     """Bow: the torso bends forward at the hips, holds, straightens; the hips shift back."""
     plan = standing_plan(t, body, rng)
-    key_t, key_v = [0.0], [0.0]
-    now = REST_S + rng.uniform(0.0, 0.5)
-    while True:
-        down, hold, up = 1.1 / style.tempo, rng.uniform(0.5, 1.2), 1.3 / style.tempo
-        if now + down + hold + up > t[-1] - REST_S:
-            break
-        depth = rng.uniform(0.65, 1.0) * style.amplitude
-        key_t += [now, now + down, now + down + hold, now + down + hold + up]
-        key_v += [0.0, depth, depth, 0.0]
-        now += down + hold + up + rng.uniform(0.8, 1.6)
-    bend = keyframes(t, key_t, key_v)
+    bend = repeated_holds(t, rng, start_s=(0.0, 0.5), go_s=1.1 / style.tempo, hold_s=(0.5, 1.2),
+                          back_s=1.3 / style.tempo, level=(0.65, 1.0, style.amplitude),
+                          pause_s=(0.8, 1.6))
     plan.pitch += bend
     plan.neck[:, 0] += 0.25 * bend
     plan.root_xy[:, 0] -= 0.12 * body.leg * np.sin(bend)
@@ -520,18 +537,11 @@ def plan_raise_arms(t: np.ndarray, body: Body, rng: np.random.Generator, style: 
     """Raise both arms above the head, sideways or forwards, and lower them again."""
     plan = standing_plan(t, body, rng)
     forwards = rng.random() < 0.5
-    key_t, key_v = [0.0], [-np.pi / 2]
-    now = REST_S + rng.uniform(0.0, 0.4)
-    while True:
-        up, hold, down = 1.5 / style.tempo, rng.uniform(0.6, 1.4), 1.5 / style.tempo
-        if now + up + hold + down > t[-1] - REST_S:
-            break
-        # Up to about vertical (elevation 90 deg), never over to the other side.
-        top = (0.38 + 0.1 * style.amplitude) * np.pi * rng.uniform(0.9, 1.0)
-        key_t += [now, now + up, now + up + hold, now + up + hold + down]
-        key_v += [-np.pi / 2, top, top, -np.pi / 2]
-        now += up + hold + down + rng.uniform(0.6, 1.4)
-    elevation = keyframes(t, key_t, key_v)
+    # Up to about vertical (elevation 90 deg), never over to the other side.
+    elevation = repeated_holds(t, rng, start_s=(0.0, 0.4), go_s=1.5 / style.tempo,
+                               hold_s=(0.6, 1.4), back_s=1.5 / style.tempo,
+                               level=(0.9, 1.0, (0.38 + 0.1 * style.amplitude) * np.pi),
+                               pause_s=(0.6, 1.4), rest=-np.pi / 2)
     # Off the body's plane a little once raised, hanging straight at rest.
     off = 0.02 + 0.1 * smoothstep((elevation + np.pi / 2) / (np.pi / 2))
     for arm, s in enumerate((1.0, -1.0)):
@@ -548,17 +558,9 @@ def plan_raise_arms(t: np.ndarray, body: Body, rng: np.random.Generator, style: 
 def plan_squat(t: np.ndarray, body: Body, rng: np.random.Generator, style: Style) -> BodyPlan:
     """Squat: hips back and down with the heels on the floor, arms forward for balance."""
     plan = standing_plan(t, body, rng)
-    key_t, key_v = [0.0], [0.0]
-    now = REST_S + rng.uniform(0.0, 0.4)
-    while True:
-        down, hold, up = 1.3 / style.tempo, rng.uniform(0.3, 0.9), 1.3 / style.tempo
-        if now + down + hold + up > t[-1] - REST_S:
-            break
-        depth = rng.uniform(0.75, 1.0) * style.amplitude
-        key_t += [now, now + down, now + down + hold, now + down + hold + up]
-        key_v += [0.0, depth, depth, 0.0]
-        now += down + hold + up + rng.uniform(0.6, 1.2)
-    depth = keyframes(t, key_t, key_v)
+    depth = repeated_holds(t, rng, start_s=(0.0, 0.4), go_s=1.3 / style.tempo, hold_s=(0.3, 0.9),
+                           back_s=1.3 / style.tempo, level=(0.75, 1.0, style.amplitude),
+                           pause_s=(0.6, 1.2))
     plan.root_z -= 0.38 * body.leg * depth
     plan.root_xy[:, 0] -= 0.22 * body.leg * depth
     plan.pitch += 0.55 * depth
