@@ -92,7 +92,8 @@ def test_a_missing_folder_is_a_voodoo_error_unless_it_may_be_made(tmp_path):
 
 def test_an_unwritable_path_is_a_one_line_voodoo_error(tmp_path):
     (tmp_path / "a_file").write_text("")
-    for target, make_folder in [(tmp_path / "a_file" / "x.png", False), (tmp_path / "a_file" / "sub" / "x.png", True)]:
+    for target, make_folder in [(tmp_path / "a_file" / "x.png", False),
+                                (tmp_path / "a_file" / "sub" / "x.png", True)]:
         with pytest.raises(VoodooError) as info:
             write_bytes_atomically(target, b"x", make_folder=make_folder)
         assert str(target) in str(info.value) and "\n" not in str(info.value)

@@ -46,7 +46,8 @@ class TemporaryBeside:
 
     def __init__(self, path: Path, suffix: str = ".part") -> None:
         self.target = Path(path)
-        self.path = self.target.with_name(f".{self.target.name}.{os.getpid()}-{secrets.token_hex(4)}{suffix}")
+        unique = f"{os.getpid()}-{secrets.token_hex(4)}"
+        self.path = self.target.with_name(f".{self.target.name}.{unique}{suffix}")
         try:
             self.path.open("xb").close()
         except OSError as exc:

@@ -170,7 +170,8 @@ class FrameWriter:
         h, w = self._shape[:2]
         # OpenCV picks the container by the suffix, so the temporary name keeps ".mp4".
         with TemporaryBeside(self.video, suffix=".part.mp4") as temporary:
-            writer = cv2.VideoWriter(str(temporary), cv2.VideoWriter_fourcc(*"mp4v"), self.video_fps(), (w, h))
+            writer = cv2.VideoWriter(str(temporary), cv2.VideoWriter_fourcc(*"mp4v"), self.video_fps(),
+                                     (w, h))
             try:
                 if not writer.isOpened():
                     raise VoodooError(f"OpenCV cannot write an mp4v video to {self.video}")

@@ -335,7 +335,8 @@ def limb_shapes(model: "BodyModel | Mapping[str, LimbShape] | None") -> dict[str
     if isinstance(model, Mapping):
         return {name: tuple(float(v) for v in shape) for name, shape in model.items()}
     return {
-        name: (float(model.a0[i]), float(model.b0[i]), float(model.a1[i]), float(model.b1[i]), float(model.length[i]))
+        name: (float(model.a0[i]), float(model.b0[i]), float(model.a1[i]), float(model.b1[i]),
+               float(model.length[i]))
         for i, name in enumerate(model.names)
     }
 
@@ -362,11 +363,13 @@ def frustum_mesh(a0: float, b0: float, a1: float, b1: float, length: float, segm
     ti, tj = bi + segments, bj + segments
     k = np.arange(segments)
     top = (rings - 1) * segments
+    bottom_centre = np.full(segments, rings * segments)
+    top_centre = bottom_centre + 1
     triangles = np.vstack([
         np.column_stack([bi, bj, ti]),
         np.column_stack([ti, bj, tj]),
-        np.column_stack([np.full(segments, rings * segments), (k + 1) % segments, k]),
-        np.column_stack([np.full(segments, rings * segments + 1), top + k, top + (k + 1) % segments]),
+        np.column_stack([bottom_centre, (k + 1) % segments, k]),
+        np.column_stack([top_centre, top + k, top + (k + 1) % segments]),
     ])
     return vertices, triangles
 
