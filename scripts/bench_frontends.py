@@ -27,17 +27,18 @@ from voodoo_cli.frontends.inputs import FrontEnds, parse_inputs
 from voodoo_cli.frontends.skin import SkinTracker, limb_points, line_relations
 from voodoo_cli.frontends.stereo import (
     DisparityMatcher,
-    disparity_to_points,
+    _kept_disparities,
+    _reproject,
     grey,
     rectified_intrinsics,
-    rectified_to_world,
     rectify,
     reprojection_matrix,
+    stereo_view,
+    world_from_rectified,
 )
-from voodoo_cli.frontends.tof import depth_to_camera_points, tof_points
-from voodoo_cli.recording.frames import Transform
+from voodoo_cli.frontends.tof import depth_to_camera_points, flying_pixels, tof_points
 from voodoo_cli.synth.generate import synthetic_frames
-from voodoo_cli.tracker.measurements import FACE_POINT, HAND_POINTS
+from voodoo_cli.tracker.measurements import FACE_POINT, HAND_POINTS, FreePoints
 
 
 def _median_ms(fn, repeat: int) -> float:
@@ -101,8 +102,6 @@ def _cloud_quality(movement: str, subject: int) -> dict[str, float]:
     tof_error, _ = truth.query(tof)
     raw = pose.apply(depth_to_camera_points(frame.depth.depth, camera, np.isfinite(frame.depth.depth)))
     raw_error, _ = truth.query(raw)
-    from voodoo_cli.frontends.stereo import stereo_view
-
     view = stereo_view(frame.left, frame.right, frame.world_from_camera[frame.left.frame_id],
                        DisparityMatcher(config.stereo))
     on_person = view.points_world[(rendered.left_labels > 0) & np.isfinite(view.points_world[..., 2])]
@@ -160,7 +159,7 @@ def main() -> None:
 
     config = FrontendConfig()
     matcher = DisparityMatcher(config.stereo)
-    rows: dict[str, list[float]] = {}
+    rows: dict[str, list[tuple[float, float]]] = {}
     counts: dict[str, list[int]] = {}
     frames = [r.frame for _, r in zip(range(args.frames), synthetic_frames(args.movement))]
     fused = FrontEnds(config, parse_inputs("fused"))
@@ -169,47 +168,105 @@ def main() -> None:
         depth, left, right = frame.depth, frame.left, frame.right
         pose_tof = frame.world_from_camera[depth.frame_id]
         pose_left = frame.world_from_camera[left.frame_id]
-        world_from_rect = Transform(pose_left.rotation @ left.camera.r.T, pose_left.translation)
+        world_from_rect = world_from_rectified(left.camera, pose_left)
         k_rect = rectified_intrinsics(left.camera)
         left_rect, right_rect = rectify(left), rectify(right)
         left_grey, right_grey = grey(left_rect), grey(right_rect)
         disparity = matcher.disparity(left_grey, right_grey)
         q = reprojection_matrix(left.camera, right.camera)
-        points_rect = disparity_to_points(disparity, q, config.stereo)
-        points_world = rectified_to_world(points_rect, left.camera, pose_left)
+        view = stereo_view(left, right, pose_left, matcher)
         skin = SkinTracker(config.skin)
         observation = skin.observe(left_rect, k_rect, world_from_rect.inverse(), previous)
-        stages = {
-            "tof: depth -> points": lambda: tof_points(depth, pose_tof, config.tof),
-            "stereo: rectify both": lambda: (rectify(left), rectify(right)),
-            "stereo: SGBM disparity": lambda: matcher.disparity(left_grey, right_grey),
-            "stereo: reproject -> world": lambda: rectified_to_world(
-                disparity_to_points(disparity, q, config.stereo), left.camera, pose_left
-            ),
-            "skin: segment + label + adapt": lambda: skin.observe(
+        pose_rect = np.column_stack([world_from_rect.rotation, world_from_rect.translation])
+
+        def reproject_now():
+            index = _kept_disparities(disparity, q, config.stereo)
+            points, z = _reproject(disparity, index, q, pose_rect)
+            image = np.full(disparity.size, np.nan)
+            image[index] = z
+            return FreePoints.make(points, 0.5)
+
+        def reproject_before():
+            points_world = _reproject_before(disparity, q, config.stereo, left.camera, pose_left)
+            return FreePoints.make(points_world[np.isfinite(points_world[..., 2])], 0.5)
+
+        stages = {  # name: (before, now); None: unchanged
+            "tof: flying pixels": (lambda: _flying_pixels_before(depth.depth, config.tof),
+                                   lambda: flying_pixels(depth.depth, config.tof)),
+            "tof: depth -> points": (None, lambda: tof_points(depth, pose_tof, config.tof)),
+            "stereo: rectify both": (None, lambda: (rectify(left), rectify(right))),
+            "stereo: SGBM disparity": (None, lambda: matcher.disparity(left_grey, right_grey)),
+            "stereo: reproject -> world": (reproject_before, reproject_now),
+            "skin: segment + label + adapt": (None, lambda: skin.observe(
                 left_rect, k_rect, world_from_rect.inverse(), previous
-            ),
-            "skin: rays + limb points": lambda: (
+            )),
+            "skin: rays + limb points": (None, lambda: (
                 line_relations(observation.features, k_rect, world_from_rect, config.skin),
-                limb_points(observation, points_world, config.skin),
-            ),
-            "all (fused measure)": lambda: fused.measure(frame, previous),
+                limb_points(observation, view, config.skin),
+            )),
+            "all (fused measure)": (None, lambda: fused.measure(frame, previous)),
         }
-        for name, fn in stages.items():
-            rows.setdefault(name, []).append(_median_ms(fn, args.repeat))
+        for name, (before, now) in stages.items():
+            now_ms = _median_ms(now, args.repeat)
+            rows.setdefault(name, []).append(
+                (now_ms if before is None else _median_ms(before, args.repeat), now_ms)
+            )
         m = fused.measure(frame, previous)
         counts.setdefault("tof points", []).append(sum(len(f.points) for f in m.free if f.source == "tof"))
         stereo_points = sum(len(f.points) for f in m.free if f.source == "stereo")
         counts.setdefault("stereo points", []).append(stereo_points)
         counts.setdefault("skin rays", []).append(sum(len(r.model_points) for r in m.line_relations))
         counts.setdefault("skin3d limb points", []).append(sum(len(lp.points) for lp in m.limb))
+        before = reproject_before().points
+        if not np.array_equal(np.isfinite(before), np.isfinite(view.points)) or len(before) != len(view.points):
+            raise SystemExit("the reprojection keeps other points than before")
+        counts.setdefault("reprojection: max |now - before| um", []).append(
+            int(round(1e6 * np.abs(view.points - before).max()))
+        )
 
     print(f"front-ends on {len(frames)} generated '{args.movement}' frames, "
-          f"median of {args.repeat} runs each")
+          f"median of {args.repeat} runs each; before = the implementation replaced, timed in this run")
+    print(f"  {'stage':32s} {'before':>8s} {'now':>8s}  (ms)")
     for name, values in rows.items():
-        print(f"  {name:32s} {statistics.median(values):8.2f} ms")
+        before_ms = statistics.median(v[0] for v in values)
+        now_ms = statistics.median(v[1] for v in values)
+        print(f"  {name:32s} {before_ms:8.2f} {now_ms:8.2f}  x{before_ms / now_ms:.2f}")
     for name, values in counts.items():
         print(f"  {name:32s} {statistics.median(values):8.0f}")
+
+
+def _reproject_before(disparity, q, config, camera, world_from_camera) -> np.ndarray:
+    """The reprojection as it was: (H, W, 3) float64 images in the rectified and world frames."""
+    points = np.full(disparity.shape + (3,), np.nan)
+    v, u = np.nonzero(np.isfinite(disparity))
+    pixel = (u.astype(np.float64), v.astype(np.float64), disparity[v, u].astype(np.float64))
+    x, y, z, w = (q[i, 0] * pixel[0] + q[i, 1] * pixel[1] + q[i, 2] * pixel[2] + q[i, 3] for i in range(4))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        xyz = np.column_stack([x / w, y / w, z / w])
+    keep = (xyz[:, 2] >= config.min_range_m) & (xyz[:, 2] <= config.max_range_m)
+    points[v[keep], u[keep]] = xyz[keep]
+    valid = np.isfinite(points[..., 2])
+    rotation = world_from_camera.rotation @ np.asarray(camera.r, dtype=np.float64).T
+    points_world = np.full_like(points, np.nan)
+    points_world[valid] = points[valid] @ rotation.T + world_from_camera.translation
+    return points_world
+
+
+def _flying_pixels_before(depth, config) -> np.ndarray:
+    """The flying-pixel filter as it was: eight float64 neighbour differences of the padded image."""
+    z = np.where(np.isfinite(depth) & (depth > 0), depth, np.nan).astype(np.float64)
+    height, width = z.shape
+    padded = np.pad(z, 1, constant_values=np.nan)
+    tolerance = np.maximum(config.edge_min_m, config.edge_relative * z)
+    on_surface = np.zeros(z.shape, dtype=np.int32)
+    for dv in (-1, 0, 1):
+        for du in (-1, 0, 1):
+            if dv == 0 and du == 0:
+                continue
+            neighbour = padded[1 + dv : 1 + dv + height, 1 + du : 1 + du + width]
+            with np.errstate(invalid="ignore"):
+                on_surface += np.abs(neighbour - z) <= tolerance
+    return np.isfinite(z) & (on_surface < config.min_surface_neighbours)
 
 
 if __name__ == "__main__":

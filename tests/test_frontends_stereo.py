@@ -9,11 +9,15 @@ from voodoo_cli.errors import VoodooError
 from voodoo_cli.frontends.config import StereoConfig
 from voodoo_cli.frontends.stereo import (
     DisparityMatcher,
+    StereoView,
+    _kept_disparities,
+    _reproject,
     disparity_to_points,
     needs_rectification,
     rectify,
     reprojection_matrix,
     stereo_view,
+    world_from_rectified,
 )
 from voodoo_cli.recording.frames import ColorImage
 
@@ -42,6 +46,37 @@ def test_q_agrees_with_opencv_reprojection():
     ours = disparity_to_points(disparity, q, StereoConfig())
     theirs = cv2.reprojectImageTo3D(disparity, q.astype(np.float32))
     assert np.allclose(ours, theirs, rtol=1e-5)
+
+
+def test_view_points_are_the_reprojected_image_moved_into_world():
+    # the flat points of the kept pixels equal the (H, W, 3) reprojection with NaN, moved by the pose
+    left, right, pose_l, _ = stereo_rig(r_left=_rotation(0.01, -0.02, 0.005))
+    q = reprojection_matrix(left, right)
+    rng = np.random.default_rng(3)
+    disparity = rng.uniform(-2.0, 70.0, size=(240, 320)).astype(np.float32)
+    disparity[rng.random(disparity.shape) < 0.2] = np.nan
+    config = StereoConfig()
+    image = disparity_to_points(disparity, q, config)
+    kept = np.isfinite(image[..., 2])
+    assert kept.any() and not kept.all()
+    z = image[..., 2][kept]
+    assert z.min() >= config.min_range_m and z.max() <= config.max_range_m
+    # the range test on disparities drops exactly the depths outside the range
+    with np.errstate(invalid="ignore", divide="ignore"):
+        brute = cv2.reprojectImageTo3D(disparity, q)[..., 2]
+    brute_kept = np.isfinite(disparity) & (brute >= config.min_range_m) & (brute <= config.max_range_m)
+    assert np.array_equal(kept, brute_kept)
+    index = _kept_disparities(disparity, q, config)
+    pose = world_from_rectified(left, pose_l)
+    points, depth = _reproject(disparity, index, q, np.column_stack([pose.rotation, pose.translation]))
+    assert np.array_equal(index, np.flatnonzero(kept))
+    assert np.allclose(depth, z, rtol=1e-12)
+    assert np.allclose(points, pose.apply(image[kept]), atol=1e-9)
+    view = StereoView(np.zeros((240, 320, 3), np.uint8), disparity, image[..., 2], points, index)
+    assert np.array_equal(view.points_world[kept], points) and np.isnan(view.points_world[~kept]).all()
+    mask = np.zeros((240, 320), dtype=bool)
+    mask[50:120, 40:200] = True
+    assert np.array_equal(view.points_in(mask), view.points_world[mask & kept])
 
 
 def test_a_right_camera_without_baseline_is_one_clear_error():

@@ -31,6 +31,7 @@ from voodoo_cli.frontends.stereo import (
     rectified_intrinsics,
     rectify,
     stereo_view,
+    world_from_rectified,
 )
 from voodoo_cli.frontends.tof import tof_points
 from voodoo_cli.recording.frames import Frame, Transform
@@ -125,12 +126,7 @@ class FrontEnds:
 
     def _measure_skin(self, frame: Frame, view: StereoView | None, previous_points, m: Measurements) -> None:
         left = frame.left
-        world_from_camera = _pose(frame, left.frame_id)
-        # The rectified left camera shares the optical centre, turned by r.
-        world_from_rect = Transform(
-            world_from_camera.rotation @ np.asarray(left.camera.r, dtype=np.float64).T,
-            world_from_camera.translation,
-        )
+        world_from_rect = world_from_rectified(left.camera, _pose(frame, left.frame_id))
         k_rect = rectified_intrinsics(left.camera)
         rgb = view.left_rgb if view is not None else rectify(left)
         depth = view.depth if view is not None else None
@@ -142,7 +138,7 @@ class FrontEnds:
             if relations is not None:
                 m.line_relations.append(relations)
         if "skin3d" in self.inputs and view is not None:
-            m.limb.extend(limb_points(observation, view.points_world, self.config.skin))
+            m.limb.extend(limb_points(observation, view, self.config.skin))
 
     def _measure_external(self, frame: Frame, m: Measurements) -> None:
         for message in frame.external:

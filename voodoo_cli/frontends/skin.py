@@ -24,6 +24,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from voodoo_cli.frontends.config import SkinConfig
+from voodoo_cli.frontends.stereo import StereoView
 from voodoo_cli.recording.frames import Transform
 from voodoo_cli.tracker.measurements import FACE_POINT, HAND_POINTS, LimbPoints, LineRelations
 
@@ -544,9 +545,9 @@ def line_relations(
 
 
 def limb_points(
-    observation: SkinObservation, points_world: np.ndarray, config: SkinConfig
+    observation: SkinObservation, stereo: StereoView, config: SkinConfig
 ) -> list[LimbPoints]:
-    """Stereo points (``points_world`` (H, W, 3), NaN: none) on each labelled region, by limb.
+    """The ``stereo`` view's world points on each labelled region, by limb.
 
     The region is eroded first (its rim mixes in background disparities) and points further than
     ``max_point_spread_m`` from the blob's median point are dropped.
@@ -562,8 +563,7 @@ def limb_points(
         inside[item.pixels[:, 0], item.pixels[:, 1]] = 1
         if config.erode_px > 0:
             inside = cv2.erode(inside, kernel)
-        points = points_world[inside.astype(bool)]
-        points = points[np.isfinite(points[:, 2])]
+        points = stereo.points_in(inside.astype(bool))
         if len(points) == 0:
             continue
         median = np.median(points, axis=0)

@@ -134,36 +134,57 @@ class DisparityMatcher:
         return disparity
 
 
+def _kept_disparities(disparity: np.ndarray, q: np.ndarray, config: StereoConfig) -> np.ndarray:
+    """(N,) flat row-major indices of the pixels whose depth lies in ``[min_range_m, max_range_m]``.
+
+    ``z = q[2, 3] / w`` with ``w = q[3, 2] d + q[3, 3]`` (``Q`` as :func:`reprojection_matrix`
+    builds it), so the depth range is a disparity range: one comparison on the disparity image,
+    no depth image; NaN (no match) compares false.
+    """
+    fx, scale, offset = q[2, 3], q[3, 2], q[3, 3]
+    d_near = (fx / config.min_range_m - offset) / scale
+    d_far = (fx / config.max_range_m - offset) / scale
+    flat = disparity.ravel()
+    return np.flatnonzero((flat >= d_far) & (flat <= d_near))
+
+
+def _reproject(disparity: np.ndarray, index: np.ndarray, q: np.ndarray, to_world: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """World points (N, 3) and rectified depths z (N,), metres, of the flat pixel ``index`` (N,).
+
+    ``to_world`` (3, 4) is ``[R | t]`` of world <- rectified left camera. Only the kept pixels are
+    touched: ``Q @ (u, v, d, 1)`` row by row on flat arrays, the rotation folded into ``Q``.
+    """
+    u = (index % disparity.shape[1]).astype(np.float64)
+    v = (index // disparity.shape[1]).astype(np.float64)
+    d = disparity.ravel()[index].astype(np.float64)
+    inverse_w = 1.0 / (q[3, 0] * u + q[3, 1] * v + q[3, 2] * d + q[3, 3])
+    m = to_world[:, :3] @ q[:3]  # (3, 4): world direction of Q's first three rows
+    points = np.empty((len(index), 3))
+    for i in range(3):
+        points[:, i] = (m[i, 0] * u + m[i, 1] * v + m[i, 2] * d + m[i, 3]) * inverse_w + to_world[i, 3]
+    z = (q[2, 0] * u + q[2, 1] * v + q[2, 2] * d + q[2, 3]) * inverse_w
+    return points, z
+
+
 def disparity_to_points(disparity: np.ndarray, q: np.ndarray, config: StereoConfig) -> np.ndarray:
     """(H, W, 3) rectified-left points in metres of a disparity image, NaN where dropped.
 
     Invalid disparities and depths outside ``[min_range_m, max_range_m]`` (far-off matches, or
     matches at the far end of the search range that lie behind the room) are dropped.
     """
-    points = np.full(disparity.shape + (3,), np.nan)
-    v, u = np.nonzero(np.isfinite(disparity))
-    pixel = (u.astype(np.float64), v.astype(np.float64), disparity[v, u].astype(np.float64))
-    # Q @ (u, v, d, 1) row by row on flat arrays: cheaper than an (N, 4) product
-    x, y, z, w = (q[i, 0] * pixel[0] + q[i, 1] * pixel[1] + q[i, 2] * pixel[2] + q[i, 3] for i in range(4))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        xyz = np.column_stack([x / w, y / w, z / w])
-    keep = (xyz[:, 2] >= config.min_range_m) & (xyz[:, 2] <= config.max_range_m)
-    points[v[keep], u[keep]] = xyz[keep]
-    return points
+    index = _kept_disparities(disparity, q, config)
+    points, _ = _reproject(disparity, index, q, np.eye(3, 4))
+    image = np.full((disparity.size, 3), np.nan)
+    image[index] = points
+    return image.reshape(disparity.shape + (3,))
 
 
-def rectified_to_world(
-    points_rect: np.ndarray, camera: CameraModel, world_from_camera: Transform
-) -> np.ndarray:
-    """(H, W, 3) world points of (H, W, 3) rectified-camera points (NaN stays NaN).
-
-    The rectified frame is the raw optical frame turned by ``r``: ``p_camera = r.T @ p_rect``.
-    """
-    valid = np.isfinite(points_rect[..., 2])
+def world_from_rectified(camera: CameraModel, world_from_camera: Transform) -> Transform:
+    """Pose of the rectified left camera: the raw optical frame turned by ``r``
+    (``p_camera = r.T @ p_rect``), same centre."""
     rotation = world_from_camera.rotation @ np.asarray(camera.r, dtype=np.float64).T
-    points_world = np.full_like(points_rect, np.nan)
-    points_world[valid] = points_rect[valid] @ rotation.T + world_from_camera.translation
-    return points_world
+    return Transform(rotation, world_from_camera.translation)
 
 
 @dataclass
@@ -171,19 +192,32 @@ class StereoView:
     """The stereo pair of one frame as the other front-ends need it.
 
     ``left_rgb`` (H, W, 3) rectified left image, ``disparity`` (H, W) pixels (NaN: none),
-    ``depth`` (H, W) z in the rectified left frame, metres, and ``points_world`` (H, W, 3) metres
-    in world (NaN: dropped), all pixel-aligned with ``left_rgb``.
+    ``depth`` (H, W) z in the rectified left frame, metres (NaN: dropped), all pixel-aligned
+    with ``left_rgb``; ``points`` (N, 3) the kept points in world, metres, of the flat
+    row-major pixel indices ``index`` (N,), ascending.
     """
 
     left_rgb: np.ndarray
     disparity: np.ndarray
     depth: np.ndarray
-    points_world: np.ndarray
+    points: np.ndarray
+    index: np.ndarray
 
     def free_points(self, weight: float) -> FreePoints:
-        """All valid points as free 3D points, each weighing ``weight``."""
-        valid = np.isfinite(self.points_world[..., 2])
-        return FreePoints.make(self.points_world[valid], weight, source="stereo")
+        """All kept points as free 3D points, each weighing ``weight``."""
+        return FreePoints.make(self.points, weight, source="stereo")
+
+    def points_in(self, mask: np.ndarray) -> np.ndarray:
+        """(M, 3) world points of the kept pixels where ``mask`` (H, W) bool holds, row-major."""
+        inside = np.flatnonzero(mask.ravel()[self.index])
+        return self.points[inside]
+
+    @property
+    def points_world(self) -> np.ndarray:
+        """(H, W, 3) world points, NaN where dropped (an image of ``points``, for inspection)."""
+        image = np.full((self.disparity.size, 3), np.nan)
+        image[self.index] = self.points
+        return image.reshape(self.disparity.shape + (3,))
 
 
 def stereo_view(
@@ -201,6 +235,9 @@ def stereo_view(
         )
     disparity = matcher.disparity(grey(left_rect), grey(right_rect))
     q = reprojection_matrix(left.camera, right.camera)
-    points_rect = disparity_to_points(disparity, q, matcher.config)
-    points_world = rectified_to_world(points_rect, left.camera, world_from_left)
-    return StereoView(left_rect, disparity, points_rect[..., 2], points_world)
+    index = _kept_disparities(disparity, q, matcher.config)
+    pose = world_from_rectified(left.camera, world_from_left)
+    points, z = _reproject(disparity, index, q, np.column_stack([pose.rotation, pose.translation]))
+    depth = np.full(disparity.size, np.nan)
+    depth[index] = z
+    return StereoView(left_rect, disparity, depth.reshape(disparity.shape), points, index)
