@@ -133,6 +133,50 @@ def test_frustum_matches_refined_brute_force(name):
     assert (reference - distance).max() < 1e-12
 
 
+#: Points whose search once met a second local minimum: (shape, point). The first three need
+#: the searches from the rims (far points, ends of different aspect), most others those from
+#: both ends of the quadrant (steep, differently leaning rulings).
+SECOND_MINIMUM_CASES = [
+    ((0.1193, 0.0249, 0.209, 0.1208, 0.1686), (-6.69099591, 8.74370933, -5.07129088)),
+    ((0.1613, 0.0213, 0.325, 0.1719, 0.2235), (-0.6533339, -3.04255335, -1.78011098)),
+    ((0.177, 0.0543, 0.7987, 0.6345, 0.4542), (-1.95202553, -6.12811142, -7.56222576)),
+    ((0.10, 0.03, 0.03, 0.10, 0.20), (1.18713179, -0.97457124, 0.17037507)),
+    ((0.045098302, 0.191233617, 0.067259551, 0.093747597, 0.015201128), (5.14912093, -1.8620835, 1.39259222)),
+    ((0.0752, 0.0801, 0.003, 0.4039, 0.3321), (-0.00101368, 0.03264052, 0.06059617)),
+    ((0.0191, 0.0599, 0.1821, 0.003, 0.2869), (-0.00713064221, 0.0000964066237, 0.0799519932)),
+    ((0.019079818, 0.147786099, 0.054657496, 0.024900677, 0.109898502), (0.00048539, 0.0121931, 0.05197685)),
+    ((0.037724606, 0.180911189, 0.003, 0.003, 0.576547362), (7.88468188, 9.81633712, 3.31527374)),
+]
+
+
+@pytest.mark.parametrize("shape, point", SECOND_MINIMUM_CASES)
+def test_points_with_a_second_local_minimum(shape, point):
+    points = np.array([point])
+    _, distance = closest_points_on_frustum(points, *shape)
+    assert abs(distance[0] - _brute_force_distance(points, shape)[0]) < 1e-12
+
+
+@pytest.mark.parametrize("lean", ["gentle", "steep"])
+def test_random_frustums_match_refined_brute_force(lean):
+    """Random shapes, steeply tapered and crossed ones too (the major axis turning from x to y).
+    Far more of these (hundreds of shapes) ran while developing; a few stay here as a guard."""
+    rng = np.random.default_rng(100 if lean == "gentle" else 101)
+    shapes = []
+    while len(shapes) < 3:
+        length = rng.uniform(0.02, 0.6)
+        a0, b0 = rng.uniform(0.01, 0.2, 2)
+        rate_a = rng.uniform(-1.5, 1.5)
+        rate_b = rate_a + rng.choice([-1, 1]) * (rng.uniform(0.0, 0.1) if lean == "gentle" else rng.uniform(0.1, 2.0))
+        a1, b1 = a0 + rate_a * length, b0 + rate_b * length
+        if min(a1, b1) > 0.003:
+            shapes.append((a0, b0, a1, b1, length))
+    for shape in shapes:
+        points = _test_points(shape, rng)
+        closest, distance = closest_points_on_frustum(points, *shape)
+        assert _on_surface_residual(closest, shape).max() < 1e-12
+        assert np.abs(distance - _brute_force_distance(points, shape)).max() < 1e-12, shape
+
+
 def _segment_distance_2d(q: np.ndarray, start, end) -> np.ndarray:
     """Distance of 2D points q (M, 2) to the segment from start to end."""
     start, end = np.asarray(start, float), np.asarray(end, float)

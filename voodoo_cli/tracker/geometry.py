@@ -49,6 +49,12 @@ MAX_NEWTON_STEPS = 40
 NEWTON_TOLERANCE = 1e-5
 BRACKET_TOLERANCE = 1e-10
 
+#: Frustums whose semi-axes a and b change along the axis at rates (per unit length) further
+#: apart than this get two more searches, from both ends of the quadrant (see _lateral). Body
+#: limbs stay well below it (0.06 at most in configs/default.yaml); random frustums below it
+#: never needed them in the stress runs reported in the tests.
+LEAN_TOLERANCE = 0.1
+
 #: Points per block of the frustum computation. Blocks keep numpy's temporaries small: they
 #: stay in cache and below glibc's mmap threshold (128 KiB), beyond which temporaries cost
 #: fresh page faults; on 20k-point arrays that made each operation several times slower.
@@ -89,12 +95,20 @@ def _ruling_point(qx, qy, pz, a0, b0, da, db, length, c, sn):
 def _initial_angle(qx, qy, pz, a0, b0, da, db, length):
     """Start of the search, a unit vector (c, sn) in the quadrant.
 
-    The angle whose ellipse normal points at the point: exact far away and for circular
-    frustums, a good guess in between. It is kept off the quadrant's ends: for a point in the
-    plane y = 0 (or x = 0) the end is stationary but may be the farthest point."""
+    The closest point of an ellipse (a, b) to q is (a^2 qx / (a^2 + t), b^2 qy / (b^2 + t)) for
+    some t > -min(a, b)^2, with t = r d for a circle of radius r at distance d. So the start
+    solves the cross-section ellipse at the point's height with t estimated that way, from
+    the distance along the ray through the centre and r = sqrt(a b): exact for circular
+    frustums, on the surface and far away, good in between. It is kept off the quadrant's ends:
+    for a point in the plane y = 0 (or x = 0) the end is stationary but may be the farthest."""
     s0 = np.clip(pz / length, 0.0, 1.0)
-    gc = (b0 + s0 * db) * qx
-    gs = (a0 + s0 * da) * qy
+    a = a0 + s0 * da
+    b = b0 + s0 * db
+    scaled = np.sqrt((qx / a) ** 2 + (qy / b) ** 2)  # 1 on the ellipse
+    ray = np.sqrt(qx * qx + qy * qy) / np.where(scaled > 0.0, scaled, 1.0)  # centre to ellipse
+    t = np.maximum((scaled - 1.0) * ray * np.sqrt(a * b), -0.5 * np.minimum(a, b) ** 2)
+    gc = a * qx * (b * b + t)
+    gs = b * qy * (a * a + t)
     gc, gs = np.maximum(gc, 1e-12 * gs), np.maximum(gs, 1e-12 * gc)
     on_axis = gc == 0.0  # the answer is then one of the ends (see _closest_in_block)
     gc[on_axis] = 1.0
@@ -207,24 +221,61 @@ def closest_points_on_frustum(
             raise ValueError(f"frustum parameters must be scalars or ({n},) arrays, not {v.shape}")
     px, py, pz = p[:, 0], p[:, 1], np.ascontiguousarray(p[:, 2])
     qx, qy = np.abs(px), np.abs(py)  # folded into the quadrant x, y >= 0
+    lateral = _lateral(qx, qy, pz, a0, b0, a1, b1, length, newton_steps)
+    closest = np.empty_like(p)
+    distance = np.empty(n)
+    for block in _blocks(n):
+        _with_caps(*(_take(v, block) for v in (px, py, pz, a0, b0, a1, b1, length, *lateral)),
+                   closest[block], distance[block])
+    return closest, distance
+
+
+def _lateral(qx, qy, pz, a0, b0, a1, b1, length, newton_steps) -> list:
+    """Nearest point of the lateral surface (rims included) to folded points:
+    [x, y, z, squared distance], each (N,)."""
+    n = len(qx)
     da, db = a1 - a0, b1 - b0
     c, sn = np.empty(n), np.empty(n)
     for block in _blocks(n):
         c[block], sn[block] = _initial_angle(*(_take(v, block) for v in (qx, qy, pz, a0, b0, da, db, length)))
-    _search_angles([qx, qy, pz * length, a0, b0, da, db, length * length], c, sn, newton_steps)
-    closest = np.empty_like(p)
-    distance = np.empty(n)
+    problem = [qx, qy, pz * length, a0, b0, da, db, length * length]
+    _search_angles(problem, c, sn, newton_steps)
+    lateral = [np.empty(n) for _ in range(4)]
     for block in _blocks(n):
-        _closest_in_block(*(_take(v, block) for v in (px, py, pz, a0, b0, a1, b1, length, c, sn)),
-                          closest[block], distance[block])
-    return closest, distance
+        point = _lateral_point(*(_take(v, block) for v in (qx, qy, pz, a0, b0, da, db, length, c, sn)))
+        for array, value in zip(lateral, point):
+            array[block] = value
+    point_args = (qx, qy, pz, a0, b0, da, db, length)
+
+    def search_again(where: np.ndarray, c_start: np.ndarray, sn_start: np.ndarray) -> None:
+        # The lateral search once more for the points ``where`` from other starts; the nearer
+        # answer stays.
+        _search_angles([_take(v, where) for v in problem], c_start, sn_start, newton_steps)
+        point = _lateral_point(*(_take(v, where) for v in point_args), c_start, sn_start)
+        nearer = point[3] < lateral[3][where]
+        for array, value in zip(lateral, point):
+            array[where[nearer]] = value[nearer]
+
+    # Where the rulings in the planes x = 0 and y = 0 lean very differently (a and b taper at
+    # rates apart by more than LEAN_TOLERANCE), g can have a second minimum near either end of
+    # the quadrant: search from both ends as well.
+    leaning = np.nonzero(np.broadcast_to(np.abs(da - db) > LEAN_TOLERANCE * length, (n,)))[0]
+    if len(leaning):
+        for start in ((1.0, 1e-6), (1e-6, 1.0)):
+            c_end, sn_end = (np.full(len(leaning), v / np.hypot(*start)) for v in start)
+            search_again(leaning, c_end, sn_end)
+    # Where the ends' aspect ratios differ the surface is not convex and a far point can see a
+    # minimum near each rim: the points a rim could serve also search from that rim's nearest
+    # angle.
+    for rim_a, rim_b, rim_z in ((a0, b0, np.float64(0.0)), (a1, b1, length)):
+        searched, c_rim, sn_rim = _nearer_rim(qx, qy, pz, rim_a, rim_b, rim_z, lateral, newton_steps)
+        if len(searched):
+            search_again(searched, c_rim, sn_rim)
+    return lateral
 
 
-def _closest_in_block(px, py, pz, a0, b0, a1, b1, length, c, sn, closest, distance) -> None:
-    """The answer for one block of points given their lateral angles (c, sn), written into
-    closest (B, 3) and distance (B,)."""
-    qx, qy = np.abs(px), np.abs(py)
-    da, db = a1 - a0, b1 - b0
+def _lateral_point(qx, qy, pz, a0, b0, da, db, length, c, sn):
+    """The lateral surface point (x, y, z) at angle (c, sn) and its squared distance."""
     x, y, z, d2 = _ruling_point(qx, qy, pz, a0, b0, da, db, length, c, sn)
     on_axis = (qx == 0.0) & (qy == 0.0)
     if np.any(on_axis):
@@ -237,6 +288,48 @@ def _closest_in_block(px, py, pz, a0, b0, a1, b1, length, c, sn, closest, distan
         nearer = along_x[3] <= along_y[3]
         for full, ax, ay in zip((x, y, z, d2), along_x, along_y):
             full[on_axis] = np.where(nearer, ax, ay)
+    return x, y, z, d2
+
+
+def _nearer_rim(qx, qy, pz, rim_a, rim_b, rim_z, lateral: list, newton_steps):
+    """Replace the lateral answer (x, y, z, squared distance; in place) by the nearest point of
+    one rim ellipse (semi-axes rim_a, rim_b at height rim_z) where that is nearer; returns
+    the indices of the points searched and their rim angles (c, sn).
+
+    Where the two ends' aspect ratios differ the lateral surface is not convex and g may have
+    a second local minimum on a rim, e.g. for far points of a frustum whose major axis turns
+    from x to y. On one rim the distance has a single minimum per quadrant (Eberly), found by
+    the same search with s held at 0. Only points that the rim could serve are searched: the
+    rim is at least |z - rim_z| away vertically and, in the plane, at least as far as the gap
+    between the point and the ring between the ellipse's inner and outer circles."""
+    x, y, z, d2 = lateral
+    radius = np.sqrt(qx * qx + qy * qy)
+    ring_gap = np.maximum.reduce([np.zeros_like(radius), radius - np.maximum(rim_a, rim_b),
+                                  np.minimum(rim_a, rim_b) - radius])
+    dz = pz - rim_z
+    candidates = np.nonzero(dz * dz + ring_gap * ring_gap < d2)[0]
+    if len(candidates) == 0:
+        return candidates, np.empty(0), np.empty(0)
+    qx_c, qy_c, dz_c, a_c, b_c = (_take(v, candidates) for v in (qx, qy, dz, rim_a, rim_b))
+    zero, one = np.float64(0.0), np.float64(1.0)
+    c, sn = _initial_angle(qx_c, qy_c, zero, a_c, b_c, zero, zero, one)
+    # pzl = 0, da = db = 0, l2 = 1: every ruling's closest parameter is s = 0, the rim itself.
+    _search_angles([qx_c, qy_c, zero, a_c, b_c, zero, zero, one], c, sn, newton_steps)
+    rim_x, rim_y = a_c * c, b_c * sn
+    rim_d2 = (rim_x - qx_c) ** 2 + (rim_y - qy_c) ** 2 + dz_c * dz_c
+    nearer = rim_d2 < d2[candidates]
+    chosen = candidates[nearer]
+    x[chosen] = rim_x[nearer]
+    y[chosen] = rim_y[nearer]
+    z[chosen] = _take(rim_z, chosen) if rim_z.ndim else rim_z
+    d2[chosen] = rim_d2[nearer]
+    return candidates, c, sn
+
+
+def _with_caps(px, py, pz, a0, b0, a1, b1, length, x, y, z, d2, closest, distance) -> None:
+    """The answer for one block given its lateral answer (folded x, y, z, squared distance):
+    the caps added, unfolded, written into closest (B, 3) and distance (B,)."""
+    qx, qy = np.abs(px), np.abs(py)
     # A cap's rim belongs to the lateral surface (s = 0 or 1), so only its inner part is left:
     # a point over the cap's ellipse projects onto it.
     bottom = np.where((qx / a0) ** 2 + (qy / b0) ** 2 <= 1.0, pz * pz, np.inf)
