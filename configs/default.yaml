@@ -36,6 +36,7 @@ frontends:
     mode: sgbm_3way             # sgbm, hh, sgbm_3way or hh4
     min_range_m: 0.5            # depths outside [min, max] are dropped as far-off matches
     max_range_m: 7.5
+    person_margin_m: 0.5        # match only around the tracked person: posture points widened by this (0: whole image)
   skin:                         # skin-colour face and hands on the rectified left image
     face_weight: 30.0           # weight of the face ray (paper: 30), times its confidence
     hand_weight: 20.0           # weight of a hand ray (paper: 20), times its confidence

@@ -135,3 +135,57 @@ def test_dark_frame_of_a_generated_session_gives_no_relation():
     frame.right.rgb = (frame.right.rgb // 10).astype(np.uint8)
     m = FrontEnds(FrontendConfig(), parse_inputs("fused")).measure(frame, previous_points(frame.ground_truth))
     assert not m.line_relations and not m.limb
+
+
+def test_matching_in_the_person_window_keeps_the_points_near_the_person():
+    # The window is the tracked joints widened by person_margin_m; inside it the semi-global
+    # paths start at the window's edges instead of the image's, so the disparities on the
+    # person stay (all but) the same, and every stereo point near the person is still found.
+    from voodoo_cli.frontends.stereo import DisparityMatcher, grey, person_window, rectify, stereo_view
+
+    rendered = next(generate.synthetic_frames("wave", 0, times_s=[2.0]))
+    frame = rendered.frame
+    config = FrontendConfig().stereo
+    joints = np.array(list(frame.ground_truth.values()))
+    pose = frame.world_from_camera[frame.left.frame_id]
+    window = person_window(joints, frame.left.camera, pose, (240, 320), config)
+    assert window is not None
+    row0, row1, col0, col1 = window
+    person = rendered.left_labels > 0
+    assert person[row0:row1, col0:col1].sum() == person.sum()  # the whole body lies inside
+    assert (col1 - max(0, col0 - config.num_disparities)) * (row1 - row0) < 0.9 * 320 * 240
+    matcher = DisparityMatcher(config)
+    left, right = grey(rectify(frame.left)), grey(rectify(frame.right))
+    full = matcher.disparity(left, right)
+    windowed = matcher.disparity(left, right, window)
+    outside = np.ones(full.shape, dtype=bool)
+    outside[row0:row1, col0:col1] = False
+    assert np.isnan(windowed[outside]).all()
+    same_validity = np.isfinite(full[person]) == np.isfinite(windowed[person])
+    both = np.isfinite(full) & np.isfinite(windowed) & person
+    assert np.mean(same_validity) > 0.99
+    assert np.mean(full[both] == windowed[both]) > 0.98
+    assert np.quantile(np.abs(full[both] - windowed[both]), 0.999) <= 0.5
+    # the points a tracker would use (its body box: the joints' box and 0.2 m) are kept
+    whole = stereo_view(frame.left, frame.right, pose, matcher).points
+    near = stereo_view(frame.left, frame.right, pose, matcher, joints).points
+    lo, hi = joints.min(axis=0) - 0.2, joints.max(axis=0) + 0.2
+    in_box = [np.all((p >= lo) & (p <= hi), axis=1).sum() for p in (whole, near)]
+    assert abs(in_box[1] - in_box[0]) < 0.01 * in_box[0]
+    assert len(near) < len(whole)
+
+
+def test_person_window_falls_back_to_the_whole_image():
+    from voodoo_cli.frontends.config import StereoConfig
+    from voodoo_cli.frontends.stereo import person_window
+
+    rendered = next(generate.synthetic_frames("wave", 0, times_s=[2.0]))
+    frame = rendered.frame
+    camera, pose = frame.left.camera, frame.world_from_camera[frame.left.frame_id]
+    joints = np.array(list(frame.ground_truth.values()))
+    assert person_window(joints, camera, pose, (240, 320), StereoConfig(person_margin_m=0.0)) is None
+    assert person_window(np.empty((0, 3)), camera, pose, (240, 320), StereoConfig()) is None
+    behind = pose.apply(np.array([[0.0, 0.0, -1.0]]))  # a point behind the camera
+    assert person_window(np.vstack([joints, behind]), camera, pose, (240, 320), StereoConfig()) is None
+    # a margin so wide that the window is nearly the image: the whole image is cheaper to match
+    assert person_window(joints, camera, pose, (240, 320), StereoConfig(person_margin_m=3.0)) is None

@@ -74,11 +74,15 @@ def track_steps(session: Session, config: Config, inputs: InputSelection) -> Ite
     frontends = FrontEnds(config.frontends, inputs)
     tracker = Tracker(config)
     previous: dict[str, np.ndarray] | None = None
+    person: np.ndarray | None = None
     for frame in session.frames():
-        measurements = frontends.measure(frame, previous)
+        measurements = frontends.measure(frame, previous, person)
         posture = tracker.step(measurements)
+        step = TrackStep(frame, measurements, posture, tracker.model)
         previous = posture.points or None
-        yield TrackStep(frame, measurements, posture, tracker.model)
+        # a well-tracked person bounds the stereo matching to the image around them
+        person = None if step.failed else np.array(list(posture.points.values()))
+        yield step
 
 
 def _mean_residual(posture: Posture) -> float:

@@ -41,6 +41,10 @@ class StereoConfig:
     mode: str = "sgbm_3way"  # sgbm, hh, sgbm_3way or hh4
     min_range_m: float = 0.5  # depths outside [min, max] are dropped as far-off matches
     max_range_m: float = 7.5
+    # Matching runs only in the image window of the tracked person: every posture point widened
+    # by this margin at its depth (at least the tracker's body box margin plus a limb's radius and
+    # a frame's motion, and the skin gate). 0: always the whole image.
+    person_margin_m: float = 0.5
 
 
 @dataclass

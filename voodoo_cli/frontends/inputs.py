@@ -101,16 +101,20 @@ class FrontEnds:
         #: The last frame's skin segmentation and labels (for inspection), None before any.
         self.last_skin: SkinObservation | None = None
 
-    def measure(self, frame: Frame, previous_points: dict[str, np.ndarray] | None = None) -> Measurements:
+    def measure(self, frame: Frame, previous_points: dict[str, np.ndarray] | None = None,
+                person_points: np.ndarray | None = None) -> Measurements:
         """The measurements of one frame in world; a sensor missing in the frame adds nothing.
 
         ``previous_points`` are world positions (3,) of the tracker's last posture by model point
         name (``FACE_POINT``, ``HAND_POINTS``): they keep the face and hand labels on the person.
+        ``person_points`` (N, 3) world points of a person tracked well in the last frame bound
+        the stereo matching to the image window around them (``stereo.person_margin_m``); None
+        (the first frame, a lost limb): the whole image.
         """
         m = Measurements(stamp=frame.stamp)
         if "tof" in self.inputs and frame.depth is not None:
             m.free.append(tof_points(frame.depth, _pose(frame, frame.depth.frame_id), self.config.tof))
-        view = self._stereo(frame)
+        view = self._stereo(frame, person_points)
         if view is not None and "stereo" in self.inputs:
             m.free.append(view.free_points(self.config.stereo.weight))
         if self.skin_tracker is not None and frame.left is not None:
@@ -119,10 +123,11 @@ class FrontEnds:
             self._measure_external(frame, m)
         return m
 
-    def _stereo(self, frame: Frame) -> StereoView | None:
+    def _stereo(self, frame: Frame, person_points: np.ndarray | None) -> StereoView | None:
         if self._matcher is None or frame.left is None or frame.right is None:
             return None
-        return stereo_view(frame.left, frame.right, _pose(frame, frame.left.frame_id), self._matcher)
+        return stereo_view(frame.left, frame.right, _pose(frame, frame.left.frame_id), self._matcher,
+                           person_points)
 
     def _measure_skin(self, frame: Frame, view: StereoView | None, previous_points, m: Measurements) -> None:
         left = frame.left

@@ -126,12 +126,65 @@ class DisparityMatcher:
             mode=_MODES[config.mode],
         )
 
-    def disparity(self, left_grey: np.ndarray, right_grey: np.ndarray) -> np.ndarray:
-        """(H, W) float32 disparity in pixels of a rectified grey pair, NaN where none was found."""
+    def disparity(
+        self, left_grey: np.ndarray, right_grey: np.ndarray, window: tuple[int, int, int, int] | None = None
+    ) -> np.ndarray:
+        """(H, W) float32 disparity in pixels of a rectified grey pair, NaN where none was found.
+
+        With ``window`` (row0, row1, col0, col1) only those pixels are matched (NaN elsewhere):
+        the matcher sees the window widened to the left by the search range, so every pixel in
+        it has all its candidates. The semi-global paths start at the window's edges, so a few
+        per cent of the disparities inside differ slightly from the whole image's, mostly within
+        a few tens of pixels of the edges.
+        """
+        if window is None:
+            return self._disparity(left_grey, right_grey)
+        row0, row1, col0, col1 = window
+        start = max(0, col0 - self.config.min_disparity - self.config.num_disparities)
+        rows, cols = slice(row0, row1), slice(start, col1)
+        inside = self._disparity(np.ascontiguousarray(left_grey[rows, cols]),
+                                 np.ascontiguousarray(right_grey[rows, cols]))
+        disparity = np.full(left_grey.shape, np.nan, dtype=np.float32)
+        disparity[rows, col0:col1] = inside[:, col0 - start :]
+        return disparity
+
+    def _disparity(self, left_grey: np.ndarray, right_grey: np.ndarray) -> np.ndarray:
         fixed = self._sgbm.compute(left_grey, right_grey)  # int16, 4 fractional bits
         disparity = fixed.astype(np.float32) / 16.0
         disparity[fixed < (self.config.min_disparity * 16)] = np.nan
         return disparity
+
+
+def person_window(
+    points_world: np.ndarray, camera: CameraModel, world_from_camera: Transform,
+    shape: tuple[int, int], config: StereoConfig,
+) -> tuple[int, int, int, int] | None:
+    """Image window (row0, row1, col0, col1) of the rectified left image around a person.
+
+    ``points_world`` (N, 3) metres: the tracked posture's points; each is widened by
+    ``person_margin_m`` at its depth. None (match the whole image) without points, with a zero
+    margin, with a point behind or near the camera, or where the window is nearly the whole
+    image or too narrow for the matcher anyway.
+    """
+    points_world = np.asarray(points_world, dtype=np.float64).reshape(-1, 3)
+    if config.person_margin_m <= 0 or len(points_world) == 0:
+        return None
+    cam = world_from_rectified(camera, world_from_camera).inverse().apply(points_world)
+    z = cam[:, 2]
+    if z.min() < 0.1:
+        return None
+    k = rectified_intrinsics(camera)
+    u = k[0, 0] * cam[:, 0] / z + k[0, 2]
+    v = k[1, 1] * cam[:, 1] / z + k[1, 2]
+    du, dv = config.person_margin_m * k[0, 0] / z, config.person_margin_m * k[1, 1] / z
+    height, width = shape
+    col0, col1 = int(np.clip(np.floor(np.min(u - du)), 0, width)), int(np.clip(np.ceil(np.max(u + du)) + 1, 0, width))
+    row0, row1 = int(np.clip(np.floor(np.min(v - dv)), 0, height)), int(np.clip(np.ceil(np.max(v + dv)) + 1, 0, height))
+    lookback = config.min_disparity + config.num_disparities
+    matched = (row1 - row0) * (col1 - max(0, col0 - lookback))
+    if col1 - col0 < config.block_size or row1 - row0 < config.block_size or matched > 0.9 * height * width:
+        return None
+    return row0, row1, col0, col1
 
 
 def _kept_disparities(disparity: np.ndarray, q: np.ndarray, config: StereoConfig) -> np.ndarray:
@@ -225,15 +278,23 @@ def stereo_view(
     right: ColorImage,
     world_from_left: Transform,
     matcher: DisparityMatcher,
+    person_points: np.ndarray | None = None,
 ) -> StereoView:
-    """Rectify, match and reproject one stereo pair into world."""
+    """Rectify, match and reproject one stereo pair into world.
+
+    ``person_points`` (N, 3) world points of the tracked person restrict the matching to the
+    image window around them (:func:`person_window`); None: the whole image.
+    """
     left_rect = rectify(left)
     right_rect = rectify(right)
     if left_rect.shape != right_rect.shape:
         raise VoodooError(
             f"stereo images differ in size: left {left_rect.shape[:2]}, right {right_rect.shape[:2]}"
         )
-    disparity = matcher.disparity(grey(left_rect), grey(right_rect))
+    window = None
+    if person_points is not None:
+        window = person_window(person_points, left.camera, world_from_left, left_rect.shape[:2], matcher.config)
+    disparity = matcher.disparity(grey(left_rect), grey(right_rect), window)
     q = reprojection_matrix(left.camera, right.camera)
     index = _kept_disparities(disparity, q, matcher.config)
     pose = world_from_rectified(left.camera, world_from_left)
