@@ -30,6 +30,7 @@ from voodoo_cli.frontends.stereo import (
     _kept_disparities,
     _reproject,
     grey,
+    person_window,
     rectified_intrinsics,
     rectify,
     reprojection_matrix,
@@ -175,6 +176,8 @@ def main() -> None:
         disparity = matcher.disparity(left_grey, right_grey)
         q = reprojection_matrix(left.camera, right.camera)
         view = stereo_view(left, right, pose_left, matcher)
+        joints = np.array(list(frame.ground_truth.values()))  # the posture a tracker would pass
+        window = person_window(joints, left.camera, pose_left, left_grey.shape, config.stereo)
         skin = SkinTracker(config.skin)
         observation = skin.observe(left_rect, k_rect, world_from_rect.inverse(), previous)
         pose_rect = np.column_stack([world_from_rect.rotation, world_from_rect.translation])
@@ -193,9 +196,12 @@ def main() -> None:
         stages = {  # name: (before, now); None: unchanged
             "tof: flying pixels": (lambda: _flying_pixels_before(depth.depth, config.tof),
                                    lambda: flying_pixels(depth.depth, config.tof)),
-            "tof: depth -> points": (None, lambda: tof_points(depth, pose_tof, config.tof)),
+            "tof: depth -> points": (lambda: _tof_points_before(depth, pose_tof, config.tof),
+                                     lambda: tof_points(depth, pose_tof, config.tof)),
             "stereo: rectify both": (None, lambda: (rectify(left), rectify(right))),
             "stereo: SGBM disparity": (None, lambda: matcher.disparity(left_grey, right_grey)),
+            "stereo: SGBM in person window": (lambda: matcher.disparity(left_grey, right_grey),
+                                              lambda: matcher.disparity(left_grey, right_grey, window)),
             "stereo: reproject -> world": (reproject_before, reproject_now),
             "skin: segment + label + adapt": (None, lambda: skin.observe(
                 left_rect, k_rect, world_from_rect.inverse(), previous
@@ -204,7 +210,8 @@ def main() -> None:
                 line_relations(observation.features, k_rect, world_from_rect, config.skin),
                 limb_points(observation, view, config.skin),
             )),
-            "all (fused measure)": (None, lambda: fused.measure(frame, previous)),
+            "all (fused measure), whole image": (None, lambda: fused.measure(frame, previous)),
+            "all (fused measure), window": (None, lambda: fused.measure(frame, previous, joints)),
         }
         for name, (before, now) in stages.items():
             now_ms = _median_ms(now, args.repeat)
@@ -220,6 +227,10 @@ def main() -> None:
         before = reproject_before().points
         if not np.array_equal(np.isfinite(before), np.isfinite(view.points)) or len(before) != len(view.points):
             raise SystemExit("the reprojection keeps other points than before")
+        if window is not None:
+            row0, row1, col0, col1 = window
+            area = (row1 - row0) * (col1 - max(0, col0 - config.stereo.num_disparities)) / disparity.size
+            counts.setdefault("person window: % of image matched", []).append(round(100 * area))
         counts.setdefault("reprojection: max |now - before| um", []).append(
             int(round(1e6 * np.abs(view.points - before).max()))
         )
@@ -250,6 +261,16 @@ def _reproject_before(disparity, q, config, camera, world_from_camera) -> np.nda
     points_world = np.full_like(points, np.nan)
     points_world[valid] = points[valid] @ rotation.T + world_from_camera.translation
     return points_world
+
+
+def _tof_points_before(image, world_from_camera, config) -> FreePoints:
+    """The ToF front-end as it was: flying pixels as before, camera-frame points, then world."""
+    with np.errstate(invalid="ignore"):
+        depth = image.depth
+        in_range = np.isfinite(depth) & (depth >= config.min_range_m) & (depth <= config.max_range_m)
+    mask = in_range & ~_flying_pixels_before(depth, config)
+    points = world_from_camera.apply(depth_to_camera_points(depth, image.camera, mask))
+    return FreePoints.make(points, config.weight, source="tof")
 
 
 def _flying_pixels_before(depth, config) -> np.ndarray:

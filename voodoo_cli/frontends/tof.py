@@ -69,14 +69,15 @@ def flying_pixels(depth: np.ndarray, config: TofConfig) -> np.ndarray:
     height, width = z.shape
     padded = np.pad(z, 1, constant_values=np.nan)
     tolerance = np.maximum(config.edge_min_m, config.edge_relative * z)
-    on_surface = np.zeros(z.shape, dtype=np.int32)
-    for dv in (-1, 0, 1):
-        for du in (-1, 0, 1):
-            if dv == 0 and du == 0:
-                continue
-            neighbour = padded[1 + dv : 1 + dv + height, 1 + du : 1 + du + width]
-            with np.errstate(invalid="ignore"):
-                on_surface += np.abs(neighbour - z) <= tolerance
+    on_surface = np.zeros(z.shape, dtype=np.uint8)
+    step = np.empty(z.shape)  # one buffer for every neighbour's depth step: no temporaries
+    near = np.empty(z.shape, dtype=bool)
+    with np.errstate(invalid="ignore"):
+        for dv, du in ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)):
+            np.subtract(padded[1 + dv : 1 + dv + height, 1 + du : 1 + du + width], z, out=step)
+            np.abs(step, out=step)
+            np.less_equal(step, tolerance, out=near)
+            on_surface += near
     return np.isfinite(z) & (on_surface < config.min_surface_neighbours)
 
 
@@ -107,5 +108,11 @@ def camera_points_to_pixels(points: np.ndarray, camera: CameraModel) -> np.ndarr
 def tof_points(image: DepthImage, world_from_camera: Transform, config: TofConfig) -> FreePoints:
     """Free 3D points in world of one ToF depth image, each weighing ``config.weight``."""
     mask = valid_depth_mask(image.depth, config)
-    points = world_from_camera.apply(depth_to_camera_points(image.depth, image.camera, mask))
+    rays = ray_grid(image.camera, image.depth.shape)
+    x, y, z = rays[..., 0][mask], rays[..., 1][mask], image.depth[mask].astype(np.float64)
+    # world = z (R (x, y, 1)) + t a coordinate at a time: no (N, 3) camera-frame temporary
+    rotation, translation = world_from_camera.rotation, world_from_camera.translation
+    points = np.empty((len(z), 3))
+    for i in range(3):
+        points[:, i] = (rotation[i, 0] * x + rotation[i, 1] * y + rotation[i, 2]) * z + translation[i]
     return FreePoints.make(points, config.weight, source="tof")
