@@ -24,7 +24,7 @@ from scipy.spatial import cKDTree
 
 from voodoo_cli.frontends.config import FrontendConfig
 from voodoo_cli.frontends.inputs import FrontEnds, parse_inputs
-from voodoo_cli.frontends.skin import SkinTracker, limb_points, line_relations
+from voodoo_cli.frontends.skin import SkinTracker, chromaticity, limb_points, line_relations
 from voodoo_cli.frontends.stereo import (
     DisparityMatcher,
     _kept_disparities,
@@ -203,6 +203,7 @@ def main() -> None:
             "stereo: SGBM in person window": (lambda: matcher.disparity(left_grey, right_grey),
                                               lambda: matcher.disparity(left_grey, right_grey, window)),
             "stereo: reproject -> world": (reproject_before, reproject_now),
+            "skin: chromaticity": (lambda: _chromaticity_before(left_rect), lambda: chromaticity(left_rect)),
             "skin: segment + label + adapt": (None, lambda: skin.observe(
                 left_rect, k_rect, world_from_rect.inverse(), previous
             )),
@@ -271,6 +272,13 @@ def _tof_points_before(image, world_from_camera, config) -> FreePoints:
     mask = in_range & ~_flying_pixels_before(depth, config)
     points = world_from_camera.apply(depth_to_camera_points(depth, image.camera, mask))
     return FreePoints.make(points, config.weight, source="tof")
+
+
+def _chromaticity_before(rgb: np.ndarray):
+    """Skin chromaticity as it was: on the interleaved (H, W, 3) float image."""
+    rgb = rgb.astype(np.float32)
+    total = rgb[..., 0] + rgb[..., 1] + rgb[..., 2]
+    return rgb[..., :2] / np.maximum(total, 1.0)[..., None], total / 3.0
 
 
 def _flying_pixels_before(depth, config) -> np.ndarray:

@@ -38,10 +38,11 @@ _INFEASIBLE = 1e6  # Hungarian cost of a pair outside the gate
 
 def chromaticity(rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Normalised ``(r, g)`` (..., 2) float32 and intensity ``(R+G+B)/3`` (...) of (..., 3) RGB."""
-    rgb = rgb.astype(np.float32)
-    total = rgb[..., 0] + rgb[..., 1] + rgb[..., 2]  # faster than a sum over the short last axis
-    rg = rgb[..., :2] / np.maximum(total, 1.0)[..., None]
-    return rg, total / 3.0
+    # one contiguous plane per channel: the sums and divisions run on whole planes, not strided
+    channels = np.moveaxis(np.asarray(rgb), -1, 0).astype(np.float32, order="C")
+    total = channels[0] + channels[1] + channels[2]
+    rg = channels[:2] / np.maximum(total, 1.0)
+    return np.moveaxis(rg, 0, -1), total / 3.0
 
 
 @dataclass
@@ -113,7 +114,7 @@ def skin_mask(rgb: np.ndarray, model: SkinModel, config: SkinConfig) -> np.ndarr
     thick_enough = np.bincount(regions[two_wide], minlength=count) >= config.min_blob_area_px // 2
     restore = (stats[:, cv2.CC_STAT_AREA] >= config.min_blob_area_px) & ~survived & thick_enough
     restore[0] = False
-    return mask | restore[regions]
+    return mask | restore[regions] if restore.any() else mask
 
 
 @dataclass(frozen=True, eq=False)
