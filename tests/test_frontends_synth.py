@@ -187,5 +187,8 @@ def test_person_window_falls_back_to_the_whole_image():
     assert person_window(np.empty((0, 3)), camera, pose, (240, 320), StereoConfig()) is None
     behind = pose.apply(np.array([[0.0, 0.0, -1.0]]))  # a point behind the camera
     assert person_window(np.vstack([joints, behind]), camera, pose, (240, 320), StereoConfig()) is None
+    # a person at the left edge of the image: a window no wider than the search range
+    left_edge = pose.apply(np.array([[-1.4, 0.0, 2.5], [-1.3, 0.2, 2.5]]))
+    assert person_window(left_edge, camera, pose, (240, 320), StereoConfig(person_margin_m=0.05)) is None
     # a margin so wide that the window is nearly the image: the whole image is cheaper to match
     assert person_window(joints, camera, pose, (240, 320), StereoConfig(person_margin_m=3.0)) is None

@@ -164,7 +164,7 @@ def person_window(
     ``points_world`` (N, 3) metres: the tracked posture's points; each is widened by
     ``person_margin_m`` at its depth. None (match the whole image) without points, with a zero
     margin, with a point behind or near the camera, or where the window is nearly the whole
-    image or too narrow for the matcher anyway.
+    image or too small for the matcher (no wider than its search range).
     """
     points_world = np.asarray(points_world, dtype=np.float64).reshape(-1, 3)
     if config.person_margin_m <= 0 or len(points_world) == 0:
@@ -181,8 +181,10 @@ def person_window(
     col0, col1 = int(np.clip(np.floor(np.min(u - du)), 0, width)), int(np.clip(np.ceil(np.max(u + du)) + 1, 0, width))
     row0, row1 = int(np.clip(np.floor(np.min(v - dv)), 0, height)), int(np.clip(np.ceil(np.max(v + dv)) + 1, 0, height))
     lookback = config.min_disparity + config.num_disparities
-    matched = (row1 - row0) * (col1 - max(0, col0 - lookback))
-    if col1 - col0 < config.block_size or row1 - row0 < config.block_size or matched > 0.9 * height * width:
+    matched_width = col1 - max(0, col0 - lookback)
+    # the matcher needs an image wider than its search range
+    too_small = matched_width <= lookback + config.block_size or row1 - row0 < config.block_size
+    if too_small or (row1 - row0) * matched_width > 0.9 * height * width:
         return None
     return row0, row1, col0, col1
 
