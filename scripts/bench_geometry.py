@@ -1,6 +1,6 @@
 """Speed of the tracker's geometry: frustum closest points and batched Horn.
 
-Prints, for 20k points over 10 limbs, the time and points/s of closest_points_on_frustum in the
+Prints, for 20k points over the 10 limbs of the default body model, the time and points/s of closest_points_on_frustum in the
 default (converged) mode and with a fixed number of Newton steps, with each mode's largest
 distance error against the converged one, on two clouds: points near the limb surfaces (what
 the ICP loop sees: a ToF cloud assigned to limbs, noise of a few centimetres) and a harsher one
@@ -23,6 +23,7 @@ import time
 
 import numpy as np
 
+from voodoo_cli.tracker.config import BodyModelConfig
 from voodoo_cli.tracker.geometry import closest_points_on_frustum, horn_batch
 
 N_POINTS = 20_000
@@ -49,13 +50,9 @@ def _keep_freed_memory() -> None:
     libc.mallopt(m_mmap_threshold, 1 << 26)
 
 
-def _limbs(rng: np.random.Generator) -> np.ndarray:
-    """(N_LIMBS, 5) limb shapes (a0, b0, a1, b1, length) in metres, body-like."""
-    a0 = rng.uniform(0.04, 0.18, N_LIMBS)
-    b0 = a0 * rng.uniform(0.5, 1.0, N_LIMBS)
-    return np.stack(
-        [a0, b0, a0 * rng.uniform(0.6, 1.1, N_LIMBS), b0 * rng.uniform(0.6, 1.1, N_LIMBS),
-         rng.uniform(0.1, 0.5, N_LIMBS)], axis=1)
+def _limbs() -> np.ndarray:
+    """(N_LIMBS, 5) limb shapes (a0, b0, a1, b1, length) in metres: the default body model."""
+    return np.array([[*limb.bottom, *limb.top, limb.length] for limb in BodyModelConfig().limbs])
 
 
 def _clouds(rng: np.random.Generator, shapes: np.ndarray, limb: np.ndarray) -> dict[str, np.ndarray]:
@@ -79,7 +76,7 @@ def main() -> None:
 
 def _run() -> None:
     rng = np.random.default_rng(0)
-    shapes = _limbs(rng)
+    shapes = _limbs()
     limb = rng.integers(0, N_LIMBS, N_POINTS)
     params = tuple(shapes[limb].T)
     print(f"  closest_points_on_frustum: {N_POINTS} points over {N_LIMBS} limbs")

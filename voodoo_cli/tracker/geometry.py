@@ -49,6 +49,9 @@ MAX_NEWTON_STEPS = 40
 NEWTON_TOLERANCE = 1e-5
 BRACKET_TOLERANCE = 1e-10
 
+#: Largest Newton step (tangent of the angle turned), about 14 degrees.
+MAX_STEP = 0.25
+
 #: Frustums whose semi-axes a and b change along the axis at rates (per unit length) further
 #: apart than this get two more searches, from both ends of the quadrant (see _lateral). Body
 #: limbs stay well below it (0.06 at most in configs/default.yaml); random frustums below it
@@ -144,7 +147,9 @@ def _newton_step(qx, qy, pzl, a0, b0, da, db, l2, c, sn, lo_c, lo_s, hi_c, hi_s)
     hi_c = np.where(below, hi_c, c)
     hi_s = np.where(below, hi_s, sn)
     with np.errstate(divide="ignore", invalid="ignore"):
-        step = f_t / g_tt
+        # At most MAX_STEP per step: a long Newton jump could leave the start's basin of g
+        # (the searches from the quadrant's ends rely on staying in theirs).
+        step = np.clip(f_t / g_tt, -MAX_STEP, MAX_STEP)
         norm = 1.0 / np.sqrt(1.0 + step * step)
         nc = (c + step * sn) * norm
         ns = (sn - step * c) * norm
