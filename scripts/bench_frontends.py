@@ -4,7 +4,11 @@ Usage: .venv/bin/python scripts/bench_frontends.py [--movement wave] [--frames 5
        .venv/bin/python scripts/bench_frontends.py --quality [--subjects 3] [--seconds 4]
 
 The frames come from the session generator (voodoo_cli.synth.generate); every stage runs
-``--repeat`` times on each frame and the median is printed, with the whole fused ``measure``.
+``--repeat`` times on each frame and the median is printed, with the whole fused ``measure``
+(on the whole image, and with the stereo matching in the window of the true joints, as the
+pipeline passes a well-tracked posture). Where a stage was made faster, the implementation it
+replaced runs in the same process ("before"), so the ratio holds on a loaded machine; the
+reprojection's points are checked equal to the replaced one's.
 ``--quality`` prints, per movement and input selection, the skin labels' right-rate and the
 rendered-mask IoU of the labelled regions, and the ToF and stereo clouds' errors against the
 true surfaces. The previous posture that the skin labels follow is the previous frame's truth.
