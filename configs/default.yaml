@@ -251,13 +251,13 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   kdtree_prune: true  # step 1: also drop free points far from the model surface (Open3D KD-tree search)
   kdtree_radius: 0.1  # step 1: KD-tree pruning keeps points within this distance of the model surface, m
   kdtree_spacing: 0.05  # step 1: spacing of the model surface samples searched against, m
-  limb_box_margin: 0.08  # step 2: enlargement of each limb's bounding box, m
+  limb_box_margin: 0.05  # step 2: enlargement of each limb's bounding box, m (wider lets a swinging leg or arm take its neighbour's points)
   overlap: exclusive  # step 2: points in several limb boxes: shared | exclusive (nearest limb) | adjacent (nearest and its neighbours)
   sampling_factor: 0.5  # step 3: fraction of each limb's points kept, (0, 1]
   min_points_per_limb: 30  # step 3: a limb keeps at least this many points (all it has, if fewer)
   max_points_per_limb: 150  # step 3: a limb keeps at most this many points
   max_distance: 0.1  # step 4: correspondences further than this from the limb surface are dropped, m
-  max_iterations: 8  # steps 1-7 are repeated at most this often per frame
+  max_iterations: 10  # steps 1-7 are repeated at most this often per frame (fast limbs, a swinging leg, need more than 8)
   prediction: 0.5  # start each frame this fraction of each limb's last motion ahead (0: from the last poses, 1: constant velocity)
   epsilon: 1.0e-06  # stop when one iteration improves the weighted mean squared distance by less than this, m^2
   prior_weight: 0.5  # weight of six points per limb held in place (keeps underdetermined limbs still)

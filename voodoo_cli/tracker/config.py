@@ -125,13 +125,13 @@ class TrackerConfig:
     kdtree_prune: bool = True
     kdtree_radius: float = 0.10
     kdtree_spacing: float = 0.05
-    limb_box_margin: float = 0.08
+    limb_box_margin: float = 0.05
     overlap: str = "exclusive"
     sampling_factor: float = 0.5
     min_points_per_limb: int = 30
     max_points_per_limb: int = 150
     max_distance: float = 0.10
-    max_iterations: int = 8
+    max_iterations: int = 10
     prediction: float = 0.5
     epsilon: float = 1.0e-6
     prior_weight: float = 0.5
