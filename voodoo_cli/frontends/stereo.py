@@ -178,8 +178,10 @@ def person_window(
     v = k[1, 1] * cam[:, 1] / z + k[1, 2]
     du, dv = config.person_margin_m * k[0, 0] / z, config.person_margin_m * k[1, 1] / z
     height, width = shape
-    col0, col1 = int(np.clip(np.floor(np.min(u - du)), 0, width)), int(np.clip(np.ceil(np.max(u + du)) + 1, 0, width))
-    row0, row1 = int(np.clip(np.floor(np.min(v - dv)), 0, height)), int(np.clip(np.ceil(np.max(v + dv)) + 1, 0, height))
+    col0 = int(np.clip(np.floor(np.min(u - du)), 0, width))
+    col1 = int(np.clip(np.ceil(np.max(u + du)) + 1, 0, width))
+    row0 = int(np.clip(np.floor(np.min(v - dv)), 0, height))
+    row1 = int(np.clip(np.ceil(np.max(v + dv)) + 1, 0, height))
     lookback = config.min_disparity + config.num_disparities
     matched_width = col1 - max(0, col0 - lookback)
     # the matcher needs an image wider than its search range
@@ -295,7 +297,8 @@ def stereo_view(
         )
     window = None
     if person_points is not None:
-        window = person_window(person_points, left.camera, world_from_left, left_rect.shape[:2], matcher.config)
+        window = person_window(person_points, left.camera, world_from_left, left_rect.shape[:2],
+                               matcher.config)
     disparity = matcher.disparity(grey(left_rect), grey(right_rect), window)
     q = reprojection_matrix(left.camera, right.camera)
     index = _kept_disparities(disparity, q, matcher.config)
