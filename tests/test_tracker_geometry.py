@@ -133,13 +133,15 @@ def test_frustum_matches_refined_brute_force(name):
     assert (reference - distance).max() < 1e-12
 
 
-#: Points whose search once met a second local minimum: (shape, point). The first three need
-#: the searches from the rims (far points, ends of different aspect), most others those from
-#: both ends of the quadrant (steep, differently leaning rulings).
+#: Points whose search once met a second local minimum: (shape, point): far points of
+#: frustums whose ends differ in aspect, and points of steep frustums whose rulings lean
+#: differently (see the module docstring of voodoo_cli.tracker.geometry).
 SECOND_MINIMUM_CASES = [
     ((0.1193, 0.0249, 0.209, 0.1208, 0.1686), (-6.69099591, 8.74370933, -5.07129088)),
     ((0.1613, 0.0213, 0.325, 0.1719, 0.2235), (-0.6533339, -3.04255335, -1.78011098)),
     ((0.177, 0.0543, 0.7987, 0.6345, 0.4542), (-1.95202553, -6.12811142, -7.56222576)),
+    ((0.1356, 0.1315, 0.045, 0.0097, 0.5391), (3.83256775, 3.74176922, 1.35188527)),
+    ((0.1492, 0.0901, 0.1373, 0.9688, 0.4873), (0.0, -0.27083881, 0.234578)),
     ((0.10, 0.03, 0.03, 0.10, 0.20), (1.18713179, -0.97457124, 0.17037507)),
     ((0.045098302, 0.191233617, 0.067259551, 0.093747597, 0.015201128), (5.14912093, -1.8620835, 1.39259222)),
     ((0.0752, 0.0801, 0.003, 0.4039, 0.3321), (-0.00101368, 0.03264052, 0.06059617)),

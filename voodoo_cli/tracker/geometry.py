@@ -19,20 +19,27 @@ How the frustum's closest point is found (all in the frustum frame, axis z):
   a fixed theta the surface is a straight line segment (a ruling), whose closest point is closed
   form, so the squared distance reduces to one smooth function g(theta) on [0, pi/2] with
   g'(0) <= 0 <= g'(pi/2). Its stationary point is found by Newton steps on g' (the exact
-  reduced second derivative) safeguarded by bisection of that bracket. The angle is carried as
-  a unit vector (cos, sin) so that no iteration calls a trigonometric function. g' is
-  strictly negative at 0 unless y = 0 and strictly positive at pi/2 unless x = 0, so only a
-  point on the axis can have its minimum at an end: it takes the better of the two end
-  rulings (in the planes y = 0 and x = 0).
+  reduced second derivative), capped in length and safeguarded by bisection of that bracket,
+  from a start that solves the point's cross-section ellipse approximately. The angle is
+  carried as a unit vector (cos, sin) so that no iteration calls a trigonometric function.
+  g' is strictly negative at 0 unless y = 0 and strictly positive at pi/2 unless x = 0, so
+  only a point on the axis can have its minimum at an end: it takes the better end ruling.
+* g can have more than one minimum in the quadrant, because the lateral surface is not convex
+  unless both ends have the same aspect ratio: far points then see a minimum near each rim,
+  and where a and b taper at clearly different rates the rulings in the planes x = 0 and
+  y = 0 lean differently enough for a minimum near either end of the quadrant. So points a
+  rim could serve also search from the rim's nearest angle (on one rim ellipse the distance
+  has a single minimum per quadrant: Eberly, "Distance from a point to an ellipse", Geometric
+  Tools); points of frustums beyond LEAN_TOLERANCE, and points further than FAR_SIZES times
+  the frustum's size, also search from both ends of the quadrant; the nearest answer stays.
 * Caps: a cap's rim is the lateral surface's edge (s = 0 or 1), already covered above, so a
   cap only adds its inner part: a point over the cap's ellipse projects onto the cap.
-* The answer is the nearest of lateral surface, ruling ends and caps.
 
-Global optimality rests on g having one stationary point per quadrant. For elliptic cylinders
-this is Eberly's theorem on the distance to an ellipse ("Distance from a point to an ellipse",
-Geometric Tools); for tapered frustums it is not proven here but checked against a refined
-dense brute force for circular, limb-like, very elongated, cone-like, flat and cross-tapered
-(a0 > b0 but a1 < b1) frustums (tests/test_tracker_geometry.py).
+Global optimality is therefore not proven for every frustum. It was checked against a refined
+dense brute force (tests/test_tracker_geometry.py) for circular, limb-like, very elongated,
+cone-like, flat and cross-tapered frustums, and while developing for several hundred random
+ones (semi-axes 1-20 cm, tapers up to 1.5 per unit length, axes turning from x to y), with no
+miss larger than 1e-12 m after the measures above.
 """
 
 from __future__ import annotations
@@ -54,9 +61,13 @@ MAX_STEP = 0.25
 
 #: Frustums whose semi-axes a and b change along the axis at rates (per unit length) further
 #: apart than this get two more searches, from both ends of the quadrant (see _lateral). Body
-#: limbs stay well below it (0.06 at most in configs/default.yaml); random frustums below it
-#: never needed them in the stress runs reported in the tests.
+#: limbs stay well below it (0.06 at most in configs/default.yaml), so they do not pay for it;
+#: random frustums below it never needed those searches (see the module docstring).
 LEAN_TOLERANCE = 0.1
+
+#: Points further from a frustum than this many times its largest dimension also get the
+#: searches from both ends of the quadrant (ICP correspondences are much nearer).
+FAR_SIZES = 2.0
 
 #: Points per block of the frustum computation. Blocks keep numpy's temporaries small: they
 #: stay in cache and below glibc's mmap threshold (128 KiB), beyond which temporaries cost
@@ -263,8 +274,11 @@ def _lateral(qx, qy, pz, a0, b0, a1, b1, length, newton_steps) -> list:
 
     # Where the rulings in the planes x = 0 and y = 0 lean very differently (a and b taper at
     # rates apart by more than LEAN_TOLERANCE), g can have a second minimum near either end of
-    # the quadrant: search from both ends as well.
-    leaning = np.nonzero(np.broadcast_to(np.abs(da - db) > LEAN_TOLERANCE * length, (n,)))[0]
+    # the quadrant, and so it can for points far from a frustum whose ends differ in aspect:
+    # those search from both ends as well.
+    size = np.maximum.reduce([a0, b0, a1, b1, length])
+    far = lateral[3] > (FAR_SIZES * size) ** 2
+    leaning = np.nonzero((np.abs(da - db) > LEAN_TOLERANCE * length) | far)[0]
     if len(leaning):
         for start in ((1.0, 1e-6), (1e-6, 1.0)):
             c_end, sn_end = (np.full(len(leaning), v / np.hypot(*start)) for v in start)
