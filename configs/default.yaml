@@ -259,6 +259,7 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   max_distance: 0.1  # step 4: correspondences further than this from the limb surface are dropped, m
   max_iterations: 10  # steps 1-7 are repeated at most this often per frame (fast limbs, a swinging leg, need more than 8)
   prediction: 0.5  # start each frame this fraction of each limb's last motion ahead (0: from the last poses, 1: constant velocity)
+  carry_unheld: true  # a limb without data in the last frame starts where its parent's start pose carries it at its last joint angle
   epsilon: 1.0e-06  # stop when one iteration improves the weighted mean squared distance by less than this, m^2
   prior_weight: 0.5  # weight of six points per limb held in place (keeps underdetermined limbs still)
   lost_min_weight: 8.0  # a limb whose data correspondences weigh less than this in all has a bad frame (a ToF point weighs 1)

@@ -219,3 +219,35 @@ def test_2d_input_alone_starts_the_model_with_its_face_on_the_face_ray():
 
 def test_without_any_measurement_the_tracker_waits():
     assert not Tracker(Config()).step(Measurements(stamp=0.0)).initialised
+
+
+@pytest.mark.parametrize("carry", [True, False])
+def test_a_limb_without_data_starts_carried_by_its_turning_parent(carry):
+    """The body turned by 0.2 rad in the last frame; the left arm had no data (it stayed where
+    it was in world). Carried, the arm starts at its last joint angle on the torso, which the
+    prediction turns on by another 0.1 rad; not carried, it starts where it was."""
+    config = Config()
+    config.tracker = dataclasses.replace(config.tracker, prediction=0.5, carry_unheld=carry,
+                                         initialisation="config")
+    tracker = Tracker(config)
+    model = tracker.model
+    yaw = config.tracker.start_yaw
+    before = model.standing_poses((0.0, 2.0), yaw)
+    now_rot, now_trans = (a.copy() for a in model.standing_poses((0.0, 2.0), yaw + 0.2))
+    arm = [model.index["l_upper_arm"], model.index["l_lower_arm"]]
+    now_rot[arm], now_trans[arm] = before[0][arm], before[1][arm]
+    tracker._previous = before
+    tracker.rotation, tracker.translation = now_rot, now_trans
+    tracker._bad_frames[arm] = 1
+    rot, trans = tracker._predicted()
+    turned = model.standing_poses((0.0, 2.0), yaw + 0.3)
+    assert np.allclose(rot[0], turned[0][0]) and np.allclose(trans[0], turned[1][0])
+    for i in arm:
+        p = model.parent_index[i]
+        rel_now = now_rot[p].T @ now_rot[i]
+        if carry:
+            assert np.allclose(rot[p].T @ rot[i], rel_now)
+            assert np.allclose(rot[p].T @ (trans[i] - trans[p]),
+                               now_rot[p].T @ (now_trans[i] - now_trans[p]))
+        else:
+            assert np.allclose(rot[i], now_rot[i]) and np.allclose(trans[i], now_trans[i])

@@ -133,6 +133,7 @@ class TrackerConfig:
     max_distance: float = 0.10
     max_iterations: int = 10
     prediction: float = 0.5
+    carry_unheld: bool = True
     epsilon: float = 1.0e-6
     prior_weight: float = 0.5
     lost_min_weight: float = 8.0

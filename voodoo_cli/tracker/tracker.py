@@ -172,7 +172,9 @@ class Tracker:
         each limb's motion between the last two frames (its origin's shift, its rotation).
 
         Only limbs that data held in the last frame are moved on: the drift of a limb that only
-        its bands and the prior moved is no motion to extrapolate.
+        its bands and the prior moved is no motion to extrapolate. With ``carry_unheld``, such a
+        limb starts instead where its parent's start pose carries it at its last joint angle
+        (an arm hidden while the body turns turns with the body).
         """
         if self._previous is None or self.config.prediction == 0.0:
             return self.rotation, self.translation
@@ -180,8 +182,17 @@ class Tracker:
         factor = np.where(self._bad_frames == 0, self.config.prediction, 0.0)
         turn = self.rotation @ np.transpose(prev_rot, (0, 2, 1))
         step = rotations_from_vectors(factor[:, None] * rotation_vectors(turn))
-        return (step @ self.rotation,
-                self.translation + factor[:, None] * (self.translation - prev_trans))
+        rot = step @ self.rotation
+        trans = self.translation + factor[:, None] * (self.translation - prev_trans)
+        if self.config.carry_unheld:
+            parent = self._model.parent_index
+            for i in np.nonzero((self._bad_frames > 0) & (parent >= 0))[0]:  # parents first
+                p = parent[i]
+                rel_rot = self.rotation[p].T @ self.rotation[i]
+                rel_trans = self.rotation[p].T @ (self.translation[i] - self.translation[p])
+                rot[i] = rot[p] @ rel_rot
+                trans[i] = rot[p] @ rel_trans + trans[p]
+        return rot, trans
 
     def _try_start(self, measurements: Measurements) -> bool:
         if self.config.initialisation == "config":
