@@ -184,3 +184,16 @@ def test_render_bad_every(sequences, tmp_path):
     result = _invoke("render", str(sequences / "wave_s00.mcap"), "-o", str(tmp_path / "f"), "--every", "0",
                      "--no-progress")
     _assert_one_line_error(result, "every")
+
+
+def test_a_bug_is_one_line_without_traceback(monkeypatch, tmp_path):
+    import voodoo_cli.recording.info as info
+
+    def broken(*args, **kwargs):
+        raise ZeroDivisionError("division by zero")
+
+    monkeypatch.setattr(info, "describe_session", broken)
+    monkeypatch.delenv("VOODOO_DEBUG", raising=False)
+    result = _invoke("info", str(tmp_path))
+    assert result.exit_code == 3
+    _assert_one_line_error(result, "internal error", "ZeroDivisionError", "VOODOO_DEBUG")

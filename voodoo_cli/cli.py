@@ -6,9 +6,11 @@ the user as one line on stderr and a non-zero exit code (see :class:`_Commands`)
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Optional
 
+import click
 import typer
 from typer.core import TyperGroup
 
@@ -18,7 +20,11 @@ from voodoo_cli.errors import VoodooError
 
 
 class _Commands(TyperGroup):
-    """Turns a VoodooError of any command into one line on stderr and its exit code."""
+    """Turns a VoodooError of any command into one line on stderr and its exit code.
+
+    Any other exception is a bug: it too is told in one line (exit code 3), with the full
+    traceback only where ``VOODOO_DEBUG`` is set, so that a user's log stays readable.
+    """
 
     def invoke(self, ctx):  # noqa: D102 - click's hook
         try:
@@ -26,6 +32,15 @@ class _Commands(TyperGroup):
         except VoodooError as error:
             typer.echo(f"voodoo: error: {error}", err=True)
             raise typer.Exit(error.exit_code) from None
+        except (typer.Exit, typer.Abort, click.exceptions.ClickException, KeyboardInterrupt):
+            raise
+        except Exception as error:
+            if os.environ.get("VOODOO_DEBUG"):
+                raise
+            first = (str(error).strip().splitlines() or [""])[0]
+            typer.echo(f"voodoo: internal error: {type(error).__name__}: {first} "
+                       "(a bug; set VOODOO_DEBUG=1 for the traceback)", err=True)
+            raise typer.Exit(3) from None
 
 
 app = typer.Typer(
