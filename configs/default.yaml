@@ -10,6 +10,7 @@ recording:
   right_info_topic: /stereo/right/camera_info    # right stereo calibration (p[3] = -fx' * baseline)
   tf_static_topic: /tf_static                    # camera poses in world (tf2_msgs/msg/TFMessage)
   ground_truth_topic: /ground_truth/tf           # joint centres for evaluation (tf2_msgs/msg/TFMessage)
+  external_topic: /voodoo/external               # external keypoints/markers, JSON messages (schema: voodoo_cli/frontends/external.py)
   max_pending_frames: 32                         # driving frames that may wait for a stream lagging in file order
   chunk_size_bytes: 1048576                      # uncompressed chunk size of files voodoo writes
 

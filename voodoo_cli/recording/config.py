@@ -21,6 +21,8 @@ class RecordingConfig:
     right_info_topic: str = "/stereo/right/camera_info"
     tf_static_topic: str = "/tf_static"
     ground_truth_topic: str = "/ground_truth/tf"
+    #: JSON messages of external keypoints or markers (schema: voodoo_cli/frontends/external.py).
+    external_topic: str = "/voodoo/external"
     #: How many driving messages may wait for a lagging stream (file order is not stamp order)
     #: before a frame is given out without it; bounds the reader's memory.
     max_pending_frames: int = 32

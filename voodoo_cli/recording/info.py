@@ -117,6 +117,8 @@ def _tracker_inputs(session: Session) -> list[str]:
     if "left" in usable:
         extra = " and 3D points of face/hands" if "right" in usable else ""
         out.append(f"left colour -> skin-colour 2D lines{extra}")
+    if "external" in session.roles:
+        out.append(f"{session.roles['external']} -> external keypoint lines and marker points (--inputs external)")
     uncalibrated = [session.roles[_CAMERA_ROLE[c]] for c in sorted(present - usable)]
     if uncalibrated:
         out.append(f"unusable without camera info: {', '.join(uncalibrated)}")

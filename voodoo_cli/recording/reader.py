@@ -10,6 +10,7 @@ from a scan of its records otherwise.
 
 from __future__ import annotations
 
+import json
 import re
 import struct
 from dataclasses import dataclass, field
@@ -302,15 +303,20 @@ def read_messages(files: Iterable[Path], topics: Iterable[str]) -> Iterator[RawM
                     schema = state.schemas.get(record.schema_id)
                     if schema is None:
                         raise VoodooError(f"{path}: topic {record.topic} has no schema to decode it by")
-                    if record.message_encoding != "cdr":
+                    if record.message_encoding not in ("cdr", "json"):
                         raise VoodooError(
                             f"{path}: topic {record.topic} is encoded as {record.message_encoding!r}; "
-                            "voodoo reads cdr"
+                            "voodoo reads cdr and json"
                         )
-                    key = (schema.name, schema.data)
+                    key = (record.message_encoding, schema.name, schema.data)
                     if key not in decoder_cache:
-                        decoder_cache[key] = make_decoder(schema)
+                        decoder_cache[key] = _json_decode if record.message_encoding == "json" else make_decoder(schema)
                     state.wanted[record.id] = (record.topic, schema.name, decoder_cache[key])
+
+
+def _json_decode(data: bytes) -> object:
+    """A JSON message (external inputs): the decoded object."""
+    return json.loads(data)
 
 
 def _decode(decode: Decoder, record: Message, topic: str) -> object:

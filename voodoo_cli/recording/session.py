@@ -76,6 +76,12 @@ def _tf_stamp_ns(message: Any, log_time_ns: int) -> int:
     return stamp if stamp else log_time_ns
 
 
+def _json_stamp_ns(message: Any, log_time_ns: int) -> int:
+    """A JSON message's ``stamp`` (seconds) where it carries one, else its log time."""
+    stamp = message.get("stamp") if isinstance(message, dict) else None
+    return messages.to_stamp_ns(float(stamp)) if isinstance(stamp, (int, float)) and stamp else log_time_ns
+
+
 def world_poses(edges: dict[str, tuple[str, Transform]]) -> dict[str, Transform]:
     """``world <- frame`` for every frame that a chain of ``child -> (parent, parent <- child)``
     edges links to ``world``."""
@@ -283,6 +289,15 @@ class Session:
             if len(candidates) == 1:
                 self.roles[role] = candidates[0]
                 claimed.add(candidates[0])
+        external = self._config.external_topic  # JSON, any schema: taken by name only
+        if external in self._topic:
+            if self._topic[external].count:
+                self.roles["external"] = external
+        elif external and external != defaults.external_topic:
+            raise VoodooError(
+                f"topic {external} (recording.external_topic) is not in {self.path}; "
+                f"it has: {self.describe_topics()}"
+            )
 
     def _gather_cameras(self) -> None:
         self.cameras = {}
@@ -360,12 +375,11 @@ class Session:
 
     def _frames(self, present: list[str]) -> Iterator[Frame]:
         driver = self.driver
-        others = [r for r in present if r != driver]
-        if self.has_ground_truth:
-            others.append("ground_truth")
+        extra = [r for r in ("ground_truth", "external") if r in self.roles]
+        others = [r for r in present if r != driver] + extra
         half_ns = int(round(self.frame_period * 1e9 / 2))
         limit = max(1, self._config.max_pending_frames)
-        role_of = {self.roles[r]: r for r in present + (["ground_truth"] if self.has_ground_truth else [])}
+        role_of = {self.roles[r]: r for r in present + extra}
         static_topic = self.roles.get("tf_static")
         static_edges: dict[str, tuple[str, Transform]] = dict(self._static_edges.get(static_topic or "", {}))
         poses = dict(self.static_transforms)
@@ -396,6 +410,8 @@ class Session:
             for role, (s, m) in joined.items():
                 if role == "ground_truth":
                     frame.ground_truth = m
+                elif role == "external":
+                    frame.external = [m]
                 else:
                     setattr(frame, role, self._image(role, m, s))
             index += 1
@@ -412,6 +428,9 @@ class Session:
             if role == "ground_truth":
                 stamp = _tf_stamp_ns(raw.message, raw.log_time_ns)
                 item = (stamp, {child: t.translation for _, child, t in messages.transforms(raw.message)})
+            elif role == "external":
+                stamp = _json_stamp_ns(raw.message, raw.log_time_ns)
+                item = (stamp, raw.message)
             else:
                 stamp = _stamp_ns(raw.message, raw.log_time_ns)
                 item = (stamp, raw.message)

@@ -6,6 +6,7 @@ only on a clean close. ``log_time`` (receive time) is written equal to ``header.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +19,9 @@ from voodoo_cli.errors import VoodooError
 from voodoo_cli.recording import images, messages
 from voodoo_cli.recording.config import RecordingConfig
 from voodoo_cli.recording.frames import CameraModel, Transform
+
+#: Schema name of the JSON channel of external inputs.
+EXTERNAL_SCHEMA = "voodoo.External"
 
 _COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
 _IDENTITY = np.eye(3)
@@ -113,6 +117,22 @@ class SessionWriter:
             publish_time=stamp_ns,
             sequence=sequence,
         )
+
+    def write_external(self, stamp: float, message: dict[str, Any]) -> None:
+        """One JSON message of external keypoints or markers (schema in
+        ``voodoo_cli.frontends.external``) on ``external_topic``; its ``stamp`` is ``stamp``."""
+        if self._writer is None:
+            raise RuntimeError("SessionWriter used outside its with-block")
+        topic = self.config.external_topic
+        if topic not in self._channels:
+            schema = self._writer.register_schema(EXTERNAL_SCHEMA, "jsonschema", b'{"type": "object"}')
+            self._channels[topic] = (self._writer.register_channel(topic, "json", schema), EXTERNAL_SCHEMA)
+        channel, _ = self._channels[topic]
+        sequence = self._sequence.get(topic, 0)
+        self._sequence[topic] = sequence + 1
+        ns = messages.to_stamp_ns(stamp)
+        data = json.dumps({**message, "stamp": stamp}).encode()
+        self._writer.add_message(channel_id=channel, log_time=ns, data=data, publish_time=ns, sequence=sequence)
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         """An MCAP metadata record (write ``voodoo.sequence`` first, before the messages)."""
