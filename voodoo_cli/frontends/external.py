@@ -3,7 +3,9 @@
 A 2D keypoint becomes a point-to-line relation (the ray through the pixel, like a skin blob), a
 3D marker a point-to-point relation, both to a named model point. The reader hands each decoded
 message over as a plain mapping (for example one JSON-encoded MCAP message); this module checks
-it and turns it into measurements.
+it and turns it into measurements. In a recording they are JSON messages on the topic
+``recording.external_topic`` (default ``/voodoo/external``); an optional ``"stamp"`` (seconds,
+sensor time) matches each to the frame within half a period, else its log time does.
 
 Message schema (JSON; keys not listed are ignored)::
 
