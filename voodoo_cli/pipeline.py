@@ -156,26 +156,21 @@ def render_session(
     With ``tracks`` (a tracks.mcap) the postures are read from it, without correspondences;
     otherwise every frame is tracked here (tracking needs every frame, drawing only some).
     """
-    from voodoo_cli.render.compose import FrameWriter, render_frame
+    from voodoo_cli.render.compose import render_frames
     from voodoo_cli.render.tracks import TrackPostures
 
     if tracks is not None:
         track = TrackPostures.read(tracks, config.model)
-
-        def items():
-            for frame in session.frames():
-                posture, shapes = track.at(frame.stamp, tolerance=session.frame_period / 2 or 1e-3)
-                yield frame, posture, shapes, None
+        tolerance = session.frame_period / 2 or 1e-3
+        items = ((frame, *track.at(frame.stamp, tolerance=tolerance), None) for frame in session.frames())
     else:
-        def items():
-            for step in track_steps(session, config, inputs):
-                yield step.frame, step.posture, step.model, step.measurements
+        items = ((step.frame, step.posture, step.model, step.measurements)
+                 for step in track_steps(session, config, inputs))
 
-    with FrameWriter(out_dir, every, video, config.render.video_fps) as writer:
-        for frame, posture, shapes, measurements in items():
-            if writer.wants(frame.index):
-                writer.write(frame.index, frame.stamp,
-                             render_frame(frame, posture, shapes, measurements, config.render))
-            if advance is not None:
+    def counted(steps):
+        for item in steps:
+            yield item
+            if advance is not None:  # the frame was drawn (or skipped) when the next is asked for
                 advance(1)
-    return writer.written
+
+    return render_frames(counted(items), out_dir, every, video, config.render)
