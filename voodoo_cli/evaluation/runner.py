@@ -56,7 +56,7 @@ def ground_truth_of(session) -> GroundTruth:
 @dataclass(frozen=True)
 class _Task:
     session: Path
-    inputs: str  #: text for parse_inputs
+    inputs: str  #: the selection's name (parse_inputs reads it back)
     tracks: Path  #: tracks.mcap to write (or reuse)
     reuse: bool
     config: Config
@@ -114,7 +114,7 @@ def evaluate_folder(
     from voodoo_cli.frontends.inputs import parse_inputs
 
     sessions = find_sessions(folder)
-    selections = [parse_inputs(text.replace("+", ",")) for text in inputs]
+    selections = [parse_inputs(text) for text in inputs]
     tasks = []
     for selection in selections:
         for session in sessions:
@@ -125,7 +125,7 @@ def evaluate_folder(
                 nested = Path(tracks_dir) / selection.name / name / "tracks.mcap"
                 flat = Path(tracks_dir) / name / "tracks.mcap"
                 tracks = nested if nested.is_file() or len(selections) > 1 else flat
-            tasks.append(_Task(session, ",".join(sorted(selection.sources)), tracks, tracks_dir is not None, config))
+            tasks.append(_Task(session, selection.name, tracks, tracks_dir is not None, config))
     workers = max(1, min(workers or multiprocessing.cpu_count(), len(tasks)))
     results: dict[int, SequenceScore] = {}
     if workers == 1:
