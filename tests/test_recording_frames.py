@@ -199,7 +199,7 @@ def test_image_without_camera_info_is_refused_when_frames_are_asked(tmp_path):
         session.frames()
 
 
-ROS1_CAMERA_INFO = messages.SCHEMA_TEXTS[messages.CAMERA_INFO].replace("float64[] d\nfloat64[9] k\nfloat64[9] r\nfloat64[12] p",
+ROS1_CAMERA_INFO = messages.schema_text(messages.CAMERA_INFO).replace("float64[] d\nfloat64[9] k\nfloat64[9] r\nfloat64[12] p",
                                                                         "float64[] D\nfloat64[9] K\nfloat64[9] R\nfloat64[12] P")
 
 

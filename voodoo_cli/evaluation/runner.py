@@ -13,13 +13,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-import numpy as np
-
 from voodoo_cli.config import Config
 from voodoo_cli.errors import VoodooError
 from voodoo_cli.evaluation.labels import read_labels, scores_from_labels
 from voodoo_cli.evaluation.scoring import GroundTruth, SequenceScore, failed_score, score_sequence
-from voodoo_cli.skeleton import JOINT_INDEX, JOINT_NAMES
 
 UNKNOWN = "unknown"
 
@@ -42,15 +39,8 @@ def sequence_name(session_path: Path) -> str:
 
 def ground_truth_of(session) -> GroundTruth:
     """The session's ``/ground_truth/tf`` as arrays (G,) and (G, 16, 3), NaN for absent joints."""
-    stamps, rows = [], []
-    for stamp, joints in session.ground_truth():
-        row = np.full((len(JOINT_NAMES), 3), np.nan)
-        for name, position in joints.items():
-            if name in JOINT_INDEX:
-                row[JOINT_INDEX[name]] = position
-        stamps.append(stamp)
-        rows.append(row)
-    return GroundTruth(np.asarray(stamps, dtype=float), np.asarray(rows).reshape(-1, len(JOINT_NAMES), 3))
+    stamps_ns, joints = session.ground_truth_arrays()
+    return GroundTruth(stamps_ns * 1e-9, joints)
 
 
 @dataclass(frozen=True)

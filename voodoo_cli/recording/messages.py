@@ -1,20 +1,26 @@
-"""The ROS 2 messages of a session: their schema texts, CDR coding and conversion to our types.
+"""The ROS 2 messages of a session: their definitions, CDR coding and conversion to our types.
 
-Schema texts are concatenated ``.msg`` definitions as rosbag2 stores them (dependent definitions
-after lines of ``=`` and a ``MSG: pkg/Type`` header). Decoding is driven by the schema text of
-each file (``mcap_ros2``), so a recorder's own variant of a message (for example a ROS 1 style
-``CameraInfo`` spelling ``D K R P``) decodes by its own definition; the getters below accept both
-spellings.
+CDR coding goes through the ``rosbags`` type system (public API: ``get_types_from_msg``,
+``Typestore.deserialize_cdr`` / ``serialize_cdr``). Reading is driven by the schema text of each
+file (concatenated ``.msg`` definitions as rosbag2 stores them, dependencies after lines of
+``=`` and a ``MSG: pkg/Type`` header), so a recorder's own variant of a message (for example a
+ROS 1 style ``CameraInfo`` spelling ``D K R P``) decodes by its own definition; the getters below
+accept both spellings. A schema that leaves out a dependency, or a storage that keeps no
+definitions at all (sqlite3 bags before Iron), falls back on the standard definitions of
+:data:`TYPESTORE`.
+
+Writing uses the standard definitions of :data:`TYPESTORE`; the schema texts embedded in the
+files voodoo writes are generated from them (:func:`schema_text`).
 """
 
 from __future__ import annotations
 
-import re
+from functools import lru_cache
 from typing import Any, Callable
 
 import numpy as np
-from mcap.records import Schema
-from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
+from rosbags.interfaces import Nodetype
+from rosbags.typesys import Stores, TypesysError, get_typestore, get_types_from_msg
 from scipy.spatial.transform import Rotation
 
 from voodoo_cli.errors import VoodooError
@@ -24,106 +30,94 @@ IMAGE = "sensor_msgs/msg/Image"
 CAMERA_INFO = "sensor_msgs/msg/CameraInfo"
 TF_MESSAGE = "tf2_msgs/msg/TFMessage"
 
-_SEPARATOR = "=" * 80
-
-_TIME = """int32 sec
-uint32 nanosec
-"""
-
-_HEADER = """builtin_interfaces/Time stamp
-string frame_id
-"""
-
-
-def _concatenate(main: str, *dependencies: tuple[str, str]) -> str:
-    parts = [main]
-    for name, text in dependencies:
-        parts.append(f"{_SEPARATOR}\nMSG: {name}\n{text}")
-    return "\n".join(parts)
-
-
-SCHEMA_TEXTS: dict[str, str] = {
-    IMAGE: _concatenate(
-        """std_msgs/Header header
-uint32 height
-uint32 width
-string encoding
-uint8 is_bigendian
-uint32 step
-uint8[] data
-""",
-        ("std_msgs/Header", _HEADER),
-        ("builtin_interfaces/Time", _TIME),
-    ),
-    CAMERA_INFO: _concatenate(
-        """std_msgs/Header header
-uint32 height
-uint32 width
-string distortion_model
-float64[] d
-float64[9] k
-float64[9] r
-float64[12] p
-uint32 binning_x
-uint32 binning_y
-RegionOfInterest roi
-""",
-        ("std_msgs/Header", _HEADER),
-        ("builtin_interfaces/Time", _TIME),
-        (
-            "sensor_msgs/RegionOfInterest",
-            "uint32 x_offset\nuint32 y_offset\nuint32 height\nuint32 width\nbool do_rectify\n",
-        ),
-    ),
-    TF_MESSAGE: _concatenate(
-        "geometry_msgs/TransformStamped[] transforms\n",
-        (
-            "geometry_msgs/TransformStamped",
-            "std_msgs/Header header\nstring child_frame_id\nTransform transform\n",
-        ),
-        ("std_msgs/Header", _HEADER),
-        ("builtin_interfaces/Time", _TIME),
-        ("geometry_msgs/Transform", "Vector3 translation\nQuaternion rotation\n"),
-        ("geometry_msgs/Vector3", "float64 x\nfloat64 y\nfloat64 z\n"),
-        ("geometry_msgs/Quaternion", "float64 x\nfloat64 y\nfloat64 z\nfloat64 w\n"),
-    ),
-}
+#: The standard message definitions voodoo writes. Humble's: the oldest maintained LTS, and the
+#: types voodoo writes are the same in every later distribution.
+TYPESTORE = get_typestore(Stores.ROS2_HUMBLE)
 
 Decoder = Callable[[bytes], Any]
 Encoder = Callable[[Any], bytes]
 
 
-_FIELD = re.compile(r"^(\s*[A-Za-z][\w/]*(?:\[[^\]]*\]|<=\d+)?\s+)([A-Z]\w*)(\s*(?:#.*)?|\s+[^=\s].*)$")
+def schema_text(type_name: str) -> str:
+    """The ``ros2msg`` schema text of a standard type, as rosbag2 embeds it in its files."""
+    return TYPESTORE.generate_msgdef(type_name, ros_version=2)[0]
 
 
-def _lower_case_field_names(text: str) -> str:
-    """The schema text with ROS 1 style upper-case field names (``D K R P``) in lower case.
+def _complete(store, type_name: str) -> None:
+    """Compile ``type_name`` in ``store``, first adding any dependency the store lacks from the
+    standard definitions (a schema text may leave out the ones a recorder took as known)."""
+    for _ in range(64):  # more missing dependencies than any message has: give up
+        try:
+            store.get_msgdef(type_name)
+            return
+        except KeyError as missing:
+            name = missing.args[0]
+            if name not in TYPESTORE.fielddefs:
+                raise VoodooError(f"the schema of {type_name} uses {name}, which it does not define") from None
+            store.register({name: TYPESTORE.fielddefs[name]})
+    raise VoodooError(f"the schema of {type_name} cannot be completed")
 
-    The ROS 2 parser rejects such names; CDR is positional, so renaming keeps the layout.
-    Constants (``uint8 DEBUG=10``) keep their upper-case names.
-    """
-    return "\n".join(_FIELD.sub(lambda m: m.group(1) + m.group(2).lower() + m.group(3), line)
-                     for line in text.split("\n"))
+
+@lru_cache(maxsize=64)
+def _decoder_of(type_name: str, text: str) -> Decoder:
+    if not text.strip():
+        if type_name not in TYPESTORE.fielddefs:
+            raise VoodooError(f"type {type_name} comes without a definition and is not a standard type")
+        store = TYPESTORE
+    else:
+        store = get_typestore(Stores.EMPTY)
+        try:
+            store.register(get_types_from_msg(text, type_name))
+        except (TypesysError, ValueError) as exc:  # the parser's errors on bad definitions
+            raise VoodooError(f"cannot parse the schema of {type_name}: {exc}") from None
+        if type_name not in store.fielddefs:
+            raise VoodooError(f"the schema text of {type_name} does not define it")
+    _complete(store, type_name)
+    return lambda data: store.deserialize_cdr(data, type_name)
 
 
-def make_decoder(schema: Schema) -> Decoder:
-    """The CDR decoder of one ``ros2msg`` schema; VoodooError where the schema cannot be read."""
-    if schema.encoding != "ros2msg":
-        raise VoodooError(
-            f"type {schema.name} has schema encoding {schema.encoding!r}; voodoo reads ros2msg"
-        )
-    try:
-        decoders = generate_dynamic(schema.name, _lower_case_field_names(schema.data.decode()))
-    except Exception as exc:  # the schema parser raises plain exceptions of several kinds
-        raise VoodooError(f"cannot parse the schema of {schema.name}: {exc}") from None
-    if schema.name not in decoders:
-        raise VoodooError(f"the schema text of {schema.name} does not define it")
-    return decoders[schema.name]
+def make_decoder(type_name: str, encoding: str, text: str) -> Decoder:
+    """The CDR decoder of a type by its ``ros2msg`` definition ``text`` (empty: the standard
+    definition); VoodooError where the definition cannot be read."""
+    if encoding != "ros2msg":
+        raise VoodooError(f"type {type_name} has schema encoding {encoding!r}; voodoo reads ros2msg")
+    return _decoder_of(type_name, text)
+
+
+def _converter(type_name: str) -> Callable[[Any], Any]:
+    """dict (nested dicts, lists, arrays) -> the message object of a standard type."""
+    cls = TYPESTORE.types[type_name]
+    fields = []
+    for name, (kind, detail) in TYPESTORE.fielddefs[type_name][1]:
+        if kind == Nodetype.NAME:  # a nested message
+            fields.append((name, _converter(detail)))
+        elif kind in (Nodetype.ARRAY, Nodetype.SEQUENCE):
+            (inner_kind, inner), _ = detail
+            if inner_kind == Nodetype.NAME:
+                convert = _converter(inner)
+                fields.append((name, lambda v, c=convert: [c(x) for x in v]))
+            elif inner[0] == "string":
+                fields.append((name, list))
+            else:
+                dtype = np.dtype(_NUMPY.get(inner[0], inner[0]))
+                fields.append((name, lambda v, d=dtype: np.frombuffer(v, d) if isinstance(v, bytes)
+                               else np.asarray(v, dtype=d)))
+        else:
+            fields.append((name, None))
+
+    def convert(value: dict[str, Any]) -> Any:
+        return cls(**{name: (value[name] if f is None else f(value[name])) for name, f in fields})
+
+    return convert
+
+
+_NUMPY = {"byte": "uint8", "char": "uint8", "bool": "bool", "octet": "uint8"}
 
 
 def make_encoder(type_name: str) -> Encoder:
-    """The CDR encoder of one of our message types from :data:`SCHEMA_TEXTS`."""
-    return serialize_dynamic(type_name, SCHEMA_TEXTS[type_name])[type_name]
+    """The CDR encoder of a standard message type: a dict of its fields -> bytes."""
+    convert = _converter(type_name)
+    return lambda message: bytes(TYPESTORE.serialize_cdr(convert(message), type_name))
 
 
 def field(message: Any, *names: str) -> Any:
@@ -219,12 +213,24 @@ def transform_stamped_dict(stamp_ns: int, parent: str, child: str, transform: Tr
 
 def transforms(message: Any) -> list[tuple[str, str, Transform]]:
     """A decoded ``TFMessage`` as (parent, child, parent <- child) triples."""
-    out = []
-    for stamped in message.transforms:
-        t = stamped.transform
-        q = np.array([t.rotation.x, t.rotation.y, t.rotation.z, t.rotation.w], dtype=np.float64)
-        # An all-zero quaternion is a recorder's unset rotation: read it as identity.
-        rotation = Rotation.from_quat(q).as_matrix() if np.any(q) else np.eye(3)
-        translation = np.array([t.translation.x, t.translation.y, t.translation.z], dtype=np.float64)
-        out.append((stamped.header.frame_id, stamped.child_frame_id, Transform(rotation, translation)))
-    return out
+    stamped = message.transforms
+    if not stamped:
+        return []
+    q = np.array([[t.transform.rotation.x, t.transform.rotation.y, t.transform.rotation.z,
+                   t.transform.rotation.w] for t in stamped], dtype=np.float64)
+    unset = ~np.any(q, axis=1)
+    # An all-zero quaternion is a recorder's unset rotation: read it as identity.
+    q[unset] = (0.0, 0.0, 0.0, 1.0)
+    rotations = Rotation.from_quat(q).as_matrix()
+    _, translations = translations_of(message)
+    return [(t.header.frame_id, t.child_frame_id, Transform(r, p))
+            for t, r, p in zip(stamped, rotations, translations)]
+
+
+def translations_of(message: Any) -> tuple[list[str], np.ndarray]:
+    """A decoded ``TFMessage``'s child frame ids and translations (N, 3) metres, without the
+    rotations (what ground truth needs, and cheap)."""
+    stamped = message.transforms
+    xyz = np.array([(t.transform.translation.x, t.transform.translation.y, t.transform.translation.z)
+                    for t in stamped], dtype=np.float64).reshape(-1, 3)
+    return [t.child_frame_id for t in stamped], xyz

@@ -286,7 +286,6 @@ def read_messages(files: Iterable[Path], topics: Iterable[str]) -> Iterator[RawM
     session says once that it was cut (see :class:`voodoo_cli.recording.session.Session`).
     """
     wanted_topics = set(topics)
-    decoder_cache: dict[tuple[str, bytes], Decoder] = {}
     for path in files:
         state = _FileDecoders()
         with open(path, "rb") as file:
@@ -308,10 +307,9 @@ def read_messages(files: Iterable[Path], topics: Iterable[str]) -> Iterator[RawM
                             f"{path}: topic {record.topic} is encoded as {record.message_encoding!r}; "
                             "voodoo reads cdr and json"
                         )
-                    key = (record.message_encoding, schema.name, schema.data)
-                    if key not in decoder_cache:
-                        decoder_cache[key] = _json_decode if record.message_encoding == "json" else make_decoder(schema)
-                    state.wanted[record.id] = (record.topic, schema.name, decoder_cache[key])
+                    decode = (_json_decode if record.message_encoding == "json"
+                              else make_decoder(schema.name, schema.encoding, schema.data.decode()))
+                    state.wanted[record.id] = (record.topic, schema.name, decode)
 
 
 def _json_decode(data: bytes) -> object:

@@ -25,7 +25,7 @@ from voodoo_cli.recording import images, messages
 from voodoo_cli.recording.config import RecordingConfig
 from voodoo_cli.recording.frames import CameraModel, ColorImage, DepthImage, Frame, Transform
 from voodoo_cli.recording.reader import FileContents, file_contents, read_messages, session_files
-from voodoo_cli.skeleton import JOINT_NAMES
+from voodoo_cli.skeleton import JOINT_INDEX, JOINT_NAMES
 
 IMAGE_ROLES = ("depth", "left", "right")
 #: image role -> (config field of its topic, config field of its camera info, camera name)
@@ -427,7 +427,8 @@ class Session:
             role = role_of[raw.topic]
             if role == "ground_truth":
                 stamp = _tf_stamp_ns(raw.message, raw.log_time_ns)
-                item = (stamp, {child: t.translation for _, child, t in messages.transforms(raw.message)})
+                names, xyz = messages.translations_of(raw.message)
+                item = (stamp, dict(zip(names, xyz)))
             elif role == "external":
                 stamp = _json_stamp_ns(raw.message, raw.log_time_ns)
                 item = (stamp, raw.message)
@@ -447,10 +448,32 @@ class Session:
         while pending:
             yield emit(*pending.popleft())
 
+    def ground_truth_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """The whole ground truth at once: stamps (G,) int64 nanoseconds and joint centres
+        (G, 16, 3) metres in world in JOINT_NAMES order, NaN for a joint a message lacks.
+
+        One pass over the session decoding only the ground-truth topic, translations only.
+        """
+        if not self.has_ground_truth:
+            return np.zeros(0, dtype=np.int64), np.zeros((0, len(JOINT_NAMES), 3))
+        stamps: list[int] = []
+        rows: list[np.ndarray] = []
+        columns: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]] = {}
+        for raw in read_messages(self.files, [self.roles["ground_truth"]]):
+            names, xyz = messages.translations_of(raw.message)
+            key = tuple(names)
+            if key not in columns:  # the same joints in the same order, message after message
+                keep = [i for i, n in enumerate(names) if n in JOINT_INDEX]
+                columns[key] = (np.array(keep, dtype=np.int64), np.array([JOINT_INDEX[names[i]] for i in keep], dtype=np.int64))
+            source, target = columns[key]
+            row = np.full((len(JOINT_NAMES), 3), np.nan)
+            row[target] = xyz[source]
+            stamps.append(_tf_stamp_ns(raw.message, raw.log_time_ns))
+            rows.append(row)
+        return np.array(stamps, dtype=np.int64), np.array(rows).reshape(-1, len(JOINT_NAMES), 3)
+
     def ground_truth(self) -> Iterator[tuple[float, dict[str, np.ndarray]]]:
         """``(stamp, {joint name: (3,) centre in world, metres})`` per ground-truth message."""
-        if not self.has_ground_truth:
-            return
-        for raw in read_messages(self.files, [self.roles["ground_truth"]]):
-            stamp = _tf_stamp_ns(raw.message, raw.log_time_ns) * 1e-9
-            yield stamp, {child: t.translation for _, child, t in messages.transforms(raw.message)}
+        stamps, joints = self.ground_truth_arrays()
+        for stamp, row in zip(stamps, joints):
+            yield int(stamp) * 1e-9, {n: row[j] for j, n in enumerate(JOINT_NAMES) if np.all(np.isfinite(row[j]))}

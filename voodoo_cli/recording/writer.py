@@ -99,7 +99,7 @@ class SessionWriter:
             raise RuntimeError("SessionWriter used outside its with-block")
         if type_name not in self._schemas:
             self._schemas[type_name] = self._writer.register_schema(
-                type_name, "ros2msg", messages.SCHEMA_TEXTS[type_name].encode()
+                type_name, "ros2msg", messages.schema_text(type_name).encode()
             )
             self._encoders[type_name] = messages.make_encoder(type_name)
         if topic not in self._channels:
