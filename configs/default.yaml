@@ -289,9 +289,10 @@ evaluation:
   recover_s: 2.0   # a loss episode longer than this (or still open at the end) gives class 0
   pck_m: 0.10      # PCK threshold: fraction of joint errors at most this
 
-tracks:  # what tracks.mcap draws for Foxglove (joints, poses and tracks.csv are always complete)
-  max_lines: 500     # correspondence lines drawn per frame, shared fairly between kinds
-  mesh_segments: 24  # points around each ellipse of a limb's frustum mesh
+tracks:  # what tracks.mcap names and draws (joints, poses and tracks.csv are always complete)
+  frame_prefix: voodoo/  # before every TF frame of the track (voodoo/l_elbow): apart from the session's frames
+  max_lines: 0           # correspondence lines drawn per frame, shared fairly between kinds; 0 = none
+  mesh_segments: 12      # points around each ellipse of a limb's frustum mesh (4 x this triangles a limb)
 
 render:  # voodoo render: pictures like the paper's Fig. 4 (colour | depth | 3D view)
   panel_width: 480          # width of each of the three panels, pixels (even)

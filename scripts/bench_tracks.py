@@ -1,8 +1,10 @@
-"""Speed and size of the track writers: frames/s of TrackWriter, bytes per frame, read-back and
+"""Speed and size of the track writers: ms/frame of TrackWriter, bytes per frame, read-back and
 BVH export times. Postures are the default body model standing, turned a little per frame, with
-a realistic number of correspondences.
+a realistic number of correspondences. ``--max-lines`` and ``--mesh-segments`` default to the
+configuration's defaults (``tracks:`` in configs/default.yaml).
 
     .venv/bin/python scripts/bench_tracks.py [--frames 300] [--correspondences 1500]
+                                             [--max-lines N] [--mesh-segments N]
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from voodoo_cli.tracker.loop import KINDS
 from voodoo_cli.tracker.model import BodyModel, limb_shapes
 from voodoo_cli.tracker.tracker import LimbFit, Posture, PostureCorrespondences
 from voodoo_cli.tracks.bvh import export_bvh
+from voodoo_cli.tracks.config import TracksConfig
 from voodoo_cli.tracks.reader import read_track
 from voodoo_cli.tracks.writer import TrackWriter
 
@@ -48,15 +51,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=300)
     parser.add_argument("--correspondences", type=int, default=1500)
-    parser.add_argument("--max-lines", type=int, default=500)
+    parser.add_argument("--max-lines", type=int, default=TracksConfig().max_lines)
+    parser.add_argument("--mesh-segments", type=int, default=TracksConfig().mesh_segments)
     args = parser.parse_args()
+    config = TracksConfig(max_lines=args.max_lines, mesh_segments=args.mesh_segments)
     items = list(postures(args.frames, args.correspondences))
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         t0 = time.perf_counter()
-        with TrackWriter(out, limb_shapes(items[0][0]), max_lines=args.max_lines) as writer:
-            for _, posture in items:
-                writer.write(posture)
+        with TrackWriter(out, limb_shapes(items[0][0]), config) as writer:
+            for k, (_, posture) in enumerate(items):
+                writer.write(posture, stamp_ns=1_700_000_000_000_000_000 + k * 50_000_000)
         t_write = time.perf_counter() - t0
         size_mcap = (out / "tracks.mcap").stat().st_size
         size_csv = (out / "tracks.csv").stat().st_size
@@ -70,7 +75,8 @@ def main() -> None:
         export_bvh(out / "tracks.mcap", out / "out.bvh")
         t_bvh = time.perf_counter() - t0
     n = args.frames
-    print(f"{n} frames, {args.correspondences} correspondences/frame, at most {args.max_lines} lines drawn")
+    print(f"{n} frames, {args.correspondences} correspondences/frame, at most {args.max_lines} lines drawn, "
+          f"{args.mesh_segments} mesh segments")
     print(f"TrackWriter.write: {n / t_write:8.1f} frames/s  ({1e3 * t_write / n:.2f} ms/frame)")
     print(f"tracks.mcap: {size_mcap / n / 1024:8.1f} KiB/frame (zstd)   tracks.csv: {size_csv / n / 1024:.1f} KiB/frame")
     print(f"read_track mcap: {n / t_mcap:8.1f} frames/s   csv: {n / t_csv:.1f} frames/s")

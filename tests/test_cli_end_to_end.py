@@ -63,7 +63,7 @@ def test_track_writes_agreeing_mcap_and_csv(sequences, tmp_path):
     np.testing.assert_allclose(from_csv.joints, from_mcap.joints, atol=1e-6, equal_nan=True)
     with open(out / "tracks.csv", newline="") as handle:
         rows = list(csv.DictReader(handle))
-    assert set(rows[0]) == {"frame", "stamp", "joint", "x", "y", "z"}
+    assert set(rows[0]) == {"frame", "stamp", "stamp_ns", "joint", "x", "y", "z"}
     assert {row["joint"] for row in rows} == set(JOINT_NAMES)
     # the person was found and followed: most joints are output in most frames
     assert np.isfinite(from_mcap.joints).mean() > 0.9

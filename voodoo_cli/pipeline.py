@@ -108,15 +108,15 @@ def track_session(
     residuals: list[float] = []
     first = last = None
     start = time.perf_counter()
-    with TrackWriter(out_dir, max_lines=config.tracks.max_lines,
-                     mesh_segments=config.tracks.mesh_segments) as writer:
+    with TrackWriter(out_dir, config=config.tracks) as writer:
         if session.sequence:
             writer.add_metadata("voodoo.sequence", session.sequence)
         writer.add_metadata("voodoo.track", {"session": str(session_path), "inputs": inputs.name})
         model = None
         for step in track_steps(session, config, inputs):
             # the model changes between frames (scale at initialisation, limbs added or removed)
-            writer.write(step.posture, None if step.model is model else limb_shapes(step.model))
+            writer.write(step.posture, None if step.model is model else limb_shapes(step.model),
+                         stamp_ns=step.frame.stamp_ns)
             model = step.model
             frames += 1
             failed += step.failed

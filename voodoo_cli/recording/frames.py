@@ -94,7 +94,7 @@ class Frame:
     """
 
     index: int
-    stamp: float
+    stamp: float  #: header.stamp of the driving message, seconds
     depth: DepthImage | None = None
     left: ColorImage | None = None
     right: ColorImage | None = None
@@ -103,3 +103,6 @@ class Frame:
     #: Decoded messages of external keypoint/marker inputs within half a frame period, each a
     #: mapping in the schema of ``voodoo_cli.frontends.external``.
     external: list[dict] = field(default_factory=list)
+    #: ``stamp`` exactly, in integer nanoseconds (float seconds cannot hold every nanosecond of
+    #: an epoch stamp); None for a frame that did not come from a recording.
+    stamp_ns: int | None = None

@@ -120,6 +120,26 @@ def make_encoder(type_name: str) -> Encoder:
     return lambda message: bytes(TYPESTORE.serialize_cdr(convert(message), type_name))
 
 
+#: rmw QoS policy values as rosbag2 stores them (``rmw_qos_*_policy_e``).
+_RELIABLE, _TRANSIENT_LOCAL, _VOLATILE = 1, 1, 2
+_HISTORY_UNKNOWN, _LIVELINESS_AUTOMATIC = 3, 1
+
+
+def offered_qos_profiles(transient_local: bool) -> str:
+    """The ``offered_qos_profiles`` channel metadata rosbag2 writes for one reliable publisher:
+    durability transient-local for a latched topic such as ``/tf_static`` (a replay then gives
+    it to late subscribers), else volatile. YAML with numeric policies, the form every
+    rosbag2 release since Foxy reads."""
+    durability = _TRANSIENT_LOCAL if transient_local else _VOLATILE
+    return (
+        f"- history: {_HISTORY_UNKNOWN}\n  depth: 0\n  reliability: {_RELIABLE}\n"
+        f"  durability: {durability}\n  deadline:\n    sec: 0\n    nsec: 0\n"
+        f"  lifespan:\n    sec: 0\n    nsec: 0\n  liveliness: {_LIVELINESS_AUTOMATIC}\n"
+        "  liveliness_lease_duration:\n    sec: 0\n    nsec: 0\n"
+        "  avoid_ros_namespace_conventions: false"
+    )
+
+
 def field(message: Any, *names: str) -> Any:
     """The first of ``names`` that ``message`` has (ROS 2 lower-case before ROS 1 upper-case)."""
     for name in names:

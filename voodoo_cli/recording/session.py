@@ -405,7 +405,7 @@ class Session:
                 if near:
                     _, s, m = min(near, key=lambda x: x[0])
                     joined[role] = (s, m)
-            frame = Frame(index=index, stamp=stamp * 1e-9, world_from_camera=dict(poses))
+            frame = Frame(index=index, stamp=stamp * 1e-9, world_from_camera=dict(poses), stamp_ns=stamp)
             setattr(frame, driver, self._image(driver, message, stamp))
             for role, (s, m) in joined.items():
                 if role == "ground_truth":

@@ -103,7 +103,9 @@ class SessionWriter:
             )
             self._encoders[type_name] = messages.make_encoder(type_name)
         if topic not in self._channels:
-            channel = self._writer.register_channel(topic, "cdr", self._schemas[type_name])
+            latched = topic == self.config.tf_static_topic
+            qos = {"offered_qos_profiles": messages.offered_qos_profiles(transient_local=latched)}
+            channel = self._writer.register_channel(topic, "cdr", self._schemas[type_name], metadata=qos)
             self._channels[topic] = (channel, type_name)
         channel, existing = self._channels[topic]
         if existing != type_name:

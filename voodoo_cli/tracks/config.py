@@ -5,7 +5,11 @@ from dataclasses import dataclass
 
 @dataclass
 class TracksConfig:
-    """How tracks.mcap draws the fit in Foxglove (the joints and poses are always complete)."""
+    """What tracks.mcap names and draws (the joints and poses are always complete)."""
 
-    max_lines: int = 500  #: correspondence lines drawn per frame (shared fairly between kinds)
-    mesh_segments: int = 24  #: points around each ellipse of a limb's frustum mesh
+    #: Put before every TF frame the track writes (``voodoo/l_elbow``), so that the track and the
+    #: input session, opened together, do not write the same frames of one TF tree.
+    frame_prefix: str = "voodoo/"
+    #: Correspondence lines drawn per frame (shared fairly between kinds); 0 draws none.
+    max_lines: int = 0
+    mesh_segments: int = 12  #: points around each ellipse of a limb's frustum mesh

@@ -2,6 +2,9 @@
 
 Both files written by :class:`~voodoo_cli.tracks.writer.TrackWriter` give the same stamps and
 joints to the bit. From tracks.mcap the limb poses can be read as well (for the BVH export).
+TF frame names lose the prefix the ``voodoo.tracks`` metadata record names (``voodoo/l_elbow``
+is ``l_elbow``); a track without that record (an older one) is read by its names as they are.
+A tracks.csv of an older voodoo (without the ``stamp_ns`` column) reads as well.
 """
 
 from __future__ import annotations
@@ -13,13 +16,22 @@ from pathlib import Path
 import numpy as np
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
-from mcap_ros2.decoder import DecoderFactory
 
 from voodoo_cli.errors import VoodooError
 from voodoo_cli.evaluation.scoring import Track
-from voodoo_cli.recording.messages import transforms
+from voodoo_cli.recording.messages import make_decoder, transforms
 from voodoo_cli.skeleton import JOINT_INDEX, JOINT_NAMES
-from voodoo_cli.tracks.writer import CSV_COLUMNS, JOINTS_TOPIC, LIMBS_TOPIC, TRACKS_CSV, TRACKS_MCAP
+from voodoo_cli.tracks.writer import (
+    CSV_COLUMNS,
+    JOINTS_TOPIC,
+    LIMBS_TOPIC,
+    TRACKS_CSV,
+    TRACKS_MCAP,
+    TRACKS_METADATA,
+)
+
+#: The columns of a tracks.csv written before ``stamp_ns`` was added.
+_OLD_CSV_COLUMNS = tuple(c for c in CSV_COLUMNS if c != "stamp_ns")
 
 
 @dataclass
@@ -28,13 +40,15 @@ class TrackPoses:
 
     ``stamps`` (F,) s; ``joints`` (F, 16, 3) m in world, JOINT_NAMES order, NaN where not
     output; ``limb_rotations`` {limb: (F, 3, 3)} and ``limb_translations`` {limb: (F, 3)}
-    world <- limb, NaN in frames without that limb's pose.
+    world <- limb, NaN in frames without that limb's pose; ``stamps_ns`` (F,) int64 the exact
+    stamps (None where only float seconds were known).
     """
 
     stamps: np.ndarray
     joints: np.ndarray
     limb_rotations: dict[str, np.ndarray]
     limb_translations: dict[str, np.ndarray]
+    stamps_ns: np.ndarray | None = None
 
 
 def track_file(path: Path) -> Path:
@@ -68,11 +82,17 @@ def read_track_poses(path: Path) -> TrackPoses:
     limb_frames: dict[int, dict[str, tuple[np.ndarray, np.ndarray]]] = {}
     try:
         with open(path, "rb") as f:
-            reader = make_reader(f, decoder_factories=[DecoderFactory()])
-            messages = reader.iter_decoded_messages(topics=[JOINTS_TOPIC, LIMBS_TOPIC])
-            for _, channel, message, decoded in messages:
+            reader = make_reader(f)
+            prefix = next((m.metadata.get("frame_prefix", "") for m in reader.iter_metadata()
+                           if m.name == TRACKS_METADATA), "")
+            f.seek(0)
+            reader = make_reader(f)
+            for schema, channel, message in reader.iter_messages(topics=[JOINTS_TOPIC, LIMBS_TOPIC]):
+                if schema is None:
+                    raise VoodooError(f"{path}: topic {channel.topic} has no schema to decode it by")
+                decoded = make_decoder(schema.name, schema.encoding, schema.data.decode())(message.data)
                 # log_time is the frame's stamp, also for a frame in which nothing was output.
-                entries = {child: t for _, child, t in transforms(decoded)}
+                entries = {_unprefixed(child, prefix): t for _, child, t in transforms(decoded)}
                 if channel.topic == JOINTS_TOPIC:
                     joint_frames[message.log_time] = {k: t.translation for k, t in entries.items()}
                 else:
@@ -100,7 +120,11 @@ def read_track_poses(path: Path) -> TrackPoses:
             rotations[name][f] = r
             translations[name][f] = t
     stamps = np.array([ns / 1e9 for ns in stamps_ns], dtype=np.float64)
-    return TrackPoses(stamps, joints, rotations, translations)
+    return TrackPoses(stamps, joints, rotations, translations, np.array(stamps_ns, dtype=np.int64))
+
+
+def _unprefixed(name: str, prefix: str) -> str:
+    return name[len(prefix):] if prefix and name.startswith(prefix) else name
 
 
 def _read_csv(path: Path) -> Track:
@@ -111,19 +135,26 @@ def _read_csv(path: Path) -> Track:
     with open(path, newline="") as f:
         reader = csv.reader(f)
         header = next(reader, None)
-        if header is None or tuple(h.strip() for h in header) != CSV_COLUMNS:
+        header = None if header is None else tuple(h.strip() for h in header)
+        if header not in (CSV_COLUMNS, _OLD_CSV_COLUMNS):
             raise VoodooError(f"{path} is not a tracks.csv: the header must be {','.join(CSV_COLUMNS)}")
+        exact = header == CSV_COLUMNS
         for line_no, row in enumerate(reader, start=2):
             if not row:
                 continue
             try:
-                frame, stamp, joint, x, y, z = row
+                if exact:
+                    frame, _, stamp_ns, joint, x, y, z = row
+                    stamp = int(stamp_ns) / 1e9  # the same float the writer put in ``stamp``
+                else:
+                    frame, stamp, joint, x, y, z = row
+                    stamp = float(stamp)
                 frame_i = int(frame)
-                frames.setdefault(frame_i, float(stamp))
+                frames.setdefault(frame_i, stamp)
                 xyz = tuple(float(v) if v.strip() else np.nan for v in (x, y, z))
             except ValueError:
                 raise VoodooError(
-                    f"{path} line {line_no}: expected frame,stamp,joint,x,y,z, got {','.join(row)}"
+                    f"{path} line {line_no}: expected {','.join(header)}, got {','.join(row)}"
                 ) from None
             if joint in JOINT_INDEX:
                 rows.append((frame_i, JOINT_INDEX[joint], xyz))

@@ -1,23 +1,37 @@
-"""The tracker's output: ``tracks.mcap`` (Foxglove, ROS 2 tools) and ``tracks.csv`` (pandas).
+"""The tracker's output: ``tracks.mcap`` (a ROS 2 bag: Foxglove, RViz, ``ros2 bag``, rosbags)
+and ``tracks.csv`` (pandas).
 
-tracks.mcap, profile ``ros2``, one message per topic and tracked frame, ``log_time`` =
-``header.stamp`` = the frame's stamp:
+tracks.mcap is an MCAP file in the layout of ``ros2 bag record -s mcap``: profile ``ros2``, every
+channel ``cdr`` with a ``ros2msg`` schema (the standard definitions) and the
+``offered_qos_profiles`` metadata rosbag2 writes (reliable, volatile). One message per topic and
+tracked frame, ``log_time`` = ``header.stamp`` = the stamp of the frame's driving message, to the
+nanosecond:
 
-=================  ==========================  ============================================
-topic              schema (encoding)           content
-=================  ==========================  ============================================
-/voodoo/joints     tf2_msgs/msg/TFMessage      parent ``world``, child the H-Anim joint name,
-                   (ros2msg, CDR)              translation = joint centre, identity rotation
-/voodoo/limbs      tf2_msgs/msg/TFMessage      parent ``world``, child the limb name, the
-                   (ros2msg, CDR)              limb pose (world <- limb)
-/voodoo/scene      foxglove.SceneUpdate        limb frustums, skeleton, correspondences
-                   (jsonschema, JSON)
-/voodoo/fit        voodoo.FitStatus            iterations, converged, per limb points,
-                   (jsonschema, JSON)          residual (m, null without points), lost
-=================  ==========================  ============================================
+=================  ==================================  ====================================
+topic              type                                content
+=================  ==================================  ====================================
+/voodoo/joints     tf2_msgs/msg/TFMessage              parent ``world``, child
+                                                       ``<frame_prefix><joint>`` (H-Anim
+                                                       name), translation = joint centre,
+                                                       identity rotation
+/voodoo/limbs      tf2_msgs/msg/TFMessage              parent ``world``, child
+                                                       ``<frame_prefix><limb>``, the limb
+                                                       pose (world <- limb)
+/voodoo/scene      visualization_msgs/msg/MarkerArray  limb frustums, bones, correspondence
+                                                       lines where asked (:mod:`.scene`)
+/voodoo/fit        diagnostic_msgs/msg/DiagnosticArray one status per limb (points,
+                                                       residual, lost, iterations) and one
+                                                       for the frame (iterations, converged)
+=================  ==================================  ====================================
 
-tracks.csv: long format ``frame,stamp,joint,x,y,z``, one row per frame and joint of
-:data:`~voodoo_cli.skeleton.JOINT_NAMES`; x, y, z empty where the tracker did not output the
+The frame prefix (``tracks.frame_prefix``, default ``voodoo/``) keeps the track's frames apart
+from the input session's: opened together, ``/ground_truth/tf``'s ``l_elbow`` and the track's
+``voodoo/l_elbow`` are two frames of one TF tree. A metadata record ``voodoo.tracks`` names the
+prefix, so readers strip it again.
+
+tracks.csv: long format ``frame,stamp,stamp_ns,joint,x,y,z``, one row per frame and joint of
+:data:`~voodoo_cli.skeleton.JOINT_NAMES` (names without prefix); ``stamp`` float seconds,
+``stamp_ns`` the exact integer nanoseconds; x, y, z empty where the tracker did not output the
 joint (pandas reads NaN). Floats are written at full precision, so the CSV holds the same
 numbers as the MCAP.
 
@@ -29,7 +43,6 @@ complete.
 from __future__ import annotations
 
 import csv
-import json
 from pathlib import Path
 from typing import IO, Any, Mapping
 
@@ -38,16 +51,11 @@ from mcap.writer import CompressionType, Writer
 
 from voodoo_cli.atomic import TemporaryBeside, write_failed
 from voodoo_cli.errors import VoodooError
-from voodoo_cli.recording.messages import (
-    SCHEMA_TEXTS,
-    TF_MESSAGE,
-    header_dict,
-    make_encoder,
-    to_stamp_ns,
-)
+from voodoo_cli.recording import messages
 from voodoo_cli.skeleton import BONES, JOINT_NAMES
 from voodoo_cli.tracker.model import LimbShape
-from voodoo_cli.tracks import foxglove
+from voodoo_cli.tracks import cdr, scene
+from voodoo_cli.tracks.config import TracksConfig
 
 TRACKS_MCAP = "tracks.mcap"
 TRACKS_CSV = "tracks.csv"
@@ -56,71 +64,61 @@ LIMBS_TOPIC = "/voodoo/limbs"
 SCENE_TOPIC = "/voodoo/scene"
 FIT_TOPIC = "/voodoo/fit"
 WORLD = "world"
-CSV_COLUMNS = ("frame", "stamp", "joint", "x", "y", "z")
+CSV_COLUMNS = ("frame", "stamp", "stamp_ns", "joint", "x", "y", "z")
+#: The metadata record naming the frame prefix (key ``frame_prefix``) and parent frame.
+TRACKS_METADATA = "voodoo.tracks"
 
-FIT_SCHEMA_NAME = "voodoo.FitStatus"
-#: JSON schema of the per-frame fit status on FIT_TOPIC.
-FIT_SCHEMA: dict[str, Any] = {
-    "title": FIT_SCHEMA_NAME,
-    "description": "How the ICP fit of one frame went (paper section IV-B)",
-    "type": "object",
-    "properties": {
-        "timestamp": {
-            "type": "object",
-            "title": "time",
-            "properties": {
-                "sec": {"type": "integer", "minimum": 0},
-                "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999},
-            },
-            "required": ["sec", "nsec"],
-            "description": "Stamp of the tracked frame",
-        },
-        "iterations": {"type": "integer", "minimum": 0, "description": "ICP iterations run"},
-        "converged": {"type": "boolean", "description": "Improvement fell below epsilon"},
-        "lost": {"type": "array", "items": {"type": "string"}, "description": "Names of lost limbs"},
-        "limbs": {
-            "type": "array",
-            "description": "One entry per limb of the body model",
-            "items": {
-                "type": "object",
-                "properties": {
-                    "limb": {"type": "string", "description": "Limb name"},
-                    "n_points": {"type": "integer", "minimum": 0, "description": "Data points used"},
-                    "residual": {
-                        "type": ["number", "null"],
-                        "description": "Weighted RMS distance of the correspondences, metres (null without points)",
-                    },
-                    "lost": {"type": "boolean", "description": "The tracker considers the limb lost"},
-                },
-                "required": ["limb", "n_points", "residual", "lost"],
-            },
-        },
-    },
-    "required": ["timestamp", "iterations", "converged", "lost", "limbs"],
+MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
+DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
+TOPIC_TYPES = {
+    JOINTS_TOPIC: messages.TF_MESSAGE,
+    LIMBS_TOPIC: messages.TF_MESSAGE,
+    SCENE_TOPIC: MARKER_ARRAY,
+    FIT_TOPIC: DIAGNOSTIC_ARRAY,
 }
+#: diagnostic_msgs/msg/DiagnosticStatus levels.
+OK, WARN, ERROR = 0, 1, 2
+#: The hardware_id and name prefix of the fit statuses.
+FIT_NAME = "voodoo fit"
 
-def fit_status(posture) -> dict[str, Any]:
-    """The FIT_SCHEMA message of a posture (``stamp``, ``iterations``, ``converged``, ``fits``)."""
-    limbs = []
+
+Status = tuple[int, str, str, str, list[tuple[str, str]]]
+
+
+def _status(name: str, level: int, message: str, values: dict[str, str]) -> Status:
+    return level, f"{FIT_NAME}: {name}", message, "voodoo", list(values.items())
+
+
+def fit_statuses(posture) -> list[Status]:
+    """The DiagnosticStatus entries (level, name, message, hardware_id, key/values) of a
+    posture's fit: ``voodoo fit: frame`` (iterations, converged, lost limbs) and one per limb
+    ``voodoo fit: <limb>`` with ``points``, ``residual`` (weighted RMS distance of its
+    correspondences, metres; ``nan`` without points), ``lost`` and ``iterations``; level ERROR
+    for a lost limb, WARN for one without points, else OK."""
+    iterations = str(int(posture.iterations))
+    statuses = []
+    lost = []
     for name, fit in posture.fits.items():
         residual = float(fit.residual)
-        limbs.append(
-            {
-                "limb": name,
-                "n_points": int(fit.n_points),
-                # JSON has no NaN: a limb without points has no residual.
-                "residual": residual if np.isfinite(residual) else None,
-                "lost": bool(fit.lost),
-            }
-        )
-    sec, nsec = divmod(to_stamp_ns(float(posture.stamp)), 1_000_000_000)
-    return {
-        "timestamp": {"sec": sec, "nsec": nsec},
-        "iterations": int(posture.iterations),
-        "converged": bool(posture.converged),
-        "lost": [entry["limb"] for entry in limbs if entry["lost"]],
-        "limbs": limbs,
-    }
+        if fit.lost:
+            lost.append(name)
+            level, text = ERROR, "lost"
+        elif int(fit.n_points) == 0:
+            level, text = WARN, "no points"
+        else:
+            level, text = OK, "tracked"
+        statuses.append(_status(name, level, text, {
+            "points": str(int(fit.n_points)),
+            "residual": repr(residual) if np.isfinite(residual) else "nan",
+            "lost": "true" if fit.lost else "false",
+            "iterations": iterations,
+        }))
+    frame = _status("frame", ERROR if lost else OK, "lost: " + ", ".join(lost) if lost else "tracked", {
+        "iterations": iterations,
+        "converged": str(bool(posture.converged)).lower(),
+        "lost": ",".join(lost),
+    })
+    return [frame, *statuses]
 
 
 def _correspondence_arrays(posture) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
@@ -134,26 +132,7 @@ def _correspondence_arrays(posture) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 _IDENTITY_QUATERNION = np.array([0.0, 0.0, 0.0, 1.0])
-
-
-def _tf_message(stamp_ns: int, children: list[str], quaternions: np.ndarray, translations) -> dict[str, Any]:
-    """A tf2_msgs/msg/TFMessage dict: parent ``world``, quaternions (N, 4) x y z w, translations (N, 3)."""
-    header = header_dict(stamp_ns, WORLD)
-    q = np.asarray(quaternions, dtype=np.float64).reshape(-1, 4).tolist()
-    t = np.asarray(translations, dtype=np.float64).reshape(-1, 3).tolist()
-    return {
-        "transforms": [
-            {
-                "header": header,
-                "child_frame_id": child,
-                "transform": {
-                    "translation": {"x": tx, "y": ty, "z": tz},
-                    "rotation": {"x": qx, "y": qy, "z": qz, "w": qw},
-                },
-            }
-            for child, (qx, qy, qz, qw), (tx, ty, tz) in zip(children, q, t)
-        ]
-    }
+_NO_JOINT = np.full(3, np.nan)
 
 
 class TrackWriter:
@@ -161,10 +140,8 @@ class TrackWriter:
 
     ``limb_shapes``: limb -> (a_bottom, b_bottom, a_top, b_top, length) metres of its elliptic
     frustum in the limb frame (axis z, bottom ellipse at z = 0; see
-    :func:`voodoo_cli.tracker.model.limb_shapes`);
-    limbs without a shape get no mesh in the scene. ``max_lines`` bounds the correspondence
-    lines drawn per frame; ``mesh_segments`` is the number of points around each ellipse of a
-    limb's mesh.
+    :func:`voodoo_cli.tracker.model.limb_shapes`); limbs without a shape get no mesh in the
+    scene. ``config``: frame prefix, correspondence lines per frame and mesh resolution.
 
     :meth:`write` takes a tracker ``Posture`` and reads only these attributes (duck typing):
     ``stamp`` (s), ``joints`` {name: (3,) m in world, missing when not output},
@@ -179,18 +156,17 @@ class TrackWriter:
         self,
         out_dir: Path,
         limb_shapes: Mapping[str, LimbShape] | None = None,
-        *,
-        max_lines: int = 500,
-        mesh_segments: int = 24,
+        config: TracksConfig | None = None,
     ) -> None:
-        if max_lines < 0:
-            raise VoodooError("tracks max_lines must not be negative")
-        if mesh_segments < 3:
-            raise VoodooError("tracks mesh_segments must be at least 3")
+        self.config = config or TracksConfig()
+        if self.config.max_lines < 0:
+            raise VoodooError("tracks.max_lines must not be negative")
+        if self.config.mesh_segments < 3:
+            raise VoodooError("tracks.mesh_segments must be at least 3")
+        if any(c.isspace() for c in self.config.frame_prefix):
+            raise VoodooError(f"tracks.frame_prefix {self.config.frame_prefix!r} must not hold white space")
         self.out_dir = Path(out_dir)
         self.limb_shapes: dict[str, LimbShape] = dict(limb_shapes or {})
-        self.max_lines = int(max_lines)
-        self.mesh_segments = int(mesh_segments)
         self.frames = 0
         self._mcap_tmp: TemporaryBeside | None = None
         self._csv_tmp: TemporaryBeside | None = None
@@ -217,22 +193,16 @@ class TrackWriter:
         self._csv.writerow(CSV_COLUMNS)
         self._mcap = Writer(self._mcap_file, compression=CompressionType.ZSTD)
         self._mcap.start(profile="ros2", library="voodoo")
-        tf_schema = self._mcap.register_schema(TF_MESSAGE, "ros2msg", SCHEMA_TEXTS[TF_MESSAGE].encode())
-        scene_schema = self._mcap.register_schema(
-            foxglove.SCENE_UPDATE_SCHEMA_NAME,
-            foxglove.JSONSCHEMA_ENCODING,
-            json.dumps(foxglove.scene_update_schema()).encode(),
-        )
-        fit_schema = self._mcap.register_schema(
-            FIT_SCHEMA_NAME, foxglove.JSONSCHEMA_ENCODING, json.dumps(FIT_SCHEMA).encode()
-        )
-        self._channels = {
-            JOINTS_TOPIC: self._mcap.register_channel(JOINTS_TOPIC, "cdr", tf_schema),
-            LIMBS_TOPIC: self._mcap.register_channel(LIMBS_TOPIC, "cdr", tf_schema),
-            SCENE_TOPIC: self._mcap.register_channel(SCENE_TOPIC, foxglove.JSON_ENCODING, scene_schema),
-            FIT_TOPIC: self._mcap.register_channel(FIT_TOPIC, foxglove.JSON_ENCODING, fit_schema),
+        schemas = {
+            name: self._mcap.register_schema(name, "ros2msg", messages.schema_text(name).encode())
+            for name in sorted(set(TOPIC_TYPES.values()))
         }
-        self._encode_tf = make_encoder(TF_MESSAGE)
+        qos = {"offered_qos_profiles": messages.offered_qos_profiles(transient_local=False)}
+        self._channels = {
+            topic: self._mcap.register_channel(topic, "cdr", schemas[name], metadata=qos)
+            for topic, name in TOPIC_TYPES.items()
+        }
+        self._mcap.add_metadata(TRACKS_METADATA, {"frame_prefix": self.config.frame_prefix, "parent_frame": WORLD})
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
@@ -269,55 +239,58 @@ class TrackWriter:
         self._mcap.add_metadata(name, {str(k): str(v) for k, v in data.items()})
 
     # --- frames -------------------------------------------------------------------------------
-    def write(self, posture, limb_shapes: Mapping[str, LimbShape] | None = None) -> None:
+    def write(self, posture, limb_shapes: Mapping[str, LimbShape] | None = None, *,
+              stamp_ns: int | None = None) -> None:
         """Append one tracked frame. ``limb_shapes`` replaces the shapes from this frame on
-        (the paper lets the model change between frames, e.g. its scale at initialisation)."""
+        (the paper lets the model change between frames, e.g. its scale at initialisation).
+        ``stamp_ns``: the frame's exact stamp (``Frame.stamp_ns``); without it the posture's
+        float ``stamp`` is rounded to nanoseconds, which cannot hold every nanosecond of an
+        epoch stamp."""
         if self._mcap_file is None:
             raise RuntimeError("TrackWriter.write outside its with block")
         if limb_shapes is not None:
             self.limb_shapes = dict(limb_shapes)
-        stamp_ns = to_stamp_ns(float(posture.stamp))
-        joints = {}
-        for name in JOINT_NAMES:
-            p = np.asarray(posture.joints.get(name, np.full(3, np.nan)), dtype=np.float64).reshape(3)
-            if np.all(np.isfinite(p)):  # a NaN joint is one the tracker did not output
-                joints[name] = p
-
-        # a pose with NaN (a tracker's failed fit) is left out like a missing one; JSON has no NaN
+        if stamp_ns is None:
+            stamp_ns = messages.to_stamp_ns(float(posture.stamp))
+        stamp_ns = int(stamp_ns)
+        xyz = np.array([np.asarray(posture.joints.get(name, _NO_JOINT), dtype=np.float64).reshape(3)
+                        for name in JOINT_NAMES])
+        present = np.all(np.isfinite(xyz), axis=1)  # a NaN joint is one the tracker did not output
+        joints = {name: xyz[j] for j, name in enumerate(JOINT_NAMES) if present[j]}
+        # a pose with NaN (a tracker's failed fit) is left out like a missing one
         limb_poses = {
             name: pose
             for name, pose in posture.limb_poses.items()
             if np.all(np.isfinite(pose.rotation)) and np.all(np.isfinite(pose.translation))
         }
         limbs = list(limb_poses)
-        identity = np.tile(_IDENTITY_QUATERNION, (len(joints), 1))
-        joint_tf = _tf_message(stamp_ns, list(joints), identity, list(joints.values()))
-        limb_tf = _tf_message(
-            stamp_ns,
-            limbs,
-            foxglove.quaternions(np.array([limb_poses[n].rotation for n in limbs])),
-            [limb_poses[n].translation for n in limbs],
-        )
-        scene = foxglove.scene_update(
-            stamp_ns,
+        limb_quaternions = scene.quaternions(np.array([limb_poses[n].rotation for n in limbs]))
+        prefix = self.config.frame_prefix
+        joint_tf = cdr.tf_message(stamp_ns, WORLD, [prefix + n for n in joints],
+                                  np.tile(_IDENTITY_QUATERNION, (len(joints), 1)), xyz[present])
+        limb_tf = cdr.tf_message(stamp_ns, WORLD, [prefix + n for n in limbs], limb_quaternions,
+                                 np.array([limb_poses[n].translation for n in limbs]))
+        markers = scene.scene_markers(
             limb_poses,
+            limb_quaternions,
             self.limb_shapes,
             {name: bool(fit.lost) for name, fit in posture.fits.items()},
             joints,
             BONES,
-            _correspondence_arrays(posture),
-            self.max_lines,
-            self.mesh_segments,
+            _correspondence_arrays(posture) if self.config.max_lines else None,
+            self.config.max_lines,
+            self.config.mesh_segments,
         )
-        self._add(JOINTS_TOPIC, stamp_ns, self._encode_tf(joint_tf))
-        self._add(LIMBS_TOPIC, stamp_ns, self._encode_tf(limb_tf))
-        self._add(SCENE_TOPIC, stamp_ns, json.dumps(scene, allow_nan=False).encode())
-        self._add(FIT_TOPIC, stamp_ns, json.dumps(fit_status(posture), allow_nan=False).encode())
+        self._add(JOINTS_TOPIC, stamp_ns, joint_tf)
+        self._add(LIMBS_TOPIC, stamp_ns, limb_tf)
+        self._add(SCENE_TOPIC, stamp_ns, cdr.marker_array(stamp_ns, WORLD, markers))
+        self._add(FIT_TOPIC, stamp_ns, cdr.diagnostic_array(stamp_ns, fit_statuses(posture)))
 
         stamp_s = stamp_ns / 1e9
-        for name in JOINT_NAMES:
-            xyz = [float(v) for v in joints[name]] if name in joints else ["", "", ""]
-            self._csv.writerow([self.frames, stamp_s, name, *xyz])
+        self._csv.writerows(
+            [self.frames, stamp_s, stamp_ns, name, *(xyz[j].tolist() if present[j] else ("", "", ""))]
+            for j, name in enumerate(JOINT_NAMES)
+        )
         self.frames += 1
 
     def _add(self, topic: str, stamp_ns: int, data: bytes) -> None:
