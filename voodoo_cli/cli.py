@@ -116,7 +116,7 @@ def track(
 
 @app.command()
 def evaluate(
-    sequences: Path = typer.Argument(..., help="A folder of sessions (*.mcap files or rosbag2 folders)."),
+    sequences: Path = typer.Argument(..., help="A folder of sessions (*.mcap or ROS 1 *.bag files, rosbag2 folders)."),
     config: Optional[Path] = ConfigOption,
     out: Path = typer.Option(Path("out/evaluation"), "--out", "-o", help="Folder for the reports and tracks."),
     inputs: str = typer.Option(

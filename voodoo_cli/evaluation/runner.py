@@ -22,14 +22,15 @@ UNKNOWN = "unknown"
 
 
 def find_sessions(folder: Path) -> list[Path]:
-    """The sessions of ``folder``: its ``*.mcap`` files and rosbag2 folders, sorted by name."""
+    """The sessions of ``folder``: its ``*.mcap`` files, ROS 1 ``*.bag`` files and rosbag2
+    folders, sorted by name."""
     folder = Path(folder)
     if not folder.is_dir():
         raise VoodooError(f"not a folder of sessions: {folder}")
-    found = [p for p in folder.iterdir() if (p.is_file() and p.suffix == ".mcap")
+    found = [p for p in folder.iterdir() if (p.is_file() and p.suffix in (".mcap", ".bag"))
              or (p.is_dir() and (p / "metadata.yaml").is_file())]
     if not found:
-        raise VoodooError(f"no sessions (*.mcap files or rosbag2 folders) in {folder}")
+        raise VoodooError(f"no sessions (*.mcap or *.bag files or rosbag2 folders) in {folder}")
     return sorted(found, key=lambda p: p.name)
 
 

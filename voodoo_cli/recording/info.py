@@ -3,14 +3,50 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import yaml
 
 from voodoo_cli.recording.config import RecordingConfig
 from voodoo_cli.recording.frames import CameraModel
 from voodoo_cli.recording.session import Session
 
 _CAMERA_ROLE = {"tof": "depth", "left": "left", "right": "right"}
+#: The MCAP metadata record in which rosbag2 keeps its bag metadata (YAML).
+ROSBAG2_METADATA = "rosbag2"
+_STORAGE_NAMES = {"mcap": "MCAP", "sqlite3": "rosbag2 sqlite3 (read by rosbags)", "ros1": "ROS 1 bag (read by rosbags)"}
+
+
+def rosbag2_summary(information: Any) -> str:
+    """One line of a rosbag2 metadata (``rosbag2_bagfile_information``, parsed): storage, ROS
+    distribution, duration, message count per topic, compression."""
+    if isinstance(information, dict) and "rosbag2_bagfile_information" in information:
+        information = information["rosbag2_bagfile_information"]
+    if not isinstance(information, dict):
+        return "(unreadable rosbag2 metadata)"
+    parts = [f"storage {information.get('storage_identifier', '?')}"]
+    if information.get("ros_distro"):
+        parts.append(f"ROS {information['ros_distro']}")
+    ns = (information.get("duration") or {}).get("nanoseconds")
+    if isinstance(ns, (int, float)):
+        parts.append(f"duration {ns * 1e-9:.6g} s")
+    topics = information.get("topics_with_message_count") or []
+    counts = [f"{(t.get('topic_metadata') or {}).get('name', '?')} {t.get('message_count', 0)}"
+              for t in topics if isinstance(t, dict)]
+    parts.append(f"{information.get('message_count', 0)} msgs" + (f" ({', '.join(counts)})" if counts else ""))
+    if information.get("compression_mode"):
+        parts.append(f"compressed {information['compression_mode']} {information.get('compression_format', '')}".rstrip())
+    return ", ".join(parts)
+
+
+def _metadata_line(name: str, data: dict[str, str]) -> str:
+    if name == ROSBAG2_METADATA and "serialized_metadata" in data:
+        try:
+            return f"  {name}: {rosbag2_summary(yaml.safe_load(data['serialized_metadata']))}"
+        except yaml.YAMLError:
+            return f"  {name}: (unreadable serialized_metadata)"
+    return f"  {name}: " + ", ".join(f"{k}={v}" for k, v in data.items())
 
 
 def _size(n: int) -> str:
@@ -40,6 +76,14 @@ def describe_session(path: Path, config: RecordingConfig) -> str:
     """A plain-text description of the session at ``path`` (VoodooError for bad input)."""
     session = Session.open(path, config)
     lines = [f"session: {session.path}"]
+    storages = sorted({c.storage for c in session.contents})
+    lines.append(f"storage: {', '.join(_STORAGE_NAMES.get(s, s) for s in storages)}")
+    bag_yaml = session.path / "metadata.yaml"
+    if session.path.is_dir() and bag_yaml.is_file():
+        try:
+            lines.append(f"rosbag2 bag: {rosbag2_summary(yaml.safe_load(bag_yaml.read_text()))}")
+        except yaml.YAMLError:
+            lines.append("rosbag2 bag: (unreadable metadata.yaml)")
     for c in session.contents:
         layout = "indexed" if c.indexed else "no index (scanned)"
         compressions = "/".join(sorted(x or "uncompressed" for x in c.compressions))
@@ -98,8 +142,7 @@ def describe_session(path: Path, config: RecordingConfig) -> str:
         lines.append("ground truth: no")
     lines.append("metadata:")
     for name, data in session.metadata.items():
-        values = ", ".join(f"{k}={v}" for k, v in data.items())
-        lines.append(f"  {name}: {values}")
+        lines.append(_metadata_line(name, data))
     if not session.metadata:
         lines.append("  (none)")
     return "\n".join(lines)

@@ -43,36 +43,40 @@ def schema_text(type_name: str) -> str:
     return TYPESTORE.generate_msgdef(type_name, ros_version=2)[0]
 
 
-def _complete(store, type_name: str) -> None:
-    """Compile ``type_name`` in ``store``, first adding any dependency the store lacks from the
-    standard definitions (a schema text may leave out the ones a recorder took as known)."""
+#: ROS 1 definitions for the types a ROS 1 bag leaves undefined (it rarely does).
+_ROS1_TYPESTORE = get_typestore(Stores.ROS1_NOETIC)
+
+
+def _store_of(type_name: str, text: str, standard):
+    """A type store that compiles ``type_name`` by its definition ``text`` (empty: the
+    ``standard`` store's own), adding any dependency the text leaves out from ``standard`` (a
+    recorder may take some as known)."""
+    if not text.strip():
+        if type_name not in standard.fielddefs:
+            raise VoodooError(f"type {type_name} comes without a definition and is not a standard type")
+        return standard
+    store = get_typestore(Stores.EMPTY)
+    try:
+        store.register(get_types_from_msg(text, type_name))
+    except (TypesysError, ValueError) as exc:  # the parser's errors on bad definitions
+        raise VoodooError(f"cannot parse the schema of {type_name}: {exc}") from None
+    if type_name not in store.fielddefs:
+        raise VoodooError(f"the schema text of {type_name} does not define it")
     for _ in range(64):  # more missing dependencies than any message has: give up
         try:
             store.get_msgdef(type_name)
-            return
+            return store
         except KeyError as missing:
             name = missing.args[0]
-            if name not in TYPESTORE.fielddefs:
+            if name not in standard.fielddefs:
                 raise VoodooError(f"the schema of {type_name} uses {name}, which it does not define") from None
-            store.register({name: TYPESTORE.fielddefs[name]})
+            store.register({name: standard.fielddefs[name]})
     raise VoodooError(f"the schema of {type_name} cannot be completed")
 
 
 @lru_cache(maxsize=64)
 def _decoder_of(type_name: str, text: str) -> Decoder:
-    if not text.strip():
-        if type_name not in TYPESTORE.fielddefs:
-            raise VoodooError(f"type {type_name} comes without a definition and is not a standard type")
-        store = TYPESTORE
-    else:
-        store = get_typestore(Stores.EMPTY)
-        try:
-            store.register(get_types_from_msg(text, type_name))
-        except (TypesysError, ValueError) as exc:  # the parser's errors on bad definitions
-            raise VoodooError(f"cannot parse the schema of {type_name}: {exc}") from None
-        if type_name not in store.fielddefs:
-            raise VoodooError(f"the schema text of {type_name} does not define it")
-    _complete(store, type_name)
+    store = _store_of(type_name, text, TYPESTORE)
     return lambda data: store.deserialize_cdr(data, type_name)
 
 
@@ -82,6 +86,14 @@ def make_decoder(type_name: str, encoding: str, text: str) -> Decoder:
     if encoding != "ros2msg":
         raise VoodooError(f"type {type_name} has schema encoding {encoding!r}; voodoo reads ros2msg")
     return _decoder_of(type_name, text)
+
+
+@lru_cache(maxsize=64)
+def make_ros1_decoder(type_name: str, text: str) -> Decoder:
+    """The decoder of a ROS 1 message (ROS 1 serialisation) by its ``.msg`` definition ``text``
+    as a ROS 1 bag stores it; ``type_name`` in the ROS 2 spelling ``pkg/msg/Type``."""
+    store = _store_of(type_name, text, _ROS1_TYPESTORE)
+    return lambda data: store.deserialize_ros1(data, type_name)
 
 
 def _converter(type_name: str) -> Callable[[Any], Any]:

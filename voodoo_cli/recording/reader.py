@@ -84,6 +84,7 @@ class FileContents:
     end_ns: int | None
     metadata: list[tuple[str, dict[str, str]]]
     cut_at: int | None = None  #: byte offset up to which a cut file is whole; None if whole
+    storage: str = "mcap"  #: "mcap", or the rosbags-read "sqlite3" / "ros1" (voodoo_cli.recording.bags)
 
     @property
     def truncated(self) -> bool:
@@ -310,6 +311,17 @@ def read_messages(files: Iterable[Path], topics: Iterable[str]) -> Iterator[RawM
                     decode = (_json_decode if record.message_encoding == "json"
                               else make_decoder(schema.name, schema.encoding, schema.data.decode()))
                     state.wanted[record.id] = (record.topic, schema.name, decode)
+
+
+class McapStorage:
+    """The MCAP files of a session, read by this module."""
+
+    def __init__(self, files: list[Path]) -> None:
+        self.files = files
+        self.contents = [file_contents(f) for f in files]
+
+    def messages(self, topics: Iterable[str]) -> Iterator[RawMessage]:
+        return read_messages(self.files, topics)
 
 
 def _json_decode(data: bytes) -> object:

@@ -24,7 +24,8 @@ from voodoo_cli.errors import VoodooError, warn
 from voodoo_cli.recording import images, messages
 from voodoo_cli.recording.config import RecordingConfig
 from voodoo_cli.recording.frames import CameraModel, ColorImage, DepthImage, Frame, Transform
-from voodoo_cli.recording.reader import FileContents, file_contents, read_messages, session_files
+from voodoo_cli.recording.bags import open_storage
+from voodoo_cli.recording.reader import FileContents
 from voodoo_cli.skeleton import JOINT_INDEX, JOINT_NAMES
 
 IMAGE_ROLES = ("depth", "left", "right")
@@ -138,8 +139,9 @@ class Session:
         self = cls()
         self._config = config or RecordingConfig()
         self.path = Path(path)
-        self.files = session_files(self.path)
-        self.contents = [file_contents(f) for f in self.files]
+        self._storage = open_storage(self.path)
+        self.files = self._storage.files
+        self.contents = self._storage.contents
         self.truncated = any(c.truncated for c in self.contents)
         for c in self.contents:
             if c.truncated:
@@ -208,7 +210,7 @@ class Session:
         remaining = {n: k for n, k in need.items() if k > 0}
         if not remaining:
             return
-        for raw in read_messages(self.files, remaining):
+        for raw in self._storage.messages(remaining):
             if raw.topic not in remaining:
                 continue
             msg = raw.message
@@ -418,7 +420,7 @@ class Session:
             return frame
 
         topics = list(role_of) + ([static_topic] if static_topic else [])
-        for raw in read_messages(self.files, topics):
+        for raw in self._storage.messages(topics):
             if raw.topic == static_topic and raw.topic not in role_of:
                 for parent, child, transform in messages.transforms(raw.message):
                     static_edges[child] = (parent, transform)
@@ -459,7 +461,7 @@ class Session:
         stamps: list[int] = []
         rows: list[np.ndarray] = []
         columns: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]] = {}
-        for raw in read_messages(self.files, [self.roles["ground_truth"]]):
+        for raw in self._storage.messages([self.roles["ground_truth"]]):
             names, xyz = messages.translations_of(raw.message)
             key = tuple(names)
             if key not in columns:  # the same joints in the same order, message after message
