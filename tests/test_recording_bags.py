@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 from rosbags.interfaces import QosDurability
 from rosbags.rosbag1 import Writer as Ros1Writer
@@ -215,3 +217,6 @@ def test_sessions_voodoo_writes_open_in_rosbags_with_their_qos(tmp_path):
     session = Session.open(path)
     assert count == sum(t.count for t in session.topics)
     assert count > len(written.ground_truth) > 0
+    with open(path, "rb") as f:  # and mcap_ros2's public decoder, over every channel
+        decoded = list(make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages())
+    assert len(decoded) == count

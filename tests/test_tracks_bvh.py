@@ -130,6 +130,33 @@ def test_bvh_forward_kinematics_reproduces_the_tracked_joints(tmp_path, source):
     assert np.all(np.isfinite(motion))
 
 
+def test_an_independent_bvh_reader_gives_the_joints_and_angles_in_range(tmp_path):
+    """The ``bvh`` package from PyPI parses the file; its values through the forward kinematics
+    give the tracked joints, and every angle lies in (-180, 180]."""
+    bvh = pytest.importorskip("bvh")
+    postures = make_postures(n=60, period=0.25)  # the torso turns 250 degrees about z
+    _export(tmp_path, postures)
+    mocap = bvh.Bvh((tmp_path / "out.bvh").read_text())
+    names = mocap.get_joints_names()
+    assert sorted(names) == sorted(JOINT_NAMES) and mocap.nframes == len(postures)
+    assert mocap.frame_time == pytest.approx(0.25, abs=1e-6)
+    joints = []
+    for name in names:
+        parent = mocap.joint_parent(name)
+        joints.append((name, None if parent is None else parent.name, np.array(mocap.joint_offset(name)),
+                       mocap.joint_channels(name)))
+    motion = np.hstack([np.array(mocap.frames_joint_channels(name, mocap.joint_channels(name)), dtype=float)
+                        for name in names])
+    rotations = np.hstack([np.array(mocap.frames_joint_channels(n, ["Zrotation", "Xrotation", "Yrotation"]), dtype=float)
+                           for n in names])
+    assert rotations.min() > -180.0 and rotations.max() <= 180.0
+    positions, _ = forward_kinematics(joints, motion)
+    track = read_track(tmp_path / "tracks.mcap")
+    for name in JOINT_NAMES:
+        truth = track.joints[:, JOINT_INDEX[name]] @ TO_BVH.T
+        assert np.max(np.linalg.norm(positions[name] - truth, axis=1)) < 1e-3
+
+
 def test_the_projects_bvh_reader_gives_the_world_joints_back(tmp_path):
     from voodoo_cli.motion.bvh import read_bvh, to_world
 

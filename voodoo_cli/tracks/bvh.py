@@ -11,7 +11,8 @@ Coordinates: metres, Y up, the axes of the project's own BVH reader
 world's forward x is the BVH's facing +Z and ``voodoo_cli.motion.bvh.to_world`` gives the
 world joints back. Blender's default import (forward -Z, up Y) stands the person upright, a
 person facing world +x facing the front view. Rotations are degrees, ``R = Rz(z) Rx(x) Ry(y)``
-in the channel order. Frame time: the median step between stamps.
+in the channel order, each in (-180, 180] (scipy's Euler ranges; not unwrapped from frame to
+frame). Frame time: the median step between stamps.
 
 Rest pose and rotations: the rest pose is the posture of a reference frame (the first in which
 the most joints were tracked); every joint's rotation in a frame is the rotation of the limb
@@ -46,6 +47,8 @@ BVH_FROM_WORLD = BVH_TO_WORLD.T
 CHANNELS = ("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation")
 #: Frame time of a track with a single frame (nothing to take the period from).
 SINGLE_FRAME_TIME_S = 1.0 / 30.0
+#: Decimals of the motion values in the file.
+ROTATION_DECIMALS = 6
 #: A leaf joint's End Site continues its incoming bone by this fraction (Blender draws the bone).
 END_SITE_FRACTION = 0.25
 
@@ -185,11 +188,16 @@ def bvh_motion(poses: TrackPoses, limb_joints: Mapping[str, Sequence[str]]):
             warnings.filterwarnings("ignore", message="Gimbal lock detected")
             zxy = Rotation.from_matrix(local_r).as_euler("ZXY", degrees=True)
         motion[:, k, :3] = local_t
-        # continuous angles for Blender's interpolation (any multiple of 360 is the same rotation)
-        motion[:, k, 3:] = np.degrees(np.unwrap(np.radians(zxy), axis=0))
+        motion[:, k, 3:] = wrap_degrees(zxy)
     offsets = {name: motion[ref, k, :3].copy() for k, name in enumerate(order)}
     offsets["humanoid_root"] = np.zeros(3)
     return offsets, motion
+
+
+def wrap_degrees(angles: np.ndarray) -> np.ndarray:
+    """Angles (degrees) in (-180, 180], as written to six decimals (so none prints as -180)."""
+    angles = np.round(np.asarray(angles, dtype=np.float64), ROTATION_DECIMALS)
+    return np.where(angles <= -180.0, angles + 360.0, angles)
 
 
 def frame_time(stamps: np.ndarray) -> float:
@@ -245,4 +253,4 @@ def export_bvh(
     rows = motion.reshape(motion.shape[0], -1)
     with TemporaryBeside(bvh_path) as temporary, open(temporary, "w") as f:
         f.write(body)
-        np.savetxt(f, rows, fmt="%.6f", delimiter=" ")
+        np.savetxt(f, rows, fmt=f"%.{ROTATION_DECIMALS}f", delimiter=" ")
