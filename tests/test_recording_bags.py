@@ -220,3 +220,22 @@ def test_sessions_voodoo_writes_open_in_rosbags_with_their_qos(tmp_path):
     with open(path, "rb") as f:  # and mcap_ros2's public decoder, over every channel
         decoded = list(make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages())
     assert len(decoded) == count
+
+
+@pytest.mark.parametrize("name", ["sqlite_bag", "session.bag"])
+def test_track_keeps_the_input_stamps_to_the_nanosecond(bags, tmp_path, name):
+    """recording -> frames -> tracker -> tracks.mcap and tracks.csv: the output stamps are the
+    input header stamps, exactly (float seconds would move 40 % of these by up to 256 ns)."""
+    import csv
+
+    from voodoo_cli.config import load_config
+    from voodoo_cli.frontends.inputs import parse_inputs
+    from voodoo_cli.pipeline import track_session
+    from voodoo_cli.tracks.reader import read_track_poses
+
+    summary = track_session(bags / name, load_config(None), tmp_path, parse_inputs("tof"))
+    assert summary.frames == len(STAMPS)
+    assert read_track_poses(tmp_path / "tracks.mcap").stamps_ns.tolist() == STAMPS
+    with open(tmp_path / "tracks.csv", newline="") as f:
+        assert sorted({int(row["stamp_ns"]) for row in csv.DictReader(f)}) == STAMPS
+    assert any(round(float(ns) / 1e9 * 1e9) != ns for ns in STAMPS)  # the float path would not keep them
