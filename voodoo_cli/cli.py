@@ -94,7 +94,7 @@ def track(
     inputs: str = InputsOption,
     progress: bool = typer.Option(True, help="Show a progress bar."),
 ) -> None:
-    """Track the person through a session; write tracks.mcap (Foxglove) and tracks.csv (pandas)."""
+    """Track the person through a session; write tracks.mcap (a ROS 2 bag: Foxglove, RViz) and tracks.csv (pandas)."""
     from voodoo_cli.frontends.inputs import parse_inputs
     from voodoo_cli.pipeline import expected_frames, track_session
     from voodoo_cli.progress import progress_bar
