@@ -1,7 +1,9 @@
 """Reader speed: frames per second and file size of a ToF + stereo session.
 
-Writes a session of ToF 160x124 16UC1 and stereo 320x240 rgb8 at 20 frames/s (or takes one with
-``--session``), then times ``Session.open`` and reading all its frames.
+Writes a session of ToF 160x124 16UC1 and stereo 320x240 rgb8 at 20 frames/s with ground truth
+(or takes one with ``--session``), then times ``Session.open`` (which includes compiling the
+message types once per process), reading all its frames, and reading its whole ground truth
+at once (``Session.ground_truth_arrays``, as ``voodoo evaluate`` does).
 
     .venv/bin/python scripts/bench_reader.py [--frames 200] [--compression zstd|lz4|none]
                                              [--session PATH] [--keep PATH]
@@ -20,6 +22,7 @@ from voodoo_cli.errors import VoodooError
 from voodoo_cli.recording.frames import CameraModel, Transform
 from voodoo_cli.recording.session import Session
 from voodoo_cli.recording.writer import SessionWriter
+from voodoo_cli.skeleton import JOINT_NAMES
 
 RATE = 20.0
 TOF = (160, 124)
@@ -62,6 +65,7 @@ def write_bench_session(path: Path, frames: int, compression: str) -> float:
                 image[((sx - 160) ** 2 + (sy - 120) ** 2) < 2500] = (200, 150, 120)
                 w.write_camera_info(f"/stereo/{name}/camera_info", stamp, cam)
                 w.write_image(f"/stereo/{name}/image_raw", stamp, name, image, "rgb8")
+            w.write_ground_truth(stamp, {j: np.array([2.0, 0.1 * k, 1.0 + np.sin(stamp)]) for k, j in enumerate(JOINT_NAMES)})
     return time.perf_counter() - start
 
 
@@ -92,6 +96,12 @@ def main() -> None:
         print(f"open: {opened * 1e3:.1f} ms")
         print(f"read: {count} frames in {seconds:.2f} s: {count / seconds:.0f} frames/s "
               f"({count / seconds / RATE:.1f}x real time)")
+        if session.has_ground_truth:
+            start = time.perf_counter()
+            stamps, _ = session.ground_truth_arrays()
+            seconds = time.perf_counter() - start
+            print(f"ground truth: {len(stamps)} messages in {seconds:.3f} s "
+                  f"({seconds / max(len(stamps), 1) * 1e3:.2f} ms/message, the whole session read once)")
 
 
 if __name__ == "__main__":

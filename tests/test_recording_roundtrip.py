@@ -188,3 +188,19 @@ def test_bag_folder_of_split_files_reads_as_one_session(tmp_path):
     assert {t.name: t.count for t in split.topics} == {t.name: t.count for t in session.topics}
     assert split.metadata == session.metadata
     assert frame_signature(split) == frame_signature(session)
+
+
+def test_integer_stamps_are_written_and_read_to_the_nanosecond(tmp_path):
+    from recording_sessions import camera
+
+    path = tmp_path / "ns.mcap"
+    stamps = [1_700_000_000_123_456_789 + k * 50_000_001 for k in range(4)]
+    cam = camera("tof", TOF_SIZE)
+    with SessionWriter(path) as w:
+        for ns in stamps:
+            w.write_camera_info("/tof/camera_info", ns, cam)
+            w.write_image("/tof/depth", ns, "tof", np.full(TOF_SIZE[::-1], 1000, np.uint16), "16UC1")
+            w.write_ground_truth(ns + 1, {"l_wrist": np.array([1.0, 2.0, 3.0])})
+    session = Session.open(path)
+    assert [f.stamp_ns for f in session.frames()] == stamps
+    assert session.ground_truth_arrays()[0].tolist() == [ns + 1 for ns in stamps]

@@ -104,6 +104,9 @@ class BagStorage:
             raise self._unreadable(exc) from None
 
 
+    messages_unordered = messages
+
+
 def sniff(path: Path) -> str | None:
     """``"ros1"`` or ``"sqlite3"`` by a file's first bytes, None for anything else."""
     with open(path, "rb") as f:

@@ -160,8 +160,12 @@ def field(message: Any, *names: str) -> Any:
     raise VoodooError(f"message of type {type(message).__name__} has no field {names[0]}")
 
 
-def to_stamp_ns(stamp: float) -> int:
-    """Seconds to whole nanoseconds (the resolution of ``builtin_interfaces/Time``)."""
+def to_stamp_ns(stamp: float | int) -> int:
+    """A stamp in whole nanoseconds (the resolution of ``builtin_interfaces/Time``): an integer
+    is taken as nanoseconds already, a float as seconds (rounded; float seconds cannot hold
+    every nanosecond of an epoch stamp)."""
+    if isinstance(stamp, (int, np.integer)):
+        return int(stamp)
     return int(round(stamp * 1e9))
 
 

@@ -323,6 +323,27 @@ class McapStorage:
     def messages(self, topics: Iterable[str]) -> Iterator[RawMessage]:
         return read_messages(self.files, topics)
 
+    def messages_unordered(self, topics: Iterable[str]) -> Iterator[RawMessage]:
+        """The messages of ``topics``, file by file in chunk order rather than record order:
+        through the index of each whole indexed file (about twice as fast for a topic that
+        is small beside the images, chunk CRCs still checked), streamed from the others."""
+        wanted = set(topics)
+        for path, contents in zip(self.files, self.contents):
+            if not contents.indexed or contents.truncated:
+                yield from read_messages([path], wanted)
+                continue
+            try:
+                with open(path, "rb") as file:
+                    reader = SeekingReader(file, validate_crcs=True)
+                    for schema, channel, record in reader.iter_messages(topics=wanted, log_time_order=False):
+                        if schema is None:
+                            raise VoodooError(f"{path}: topic {channel.topic} has no schema to decode it by")
+                        decode = (_json_decode if channel.message_encoding == "json"
+                                  else make_decoder(schema.name, schema.encoding, schema.data.decode()))
+                        yield RawMessage(channel.topic, schema.name, record.log_time, _decode(decode, record, channel.topic))
+            except (McapError, ValueError, struct.error, EOFError) as exc:
+                raise VoodooError(f"{path} is damaged: {exc}") from None
+
 
 def _json_decode(data: bytes) -> object:
     """A JSON message (external inputs): the decoded object."""

@@ -454,14 +454,15 @@ class Session:
         """The whole ground truth at once: stamps (G,) int64 nanoseconds and joint centres
         (G, 16, 3) metres in world in JOINT_NAMES order, NaN for a joint a message lacks.
 
-        One pass over the session decoding only the ground-truth topic, translations only.
+        One pass over the session decoding only the ground-truth topic, translations only,
+        through the file indexes where there are any; sorted by stamp.
         """
         if not self.has_ground_truth:
             return np.zeros(0, dtype=np.int64), np.zeros((0, len(JOINT_NAMES), 3))
         stamps: list[int] = []
         rows: list[np.ndarray] = []
         columns: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]] = {}
-        for raw in self._storage.messages([self.roles["ground_truth"]]):
+        for raw in self._storage.messages_unordered([self.roles["ground_truth"]]):
             names, xyz = messages.translations_of(raw.message)
             key = tuple(names)
             if key not in columns:  # the same joints in the same order, message after message
@@ -472,7 +473,8 @@ class Session:
             row[target] = xyz[source]
             stamps.append(_tf_stamp_ns(raw.message, raw.log_time_ns))
             rows.append(row)
-        return np.array(stamps, dtype=np.int64), np.array(rows).reshape(-1, len(JOINT_NAMES), 3)
+        order = np.argsort(np.array(stamps, dtype=np.int64), kind="stable")
+        return np.array(stamps, dtype=np.int64)[order], np.array(rows).reshape(-1, len(JOINT_NAMES), 3)[order]
 
     def ground_truth(self) -> Iterator[tuple[float, dict[str, np.ndarray]]]:
         """``(stamp, {joint name: (3,) centre in world, metres})`` per ground-truth message."""

@@ -1,7 +1,11 @@
 """Writing sessions in the layout of ``ros2 bag record -s mcap`` (``recording-format.md``).
 
 Files are whole or absent: the writer fills a temporary file beside the target and renames it
-only on a clean close. ``log_time`` (receive time) is written equal to ``header.stamp``.
+only on a clean close. ``log_time`` (receive time) is written equal to ``header.stamp``. Every
+channel carries rosbag2's ``offered_qos_profiles`` metadata: reliable, and transient-local for
+the ``/tf_static`` topic (so ``ros2 bag play`` latches it), volatile for the others. A ``stamp``
+is float seconds, or integer nanoseconds where it must be exact (not for external inputs,
+whose JSON carries seconds).
 """
 
 from __future__ import annotations
@@ -143,7 +147,7 @@ class SessionWriter:
             raise VoodooError(f"metadata {name}: values must be strings (key {bad[0]!r} is not)")
         self._writer.add_metadata(name, dict(data))
 
-    def write_static_transforms(self, stamp: float, transforms: dict[str, Transform]) -> None:
+    def write_static_transforms(self, stamp: float | int, transforms: dict[str, Transform]) -> None:
         """/tf_static: parent "world", one TransformStamped per child frame id."""
         ns = messages.to_stamp_ns(stamp)
         stamped = [
@@ -152,17 +156,17 @@ class SessionWriter:
         ]
         self._write(self.config.tf_static_topic, messages.TF_MESSAGE, ns, {"transforms": stamped})
 
-    def write_camera_info(self, topic: str, stamp: float, camera: CameraModel) -> None:
+    def write_camera_info(self, topic: str, stamp: float | int, camera: CameraModel) -> None:
         ns = messages.to_stamp_ns(stamp)
         self._write(topic, messages.CAMERA_INFO, ns, messages.camera_info_dict(ns, camera))
 
-    def write_image(self, topic: str, stamp: float, frame_id: str, image: np.ndarray, encoding: str) -> None:
+    def write_image(self, topic: str, stamp: float | int, frame_id: str, image: np.ndarray, encoding: str) -> None:
         """16UC1 (H,W) uint16 mm; 32FC1 (H,W) float32 m; rgb8/bgr8 (H,W,3) uint8; mono8 (H,W)."""
         ns = messages.to_stamp_ns(stamp)
         message = images.image_dict(messages.header_dict(ns, frame_id), image, encoding)
         self._write(topic, messages.IMAGE, ns, message)
 
-    def write_ground_truth(self, stamp: float, joints: dict[str, np.ndarray]) -> None:
+    def write_ground_truth(self, stamp: float | int, joints: dict[str, np.ndarray]) -> None:
         """/ground_truth/tf: parent world, child = joint name, translation = centre, identity rotation."""
         ns = messages.to_stamp_ns(stamp)
         stamped = [
