@@ -201,6 +201,22 @@ def test_info_summarises_a_bag_in_a_few_lines(bags):
     assert "serialized_metadata" not in text and len(text.splitlines()) < 30
 
 
+def test_a_session_voodoo_synth_writes_opens_in_rosbags(tmp_path):
+    from voodoo_cli.synth.config import SynthConfig
+    from voodoo_cli.synth.generate import generate_session
+
+    path = generate_session(tmp_path / "wave.mcap", "wave", 0, config=SynthConfig(duration_s=0.3))
+    session = Session.open(path)
+    with AnyReader([path]) as reader:
+        assert {c.topic: c.msgtype for c in reader.connections} == {t.name: t.type for t in session.topics}
+        durability = {c.topic: c.ext.offered_qos_profiles[0].durability for c in reader.connections}
+        stamps = [reader.deserialize(raw, c.msgtype).header.stamp for c, _, raw in reader.messages()
+                  if c.topic == "/tof/depth"]
+    assert durability["/tf_static"] == QosDurability.TRANSIENT_LOCAL
+    assert durability["/tof/depth"] == QosDurability.VOLATILE
+    assert [s.sec * 10**9 + s.nanosec for s in stamps] == [f.stamp_ns for f in session.frames()]
+
+
 def test_sessions_voodoo_writes_open_in_rosbags_with_their_qos(tmp_path):
     path = tmp_path / "s.mcap"
     written = write_session(path)
