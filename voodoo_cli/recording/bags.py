@@ -59,7 +59,7 @@ class BagStorage:
             path=self.path,
             size=sum(f.stat().st_size for f in files),
             indexed=True,
-            chunked=self.ros1,
+            chunked=False,
             compressions={compression},
             channels={c.id: TopicChannel(c.topic, c.msgtype, "ros1" if self.ros1 else "cdr", None)
                       for c in self._connections},

@@ -85,6 +85,10 @@ def describe_session(path: Path, config: RecordingConfig) -> str:
         except yaml.YAMLError:
             lines.append("rosbag2 bag: (unreadable metadata.yaml)")
     for c in session.contents:
+        if c.storage != "mcap":
+            compression = ", ".join(sorted(x for x in c.compressions if x))
+            lines.append(f"  bag {c.path.name}: {_size(c.size)}" + (f", {compression}" if compression else ""))
+            continue
         layout = "indexed" if c.indexed else "no index (scanned)"
         compressions = "/".join(sorted(x or "uncompressed" for x in c.compressions))
         chunks = f"chunked, {compressions}" if c.chunked else "unchunked"

@@ -1,7 +1,8 @@
 """Streaming MCAP reading: the files of a session, what each holds, and its messages in order.
 
-A session is one MCAP file or a rosbag2 folder (``metadata.yaml`` listing split files, read in
-order as one session). Files may be chunked or not, indexed or not, compressed with zstd or lz4
+A session here is one MCAP file or a rosbag2 folder (``metadata.yaml`` listing split files, read
+in order as one session); other storages go through :mod:`voodoo_cli.recording.bags`, which
+also decides which reader a session path takes. Files may be chunked or not, indexed or not, compressed with zstd or lz4
 or not at all, and cut short by a recorder that was killed. Reading goes record by record
 (``mcap.stream_reader.StreamReader``), so memory holds one chunk at a time whatever the length
 of the recording. What a file holds comes from its summary section where it has one (fast) and
