@@ -255,3 +255,24 @@ def test_track_keeps_the_input_stamps_to_the_nanosecond(bags, tmp_path, name):
     with open(tmp_path / "tracks.csv", newline="") as f:
         assert sorted({int(row["stamp_ns"]) for row in csv.DictReader(f)}) == STAMPS
     assert any(round(float(ns) / 1e9 * 1e9) != ns for ns in STAMPS)  # the float path would not keep them
+
+
+@pytest.mark.parametrize("name, topic, field", [("talker", "/rosout", "msg"), ("talker", "/topic", "data"),
+                                                ("wbag", "CCC", "data")])
+def test_real_rosbag2_messages_decode_as_mcap_ros2_decodes_them(name, topic, field):
+    """Bags recorded by rosbag2 itself: voodoo's reader gives the messages mcap_ros2 gives
+    (rosbags 0.11 reads no message of the talker bag, whose MCAP the Go writer made)."""
+    from voodoo_cli.paths import shared_data_dir
+    from voodoo_cli.recording.reader import read_messages
+
+    root = shared_data_dir()
+    if root is None or not (root / "rosbag2" / name).exists():
+        pytest.skip("the shared rosbag2 data (../shared/data/rosbag2) is not on this machine")
+    files = Session.open(root / "rosbag2" / name).files
+    ours = sorted((m.log_time_ns, getattr(m.message, field)) for m in read_messages(files, [topic]))
+    theirs = []
+    for path in files:
+        with open(path, "rb") as f:
+            reader = make_reader(f, decoder_factories=[DecoderFactory()])
+            theirs += [(m.log_time, getattr(d, field)) for _, _, m, d in reader.iter_decoded_messages(topics=[topic])]
+    assert ours == sorted(theirs) and len(ours) >= 10
