@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import csv
 from pathlib import Path
-from typing import IO, Any, Mapping
+from typing import IO, Mapping
 
 import numpy as np
 from mcap.writer import CompressionType, Writer
