@@ -11,7 +11,7 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 from rosbags.interfaces import QosDurability
 from rosbags.rosbag1 import Writer as Ros1Writer
-from rosbags.rosbag2 import StoragePlugin
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin
 from rosbags.rosbag2 import Writer as Ros2Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from scipy.spatial.transform import Rotation
@@ -92,8 +92,11 @@ def _messages(store, ros1: bool):
         yield "/ground_truth/tf", "tf2_msgs/msg/TFMessage", ns + 3, tf(ns + 3, joints)
 
 
-def write_ros2_bag(path, storage: StoragePlugin, version: int = 8) -> None:
-    with Ros2Writer(path, version=version, storage_plugin=storage) as writer:
+def write_ros2_bag(path, storage: StoragePlugin, version: int = 8, compression: CompressionMode | None = None) -> None:
+    writer = Ros2Writer(path, version=version, storage_plugin=storage)
+    if compression is not None:
+        writer.set_compression(compression, CompressionFormat.ZSTD)
+    with writer:
         connections = {}
         for topic, msgtype, ns, message in _messages(ROS2, ros1=False):
             if topic not in connections:
@@ -101,8 +104,11 @@ def write_ros2_bag(path, storage: StoragePlugin, version: int = 8) -> None:
             writer.write(connections[topic], ns, ROS2.serialize_cdr(message, msgtype))
 
 
-def write_ros1_bag(path) -> None:
-    with Ros1Writer(path) as writer:
+def write_ros1_bag(path, compression=None) -> None:
+    writer = Ros1Writer(path)
+    if compression is not None:
+        writer.set_compression(compression)
+    with writer:
         connections = {}
         for topic, msgtype, ns, message in _messages(ROS1, ros1=True):
             if topic not in connections:
@@ -138,11 +144,16 @@ def bags(tmp_path_factory):
     write_ros2_bag(root / "mcap_bag", StoragePlugin.MCAP)
     write_ros2_bag(root / "sqlite_bag", StoragePlugin.SQLITE3)
     write_ros2_bag(root / "sqlite_bag_v9", StoragePlugin.SQLITE3, version=9)
+    write_ros2_bag(root / "mcap_bag_zstd_files", StoragePlugin.MCAP, compression=CompressionMode.FILE)
+    write_ros2_bag(root / "sqlite_bag_zstd_messages", StoragePlugin.SQLITE3, compression=CompressionMode.MESSAGE)
     write_ros1_bag(root / "session.bag")
+    write_ros1_bag(root / "lz4.bag", Ros1Writer.CompressionFormat.LZ4)
+    write_ros1_bag(root / "bz2.bag", Ros1Writer.CompressionFormat.BZ2)
     return root
 
 
-@pytest.mark.parametrize("name", ["mcap_bag", "sqlite_bag", "sqlite_bag_v9", "session.bag"])
+@pytest.mark.parametrize("name", ["mcap_bag", "sqlite_bag", "sqlite_bag_v9", "mcap_bag_zstd_files",
+                                  "sqlite_bag_zstd_messages", "session.bag", "lz4.bag", "bz2.bag"])
 def test_bags_written_by_rosbags_give_the_same_frames(bags, name):
     session, frames = _frames(bags / name)
     _check_frames(session, frames)
@@ -192,6 +203,8 @@ def test_info_summarises_a_bag_in_a_few_lines(bags):
     assert "rosbag2 bag: storage sqlite3, " in text and "/tof/depth 6" in text
     assert "ToF depth -> free 3D points" in text
     assert "storage: ROS 1 bag" in describe_session(bags / "session.bag", RecordingConfig())
+    text = describe_session(bags / "mcap_bag_zstd_files", RecordingConfig())
+    assert "storage: rosbag2 compressed MCAP (read by rosbags)" in text and "compressed file zstd" in text
     # rosbags' MCAP storage keeps the bag metadata in a "rosbag2" record, as rosbag2 does
     (mcap,) = (bags / "mcap_bag").glob("*.mcap")
     text = describe_session(mcap, RecordingConfig())

@@ -67,7 +67,8 @@ class BagStorage:
             start_ns=start,
             end_ns=end,
             metadata=[],
-            storage=storage,
+            # MCAP that rosbags reads is a bag rosbag2 compressed (file or message mode)
+            storage="compressed mcap" if storage == "mcap" else storage,
         )]
 
     def _reader(self):

@@ -15,7 +15,12 @@ from voodoo_cli.recording.session import Session
 _CAMERA_ROLE = {"tof": "depth", "left": "left", "right": "right"}
 #: The MCAP metadata record in which rosbag2 keeps its bag metadata (YAML).
 ROSBAG2_METADATA = "rosbag2"
-_STORAGE_NAMES = {"mcap": "MCAP", "sqlite3": "rosbag2 sqlite3 (read by rosbags)", "ros1": "ROS 1 bag (read by rosbags)"}
+_STORAGE_NAMES = {
+    "mcap": "MCAP",
+    "sqlite3": "rosbag2 sqlite3 (read by rosbags)",
+    "compressed mcap": "rosbag2 compressed MCAP (read by rosbags)",
+    "ros1": "ROS 1 bag (read by rosbags)",
+}
 
 
 def rosbag2_summary(information: Any) -> str:

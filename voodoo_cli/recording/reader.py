@@ -85,7 +85,8 @@ class FileContents:
     end_ns: int | None
     metadata: list[tuple[str, dict[str, str]]]
     cut_at: int | None = None  #: byte offset up to which a cut file is whole; None if whole
-    storage: str = "mcap"  #: "mcap", or the rosbags-read "sqlite3" / "ros1" (voodoo_cli.recording.bags)
+    #: "mcap", or what rosbags reads (voodoo_cli.recording.bags): "sqlite3", "compressed mcap", "ros1"
+    storage: str = "mcap"
 
     @property
     def truncated(self) -> bool:
