@@ -247,3 +247,22 @@ def test_reading_frames_takes_memory_independent_of_the_session_length(tmp_path)
     long, n_long = peak_bytes_reading_frames(tmp_path / "240.mcap")
     assert (n_short, n_long) == (30, 240)
     assert long < 1.5 * short
+
+
+STRING_IDL = """module std_msgs {
+  module msg {
+    struct String {
+      string data;
+    };
+  };
+};
+"""
+
+
+@pytest.mark.parametrize("text", [STRING_IDL, "=" * 80 + "\nIDL: std_msgs/msg/String\n" + STRING_IDL])
+def test_ros2idl_schemas_decode(text):
+    raw = bytes(messages.TYPESTORE.serialize_cdr(
+        messages.TYPESTORE.types["std_msgs/msg/String"](data="hello"), "std_msgs/msg/String"))
+    assert messages.make_decoder("std_msgs/msg/String", "ros2idl", text)(raw).data == "hello"
+    with pytest.raises(VoodooError, match="voodoo reads ros2msg and ros2idl"):
+        messages.make_decoder("std_msgs/msg/String", "jsonschema", text)

@@ -82,16 +82,16 @@ class BagStorage:
 
     def messages(self, topics: Iterable[str]) -> Iterator[RawMessage]:
         """The messages of ``topics`` in the bag's time order, decoded."""
-        wanted = [c for c in self._connections if c.topic in set(topics)]
+        topics = set(topics)
+        wanted = [c for c in self._connections if c.topic in topics]
         if not wanted:
             return
         decoders = {}
         for c in wanted:
-            text = c.msgdef.data if c.msgdef.format == MessageDefinitionFormat.MSG else ""
-            if c.msgdef.format == MessageDefinitionFormat.IDL:
-                raise VoodooError(f"{self.path}: topic {c.topic} is defined in IDL; voodoo reads .msg "
-                                  f"definitions (convert the bag: {CONVERT_ROS2})")
-            decoders[c.id] = make_ros1_decoder(c.msgtype, text) if self.ros1 else make_decoder(c.msgtype, "ros2msg", text)
+            text = "" if c.msgdef.format == MessageDefinitionFormat.NONE else c.msgdef.data
+            idl = c.msgdef.format == MessageDefinitionFormat.IDL
+            decoders[c.id] = (make_ros1_decoder(c.msgtype, text) if self.ros1
+                              else make_decoder(c.msgtype, "ros2idl" if idl else "ros2msg", text))
         try:
             with self._reader() as reader:
                 for connection, timestamp, data in reader.messages(connections=wanted):

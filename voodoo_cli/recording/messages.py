@@ -20,7 +20,7 @@ from typing import Any, Callable
 
 import numpy as np
 from rosbags.interfaces import Nodetype
-from rosbags.typesys import Stores, TypesysError, get_typestore, get_types_from_msg
+from rosbags.typesys import Stores, TypesysError, get_types_from_idl, get_types_from_msg, get_typestore
 from scipy.spatial.transform import Rotation
 
 from voodoo_cli.errors import VoodooError
@@ -47,7 +47,23 @@ def schema_text(type_name: str) -> str:
 _ROS1_TYPESTORE = get_typestore(Stores.ROS1_NOETIC)
 
 
-def _store_of(type_name: str, text: str, standard):
+_IDL_SECTION = "=" * 80 + "\nIDL: "
+
+
+def _types_of(type_name: str, text: str, idl: bool):
+    """The definitions in a schema text: ``.msg`` (``ros2msg``) or IDL sections (``ros2idl``:
+    each after a line of ``=`` and ``IDL: pkg/msg/Type``, or one bare IDL text)."""
+    if not idl:
+        return get_types_from_msg(text, type_name)
+    if not text.startswith(_IDL_SECTION):
+        return get_types_from_idl(text)
+    types = {}
+    for section in text.split("=" * 80 + "\n")[1:]:
+        types.update(get_types_from_idl(section.split("\n", 1)[1]))
+    return types
+
+
+def _store_of(type_name: str, text: str, standard, idl: bool = False):
     """A type store that compiles ``type_name`` by its definition ``text`` (empty: the
     ``standard`` store's own), adding any dependency the text leaves out from ``standard`` (a
     recorder may take some as known)."""
@@ -57,8 +73,8 @@ def _store_of(type_name: str, text: str, standard):
         return standard
     store = get_typestore(Stores.EMPTY)
     try:
-        store.register(get_types_from_msg(text, type_name))
-    except (TypesysError, ValueError) as exc:  # the parser's errors on bad definitions
+        store.register(_types_of(type_name, text, idl))
+    except (TypesysError, ValueError, IndexError) as exc:  # the parsers' errors on bad definitions
         raise VoodooError(f"cannot parse the schema of {type_name}: {exc}") from None
     if type_name not in store.fielddefs:
         raise VoodooError(f"the schema text of {type_name} does not define it")
@@ -75,17 +91,17 @@ def _store_of(type_name: str, text: str, standard):
 
 
 @lru_cache(maxsize=64)
-def _decoder_of(type_name: str, text: str) -> Decoder:
-    store = _store_of(type_name, text, TYPESTORE)
+def _decoder_of(type_name: str, text: str, idl: bool) -> Decoder:
+    store = _store_of(type_name, text, TYPESTORE, idl)
     return lambda data: store.deserialize_cdr(data, type_name)
 
 
 def make_decoder(type_name: str, encoding: str, text: str) -> Decoder:
-    """The CDR decoder of a type by its ``ros2msg`` definition ``text`` (empty: the standard
-    definition); VoodooError where the definition cannot be read."""
-    if encoding != "ros2msg":
-        raise VoodooError(f"type {type_name} has schema encoding {encoding!r}; voodoo reads ros2msg")
-    return _decoder_of(type_name, text)
+    """The CDR decoder of a type by its ``ros2msg`` or ``ros2idl`` definition ``text`` (empty:
+    the standard definition); VoodooError where the definition cannot be read."""
+    if encoding not in ("ros2msg", "ros2idl"):
+        raise VoodooError(f"type {type_name} has schema encoding {encoding!r}; voodoo reads ros2msg and ros2idl")
+    return _decoder_of(type_name, text, encoding == "ros2idl")
 
 
 @lru_cache(maxsize=64)
