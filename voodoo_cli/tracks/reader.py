@@ -90,7 +90,11 @@ def read_track_poses(path: Path) -> TrackPoses:
             for schema, channel, message in reader.iter_messages(topics=[JOINTS_TOPIC, LIMBS_TOPIC]):
                 if schema is None:
                     raise VoodooError(f"{path}: topic {channel.topic} has no schema to decode it by")
-                decoded = make_decoder(schema.name, schema.encoding, schema.data.decode())(message.data)
+                decode = make_decoder(schema.name, schema.encoding, schema.data.decode())
+                try:
+                    decoded = decode(message.data)
+                except Exception as exc:  # the CDR reader raises several kinds on bad data
+                    raise VoodooError(f"{path}: a message on {channel.topic} cannot be decoded: {exc}") from None
                 # log_time is the frame's stamp, also for a frame in which nothing was output.
                 entries = {_unprefixed(child, prefix): t for _, child, t in transforms(decoded)}
                 if channel.topic == JOINTS_TOPIC:
