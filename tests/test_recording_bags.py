@@ -92,28 +92,29 @@ def _messages(store, ros1: bool):
         yield "/ground_truth/tf", "tf2_msgs/msg/TFMessage", ns + 3, tf(ns + 3, joints)
 
 
+def _fill(writer, store, ros1: bool) -> None:
+    """The session of :func:`_messages` into an open rosbags writer."""
+    with writer:
+        connections = {}
+        for topic, msgtype, ns, message in _messages(store, ros1=ros1):
+            if topic not in connections:
+                connections[topic] = writer.add_connection(topic, msgtype, typestore=store)
+            data = store.serialize_ros1(message, msgtype) if ros1 else store.serialize_cdr(message, msgtype)
+            writer.write(connections[topic], ns, data)
+
+
 def write_ros2_bag(path, storage: StoragePlugin, version: int = 8, compression: CompressionMode | None = None) -> None:
     writer = Ros2Writer(path, version=version, storage_plugin=storage)
     if compression is not None:
         writer.set_compression(compression, CompressionFormat.ZSTD)
-    with writer:
-        connections = {}
-        for topic, msgtype, ns, message in _messages(ROS2, ros1=False):
-            if topic not in connections:
-                connections[topic] = writer.add_connection(topic, msgtype, typestore=ROS2)
-            writer.write(connections[topic], ns, ROS2.serialize_cdr(message, msgtype))
+    _fill(writer, ROS2, ros1=False)
 
 
 def write_ros1_bag(path, compression=None) -> None:
     writer = Ros1Writer(path)
     if compression is not None:
         writer.set_compression(compression)
-    with writer:
-        connections = {}
-        for topic, msgtype, ns, message in _messages(ROS1, ros1=True):
-            if topic not in connections:
-                connections[topic] = writer.add_connection(topic, msgtype, typestore=ROS1)
-            writer.write(connections[topic], ns, ROS1.serialize_ros1(message, msgtype))
+    _fill(writer, ROS1, ros1=True)
 
 
 def _frames(path):
