@@ -282,6 +282,7 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   init_ray_distance: 2.5  # initialisation auto, 2D input only: face put this far along its ray where its height crossing is unusable, m
   init_ray_min: 1.0  # initialisation auto, 2D input only: nearest face crossing along the ray that is believed, m
   init_ray_max: 4.0  # initialisation auto, 2D input only: furthest face crossing along the ray that is believed, m
+  kernels: numba  # the loop's per-point work: numba (compiled kernels) | numpy (the reference they are tested against; same fit to rounding)
 
 evaluation:
   grace_s: 0.5     # first seconds of a sequence not scored (the tracker initialises there)

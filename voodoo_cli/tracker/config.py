@@ -155,3 +155,4 @@ class TrackerConfig:
     init_ray_distance: float = 2.5
     init_ray_min: float = 1.0
     init_ray_max: float = 4.0
+    kernels: str = "numba"

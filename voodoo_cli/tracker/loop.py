@@ -36,7 +36,7 @@ import numpy as np
 import open3d.core as o3c
 
 from voodoo_cli.errors import VoodooError
-from voodoo_cli.tracker import geometry
+from voodoo_cli.tracker import geometry, kernels
 from voodoo_cli.tracker.config import TrackerConfig
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.measurements import Measurements
@@ -45,7 +45,8 @@ from voodoo_cli.tracker.model import BodyModel
 #: Correspondence kinds, in the order of their codes in ``Correspondences.kind``.
 KINDS = ("free", "body", "limb", "point", "line", "band")
 FREE, BODY, LIMB, POINT, LINE, BAND = range(len(KINDS))
-OVERLAP_POLICIES = ("shared", "exclusive", "adjacent")
+OVERLAP_POLICIES = ("shared", "exclusive", "adjacent")  # codes of kernels.SHARED ...
+KERNELS = ("numba", "numpy")
 
 
 @dataclass(frozen=True)
@@ -158,6 +159,9 @@ def check_config(config: TrackerConfig) -> None:
     if config.overlap not in OVERLAP_POLICIES:
         raise VoodooError(f"tracker.overlap must be one of {', '.join(OVERLAP_POLICIES)}, "
                           f"not {config.overlap!r}")
+    if config.kernels not in KERNELS:
+        raise VoodooError(f"tracker.kernels must be one of {', '.join(KERNELS)}, "
+                          f"not {config.kernels!r}")
     if not 0 < config.sampling_factor <= 1:
         raise VoodooError("tracker.sampling_factor must be in (0, 1]")
     if config.min_points_per_limb > config.max_points_per_limb:
@@ -306,42 +310,140 @@ def _mean_squared(rot, trans, limb, model_pts, data, weight) -> float:
     return float(np.dot(weight, sq) / max(float(np.sum(weight)), 1e-12))
 
 
+def _frame_constants(model: BodyModel, spacing: float):
+    """The prior's anchors and the surface samples of the KD-tree pruning: they depend only on
+    the limbs' sizes, so they are kept for the last few sizes (keyed by their values)."""
+    key = (np.concatenate([model.a0, model.b0, model.a1, model.b1, model.length]).tobytes(),
+           spacing)
+    if key not in _CONSTANTS:
+        if len(_CONSTANTS) >= 8:
+            _CONSTANTS.pop(next(iter(_CONSTANTS)))
+        _CONSTANTS[key] = (prior_anchors(model), model.surface_samples(spacing))
+    return _CONSTANTS[key]
+
+
+_CONSTANTS: dict = {}
+
+
 def fit_frame(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray,
               frame: FrameInput, config: TrackerConfig) -> LoopResult:
     """Steps 1-7 of section IV-B, iterated, from the limb poses ``rot`` (L, 3, 3), ``trans``
-    (L, 3) (world <- limb) of the last frame."""
+    (L, 3) (world <- limb) of the last frame.
+
+    ``config.kernels`` chooses the compiled kernels (``numba``, module ``kernels``) or the
+    numpy reference (``numpy``); both give the same fit to rounding."""
     n_limbs = len(model.names)
-    seconds = dict.fromkeys(["prefilter", "assign", "downsample", "closest", "relations",
+    compiled = config.kernels == "numba"
+    seconds = dict.fromkeys(["prefilter", "correspond", "bands", "fit"] if compiled else
+                            ["prefilter", "assign", "downsample", "closest", "relations",
                              "bands", "fit"], 0.0)
     clock = time.process_time  # CPU time: other jobs on the machine disturb it less
     t0 = clock()
+    (anchors_local, anchors_limb), (surface_local, surface_limb) = _frame_constants(
+        model, config.kdtree_spacing)
     free, free_w = frame.free_points, frame.free_weights
-    lo, hi = body_box(model, rot, trans, config.body_box_margin)
-    inside = in_box(free, lo, hi) & (free[:, 2] > config.floor_height)
+    if compiled:
+        inside = kernels.frame_filter(np.ascontiguousarray(free, dtype=np.float64), rot, trans,
+                                      model.a0, model.b0, model.a1, model.b1, model.length,
+                                      config.body_box_margin, config.floor_height)
+    else:
+        lo, hi = body_box(model, rot, trans, config.body_box_margin)
+        inside = in_box(free, lo, hi) & (free[:, 2] > config.floor_height)
     free, free_w = free[inside], free_w[inside]
     if config.kdtree_prune and len(free):
-        local, limb_of = model.surface_samples(config.kdtree_spacing)
-        near = near_model_surface(free, _world(rot, trans, limb_of, local), config.kdtree_radius)
+        near = near_model_surface(free, _world(rot, trans, surface_limb, surface_local),
+                                  config.kdtree_radius)
         free, free_w = free[near], free_w[near]
     # body points join after step 1; the box test of later iterations passes them always
     cloud = np.concatenate([free, frame.body_points])
-    cloud_w = np.concatenate([free_w, frame.body_weights])
+    cloud_w = np.concatenate([free_w, frame.body_weights]).astype(np.float64, copy=False)
     cloud_kind = np.repeat(np.array([FREE, BODY]), [len(free), len(frame.body_points)])
-    limb_points_given = len(frame.limb_points) > 0
 
     # Correspondences whose model side is fixed for the frame, in the order of their data:
     # point relations, rays, bands, and last the prior's anchors (not part of the quality).
     _, band_model, band_limb, band_w = bands.correspondences(rot, trans)
-    anchors_local, anchors_limb = prior_anchors(model)
-    fixed_model = np.concatenate([frame.relation_local, frame.ray_local, band_model, anchors_local])
-    fixed_limb = np.concatenate([frame.relation_limb, frame.ray_limb, band_limb, anchors_limb])
-    fixed_w = np.concatenate([frame.relation_weights, frame.ray_weights, band_w,
-                              np.full(len(anchors_limb), config.prior_weight)])
+    fixed = (np.concatenate([frame.relation_local, frame.ray_local, band_model, anchors_local]),
+             np.concatenate([frame.relation_limb, frame.ray_limb, band_limb, anchors_limb]),
+             np.concatenate([frame.relation_weights, frame.ray_weights, band_w,
+                             np.full(len(anchors_limb), config.prior_weight)]))
     fixed_kind = np.repeat(np.array([POINT, LINE, BAND]),
                            [len(frame.relation_limb), len(frame.ray_limb), len(band_limb)])
-    n_anchors = len(anchors_limb)
     seconds["prefilter"] += clock() - t0
 
+    iterate = _iterate_compiled if compiled else _iterate_reference
+    rot, trans, iteration, converged, data, model_pts, limb, weight, kind = iterate(
+        model, bands, rot, trans, frame, config, cloud, cloud_w, cloud_kind, fixed,
+        len(anchors_limb), seconds)
+    kind = np.concatenate([kind, fixed_kind])
+    model_world = _world(rot, trans, limb, model_pts)
+    is_data = kind != BAND
+    sq = np.sum((model_world - data) ** 2, axis=1)
+    n_points = np.bincount(limb[is_data], minlength=n_limbs)
+    data_weight = np.bincount(limb[is_data], weights=weight[is_data], minlength=n_limbs)
+    w_sq = np.bincount(limb[is_data], weights=(weight * sq)[is_data], minlength=n_limbs)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        residual = np.where(data_weight > 0, np.sqrt(w_sq / data_weight), np.nan)
+    return LoopResult(rot, trans, iteration, converged, n_points, data_weight, residual,
+                      Correspondences(data, model_world, limb, kind, weight), seconds)
+
+
+def _iterate_compiled(model, bands, rot, trans, frame, config, cloud, cloud_w, cloud_kind,
+                      fixed, n_anchors, seconds):
+    """The iterations with the compiled kernels: steps 1-4 in one call, the band midpoints
+    (``bands``, numpy), steps 5 and 7 in another. Returns the poses, the iteration count,
+    whether it converged and the last iteration's correspondences without the anchors
+    (data, model points in limb frames, limb, weight, data kind)."""
+    clock = time.process_time
+    f64 = np.float64
+    cloud = np.ascontiguousarray(cloud, dtype=f64)
+    alive = np.ones(len(cloud), dtype=bool)
+    limb_points = np.ascontiguousarray(frame.limb_points, dtype=f64)
+    limb_weights = np.ascontiguousarray(frame.limb_weights, dtype=f64)
+    limb_limb = np.ascontiguousarray(frame.limb_limb, dtype=np.int64)
+    fixed_model, fixed_limb, fixed_w = (np.ascontiguousarray(a, dtype=t) for a, t in
+                                        zip(fixed, (f64, np.int64, f64)))
+    relation_points = np.ascontiguousarray(frame.relation_points, dtype=f64)
+    ray_origins = np.ascontiguousarray(frame.ray_origins, dtype=f64)
+    ray_directions = np.ascontiguousarray(frame.ray_directions, dtype=f64)
+    rot, trans = np.ascontiguousarray(rot, dtype=f64), np.ascontiguousarray(trans, dtype=f64)
+    policy = OVERLAP_POLICIES.index(config.overlap)
+    converged = False
+    for iteration in range(1, config.max_iterations + 1):
+        t0 = clock()
+        data, model_pts, weight, kind, limb = kernels.correspond(
+            cloud, cloud_w, cloud_kind, alive, iteration > 1, rot, trans, model.a0, model.b0,
+            model.a1, model.b1, model.length, model.adjacent, config.body_box_margin,
+            config.limb_box_margin, policy, limb_points, limb_weights, limb_limb,
+            config.sampling_factor, config.min_points_per_limb, config.max_points_per_limb,
+            config.max_distance)
+        t1 = clock()
+        midpoints = np.ascontiguousarray(bands.midpoints(rot, trans), dtype=f64)
+        t2 = clock()
+        rot, trans, before, after, fixed_data = kernels.fit(
+            data, model_pts, weight, limb, fixed_model, fixed_limb, fixed_w, relation_points,
+            ray_origins, ray_directions, midpoints, n_anchors, rot, trans)
+        t3 = clock()
+        seconds["correspond"] += t1 - t0
+        seconds["bands"] += t2 - t1
+        seconds["fit"] += t3 - t2
+        if before - after < config.epsilon:
+            converged = True
+            break
+    q = len(fixed_limb) - n_anchors
+    return (rot, trans, iteration, converged, np.concatenate([data, fixed_data[:q]]),
+            np.concatenate([model_pts, fixed_model[:q]]), np.concatenate([limb, fixed_limb[:q]]),
+            np.concatenate([weight, fixed_w[:q]]), kind)
+
+
+def _iterate_reference(model, bands, rot, trans, frame, config, cloud, cloud_w, cloud_kind,
+                       fixed, n_anchors, seconds):
+    """The iterations in numpy, step by step (the reference of the kernels); returns as
+    :func:`_iterate_compiled`."""
+    n_limbs = len(model.names)
+    clock = time.process_time
+    fixed_model, fixed_limb, fixed_w = fixed
+    anchors_local, anchors_limb = fixed_model[-n_anchors:], fixed_limb[-n_anchors:]
+    limb_points_given = len(frame.limb_points) > 0
     converged = False
     for iteration in range(1, config.max_iterations + 1):
         t0 = clock()
@@ -396,7 +498,6 @@ def fit_frame(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray
         model_pts = np.concatenate([model_pts, fixed_model])
         limb = np.concatenate([limb, fixed_limb])
         weight = np.concatenate([weight, fixed_w])
-        kind = np.concatenate([kind, fixed_kind])
         t6 = clock()
         seconds["bands"] += t6 - t5
 
@@ -411,14 +512,4 @@ def fit_frame(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray
             converged = True
             break
 
-    data, model_pts, limb, weight = data[q], model_pts[q], limb[q], weight[q]
-    model_world = _world(rot, trans, limb, model_pts)
-    is_data = kind != BAND
-    sq = np.sum((model_world - data) ** 2, axis=1)
-    n_points = np.bincount(limb[is_data], minlength=n_limbs)
-    data_weight = np.bincount(limb[is_data], weights=weight[is_data], minlength=n_limbs)
-    w_sq = np.bincount(limb[is_data], weights=(weight * sq)[is_data], minlength=n_limbs)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        residual = np.where(data_weight > 0, np.sqrt(w_sq / data_weight), np.nan)
-    return LoopResult(rot, trans, iteration, converged, n_points, data_weight, residual,
-                      Correspondences(data, model_world, limb, kind, weight), seconds)
+    return rot, trans, iteration, converged, data[q], model_pts[q], limb[q], weight[q], kind

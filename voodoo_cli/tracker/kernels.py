@@ -1,0 +1,528 @@
+"""Compiled (numba) kernels of the ICP loop: the per-point work of section IV-B, steps 1-7.
+
+The numpy functions of ``geometry`` and ``loop`` are the reference; these kernels do the same
+arithmetic point by point, so a frame's fit agrees with the reference to rounding
+(tests/test_tracker_kernels.py compares them on random inputs, scripts/check_equivalence.py on a
+whole session). What they add is speed: numpy spends most of a frame dispatching ~100 calls on
+arrays of a few hundred points; here one call does one whole step for all points and limbs.
+
+- :func:`correspond`: steps 1-4 of one iteration (whole-body box on the survivors, limb boxes
+  with the overlap policy, downsampling, closest points on the frustums within the maximum
+  distance) in one pass, giving the iteration's data correspondences.
+- :func:`fit`: steps 5 and 7 (rays' closest points, Horn's weighted closed form per limb), the
+  poses' update and the quality measure before and after it.
+- :func:`frame_filter`: the frame's first whole-body box and floor test on the full cloud.
+
+The closest point on a frustum follows ``geometry.closest_points_on_frustum`` step by step
+(fold into the quadrant, the cross-section start, safeguarded Newton on the angle, the searches
+from both ends of the quadrant and from the rims, the caps); see that module for why.
+
+Compilation: on first use, kept on disk by numba (``cache=True``, in ``__pycache__`` next to
+this file or numba's user cache); ``scripts/setup.sh`` warms that cache with :func:`warm_up`.
+All kernels release the GIL (``nogil``), so front-ends of the next frame can run meanwhile.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from voodoo_cli.tracker.geometry import (BRACKET_TOLERANCE, FAR_SIZES, LEAN_TOLERANCE,
+                                         MAX_NEWTON_STEPS, MAX_STEP, NEWTON_TOLERANCE,
+                                         RANK_TOLERANCE)
+
+#: Overlap policy codes (the order of loop.OVERLAP_POLICIES).
+SHARED, EXCLUSIVE, ADJACENT = 0, 1, 2
+#: Correspondence kind of body points (loop.KINDS): they pass the whole-body box always.
+_BODY = 1
+
+_JIT = dict(cache=True, nogil=True, error_model="numpy")
+_END_C = 1.0 / math.hypot(1.0, 1e-6)  # the quadrant's ends as start angles, kept off the end
+_END_S = 1e-6 / math.hypot(1.0, 1e-6)
+
+
+# --- closest points on one frustum (scalar, one point) ---------------------------------------
+@njit(**_JIT)
+def _clip01(v):
+    return 0.0 if v < 0.0 else (1.0 if v > 1.0 else v)
+
+
+@njit(**_JIT)
+def _initial_angle(qx, qy, pz, a0, b0, da, db, length):
+    s0 = _clip01(pz / length)
+    a = a0 + s0 * da
+    b = b0 + s0 * db
+    scaled = math.sqrt((qx / a) * (qx / a) + (qy / b) * (qy / b))
+    ray = math.sqrt(qx * qx + qy * qy) / (scaled if scaled > 0.0 else 1.0)
+    t = max((scaled - 1.0) * ray * math.sqrt(a * b), -0.5 * min(a, b) ** 2)
+    gc = a * qx * (b * b + t)
+    gs = b * qy * (a * a + t)
+    gc, gs = max(gc, 1e-12 * gs), max(gs, 1e-12 * gc)
+    if gc == 0.0:
+        gc = gs = 1.0
+    norm = 1.0 / math.sqrt(gc * gc + gs * gs)
+    return gc * norm, gs * norm
+
+
+@njit(**_JIT)
+def _ruling_point(qx, qy, pz, a0, b0, da, db, length, c, sn):
+    """Closest point (x, y, z) on the ruling at angle (c, sn) and its squared distance."""
+    dx = da * c
+    dy = db * sn
+    raw = ((qx - a0 * c) * dx + (qy - b0 * sn) * dy + pz * length) / (dx * dx + dy * dy
+                                                                     + length * length)
+    s = _clip01(raw)
+    x = (a0 + s * da) * c
+    y = (b0 + s * db) * sn
+    z = s * length
+    return x, y, z, (x - qx) ** 2 + (y - qy) ** 2 + (z - pz) ** 2
+
+
+@njit(**_JIT)
+def _search_angle(qx, qy, pzl, a0, b0, da, db, l2, c, sn):
+    """geometry._search_angles for one point (the default mode): safeguarded Newton steps on
+    g'(theta) until an accepted step is below NEWTON_TOLERANCE or the bracket below
+    BRACKET_TOLERANCE, at most MAX_NEWTON_STEPS."""
+    lo_c, lo_s, hi_c, hi_s = 1.0, 0.0, 0.0, 1.0
+    for _ in range(MAX_NEWTON_STEPS):
+        dx = da * c
+        dy = db * sn
+        squared_length = dx * dx + dy * dy + l2
+        raw = ((qx - a0 * c) * dx + (qy - b0 * sn) * dy + pzl) / squared_length
+        s = _clip01(raw)
+        a = a0 + s * da
+        b = b0 + s * db
+        x = a * c
+        y = b * sn
+        x_theta = a * sn
+        y_theta = b * c
+        ex = x - qx
+        ey = y - qy
+        f_t = ey * y_theta - ex * x_theta
+        f_tt = x_theta * x_theta + y_theta * y_theta - ex * x - ey * y
+        f_ts = dy * y_theta - dx * x_theta + ey * (db * c) - ex * (da * sn)
+        g_tt = f_tt - (f_ts * f_ts / squared_length if s == raw else 0.0)
+        below = f_t < 0.0
+        if below:
+            lo_c, lo_s = c, sn
+        else:
+            hi_c, hi_s = c, sn
+        step = f_t / g_tt
+        if step > MAX_STEP:
+            step = MAX_STEP
+        elif step < -MAX_STEP:
+            step = -MAX_STEP
+        norm = 1.0 / math.sqrt(1.0 + step * step)
+        nc = (c + step * sn) * norm
+        ns = (sn - step * c) * norm
+        if below:
+            ok = g_tt > 0.0 and nc * hi_s - ns * hi_c >= 0.0
+        else:
+            ok = g_tt > 0.0 and lo_c * ns - lo_s * nc >= 0.0
+        if ok:
+            c, sn = nc, ns
+        else:
+            bc = lo_c + hi_c
+            bs = lo_s + hi_s
+            norm = 1.0 / math.sqrt(bc * bc + bs * bs)
+            c, sn = bc * norm, bs * norm
+        if (ok and abs(step) < NEWTON_TOLERANCE) or lo_c * hi_s - lo_s * hi_c < BRACKET_TOLERANCE:
+            break
+    return c, sn
+
+
+@njit(**_JIT)
+def _lateral_point(qx, qy, pz, a0, b0, da, db, length, c, sn):
+    x, y, z, d2 = _ruling_point(qx, qy, pz, a0, b0, da, db, length, c, sn)
+    if qx == 0.0 and qy == 0.0:  # on the axis: the better ruling of the quadrant's ends
+        xx, xy, xz, xd2 = _ruling_point(qx, qy, pz, a0, b0, da, db, length, 1.0, 0.0)
+        yx, yy, yz, yd2 = _ruling_point(qx, qy, pz, a0, b0, da, db, length, 0.0, 1.0)
+        if xd2 <= yd2:
+            return xx, xy, xz, xd2
+        return yx, yy, yz, yd2
+    return x, y, z, d2
+
+
+@njit(**_JIT)
+def closest_point(px, py, pz, a0, b0, a1, b1, length):
+    """The closest point (x, y, z) on the closed frustum surface to (px, py, pz) in its frame,
+    and its distance: ``geometry.closest_points_on_frustum`` for one point."""
+    qx, qy = abs(px), abs(py)
+    da, db = a1 - a0, b1 - b0
+    pzl, l2 = pz * length, length * length
+    c, sn = _initial_angle(qx, qy, pz, a0, b0, da, db, length)
+    c, sn = _search_angle(qx, qy, pzl, a0, b0, da, db, l2, c, sn)
+    x, y, z, d2 = _lateral_point(qx, qy, pz, a0, b0, da, db, length, c, sn)
+    size = max(a0, b0, a1, b1, length)
+    if abs(da - db) > LEAN_TOLERANCE * length or d2 > (FAR_SIZES * size) ** 2:
+        for k in range(2):
+            c, sn = (_END_C, _END_S) if k == 0 else (_END_S, _END_C)
+            c, sn = _search_angle(qx, qy, pzl, a0, b0, da, db, l2, c, sn)
+            nx, ny, nz, nd2 = _lateral_point(qx, qy, pz, a0, b0, da, db, length, c, sn)
+            if nd2 < d2:
+                x, y, z, d2 = nx, ny, nz, nd2
+    radius = math.sqrt(qx * qx + qy * qy)
+    for k in range(2):  # the rims: bottom, then top
+        rim_a, rim_b, rim_z = (a0, b0, 0.0) if k == 0 else (a1, b1, length)
+        ring_gap = max(0.0, radius - max(rim_a, rim_b), min(rim_a, rim_b) - radius)
+        dz = pz - rim_z
+        if not dz * dz + ring_gap * ring_gap < d2:
+            continue
+        c, sn = _initial_angle(qx, qy, 0.0, rim_a, rim_b, 0.0, 0.0, 1.0)
+        c, sn = _search_angle(qx, qy, 0.0, rim_a, rim_b, 0.0, 0.0, 1.0, c, sn)
+        rim_x, rim_y = rim_a * c, rim_b * sn
+        rim_d2 = (rim_x - qx) ** 2 + (rim_y - qy) ** 2 + dz * dz
+        if rim_d2 < d2:
+            x, y, z, d2 = rim_x, rim_y, rim_z, rim_d2
+        c, sn = _search_angle(qx, qy, pzl, a0, b0, da, db, l2, c, sn)
+        nx, ny, nz, nd2 = _lateral_point(qx, qy, pz, a0, b0, da, db, length, c, sn)
+        if nd2 < d2:
+            x, y, z, d2 = nx, ny, nz, nd2
+    bottom = pz * pz if (qx / a0) ** 2 + (qy / b0) ** 2 <= 1.0 else np.inf
+    top = (length - pz) ** 2 if (qx / a1) ** 2 + (qy / b1) ** 2 <= 1.0 else np.inf
+    cap = min(bottom, top)
+    if cap < d2:
+        x, y, z = qx, qy, (0.0 if bottom <= top else length)
+    return math.copysign(x, px), math.copysign(y, py), z, math.sqrt(min(cap, d2))
+
+
+@njit(**_JIT)
+def closest_points_on_frustums(points, limb, a0, b0, a1, b1, length):
+    """Closest points (N, 3) and distances (N,) of the (N, 3) points, each in the frame of its
+    limb ``limb`` (N,) whose frustum parameters are a0 ... length (L,)."""
+    n = len(points)
+    closest = np.empty((n, 3))
+    distance = np.empty(n)
+    for i in range(n):
+        j = limb[i]
+        x, y, z, d = closest_point(points[i, 0], points[i, 1], points[i, 2],
+                                   a0[j], b0[j], a1[j], b1[j], length[j])
+        closest[i, 0], closest[i, 1], closest[i, 2] = x, y, z
+        distance[i] = d
+    return closest, distance
+
+
+# --- steps 1 to 3 ------------------------------------------------------------------------
+@njit(**_JIT)
+def body_box(rot, trans, a0, b0, a1, b1, length, margin):
+    """loop.body_box: lo (3,), hi (3,) of all limbs' boxes in world, enlarged by ``margin``."""
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    for j in range(len(rot)):
+        ax, by = max(a0[j], a1[j]), max(b0[j], b1[j])
+        for sx in (-1.0, 1.0):
+            for sy in (-1.0, 1.0):
+                for z in (0.0, length[j]):
+                    x, y = sx * ax, sy * by
+                    for k in range(3):
+                        w = rot[j, k, 0] * x + rot[j, k, 1] * y + rot[j, k, 2] * z + trans[j, k]
+                        lo[k] = min(lo[k], w)
+                        hi[k] = max(hi[k], w)
+    return lo - margin, hi + margin
+
+
+@njit(**_JIT)
+def _in_box(points, i, centre, half):
+    return (abs(points[i, 0] - centre[0]) <= half[0] and abs(points[i, 1] - centre[1]) <= half[1]
+            and abs(points[i, 2] - centre[2]) <= half[2])
+
+
+@njit(**_JIT)
+def frame_filter(points, rot, trans, a0, b0, a1, b1, length, margin, floor_height):
+    """(N,) bool: the frame's first step 1, points in the enlarged whole-body box and above
+    the floor height."""
+    lo, hi = body_box(rot, trans, a0, b0, a1, b1, length, margin)
+    centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    keep = np.empty(len(points), dtype=np.bool_)
+    for i in range(len(points)):
+        keep[i] = _in_box(points, i, centre, half) and points[i, 2] > floor_height
+    return keep
+
+
+@njit(**_JIT)
+def _limb_offsets(rot, trans):
+    """(L, 3) R^T t per limb, as loop.to_limb_frames subtracts it."""
+    offset = np.empty((len(rot), 3))
+    for j in range(len(rot)):
+        for k in range(3):
+            offset[j, k] = rot[j, 0, k] * trans[j, 0] + rot[j, 1, k] * trans[j, 1] + rot[j, 2, k] * trans[j, 2]
+    return offset
+
+
+@njit(**_JIT)
+def assign_to_limbs(points, rot, trans, a0, b0, a1, b1, length, adjacent, margin, policy):
+    """loop.assign_to_limbs on world points (N, 3): (point (M,), limb (M,), local (M, 3)) with
+    the point in that limb's frame; pairs in numpy's order (by limb for shared and adjacent,
+    by point for exclusive)."""
+    n_limbs, n = len(rot), len(points)
+    offset = _limb_offsets(rot, trans)
+    half_z = 0.5 * length
+    box_x = np.maximum(a0, a1) + margin
+    box_y = np.maximum(b0, b1) + margin
+    r0 = 0.5 * (a0 + b0)
+    r1 = 0.5 * (a1 + b1)
+    point = np.empty(n * n_limbs, dtype=np.int64)
+    limb = np.empty(n * n_limbs, dtype=np.int64)
+    local = np.empty((n * n_limbs, 3))
+    here = np.empty((n_limbs, 3))
+    inside = np.empty(n_limbs, dtype=np.bool_)
+    m = 0
+    for i in range(n):
+        best, nearest = np.inf, -1
+        for j in range(n_limbs):
+            for k in range(3):
+                here[j, k] = (rot[j, 0, k] * points[i, 0] + rot[j, 1, k] * points[i, 1]
+                              + rot[j, 2, k] * points[i, 2]) - offset[j, k]
+            x, y, z = here[j, 0], here[j, 1], here[j, 2]
+            inside[j] = (abs(x) <= box_x[j] and abs(y) <= box_y[j]
+                         and abs(z - half_z[j]) <= half_z[j] + margin)
+            if inside[j] and policy != SHARED:
+                zc = min(max(z, 0.0), length[j])
+                radius = zc * ((r1[j] - r0[j]) / length[j]) + r0[j]
+                dz = z - zc
+                d = math.sqrt(x * x + y * y + dz * dz) - radius
+                if d < best or nearest < 0:
+                    best, nearest = d, j
+        for j in range(n_limbs):
+            if not inside[j]:
+                continue
+            if policy == EXCLUSIVE and j != nearest:
+                continue
+            if policy == ADJACENT and not adjacent[j, nearest]:
+                continue
+            point[m], limb[m] = i, j
+            local[m] = here[j]
+            m += 1
+    if policy == EXCLUSIVE:
+        return point[:m], limb[:m], local[:m]
+    order = np.argsort(limb[:m], kind="mergesort")  # stable: by limb, points ascending
+    return point[order], limb[order], local[order]
+
+
+@njit(**_JIT)
+def downsample(limb, n_limbs, factor, min_points, max_points):
+    """loop.downsample: (M,) bool, which assigned points to keep."""
+    counts = np.zeros(n_limbs, dtype=np.int64)
+    for j in limb:
+        counts[j] += 1
+    target = np.empty(n_limbs, dtype=np.int64)
+    for j in range(n_limbs):
+        target[j] = min(min(max(np.rint(counts[j] * factor), min_points), max_points), counts[j])
+    rank = np.zeros(n_limbs, dtype=np.int64)
+    keep = np.empty(len(limb), dtype=np.bool_)
+    for i in range(len(limb)):
+        j = limb[i]
+        n, k, r = max(counts[j], 1), target[j], rank[j]
+        keep[i] = (r + 1) * k // n > r * k // n
+        rank[j] += 1
+    return keep
+
+
+@njit(**_JIT)
+def correspond(cloud, cloud_w, cloud_kind, alive, refilter, rot, trans, a0, b0, a1, b1, length,
+               adjacent, body_margin, limb_margin, policy, limb_points, limb_w, limb_limb,
+               factor, min_points, max_points, max_distance):
+    """Steps 1-4 of one iteration; the data correspondences (data (M, 3) world, model (M, 3)
+    closest points in their limb's frame, weight (M,), kind (M,), limb (M,)).
+
+    ``alive`` (N,) marks the cloud points that passed every earlier whole-body box of the
+    frame; with ``refilter`` the box is tested again (in place; body points always pass).
+    ``limb_points`` (K, 3) world with their weights and limbs join after the assignment.
+    """
+    if refilter:
+        lo, hi = body_box(rot, trans, a0, b0, a1, b1, length, body_margin)
+        centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        for i in range(len(cloud)):
+            if alive[i] and cloud_kind[i] != _BODY:
+                alive[i] = _in_box(cloud, i, centre, half)
+    index = np.nonzero(alive)[0]
+    point, limb, local = assign_to_limbs(cloud[index], rot, trans, a0, b0, a1, b1, length,
+                                         adjacent, limb_margin, policy)
+    n_free, n_given = len(point), len(limb_limb)
+    all_limb = np.concatenate((limb, limb_limb))
+    keep = downsample(all_limb, len(rot), factor, min_points, max_points)
+    m = n_free + n_given
+    data = np.empty((m, 3))
+    model = np.empty((m, 3))
+    weight = np.empty(m)
+    kind = np.empty(m, dtype=np.int64)
+    out_limb = np.empty(m, dtype=np.int64)
+    k = 0
+    for i in range(m):
+        if not keep[i]:
+            continue
+        j = all_limb[i]
+        if i < n_free:
+            src = index[point[i]]
+            p = cloud[src]
+            x, y, z = local[i, 0], local[i, 1], local[i, 2]
+            w, kd = cloud_w[src], cloud_kind[src]
+        else:  # a limb point: R^T (p - t)
+            g = i - n_free
+            p = limb_points[g]
+            e0, e1, e2 = p[0] - trans[j, 0], p[1] - trans[j, 1], p[2] - trans[j, 2]
+            x = rot[j, 0, 0] * e0 + rot[j, 1, 0] * e1 + rot[j, 2, 0] * e2
+            y = rot[j, 0, 1] * e0 + rot[j, 1, 1] * e1 + rot[j, 2, 1] * e2
+            z = rot[j, 0, 2] * e0 + rot[j, 1, 2] * e1 + rot[j, 2, 2] * e2
+            w, kd = limb_w[g], 2  # loop.LIMB
+        cx, cy, cz, d = closest_point(x, y, z, a0[j], b0[j], a1[j], b1[j], length[j])
+        if not d <= max_distance:
+            continue
+        data[k] = p
+        model[k, 0], model[k, 1], model[k, 2] = cx, cy, cz
+        weight[k], kind[k], out_limb[k] = w, kd, j
+        k += 1
+    return data[:k], model[:k], weight[:k], kind[:k], out_limb[:k]
+
+
+# --- steps 5 and 7 -----------------------------------------------------------------------
+@njit(**_JIT)
+def _world(rot, trans, j, p):
+    out = np.empty(3)
+    for k in range(3):
+        out[k] = rot[j, k, 0] * p[0] + rot[j, k, 1] * p[1] + rot[j, k, 2] * p[2] + trans[j, k]
+    return out
+
+
+@njit(**_JIT)
+def _mean_squared(rot, trans, model, data, weight, limb, n):
+    """The quality measure of section III-B over the first n correspondences."""
+    total, sum_w = 0.0, 0.0
+    for i in range(n):
+        w = _world(rot, trans, limb[i], model[i])
+        total += weight[i] * ((w[0] - data[i, 0]) ** 2 + (w[1] - data[i, 1]) ** 2
+                              + (w[2] - data[i, 2]) ** 2)
+        sum_w += weight[i]
+    return total / max(sum_w, 1e-12)
+
+
+@njit(**_JIT)
+def horn_batch(model, data, weights, group, n_groups):
+    """geometry.horn_batch: (R (G, 3, 3), t (G, 3), valid (G,)), the same sums in the same
+    order (exact group means first, then the centred products)."""
+    total = np.zeros(n_groups)
+    count = np.zeros(n_groups, dtype=np.int64)
+    m_mean = np.zeros((n_groups, 3))
+    d_mean = np.zeros((n_groups, 3))
+    for i in range(len(group)):
+        g, w = group[i], weights[i]
+        total[g] += w
+        if w > 0:
+            count[g] += 1
+        for k in range(3):
+            m_mean[g, k] += w * model[i, k]
+            d_mean[g, k] += w * data[i, k]
+    safe = np.where(total > 0, total, 1.0)
+    for g in range(n_groups):
+        m_mean[g] /= safe[g]
+        d_mean[g] /= safe[g]
+    sums = np.zeros((n_groups, 11))  # the nine m_j d_k, then |m|^2 and |d|^2
+    mc = np.empty(3)
+    dc = np.empty(3)
+    for i in range(len(group)):
+        g, w = group[i], weights[i]
+        for k in range(3):
+            mc[k] = model[i, k] - m_mean[g, k]
+            dc[k] = data[i, k] - d_mean[g, k]
+        for j in range(3):
+            for k in range(3):
+                sums[g, 3 * j + k] += w * (mc[j] * dc[k])
+        sums[g, 9] += w * (mc[0] * mc[0] + mc[1] * mc[1] + mc[2] * mc[2])
+        sums[g, 10] += w * (dc[0] * dc[0] + dc[1] * dc[1] + dc[2] * dc[2])
+    rotation = np.empty((n_groups, 3, 3))
+    translation = np.empty((n_groups, 3))
+    valid = np.empty(n_groups, dtype=np.bool_)
+    horn = np.empty((4, 4))
+    for g in range(n_groups):
+        sxx, sxy, sxz, syx, syy, syz, szx, szy, szz = sums[g, :9]
+        horn[0, 0], horn[0, 1], horn[0, 2], horn[0, 3] = sxx + syy + szz, syz - szy, szx - sxz, sxy - syx
+        horn[1, 0], horn[1, 1], horn[1, 2], horn[1, 3] = syz - szy, sxx - syy - szz, sxy + syx, szx + sxz
+        horn[2, 0], horn[2, 1], horn[2, 2], horn[2, 3] = szx - sxz, sxy + syx, -sxx + syy - szz, syz + szy
+        horn[3, 0], horn[3, 1], horn[3, 2], horn[3, 3] = sxy - syx, szx + sxz, syz + szy, -sxx - syy + szz
+        eigenvalues, eigenvectors = np.linalg.eigh(horn)
+        sigma_m = math.sqrt(sums[g, 9] / safe[g])
+        sigma_d = math.sqrt(sums[g, 10] / safe[g])
+        valid[g] = (count[g] >= 3 and total[g] > 0
+                    and sigma_m > RANK_TOLERANCE * np.linalg.norm(m_mean[g])
+                    and sigma_d > RANK_TOLERANCE * np.linalg.norm(d_mean[g])
+                    and eigenvalues[3] - eigenvalues[2] > RANK_TOLERANCE * total[g] * sigma_m * sigma_d)
+        if valid[g]:
+            w, x, y, z = eigenvectors[0, 3], eigenvectors[1, 3], eigenvectors[2, 3], eigenvectors[3, 3]
+            r = rotation[g]
+            r[0, 0], r[0, 1], r[0, 2] = w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)
+            r[1, 0], r[1, 1], r[1, 2] = 2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x)
+            r[2, 0], r[2, 1], r[2, 2] = 2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z
+        else:
+            rotation[g] = np.eye(3)
+        for k in range(3):
+            translation[g, k] = d_mean[g, k] - (rotation[g, k, 0] * m_mean[g, 0] + rotation[g, k, 1] * m_mean[g, 1]
+                                                + rotation[g, k, 2] * m_mean[g, 2])
+    return rotation, translation, valid
+
+
+@njit(**_JIT)
+def fit(corr_data, corr_model, corr_weight, corr_limb, fixed_model, fixed_limb, fixed_weight,
+        relation_points, ray_origins, ray_directions, band_midpoints, n_anchors, rot, trans):
+    """Steps 5 and 7 of one iteration and the poses' update.
+
+    The correspondences are the data ones of :func:`correspond` followed by the frame's fixed
+    ones: ``fixed_model`` (F, 3) in their limb's frame, in the order point relations, rays,
+    bands, the prior's ``n_anchors`` anchors. Their data side is built here: the relations'
+    points, each ray's closest point to its model point, ``band_midpoints``, each anchor where
+    it is now. Returns (rotation (L, 3, 3), translation (L, 3), quality before, quality after,
+    fixed data (F, 3)); limbs whose rotation Horn cannot determine keep their pose.
+    """
+    n_rel, n_ray, n_band = len(relation_points), len(ray_origins), len(band_midpoints)
+    n_fixed = len(fixed_limb)
+    fixed_data = np.empty((n_fixed, 3))
+    fixed_data[:n_rel] = relation_points
+    for r in range(n_ray):
+        i = n_rel + r
+        p = _world(rot, trans, fixed_limb[i], fixed_model[i])
+        o, d = ray_origins[r], ray_directions[r]
+        along = (p[0] - o[0]) * d[0] + (p[1] - o[1]) * d[1] + (p[2] - o[2]) * d[2]
+        for k in range(3):
+            fixed_data[i, k] = o[k] + along * d[k]
+    fixed_data[n_rel + n_ray:n_rel + n_ray + n_band] = band_midpoints
+    for i in range(n_fixed - n_anchors, n_fixed):
+        fixed_data[i] = _world(rot, trans, fixed_limb[i], fixed_model[i])
+    model = np.concatenate((corr_model, fixed_model))
+    data = np.concatenate((corr_data, fixed_data))
+    weight = np.concatenate((corr_weight, fixed_weight))
+    limb = np.concatenate((corr_limb, fixed_limb))
+    n_quality = len(limb) - n_anchors
+    before = _mean_squared(rot, trans, model, data, weight, limb, n_quality)
+    new_rot, new_trans, valid = horn_batch(model, data, weight, limb, len(rot))
+    rot_out, trans_out = rot.copy(), trans.copy()
+    for j in range(len(rot)):
+        if valid[j]:
+            rot_out[j] = new_rot[j]
+            trans_out[j] = new_trans[j]
+    after = _mean_squared(rot_out, trans_out, model, data, weight, limb, n_quality)
+    return rot_out, trans_out, before, after, fixed_data
+
+
+def warm_up() -> float:
+    """Compile (or load from numba's cache) every kernel on a tiny problem; seconds taken."""
+    import time
+
+    start = time.perf_counter()
+    rng = np.random.default_rng(0)
+    n_limbs = 2
+    rot = np.stack([np.eye(3)] * n_limbs)
+    trans = np.zeros((n_limbs, 3))
+    size = np.full(n_limbs, 0.1)
+    length = np.full(n_limbs, 0.4)
+    cloud = rng.uniform(-0.2, 0.5, (20, 3))
+    adjacent = np.ones((n_limbs, n_limbs), dtype=np.bool_)
+    frame_filter(cloud, rot, trans, size, size, size, size, length, 0.2, 0.1)
+    for policy in (SHARED, EXCLUSIVE, ADJACENT):
+        out = correspond(cloud, np.ones(20), np.zeros(20, dtype=np.int64), np.ones(20, dtype=np.bool_),
+                         True, rot, trans, size, size, size, size, length, adjacent, 0.2, 0.05,
+                         policy, np.zeros((1, 3)), np.ones(1), np.zeros(1, dtype=np.int64), 0.5, 3, 10, 0.1)
+    anchors = rng.uniform(-0.1, 0.1, (6, 3))
+    fit(out[0], out[1], out[2], out[4], anchors, np.zeros(6, dtype=np.int64), np.ones(6),
+        np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), 6, rot, trans)
+    return time.perf_counter() - start
