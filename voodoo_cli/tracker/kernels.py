@@ -223,22 +223,10 @@ def body_box(rot, trans, a0, b0, a1, b1, length, margin):
     return lo - margin, hi + margin
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _in_box(points, i, centre, half):
     return (abs(points[i, 0] - centre[0]) <= half[0] and abs(points[i, 1] - centre[1]) <= half[1]
             and abs(points[i, 2] - centre[2]) <= half[2])
-
-
-@njit(**_JIT)
-def frame_filter(points, rot, trans, a0, b0, a1, b1, length, margin, floor_height):
-    """(N,) bool: the frame's first step 1, points in the enlarged whole-body box and above
-    the floor height."""
-    lo, hi = body_box(rot, trans, a0, b0, a1, b1, length, margin)
-    centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
-    keep = np.empty(len(points), dtype=np.bool_)
-    for i in range(len(points)):
-        keep[i] = _in_box(points, i, centre, half) and points[i, 2] > floor_height
-    return keep
 
 
 @njit(**_JIT)
@@ -258,47 +246,122 @@ def assign_to_limbs(points, rot, trans, a0, b0, a1, b1, length, adjacent, margin
     by point for exclusive)."""
     n_limbs, n = len(rot), len(points)
     offset = _limb_offsets(rot, trans)
-    half_z = 0.5 * length
-    box_x = np.maximum(a0, a1) + margin
-    box_y = np.maximum(b0, b1) + margin
-    r0 = 0.5 * (a0 + b0)
-    r1 = 0.5 * (a1 + b1)
-    point = np.empty(n * n_limbs, dtype=np.int64)
-    limb = np.empty(n * n_limbs, dtype=np.int64)
-    local = np.empty((n * n_limbs, 3))
-    here = np.empty((n_limbs, 3))
-    inside = np.empty(n_limbs, dtype=np.bool_)
+    inside = np.empty((n_limbs, n), dtype=np.bool_)
+    xs, ys, zs = points[:, 0].copy(), points[:, 1].copy(), points[:, 2].copy()
+    best = np.full(n, np.inf)
+    nearest = np.full(n, -1, dtype=np.int64)
+    for j in range(n_limbs):  # limb by limb, point by point: a loop the compiler vectorises
+        box_x, box_y = max(a0[j], a1[j]) + margin, max(b0[j], b1[j]) + margin
+        half_z, length_j = 0.5 * length[j], length[j]
+        r0, r1 = 0.5 * (a0[j] + b0[j]), 0.5 * (a1[j] + b1[j])
+        taper = (r1 - r0) / length_j
+        r00, r10, r20, r01, r11, r21, r02, r12, r22 = (rot[j, 0, 0], rot[j, 1, 0], rot[j, 2, 0],
+                                                       rot[j, 0, 1], rot[j, 1, 1], rot[j, 2, 1],
+                                                       rot[j, 0, 2], rot[j, 1, 2], rot[j, 2, 2])
+        o0, o1, o2 = offset[j, 0], offset[j, 1], offset[j, 2]
+        for i in range(n):
+            px, py, pz = xs[i], ys[i], zs[i]
+            x = (r00 * px + r10 * py + r20 * pz) - o0
+            y = (r01 * px + r11 * py + r21 * pz) - o1
+            z = (r02 * px + r12 * py + r22 * pz) - o2
+            box = (abs(x) <= box_x) & (abs(y) <= box_y) & (abs(z - half_z) <= half_z + margin)
+            inside[j, i] = box
+            # the nearest containing limb by loop.approximate_surface_distance (first on ties)
+            zc = min(max(z, 0.0), length_j)
+            dz = z - zc
+            d = math.sqrt(x * x + y * y + dz * dz) - (zc * taper + r0)
+            better = box & ((d < best[i]) | (nearest[i] < 0))
+            best[i] = d if better else best[i]
+            nearest[i] = j if better else nearest[i]
     m = 0
-    for i in range(n):
-        best, nearest = np.inf, -1
-        for j in range(n_limbs):
-            for k in range(3):
-                here[j, k] = (rot[j, 0, k] * points[i, 0] + rot[j, 1, k] * points[i, 1]
-                              + rot[j, 2, k] * points[i, 2]) - offset[j, k]
-            x, y, z = here[j, 0], here[j, 1], here[j, 2]
-            inside[j] = (abs(x) <= box_x[j] and abs(y) <= box_y[j]
-                         and abs(z - half_z[j]) <= half_z[j] + margin)
-            if inside[j] and policy != SHARED:
-                zc = min(max(z, 0.0), length[j])
-                radius = zc * ((r1[j] - r0[j]) / length[j]) + r0[j]
-                dz = z - zc
-                d = math.sqrt(x * x + y * y + dz * dz) - radius
-                if d < best or nearest < 0:
-                    best, nearest = d, j
-        for j in range(n_limbs):
-            if not inside[j]:
-                continue
-            if policy == EXCLUSIVE and j != nearest:
-                continue
-            if policy == ADJACENT and not adjacent[j, nearest]:
-                continue
-            point[m], limb[m] = i, j
-            local[m] = here[j]
-            m += 1
+    for j in range(n_limbs):
+        for i in range(n):
+            m += inside[j, i]
+    point = np.empty(m, dtype=np.int64)
+    limb = np.empty(m, dtype=np.int64)
+    m = 0
     if policy == EXCLUSIVE:
-        return point[:m], limb[:m], local[:m]
-    order = np.argsort(limb[:m], kind="mergesort")  # stable: by limb, points ascending
-    return point[order], limb[order], local[order]
+        for i in range(n):
+            if nearest[i] >= 0:
+                point[m], limb[m] = i, nearest[i]
+                m += 1
+    else:
+        for j in range(n_limbs):
+            for i in range(n):
+                if inside[j, i] and (policy == SHARED or adjacent[j, nearest[i]]):
+                    point[m], limb[m] = i, j
+                    m += 1
+    point, limb = point[:m], limb[:m]
+    local = np.empty((m, 3))
+    for k in range(m):  # the same arithmetic as the box test's
+        i, j = point[k], limb[k]
+        px, py, pz = points[i, 0], points[i, 1], points[i, 2]
+        for c in range(3):
+            local[k, c] = (rot[j, 0, c] * px + rot[j, 1, c] * py + rot[j, 2, c] * pz) - offset[j, c]
+    return point, limb, local
+
+
+@njit(**_JIT)
+def near_surface(points, surface, radius):
+    """(N,) bool: points within ``radius`` of any of the (S, 3) surface samples; the answer of
+    loop.near_model_surface (Open3D's KD-tree) from a uniform grid of cell size ``radius``,
+    where a point's near samples lie in its own cell and the 26 around it."""
+    n, n_samples = len(points), len(surface)
+    near = np.zeros(n, dtype=np.bool_)
+    if n == 0 or n_samples == 0:
+        return near
+    lo = np.empty(3)
+    shape = np.empty(3, dtype=np.int64)
+    for c in range(3):
+        lo[c] = surface[:, c].min() - radius
+        shape[c] = int((surface[:, c].max() + radius - lo[c]) / radius) + 1
+    cell_of = np.empty(n_samples, dtype=np.int64)
+    for s in range(n_samples):
+        cx = int((surface[s, 0] - lo[0]) / radius)
+        cy = int((surface[s, 1] - lo[1]) / radius)
+        cz = int((surface[s, 2] - lo[2]) / radius)
+        cell_of[s] = (cx * shape[1] + cy) * shape[2] + cz
+    surface = surface[np.argsort(cell_of)]  # samples cell by cell
+    start = np.zeros(shape[0] * shape[1] * shape[2] + 1, dtype=np.int64)
+    for s in range(n_samples):
+        start[cell_of[s] + 1] += 1
+    start = np.cumsum(start)
+    r2 = radius * radius
+    for i in range(n):
+        px, py, pz = points[i, 0], points[i, 1], points[i, 2]
+        fx, fy, fz = (px - lo[0]) / radius, (py - lo[1]) / radius, (pz - lo[2]) / radius
+        if not (fx >= 0.0 and fy >= 0.0 and fz >= 0.0
+                and fx < shape[0] and fy < shape[1] and fz < shape[2]):
+            continue  # outside the samples' box grown by the radius
+        cx, cy, cz = int(fx), int(fy), int(fz)
+        found = False
+        own = (cx * shape[1] + cy) * shape[2] + cz
+        for k in range(start[own], start[own + 1]):  # the own cell first: most points end here
+            s = k
+            if (surface[s, 0] - px) ** 2 + (surface[s, 1] - py) ** 2 + (surface[s, 2] - pz) ** 2 <= r2:
+                found = True
+                break
+        for x in range(max(cx - 1, 0), min(cx + 2, shape[0])):
+            if found:
+                break
+            for y in range(max(cy - 1, 0), min(cy + 2, shape[1])):
+                for z in range(max(cz - 1, 0), min(cz + 2, shape[2])):
+                    cell = (x * shape[1] + y) * shape[2] + z
+                    for k in range(start[cell], start[cell + 1]):
+                        s = k
+                        d2 = ((surface[s, 0] - px) ** 2 + (surface[s, 1] - py) ** 2
+                              + (surface[s, 2] - pz) ** 2)
+                        if d2 <= r2:
+                            found = True
+                            break
+                    if found:
+                        break
+                if found:
+                    break
+            if found:
+                break
+        near[i] = found
+    return near
 
 
 @njit(**_JIT)
@@ -321,6 +384,18 @@ def downsample(limb, n_limbs, factor, min_points, max_points):
 
 
 @njit(**_JIT)
+def _refilter(cloud, cloud_kind, alive, rot, trans, a0, b0, a1, b1, length, margin):
+    """Step 1 of a later iteration: the whole-body box again on the survivors (in place)."""
+    lo, hi = body_box(rot, trans, a0, b0, a1, b1, length, margin)
+    c0, c1, c2 = 0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), 0.5 * (lo[2] + hi[2])
+    h0, h1, h2 = 0.5 * (hi[0] - lo[0]), 0.5 * (hi[1] - lo[1]), 0.5 * (hi[2] - lo[2])
+    for i in range(len(cloud)):
+        if alive[i] and cloud_kind[i] != _BODY:
+            alive[i] = (abs(cloud[i, 0] - c0) <= h0 and abs(cloud[i, 1] - c1) <= h1
+                        and abs(cloud[i, 2] - c2) <= h2)
+
+
+@njit(**_JIT)
 def correspond(cloud, cloud_w, cloud_kind, alive, refilter, rot, trans, a0, b0, a1, b1, length,
                adjacent, body_margin, limb_margin, policy, limb_points, limb_w, limb_limb,
                factor, min_points, max_points, max_distance):
@@ -332,11 +407,7 @@ def correspond(cloud, cloud_w, cloud_kind, alive, refilter, rot, trans, a0, b0, 
     ``limb_points`` (K, 3) world with their weights and limbs join after the assignment.
     """
     if refilter:
-        lo, hi = body_box(rot, trans, a0, b0, a1, b1, length, body_margin)
-        centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
-        for i in range(len(cloud)):
-            if alive[i] and cloud_kind[i] != _BODY:
-                alive[i] = _in_box(cloud, i, centre, half)
+        _refilter(cloud, cloud_kind, alive, rot, trans, a0, b0, a1, b1, length, body_margin)
     index = np.nonzero(alive)[0]
     point, limb, local = assign_to_limbs(cloud[index], rot, trans, a0, b0, a1, b1, length,
                                          adjacent, limb_margin, policy)
@@ -356,13 +427,13 @@ def correspond(cloud, cloud_w, cloud_kind, alive, refilter, rot, trans, a0, b0, 
         j = all_limb[i]
         if i < n_free:
             src = index[point[i]]
-            p = cloud[src]
+            px, py, pz = cloud[src, 0], cloud[src, 1], cloud[src, 2]
             x, y, z = local[i, 0], local[i, 1], local[i, 2]
             w, kd = cloud_w[src], cloud_kind[src]
         else:  # a limb point: R^T (p - t)
             g = i - n_free
-            p = limb_points[g]
-            e0, e1, e2 = p[0] - trans[j, 0], p[1] - trans[j, 1], p[2] - trans[j, 2]
+            px, py, pz = limb_points[g, 0], limb_points[g, 1], limb_points[g, 2]
+            e0, e1, e2 = px - trans[j, 0], py - trans[j, 1], pz - trans[j, 2]
             x = rot[j, 0, 0] * e0 + rot[j, 1, 0] * e1 + rot[j, 2, 0] * e2
             y = rot[j, 0, 1] * e0 + rot[j, 1, 1] * e1 + rot[j, 2, 1] * e2
             z = rot[j, 0, 2] * e0 + rot[j, 1, 2] * e1 + rot[j, 2, 2] * e2
@@ -370,20 +441,44 @@ def correspond(cloud, cloud_w, cloud_kind, alive, refilter, rot, trans, a0, b0, 
         cx, cy, cz, d = closest_point(x, y, z, a0[j], b0[j], a1[j], b1[j], length[j])
         if not d <= max_distance:
             continue
-        data[k] = p
+        data[k, 0], data[k, 1], data[k, 2] = px, py, pz
         model[k, 0], model[k, 1], model[k, 2] = cx, cy, cz
         weight[k], kind[k], out_limb[k] = w, kd, j
         k += 1
     return data[:k], model[:k], weight[:k], kind[:k], out_limb[:k]
 
 
-# --- steps 5 and 7 -----------------------------------------------------------------------
 @njit(**_JIT)
-def _world(rot, trans, j, p):
-    out = np.empty(3)
-    for k in range(3):
-        out[k] = rot[j, k, 0] * p[0] + rot[j, k, 1] * p[1] + rot[j, k, 2] * p[2] + trans[j, k]
-    return out
+def frame_filter(points, weights, rot, trans, a0, b0, a1, b1, length, margin, floor_height,
+                 prune, surface_local, surface_limb, radius):
+    """The frame's first step 1 on the (N, 3) world points and their (N,) weights: those in
+    the enlarged whole-body box, above the floor height and, with ``prune``, within ``radius``
+    of the model surface samples (``surface_local`` (S, 3) in the frames of their
+    ``surface_limb``). Returns the kept points (K, 3) and weights (K,)."""
+    lo, hi = body_box(rot, trans, a0, b0, a1, b1, length, margin)
+    centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    keep = np.empty(len(points), dtype=np.bool_)
+    for i in range(len(points)):
+        keep[i] = _in_box(points, i, centre, half) and points[i, 2] > floor_height
+    if prune:
+        index = np.nonzero(keep)[0]
+        surface = np.empty((len(surface_limb), 3))
+        for s in range(len(surface_limb)):
+            surface[s, 0], surface[s, 1], surface[s, 2] = _world(rot, trans, surface_limb[s],
+                                                                 surface_local, s)
+        keep[index] = near_surface(points[index], surface, radius)
+    index = np.nonzero(keep)[0]
+    return points[index], weights[index]
+
+
+# --- steps 5 and 7 -----------------------------------------------------------------------
+@njit(inline="always", **_JIT)
+def _world(rot, trans, j, p, i):
+    """Point i of the (N, 3) ``p``, in the frame of limb j, in world: (x, y, z)."""
+    x, y, z = p[i, 0], p[i, 1], p[i, 2]
+    return (rot[j, 0, 0] * x + rot[j, 0, 1] * y + rot[j, 0, 2] * z + trans[j, 0],
+            rot[j, 1, 0] * x + rot[j, 1, 1] * y + rot[j, 1, 2] * z + trans[j, 1],
+            rot[j, 2, 0] * x + rot[j, 2, 1] * y + rot[j, 2, 2] * z + trans[j, 2])
 
 
 @njit(**_JIT)
@@ -391,9 +486,9 @@ def _mean_squared(rot, trans, model, data, weight, limb, n):
     """The quality measure of section III-B over the first n correspondences."""
     total, sum_w = 0.0, 0.0
     for i in range(n):
-        w = _world(rot, trans, limb[i], model[i])
-        total += weight[i] * ((w[0] - data[i, 0]) ** 2 + (w[1] - data[i, 1]) ** 2
-                              + (w[2] - data[i, 2]) ** 2)
+        x, y, z = _world(rot, trans, limb[i], model, i)
+        total += weight[i] * ((x - data[i, 0]) ** 2 + (y - data[i, 1]) ** 2
+                              + (z - data[i, 2]) ** 2)
         sum_w += weight[i]
     return total / max(sum_w, 1e-12)
 
@@ -480,14 +575,15 @@ def fit(corr_data, corr_model, corr_weight, corr_limb, fixed_model, fixed_limb, 
     fixed_data[:n_rel] = relation_points
     for r in range(n_ray):
         i = n_rel + r
-        p = _world(rot, trans, fixed_limb[i], fixed_model[i])
-        o, d = ray_origins[r], ray_directions[r]
-        along = (p[0] - o[0]) * d[0] + (p[1] - o[1]) * d[1] + (p[2] - o[2]) * d[2]
+        x, y, z = _world(rot, trans, fixed_limb[i], fixed_model, i)
+        o, d = ray_origins, ray_directions
+        along = (x - o[r, 0]) * d[r, 0] + (y - o[r, 1]) * d[r, 1] + (z - o[r, 2]) * d[r, 2]
         for k in range(3):
-            fixed_data[i, k] = o[k] + along * d[k]
+            fixed_data[i, k] = o[r, k] + along * d[r, k]
     fixed_data[n_rel + n_ray:n_rel + n_ray + n_band] = band_midpoints
     for i in range(n_fixed - n_anchors, n_fixed):
-        fixed_data[i] = _world(rot, trans, fixed_limb[i], fixed_model[i])
+        fixed_data[i, 0], fixed_data[i, 1], fixed_data[i, 2] = _world(rot, trans, fixed_limb[i],
+                                                                      fixed_model, i)
     model = np.concatenate((corr_model, fixed_model))
     data = np.concatenate((corr_data, fixed_data))
     weight = np.concatenate((corr_weight, fixed_weight))
@@ -517,7 +613,8 @@ def warm_up() -> float:
     length = np.full(n_limbs, 0.4)
     cloud = rng.uniform(-0.2, 0.5, (20, 3))
     adjacent = np.ones((n_limbs, n_limbs), dtype=np.bool_)
-    frame_filter(cloud, rot, trans, size, size, size, size, length, 0.2, 0.1)
+    frame_filter(cloud, np.ones(20), rot, trans, size, size, size, size, length, 0.2, 0.1, True,
+                 cloud[:5].copy(), np.zeros(5, dtype=np.int64), 0.1)
     for policy in (SHARED, EXCLUSIVE, ADJACENT):
         out = correspond(cloud, np.ones(20), np.zeros(20, dtype=np.int64), np.ones(20, dtype=np.bool_),
                          True, rot, trans, size, size, size, size, length, adjacent, 0.2, 0.05,

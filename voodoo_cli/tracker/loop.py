@@ -342,18 +342,21 @@ def fit_frame(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray
     (anchors_local, anchors_limb), (surface_local, surface_limb) = _frame_constants(
         model, config.kdtree_spacing)
     free, free_w = frame.free_points, frame.free_weights
-    if compiled:
-        inside = kernels.frame_filter(np.ascontiguousarray(free, dtype=np.float64), rot, trans,
-                                      model.a0, model.b0, model.a1, model.b1, model.length,
-                                      config.body_box_margin, config.floor_height)
+    if compiled:  # box, floor and the pruning in one call
+        rot, trans = (np.ascontiguousarray(a, dtype=np.float64) for a in (rot, trans))
+        free, free_w = kernels.frame_filter(
+            np.ascontiguousarray(free, dtype=np.float64),
+            np.ascontiguousarray(free_w, dtype=np.float64), rot, trans, model.a0, model.b0,
+            model.a1, model.b1, model.length, config.body_box_margin, config.floor_height,
+            config.kdtree_prune, surface_local, surface_limb, config.kdtree_radius)
     else:
         lo, hi = body_box(model, rot, trans, config.body_box_margin)
         inside = in_box(free, lo, hi) & (free[:, 2] > config.floor_height)
-    free, free_w = free[inside], free_w[inside]
-    if config.kdtree_prune and len(free):
-        near = near_model_surface(free, _world(rot, trans, surface_limb, surface_local),
-                                  config.kdtree_radius)
-        free, free_w = free[near], free_w[near]
+        free, free_w = free[inside], free_w[inside]
+        if config.kdtree_prune and len(free):
+            near = near_model_surface(free, _world(rot, trans, surface_limb, surface_local),
+                                      config.kdtree_radius)
+            free, free_w = free[near], free_w[near]
     # body points join after step 1; the box test of later iterations passes them always
     cloud = np.concatenate([free, frame.body_points])
     cloud_w = np.concatenate([free_w, frame.body_weights]).astype(np.float64, copy=False)
@@ -405,7 +408,6 @@ def _iterate_compiled(model, bands, rot, trans, frame, config, cloud, cloud_w, c
     relation_points = np.ascontiguousarray(frame.relation_points, dtype=f64)
     ray_origins = np.ascontiguousarray(frame.ray_origins, dtype=f64)
     ray_directions = np.ascontiguousarray(frame.ray_directions, dtype=f64)
-    rot, trans = np.ascontiguousarray(rot, dtype=f64), np.ascontiguousarray(trans, dtype=f64)
     policy = OVERLAP_POLICIES.index(config.overlap)
     converged = False
     for iteration in range(1, config.max_iterations + 1):
