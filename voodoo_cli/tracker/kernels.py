@@ -494,6 +494,46 @@ def _mean_squared(rot, trans, model, data, weight, limb, n):
 
 
 @njit(**_JIT)
+def _largest_eigenvector(a):
+    """The two largest eigenvalues of the symmetric 4 x 4 ``a`` (overwritten) and the unit
+    eigenvector of the largest, by cyclic Jacobi rotations (Golub & Van Loan 8.5): accurate
+    to rounding, and much quicker to compile than LAPACK's eigh through numba."""
+    v = np.eye(4)
+    for _ in range(50):
+        off = 0.0
+        for p in range(3):
+            for q in range(p + 1, 4):
+                off += a[p, q] * a[p, q]
+        if off == 0.0 or off < 1e-36 * (a[0, 0] ** 2 + a[1, 1] ** 2 + a[2, 2] ** 2 + a[3, 3] ** 2):
+            break
+        for p in range(3):
+            for q in range(p + 1, 4):
+                if a[p, q] == 0.0:
+                    continue
+                theta = (a[q, q] - a[p, p]) / (2.0 * a[p, q])
+                t = math.copysign(1.0, theta) / (abs(theta) + math.sqrt(theta * theta + 1.0))
+                c = 1.0 / math.sqrt(t * t + 1.0)
+                s = t * c
+                for k in range(4):  # a <- a J
+                    akp, akq = a[k, p], a[k, q]
+                    a[k, p], a[k, q] = c * akp - s * akq, s * akp + c * akq
+                for k in range(4):  # a <- J^T a
+                    apk, aqk = a[p, k], a[q, k]
+                    a[p, k], a[q, k] = c * apk - s * aqk, s * apk + c * aqk
+                for k in range(4):
+                    vkp, vkq = v[k, p], v[k, q]
+                    v[k, p], v[k, q] = c * vkp - s * vkq, s * vkp + c * vkq
+    first, second = -np.inf, -np.inf
+    best = 0
+    for k in range(4):
+        if a[k, k] > first:
+            first, second, best = a[k, k], first, k
+        elif a[k, k] > second:
+            second = a[k, k]
+    return first, second, v[:, best].copy()
+
+
+@njit(**_JIT)
 def horn_batch(model, data, weights, group, n_groups):
     """geometry.horn_batch: (R (G, 3, 3), t (G, 3), valid (G,)), the same sums in the same
     order (exact group means first, then the centred products)."""
@@ -531,20 +571,23 @@ def horn_batch(model, data, weights, group, n_groups):
     valid = np.empty(n_groups, dtype=np.bool_)
     horn = np.empty((4, 4))
     for g in range(n_groups):
-        sxx, sxy, sxz, syx, syy, syz, szx, szy, szz = sums[g, :9]
+        sxx, sxy, sxz = sums[g, 0], sums[g, 1], sums[g, 2]
+        syx, syy, syz = sums[g, 3], sums[g, 4], sums[g, 5]
+        szx, szy, szz = sums[g, 6], sums[g, 7], sums[g, 8]
         horn[0, 0], horn[0, 1], horn[0, 2], horn[0, 3] = sxx + syy + szz, syz - szy, szx - sxz, sxy - syx
         horn[1, 0], horn[1, 1], horn[1, 2], horn[1, 3] = syz - szy, sxx - syy - szz, sxy + syx, szx + sxz
         horn[2, 0], horn[2, 1], horn[2, 2], horn[2, 3] = szx - sxz, sxy + syx, -sxx + syy - szz, syz + szy
         horn[3, 0], horn[3, 1], horn[3, 2], horn[3, 3] = sxy - syx, szx + sxz, syz + szy, -sxx - syy + szz
-        eigenvalues, eigenvectors = np.linalg.eigh(horn)
+        largest, second, q = _largest_eigenvector(horn)
         sigma_m = math.sqrt(sums[g, 9] / safe[g])
         sigma_d = math.sqrt(sums[g, 10] / safe[g])
+        m_norm = math.sqrt(m_mean[g, 0] ** 2 + m_mean[g, 1] ** 2 + m_mean[g, 2] ** 2)
+        d_norm = math.sqrt(d_mean[g, 0] ** 2 + d_mean[g, 1] ** 2 + d_mean[g, 2] ** 2)
         valid[g] = (count[g] >= 3 and total[g] > 0
-                    and sigma_m > RANK_TOLERANCE * np.linalg.norm(m_mean[g])
-                    and sigma_d > RANK_TOLERANCE * np.linalg.norm(d_mean[g])
-                    and eigenvalues[3] - eigenvalues[2] > RANK_TOLERANCE * total[g] * sigma_m * sigma_d)
+                    and sigma_m > RANK_TOLERANCE * m_norm and sigma_d > RANK_TOLERANCE * d_norm
+                    and largest - second > RANK_TOLERANCE * total[g] * sigma_m * sigma_d)
         if valid[g]:
-            w, x, y, z = eigenvectors[0, 3], eigenvectors[1, 3], eigenvectors[2, 3], eigenvectors[3, 3]
+            w, x, y, z = q[0], q[1], q[2], q[3]
             r = rotation[g]
             r[0, 0], r[0, 1], r[0, 2] = w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)
             r[1, 0], r[1, 1], r[1, 2] = 2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x)
