@@ -1,0 +1,225 @@
+"""The compiled kernels against their numpy reference (geometry, loop) on random inputs and edges.
+
+The kernels compile on first use (numba keeps them on disk afterwards); every test here uses
+small inputs so that nothing but that one compilation costs time.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from voodoo_cli.tracker import geometry, kernels, loop
+from voodoo_cli.tracker.config import TrackerConfig
+from voodoo_cli.tracker.joints import Bands
+from voodoo_cli.tracker.model import BodyModel
+from voodoo_cli.tracker.config import BodyModelConfig
+
+from test_tracker_geometry import SHAPES, _test_points
+
+
+def _random_frustums(rng, n: int, lean: bool) -> np.ndarray:
+    """(n, 5) a0, b0, a1, b1, length: semi-axes 1-20 cm, some tapering across (x to y)."""
+    a0, b0 = rng.uniform(0.01, 0.2, (2, n))
+    if lean:
+        a1, b1 = rng.uniform(0.01, 0.2, (2, n))
+    else:
+        a1, b1 = a0 * rng.uniform(0.7, 1.1, n), b0 * rng.uniform(0.7, 1.1, n)
+    return np.stack([a0, b0, a1, b1, rng.uniform(0.05, 0.6, n)], 1)
+
+
+def _compare_closest(points, shapes, limb):
+    ref_closest, ref_distance = geometry.closest_points_on_frustum(points, *shapes[limb].T)
+    closest, distance = kernels.closest_points_on_frustums(
+        np.ascontiguousarray(points), limb, *(np.ascontiguousarray(c) for c in shapes.T))
+    np.testing.assert_allclose(distance, ref_distance, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(closest, ref_closest, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", sorted(SHAPES))
+def test_closest_points_equal_the_reference_on_every_kind_of_point(name):
+    """Inside, outside, rims, on the axis, beyond the caps, far away, in the symmetry planes."""
+    rng = np.random.default_rng(3)
+    points = _test_points(SHAPES[name], rng)
+    _compare_closest(points, np.array([SHAPES[name]]), np.zeros(len(points), dtype=np.int64))
+
+
+@pytest.mark.parametrize("lean", [False, True])
+def test_closest_points_equal_the_reference_on_random_frustums(lean):
+    rng = np.random.default_rng(11 + lean)
+    shapes = _random_frustums(rng, 40, lean)
+    limb = rng.integers(0, len(shapes), 3000)
+    size = shapes[limb, :4].max(axis=1)
+    points = rng.normal(size=(3000, 3)) * size[:, None] * rng.choice([0.3, 1.0, 3.0], (3000, 1))
+    points[:, 2] += rng.uniform(-0.2, 1.2, 3000) * shapes[limb, 4]
+    points[:300, :2] = 0.0  # on the axis
+    points[300:400, 1] = 0.0  # in the planes of symmetry
+    points[400:500, 0] = -0.0
+    _compare_closest(points, shapes, limb)
+
+
+def test_closest_points_of_degenerate_ellipses_equal_the_reference():
+    """Nearly flat ellipses (b a thousandth of a), a cone almost to a point, a thin disc."""
+    shapes = np.array([[0.1, 1e-4, 0.08, 1e-4, 0.3], [0.1, 0.1, 1e-4, 1e-4, 0.3],
+                       [0.1, 0.06, 0.1, 0.06, 1e-4], [1e-4, 0.1, 0.1, 1e-4, 0.2]])
+    rng = np.random.default_rng(5)
+    limb = np.repeat(np.arange(len(shapes)), 200)
+    points = rng.uniform(-0.15, 0.15, (len(limb), 3)) + [0.0, 0.0, 0.1]
+    _compare_closest(points, shapes, limb)
+
+
+def test_closest_points_of_no_points_are_empty():
+    closest, distance = kernels.closest_points_on_frustums(
+        np.zeros((0, 3)), np.zeros(0, dtype=np.int64), *np.ones((5, 1)))
+    assert closest.shape == (0, 3) and distance.shape == (0,)
+
+
+def _model() -> BodyModel:
+    return BodyModel.from_config(BodyModelConfig())
+
+
+def _posed(model: BodyModel, rng) -> tuple[np.ndarray, np.ndarray]:
+    """The standing model, every limb turned a little and moved at random."""
+    rot, trans = model.standing_poses((0.2, 2.5), -1.2)
+    turn = Rotation.from_rotvec(rng.normal(scale=0.2, size=(len(rot), 3))).as_matrix()
+    return np.ascontiguousarray(turn @ rot), trans + rng.normal(scale=0.03, size=trans.shape)
+
+
+def _cloud_around(model, rot, trans, rng, n=1500) -> np.ndarray:
+    """Points on and around the posed model's limbs, and some further off."""
+    limb = rng.integers(0, len(rot), n)
+    local = rng.normal(size=(n, 3)) * 0.12
+    local[:, 2] = rng.uniform(-0.1, 1.1, n) * model.length[limb]
+    return np.einsum("nij,nj->ni", rot[limb], local) + trans[limb]
+
+
+@pytest.mark.parametrize("policy", loop.OVERLAP_POLICIES)
+def test_assignment_equals_the_reference_for_each_overlap_policy(policy):
+    rng = np.random.default_rng(7)
+    model = _model()
+    rot, trans = _posed(model, rng)
+    points = _cloud_around(model, rot, trans, rng)
+    ref_point, ref_limb = loop.assign_to_limbs(loop.to_limb_frames(points, rot, trans), model,
+                                               0.05, policy)
+    point, limb, local = kernels.assign_to_limbs(
+        points, rot, trans, model.a0, model.b0, model.a1, model.b1, model.length, model.adjacent,
+        0.05, loop.OVERLAP_POLICIES.index(policy))
+    np.testing.assert_array_equal(point, ref_point)
+    np.testing.assert_array_equal(limb, ref_limb)
+    expected = np.einsum("mji,mj->mi", rot[limb], points[point] - trans[limb])
+    np.testing.assert_allclose(local, expected, atol=1e-12)
+    assert len(set(point)) < len(point) or policy == "exclusive"  # some points overlap boxes
+
+
+def test_assignment_of_no_points_is_empty():
+    model = _model()
+    rot, trans = model.standing_poses((0.0, 2.0), 0.0)
+    point, limb, local = kernels.assign_to_limbs(
+        np.zeros((0, 3)), np.ascontiguousarray(rot), trans, model.a0, model.b0, model.a1,
+        model.b1, model.length, model.adjacent, 0.05, kernels.EXCLUSIVE)
+    assert len(point) == len(limb) == len(local) == 0
+
+
+@pytest.mark.parametrize("factor, low, high", [(0.5, 30, 150), (1.0, 0, 10**6), (0.1, 5, 8),
+                                               (0.37, 0, 40)])
+def test_downsampling_equals_the_reference_with_empty_and_small_limbs(factor, low, high):
+    rng = np.random.default_rng(2)
+    sizes = [0, 3, 29, 31, 200, 1000, 0, 61]  # limbs without points, below and above the bounds
+    limb = rng.permutation(np.repeat(np.arange(len(sizes)), sizes))
+    expected = loop.downsample(limb, len(sizes), factor, low, high)
+    np.testing.assert_array_equal(kernels.downsample(limb, len(sizes), factor, low, high), expected)
+
+
+def test_horn_equals_the_reference_and_flags_the_same_degenerate_groups():
+    rng = np.random.default_rng(4)
+    groups = []
+    for g in range(8):
+        n = [0, 1, 2, 40, 40, 40, 5, 40][g]  # empty, too few, collinear, one place, zero weight
+        model = rng.normal(size=(n, 3)) * 0.2
+        if g == 4:
+            model = np.outer(rng.normal(size=n), [0.3, -0.2, 0.5])
+        if g == 5:
+            model = np.tile([0.1, 0.2, 0.3], (n, 1))
+        turn = Rotation.from_rotvec(rng.normal(size=3)).as_matrix()
+        data = model @ turn.T + rng.normal(size=3) + rng.normal(scale=0.005, size=(n, 3))
+        weight = rng.uniform(0.1, 2.0, n) * (g != 6)
+        groups.append((model, data, weight, np.full(n, g)))
+    model, data, weight, group = (np.concatenate(parts) for parts in zip(*groups))
+    group = group.astype(np.int64)
+    ref_r, ref_t, ref_valid = geometry.horn_batch(model, data, weight, group, 9)
+    r, t, valid = kernels.horn_batch(model, data, weight, group, 9)
+    np.testing.assert_array_equal(valid, ref_valid)
+    assert list(valid) == [False, False, False, True, False, False, False, True, False]
+    np.testing.assert_allclose(r, ref_r, atol=1e-12)
+    np.testing.assert_allclose(t, ref_t, atol=1e-12)
+
+
+def test_surface_pruning_equals_the_kdtree_search():
+    rng = np.random.default_rng(8)
+    model = _model()
+    rot, trans = _posed(model, rng)
+    local, limb = model.surface_samples(0.05)
+    surface = np.einsum("mij,mj->mi", rot[limb], local) + trans[limb]
+    points = np.concatenate([_cloud_around(model, rot, trans, rng),
+                             rng.uniform([-1, 1, -0.5], [1.5, 4, 2.5], (500, 3))])
+    expected = loop.near_model_surface(points, surface, 0.1)
+    assert 0 < expected.sum() < len(points)
+    np.testing.assert_array_equal(kernels.near_surface(points, surface, 0.1), expected)
+    assert not kernels.near_surface(points, surface[:0], 0.1).any()
+
+
+def _scene_input(model, rot, trans, rng, with_relations: bool) -> loop.FrameInput:
+    """Free points around the model with outliers and floor, plus (optionally) body and limb
+    points, point relations and rays on named model points."""
+    free = np.concatenate([_cloud_around(model, rot, trans, rng),
+                           rng.uniform([-1, 1, 0.0], [1.5, 4, 2.5], (300, 3))])
+    empty3, empty = np.zeros((0, 3)), np.zeros(0)
+    fields = dict(free_points=free, free_weights=rng.uniform(0.5, 1.5, len(free)),
+                  body_points=empty3, body_weights=empty, limb_points=empty3,
+                  limb_weights=empty, limb_limb=np.zeros(0, dtype=np.int64),
+                  relation_points=empty3, relation_weights=empty,
+                  relation_limb=np.zeros(0, dtype=np.int64), relation_local=empty3,
+                  ray_origins=empty3, ray_directions=empty3, ray_weights=empty,
+                  ray_limb=np.zeros(0, dtype=np.int64), ray_local=empty3)
+    if with_relations:
+        head, hand = model.index["head"], model.index["l_lower_arm"]
+        near_head = np.einsum("ij,nj->ni", rot[head], rng.normal(size=(40, 3)) * 0.05
+                              + [0, 0, 0.15]) + trans[head]
+        direction = rng.normal(size=(3, 3))
+        fields.update(
+            body_points=near_head[:20], body_weights=np.ones(20),
+            limb_points=near_head[20:], limb_weights=np.full(20, 2.0),
+            limb_limb=np.full(20, head, dtype=np.int64),
+            relation_points=trans[[hand, head]] + 0.02, relation_weights=np.array([3.0, 1.0]),
+            relation_limb=np.array([hand, head], dtype=np.int64),
+            relation_local=np.array([[0.0, 0.0, 0.3], [0.0, 0.0, 0.1]]),
+            ray_origins=np.zeros((3, 3)) + [0, 0, 1.4],
+            ray_directions=direction / np.linalg.norm(direction, axis=1, keepdims=True),
+            ray_weights=np.full(3, 5.0), ray_limb=np.array([hand, head, head], dtype=np.int64),
+            ray_local=np.array([[0.0, 0.0, 0.34], [0.09, 0.0, 0.17], [0.0, 0.0, 0.26]]))
+    return loop.FrameInput(**fields)
+
+
+@pytest.mark.parametrize("policy", loop.OVERLAP_POLICIES)
+@pytest.mark.parametrize("with_relations", [False, True])
+def test_a_whole_frame_fits_as_the_reference_does(policy, with_relations):
+    rng = np.random.default_rng(9)
+    model = _model()
+    rot, trans = _posed(model, rng)
+    true_rot, true_trans = _posed(model, rng)  # the data come from another posture
+    frame = _scene_input(model, true_rot, true_trans, rng, with_relations)
+    results = {}
+    for compiled in ("numpy", "numba"):
+        config = TrackerConfig(overlap=policy, kernels=compiled, max_iterations=6, epsilon=-1.0)
+        results[compiled] = loop.fit_frame(model, Bands.of(model), rot, trans, frame, config)
+    ref, new = results["numpy"], results["numba"]
+    assert new.iterations == ref.iterations == 6
+    np.testing.assert_allclose(new.rotation, ref.rotation, atol=1e-9)
+    np.testing.assert_allclose(new.translation, ref.translation, atol=1e-9)
+    np.testing.assert_array_equal(new.n_points, ref.n_points)
+    np.testing.assert_allclose(new.residual, ref.residual, atol=1e-9)
+    for name in ("data", "model", "limb", "kind", "weight"):
+        a, b = getattr(new.correspondences, name), getattr(ref.correspondences, name)
+        np.testing.assert_allclose(a, b, atol=1e-9, err_msg=name)
+    assert np.abs(ref.translation - trans).max() > 0.01  # the fit did move the model
