@@ -88,6 +88,7 @@ frontends:
       right_hip: r_hip
       right_knee: r_knee
       right_ankle: r_ankle
+  prefetch: true                # read and measure the next frame in a second thread while the tracker fits this one (the skin labels and the stereo window then follow the frame before the last)
 
 model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the person's left, z along the limb
   scale: 1.0  # global scale of every size and offset below (1.0: a person of about 1.72 m; set from the height at initialisation)

@@ -15,6 +15,7 @@ import numpy as np
 
 from voodoo_cli.config import Config
 from voodoo_cli.frontends.inputs import FrontEnds, InputSelection
+from voodoo_cli.prefetch import MeasuredFrames
 from voodoo_cli.recording.frames import Frame
 from voodoo_cli.recording.session import Session
 from voodoo_cli.tracker.measurements import Measurements
@@ -70,19 +71,18 @@ def expected_frames(session: Session) -> int | None:
 
 
 def track_steps(session: Session, config: Config, inputs: InputSelection) -> Iterator[TrackStep]:
-    """Track every frame of ``session`` in order; the previous posture steers the skin labels."""
+    """Track every frame of ``session`` in order; the previous posture steers the skin labels
+    (with ``frontends.prefetch`` the one before it: the next frame is measured meanwhile)."""
     frontends = FrontEnds(config.frontends, inputs)
     tracker = Tracker(config)
-    previous: dict[str, np.ndarray] | None = None
-    person: np.ndarray | None = None
-    for frame in session.frames():
-        measurements = frontends.measure(frame, previous, person)
-        posture = tracker.step(measurements)
-        step = TrackStep(frame, measurements, posture, tracker.model)
-        previous = posture.points or None
-        # a well-tracked person bounds the stereo matching to the image around them
-        person = None if step.failed else np.array(list(posture.points.values()))
-        yield step
+    with MeasuredFrames(session.frames(), frontends.measure, config.frontends.prefetch) as measured:
+        for frame, measurements in measured:
+            posture = tracker.step(measurements)
+            step = TrackStep(frame, measurements, posture, tracker.model)
+            # a well-tracked person bounds the stereo matching to the image around them
+            measured.tell(posture.points or None,
+                          None if step.failed else np.array(list(posture.points.values())))
+            yield step
 
 
 def _mean_residual(posture: Posture) -> float:

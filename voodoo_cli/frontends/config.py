@@ -115,3 +115,4 @@ class FrontendConfig:
     stereo: StereoConfig = field(default_factory=StereoConfig)
     skin: SkinConfig = field(default_factory=SkinConfig)
     external: ExternalConfig = field(default_factory=ExternalConfig)
+    prefetch: bool = True  # measure the next frame in a second thread (voodoo_cli/prefetch.py)
