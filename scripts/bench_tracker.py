@@ -18,10 +18,12 @@ import os
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
+import time  # noqa: E402
+
+_START = time.perf_counter()
 import argparse  # noqa: E402
 import statistics  # noqa: E402
 import sys  # noqa: E402
-import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -36,6 +38,9 @@ from voodoo_cli.tracker import loop  # noqa: E402
 from voodoo_cli.tracker.measurements import FreePoints, Measurements  # noqa: E402
 from voodoo_cli.tracker.tracker import Tracker  # noqa: E402
 
+IMPORT_S = time.perf_counter() - _START
+KERNELS = "numba"  # tracker.kernels of every tracker made here (--kernels)
+
 
 def make_tracker(**settings) -> Tracker:
     config = Config()
@@ -43,6 +48,7 @@ def make_tracker(**settings) -> Tracker:
     config.tracker.start_position = (0.0, 3.0)
     config.tracker.start_yaw = -np.pi / 2
     config.tracker.epsilon = -1.0  # never stop early: exactly max_iterations per frame
+    config.tracker.kernels = KERNELS
     for key, value in settings.items():
         setattr(config.tracker, key, value)
     return Tracker(config)
@@ -82,8 +88,21 @@ def started(**settings) -> Tracker:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=40, help="timed steps per figure")
-    frames = parser.parse_args().frames
+    parser.add_argument("--kernels", choices=loop.KERNELS, default="numba",
+                        help="tracker.kernels: the compiled kernels or the numpy reference")
+    parser.add_argument("--quick", action="store_true",
+                        help="only the frames/s and the time per stage")
+    args = parser.parse_args()
+    frames = args.frames
+    global KERNELS
+    KERNELS = args.kernels
 
+    warm = time.perf_counter()
+    if KERNELS == "numba":
+        from voodoo_cli.tracker import kernels
+        kernels.warm_up()
+    print(f"start-up: imports {IMPORT_S:.2f} s, kernels {KERNELS} loaded or compiled "
+          f"{time.perf_counter() - warm:.2f} s (numba compiles once, then loads from its cache)")
     tracker = started()
     cloud = scene_cloud(tracker.model)
     print(f"ToF cloud: {len(cloud)} points (160 x 124, person + floor + wall)")
@@ -99,6 +118,8 @@ def main() -> None:
         print(f"  {name:11s} {seconds * 1e3:6.2f}")
     print(f"  {'other':11s} {(mean - sum(stages.values())) * 1e3:6.2f}  (gathering the "
           "measurements, the Posture)")
+    if args.quick:
+        return
 
     print("\ngrowth with the number of points on the person (no downsampling, 8 iterations):")
     print("  resolution  cloud  on model   ms/frame")

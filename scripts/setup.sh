@@ -20,4 +20,6 @@ python=${PYTHON:-python3}
 [ -x .venv/bin/python ] || "$python" -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
 .venv/bin/python -m pip install -q -e ".[test]"
+# numba compiles the tracker's kernels once and keeps them on disk: do it now, not in the first run
+.venv/bin/python -c "from voodoo_cli.tracker import kernels; print(f'tracker kernels compiled in {kernels.warm_up():.0f} s')"
 echo "voodoo is installed in .venv (run it as .venv/bin/voodoo)"
