@@ -131,13 +131,10 @@ def _initial_angle(qx, qy, pz, a0, b0, da, db, length):
     return gc * norm, gs * norm
 
 
-def _newton_step(qx, qy, pzl, a0, b0, da, db, l2, c, sn, lo_c, lo_s, hi_c, hi_s):
-    """One safeguarded Newton step on g'(theta) = 0 for the angle (c, sn) in the bracket
-    [lo, hi] (unit vectors, g' <= 0 at lo, >= 0 at hi).
-
-    Returns the new angle, the new bracket and whether the point has converged: an accepted
-    Newton step below NEWTON_TOLERANCE or the bracket below BRACKET_TOLERANCE."""
-    s, raw, dx, dy, squared_length = _ruling_s(qx, qy, pzl, a0, b0, da, db, l2, c, sn)
+def ruling_derivatives(qx, qy, a0, b0, da, db, c, sn, s, dx, dy):
+    """Half derivatives f_t, f_tt, f_ts of f = |X(theta, s) - p|^2 at the ruling's closest
+    point s (angle (c, sn), ruling direction (dx, dy, length)). Plain arithmetic: numpy arrays
+    here, scalars in the compiled kernels (``kernels`` compiles this very function)."""
     a = a0 + s * da
     b = b0 + s * db
     x = a * c  # the surface point X(theta, s) is (x, y, s length)
@@ -146,10 +143,20 @@ def _newton_step(qx, qy, pzl, a0, b0, da, db, l2, c, sn, lo_c, lo_s, hi_c, hi_s)
     y_theta = b * c
     ex = x - qx
     ey = y - qy
-    # Half derivatives of f = |X(theta, s) - p|^2 at the ruling's closest point s.
     f_t = ey * y_theta - ex * x_theta
     f_tt = x_theta * x_theta + y_theta * y_theta - ex * x - ey * y
     f_ts = dy * y_theta - dx * x_theta + ey * (db * c) - ex * (da * sn)
+    return f_t, f_tt, f_ts
+
+
+def _newton_step(qx, qy, pzl, a0, b0, da, db, l2, c, sn, lo_c, lo_s, hi_c, hi_s):
+    """One safeguarded Newton step on g'(theta) = 0 for the angle (c, sn) in the bracket
+    [lo, hi] (unit vectors, g' <= 0 at lo, >= 0 at hi).
+
+    Returns the new angle, the new bracket and whether the point has converged: an accepted
+    Newton step below NEWTON_TOLERANCE or the bracket below BRACKET_TOLERANCE."""
+    s, raw, dx, dy, squared_length = _ruling_s(qx, qy, pzl, a0, b0, da, db, l2, c, sn)
+    f_t, f_tt, f_ts = ruling_derivatives(qx, qy, a0, b0, da, db, c, sn, s, dx, dy)
     # Exact second derivative of g(theta) = min_s f: the s-coupling counts where s is free.
     g_tt = f_tt - (s == raw) * (f_ts * f_ts / squared_length)
     below = f_t < 0.0

@@ -19,6 +19,9 @@ from both ends of the quadrant and from the rims, the caps); see that module for
 
 Compilation: on first use, kept on disk by numba (``cache=True``, in ``__pycache__`` next to
 this file or numba's user cache); ``scripts/setup.sh`` warms that cache with :func:`warm_up`.
+numba checks only this file for changes: the constants and ``ruling_derivatives`` taken from
+``geometry`` are frozen into the cached code, so after changing those, touch this file (or
+delete its ``__pycache__``).
 All kernels release the GIL (``nogil``), so front-ends of the next frame can run meanwhile.
 """
 
@@ -31,7 +34,7 @@ from numba import njit
 
 from voodoo_cli.tracker.geometry import (BRACKET_TOLERANCE, FAR_SIZES, LEAN_TOLERANCE,
                                          MAX_NEWTON_STEPS, MAX_STEP, NEWTON_TOLERANCE,
-                                         RANK_TOLERANCE)
+                                         RANK_TOLERANCE, ruling_derivatives)
 
 #: Overlap policy codes (the order of loop.OVERLAP_POLICIES).
 SHARED, EXCLUSIVE, ADJACENT = 0, 1, 2
@@ -66,6 +69,9 @@ def _initial_angle(qx, qy, pz, a0, b0, da, db, length):
     return gc * norm, gs * norm
 
 
+_ruling_derivatives = njit(inline="always", **_JIT)(ruling_derivatives)
+
+
 @njit(**_JIT)
 def _ruling_point(qx, qy, pz, a0, b0, da, db, length, c, sn):
     """Closest point (x, y, z) on the ruling at angle (c, sn) and its squared distance."""
@@ -92,17 +98,7 @@ def _search_angle(qx, qy, pzl, a0, b0, da, db, l2, c, sn):
         squared_length = dx * dx + dy * dy + l2
         raw = ((qx - a0 * c) * dx + (qy - b0 * sn) * dy + pzl) / squared_length
         s = _clip01(raw)
-        a = a0 + s * da
-        b = b0 + s * db
-        x = a * c
-        y = b * sn
-        x_theta = a * sn
-        y_theta = b * c
-        ex = x - qx
-        ey = y - qy
-        f_t = ey * y_theta - ex * x_theta
-        f_tt = x_theta * x_theta + y_theta * y_theta - ex * x - ey * y
-        f_ts = dy * y_theta - dx * x_theta + ey * (db * c) - ex * (da * sn)
+        f_t, f_tt, f_ts = _ruling_derivatives(qx, qy, a0, b0, da, db, c, sn, s, dx, dy)
         g_tt = f_tt - (f_ts * f_ts / squared_length if s == raw else 0.0)
         below = f_t < 0.0
         if below:
