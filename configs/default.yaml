@@ -88,6 +88,7 @@ frontends:
       right_hip: r_hip
       right_knee: r_knee
       right_ankle: r_ankle
+  prefetch: true                # read and measure the next frame in a second thread while the tracker fits this one (the skin labels and the stereo window then follow the frame before the last)
 
 model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the person's left, z along the limb
   scale: 1.0  # global scale of every size and offset below (1.0: a person of about 1.72 m; set from the height at initialisation)
@@ -282,6 +283,7 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   init_ray_distance: 2.5  # initialisation auto, 2D input only: face put this far along its ray where its height crossing is unusable, m
   init_ray_min: 1.0  # initialisation auto, 2D input only: nearest face crossing along the ray that is believed, m
   init_ray_max: 4.0  # initialisation auto, 2D input only: furthest face crossing along the ray that is believed, m
+  kernels: numba  # the loop's per-point work: numba (compiled kernels) | numpy (the reference they are tested against; same fit to rounding)
 
 evaluation:
   grace_s: 0.5     # first seconds of a sequence not scored (the tracker initialises there)
