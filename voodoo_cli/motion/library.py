@@ -647,6 +647,14 @@ def plan_walk(t: np.ndarray, body: Body, rng: np.random.Generator, style: Style)
                                     np.interp(where, arc, points[:, 1])])
     yaw = np.interp(where, arc, heading) + lap * (heading[-1] - heading[0] + (
         heading[1] - heading[0]))
+    return _walking(plan, t, yaw, walking, body, style)
+
+
+def _walking(plan: BodyPlan, t: np.ndarray, yaw: np.ndarray, walking: np.ndarray, body: Body,
+             style: Style) -> BodyPlan:
+    """``plan`` (its ``root_xy`` already on the path) walking: feet stepping along the path
+    with heading ``yaw`` (T,), hips twisting and arms swinging as far as ``walking`` (T,) 0..1."""
+    scale = body.subject.height_m / 1.75
     step_hz = 1.9 * style.tempo ** 0.5
     plan.ankle_targets, plan.foot_yaw = stepping(t, plan.root_xy, yaw, walking, body,
                                                  step_hz=step_hz, lift=0.09 * scale)
@@ -660,6 +668,61 @@ def plan_walk(t: np.ndarray, body: Body, rng: np.random.Generator, style: Style)
                                      -np.cos(angle)])
         plan.wrist_targets[:, arm] = arm_target(direction, (0.995 - 0.05 * walking[:, None])
                                                 * body.arm)
+    return plan
+
+
+def plan_walk_line(t: np.ndarray, body: Body, rng: np.random.Generator, style: Style, *,
+                   speed_m_s: float, start_s: float) -> BodyPlan:
+    """Walk straight ahead (+x) from ``start_s`` on at about ``speed_m_s``, speeding up and
+    slowing down over a second, and stop ``REST_S`` before the end (a walk towards the robot,
+    or across its view, once placed)."""
+    plan = standing_plan(t, body, rng, sway=0.004)
+    walking = _line_walking(t, start_s)
+    dt = np.diff(t, prepend=t[0])
+    plan.root_xy[:, 0] = np.cumsum(walking * dt) * speed_m_s
+    return _walking(plan, t, np.zeros_like(t), walking, body, style)
+
+
+def _line_walking(t: np.ndarray, start_s: float) -> np.ndarray:
+    return envelope(t, start_s, t[-1] - REST_S, 1.0)
+
+
+def walk_line_travel_s(duration_s: float, fps: float, start_s: float) -> float:
+    """Seconds' worth of full-speed walking in :func:`plan_walk_line`: its path is this times
+    the speed long."""
+    t = np.arange(int(round(duration_s * fps))) / fps
+    return float(np.sum(_line_walking(t, start_s) * np.diff(t, prepend=t[0])))
+
+
+def plan_stand(t: np.ndarray, body: Body, rng: np.random.Generator, style: Style) -> BodyPlan:
+    """Stand still (arms hanging, a little idle sway)."""
+    return standing_plan(t, body, rng)
+
+
+#: How a movement may start: arms hanging, raised above the head, or held out to the sides.
+START_POSES: tuple[str, ...] = ("arms_down", "arms_up", "arms_sideways")
+#: Elevation of the arms (radians above horizontal) of each raised start pose.
+_START_ELEVATION = {"arms_up": 0.45 * np.pi, "arms_sideways": 0.0}
+#: Seconds over which a start pose gives way to the movement's own arms.
+START_BLEND_S = 0.8
+
+
+def with_start_pose(plan: BodyPlan, t: np.ndarray, body: Body, pose: str, hold_s: float
+                    ) -> BodyPlan:
+    """``plan`` with both arms in ``pose`` (:data:`START_POSES`) up to ``hold_s`` seconds, then
+    blending into the plan's own arms over :data:`START_BLEND_S`."""
+    if pose not in START_POSES:
+        raise ValueError(f"unknown start pose {pose!r}: choose one of {', '.join(START_POSES)}")
+    if pose == "arms_down":
+        return plan
+    elevation = _START_ELEVATION[pose]
+    off = 0.12  # off the body's plane, as raised arms are
+    hold = (1.0 - smoothstep((t - hold_s) / START_BLEND_S))[:, None]
+    for arm, s in enumerate((1.0, -1.0)):
+        target = arm_target([off, s * (np.cos(elevation) + 2 * off), np.sin(elevation)], 0.995 * body.arm)
+        pole = np.array([-1.0, 0.2 * s, 0.0])
+        plan.wrist_targets[:, arm] = hold * target + (1 - hold) * plan.wrist_targets[:, arm]
+        plan.elbow_poles[:, arm] = hold * pole + (1 - hold) * plan.elbow_poles[:, arm]
     return plan
 
 
@@ -678,10 +741,26 @@ PLANS = {
 }
 
 
+#: Procedural movements beyond the ten of the default set (the wide set and the test scenes).
+EXTRA_PLANS = {"stand": plan_stand}
+
+
 def procedural_motion(movement: str, subject: Subject, rng: np.random.Generator,
-                      duration_s: float, fps: float) -> Motion:
-    """The procedural ``movement`` of ``subject`` (``rng`` draws its style and timing)."""
+                      duration_s: float, fps: float, *, start_pose: str = "arms_down",
+                      start_hold_s: float = 1.0, walk_speed_m_s: float | None = None,
+                      walk_start_s: float = REST_S) -> Motion:
+    """The procedural ``movement`` of ``subject`` (``rng`` draws its style and timing).
+
+    ``movement``: one of :data:`PLANS` or :data:`EXTRA_PLANS`, or ``"walk_line"`` (straight
+    ahead at ``walk_speed_m_s`` from ``walk_start_s`` on); ``start_pose`` and ``start_hold_s``:
+    see :func:`with_start_pose`.
+    """
     t = np.arange(int(round(duration_s * fps))) / fps
     style = Style.draw(rng)
-    plan = PLANS[movement](t, Body(subject), rng, style)
+    body = Body(subject)
+    if movement == "walk_line":
+        plan = plan_walk_line(t, body, rng, style, speed_m_s=walk_speed_m_s or 1.0, start_s=walk_start_s)
+    else:
+        plan = {**PLANS, **EXTRA_PLANS}[movement](t, body, rng, style)
+    plan = with_start_pose(plan, t, body, start_pose, start_hold_s)
     return realise(plan, subject, movement, fps)

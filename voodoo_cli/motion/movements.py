@@ -62,12 +62,15 @@ def _load(path: Path) -> HanimClip:
 
 
 def make_motion(movement: str, subject: Subject, *, seed: int = 0, duration_s: float = 12.0,
-                fps: float = 20.0, mocap_dir: Path | None = None) -> Motion:
+                fps: float = 20.0, mocap_dir: Path | None = None, start_pose: str = "arms_down",
+                start_hold_s: float = 1.0) -> Motion:
     """``movement`` performed by ``subject``, deterministic by ``seed``.
 
     Odd seeds use a motion capture clip of the movement from ``mocap_dir`` (default: the shared
     data's ``mocap`` folder) where one exists; otherwise the procedural version. Joints (T, 16, 3)
     metres with T = round(duration_s * fps); the person starts above the origin facing +x.
+    A ``start_pose`` other than arms down (:func:`library.with_start_pose`, held
+    ``start_hold_s``) is procedural only: a clip's arms are what was captured.
     """
     if movement not in PLANS:
         raise VoodooError(f"unknown movement {movement!r}: choose one of {', '.join(MOVEMENTS)}")
@@ -75,9 +78,10 @@ def make_motion(movement: str, subject: Subject, *, seed: int = 0, duration_s: f
         raise VoodooError("a motion needs a positive frame rate and at least two frames")
     rng = np.random.default_rng([seed, MOVEMENTS.index(movement)])
     clips = mocap_clips(movement, mocap_dir if mocap_dir is not None else default_mocap_dir())
-    if seed % 2 == 1 and clips:
+    if seed % 2 == 1 and clips and start_pose == "arms_down":
         clip = _load(clips[int(rng.integers(len(clips)))])
         tempo = float(rng.uniform(0.9, 1.1))
         motion = retarget(clip, subject, movement, fps=fps, duration_s=duration_s, tempo=tempo)
         return mirrored(motion) if rng.random() < 0.5 else motion
-    return procedural_motion(movement, subject, rng, duration_s, fps)
+    return procedural_motion(movement, subject, rng, duration_s, fps, start_pose=start_pose,
+                             start_hold_s=start_hold_s)

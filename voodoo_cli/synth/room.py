@@ -1,13 +1,16 @@
 """The room around the person: floor, walls, ceiling and some clutter, all textured; the chair.
 
-The robot stands at the origin looking along +x. The person moves in the free area in front of
-it (about 1.2 to 4.5 m ahead, up to 1.3 m to either side); clutter stands behind and beside it.
+The robot stands at the origin looking along +x. In the default set's cluttered room the person
+moves in the free area in front of it (about 1.2 to 4.5 m ahead, up to 1.3 m to either side);
+clutter stands behind and beside it. The wide set also has bare rooms (floor and walls only) and
+rooms with one box, made deeper and wider where its people go farther.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from voodoo_cli.errors import VoodooError
 from voodoo_cli.synth.surface import Material, SurfaceMesh
 
 BACKGROUND = 0
@@ -98,43 +101,105 @@ def _room_materials(rng: np.random.Generator) -> tuple[Material, ...]:
 FLOOR, WALL, CEILING, CABINET, CARDBOARD, METAL, POSTER, TABLE, DOOR = range(9)
 
 
-def build_room(seed: int) -> SurfaceMesh:
-    """A room of about 7 x 7 x 2.8 m with clutter; its size and layout drawn from ``seed``."""
+#: Kinds of room: the cluttered office of the default set, walls and floor only, or those and
+#: one box somewhere.
+ROOM_KINDS = ("cluttered", "bare", "one_box")
+
+#: A box of a room: centre (3,), size (3,) metres, yaw (radians about z), material index.
+Box = tuple[np.ndarray, np.ndarray, float, int]
+
+
+def room_boxes(seed: int, kind: str = "cluttered", *, back_min_m: float = 0.0,
+               half_width_min_m: float = 0.0, back_m: float | None = None
+               ) -> tuple[tuple[Material, ...], list[list[Box]]]:
+    """Materials and boxes of a room drawn from ``seed``, grouped by the object they make.
+
+    The first group is the shell (floor and walls; the cluttered room also has a ceiling); each
+    further group is one piece of furniture (a table with its legs and the box on it is one).
+    ``back_min_m`` and ``half_width_min_m`` make the room at least that deep (x of the wall the
+    robot faces) and half as wide, for people farther away or farther to the side; at their
+    default 0 a cluttered room is the default set's room, draw for draw. ``back_m`` puts the
+    wall the robot faces at exactly that distance instead.
+    """
+    if kind not in ROOM_KINDS:
+        raise VoodooError(f"unknown room kind {kind!r}: choose one of {', '.join(ROOM_KINDS)}")
     rng = np.random.default_rng(seed)
     materials = _room_materials(rng)
-    back = float(rng.uniform(5.8, 6.6))  # x of the wall the robot faces
-    half_width = float(rng.uniform(3.0, 3.8))
+    back = max(float(rng.uniform(5.8, 6.6)), back_min_m)  # x of the wall the robot faces
+    if back_m is not None:
+        back = float(back_m)
+    half_width = max(float(rng.uniform(3.0, 3.8)), half_width_min_m)
     height = 2.8
     t = 0.1  # wall thickness
-    boxes = [
-        (np.array([back / 2, 0.0, -t / 2]), np.array([back + 4.0, 2 * half_width + 1.0, t]), 0.0, FLOOR),
-        (np.array([back / 2, 0.0, height + t / 2]), np.array([back + 4.0, 2 * half_width + 1.0, t]), 0.0, CEILING),
+    floor = (np.array([back / 2, 0.0, -t / 2]), np.array([back + 4.0, 2 * half_width + 1.0, t]), 0.0, FLOOR)
+    ceiling = (np.array([back / 2, 0.0, height + t / 2]), np.array([back + 4.0, 2 * half_width + 1.0, t]),
+               0.0, CEILING)
+    walls = [
         (np.array([back + t / 2, 0.0, height / 2]), np.array([t, 2 * half_width, height]), 0.0, WALL),
         (np.array([back / 2, half_width + t / 2, height / 2]), np.array([back + 4.0, t, height]), 0.0, WALL),
         (np.array([back / 2, -half_width - t / 2, height / 2]), np.array([back + 4.0, t, height]), 0.0, WALL),
     ]
+    if kind != "cluttered":
+        groups = [[floor, *walls]]
+        if kind == "one_box":
+            size = rng.uniform([0.4, 0.4, 0.4], [0.9, 1.2, 1.9])
+            groups.append([(np.array([rng.uniform(2.0, back - 0.6), rng.uniform(-half_width + 0.6, half_width - 0.6),
+                                      size[2] / 2]), size, float(rng.uniform(0, np.pi)),
+                            int(rng.choice([CARDBOARD, METAL, CABINET])))])
+        return materials, groups
+    groups = [[floor, ceiling, *walls]]
     side = float(rng.choice([-1.0, 1.0]))
     # A cabinet against the back wall, a door and a poster on it.
     cab_y = side * float(rng.uniform(0.8, 2.0))
-    boxes.append((np.array([back - 0.25, cab_y, 0.9]), np.array([0.5, 1.0, 1.8]), 0.0, CABINET))
+    groups.append([(np.array([back - 0.25, cab_y, 0.9]), np.array([0.5, 1.0, 1.8]), 0.0, CABINET)])
     door_y = -side * float(rng.uniform(1.0, 2.2))
-    boxes.append((np.array([back - 0.02, door_y, 1.0]), np.array([0.04, 0.9, 2.0]), 0.0, DOOR))
-    boxes.append((np.array([back - 0.01, cab_y - side * 1.3, 1.5]), np.array([0.02, 0.6, 0.8]), 0.0, POSTER))
+    groups.append([(np.array([back - 0.02, door_y, 1.0]), np.array([0.04, 0.9, 2.0]), 0.0, DOOR),
+                   (np.array([back - 0.01, cab_y - side * 1.3, 1.5]), np.array([0.02, 0.6, 0.8]), 0.0, POSTER)])
     # A table at one side with a box on it, some boxes on the floor at the other.
     tx, ty = float(rng.uniform(3.0, 4.5)), side * float(rng.uniform(1.7, 2.4))
     yaw = float(rng.uniform(-0.4, 0.4))
-    boxes.append((np.array([tx, ty, 0.72]), np.array([0.8, 1.2, 0.04]), yaw, TABLE))
+    table = [(np.array([tx, ty, 0.72]), np.array([0.8, 1.2, 0.04]), yaw, TABLE)]
     for dx, dy in ((-0.35, -0.5), (0.35, -0.5), (-0.35, 0.5), (0.35, 0.5)):
         c, s = np.cos(yaw), np.sin(yaw)
-        boxes.append((np.array([tx + c * dx - s * dy, ty + s * dx + c * dy, 0.35]),
+        table.append((np.array([tx + c * dx - s * dy, ty + s * dx + c * dy, 0.35]),
                       np.array([0.04, 0.04, 0.70]), yaw, METAL))
-    boxes.append((np.array([tx, ty + 0.2, 0.86]), np.array([0.3, 0.4, 0.25]), yaw + 0.3, CARDBOARD))
+    table.append((np.array([tx, ty + 0.2, 0.86]), np.array([0.3, 0.4, 0.25]), yaw + 0.3, CARDBOARD))
+    groups.append(table)
     for _ in range(int(rng.integers(2, 5))):
         size = rng.uniform([0.3, 0.3, 0.25], [0.7, 0.6, 0.8])
-        boxes.append((np.array([rng.uniform(4.8, back - 0.5), -side * rng.uniform(1.6, half_width - 0.4),
-                                size[2] / 2]), size, float(rng.uniform(0, np.pi)),
-                      int(rng.choice([CARDBOARD, METAL, CABINET]))))
-    return _mesh(boxes, materials)
+        groups.append([(np.array([rng.uniform(4.8, back - 0.5), -side * rng.uniform(1.6, half_width - 0.4),
+                                  size[2] / 2]), size, float(rng.uniform(0, np.pi)),
+                        int(rng.choice([CARDBOARD, METAL, CABINET])))])
+    return materials, groups
+
+
+def build_room(seed: int) -> SurfaceMesh:
+    """A room of about 7 x 7 x 2.8 m with clutter; its size and layout drawn from ``seed``."""
+    materials, groups = room_boxes(seed)
+    return room_mesh(materials, groups)
+
+
+def room_mesh(materials: tuple[Material, ...], groups: list[list[Box]]) -> SurfaceMesh:
+    """The mesh of a room's boxes (:func:`room_boxes`)."""
+    return _mesh([box for group in groups for box in group], materials)
+
+
+def box_footprint_distance(box: Box, xy: np.ndarray) -> np.ndarray:
+    """(N,) distance (m) on the floor plane from points ``xy`` (N, 2) to a box's footprint
+    (0 inside)."""
+    centre, size, yaw, _ = box
+    c, s = np.cos(yaw), np.sin(yaw)
+    d = np.asarray(xy, dtype=float) - centre[:2]
+    local = np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=1)
+    outside = np.maximum(np.abs(local) - 0.5 * size[:2], 0.0)
+    return np.linalg.norm(outside, axis=1)
+
+
+def clear_of(groups: list[list[Box]], xy: np.ndarray, clearance_m: float) -> list[list[Box]]:
+    """The shell and the furniture groups none of whose boxes come within ``clearance_m`` of
+    the floor points ``xy`` (N, 2) (where people stand and walk): nobody walks through a table."""
+    return [groups[0]] + [g for g in groups[1:]
+                          if all(box_footprint_distance(b, xy).min() > clearance_m for b in g)]
 
 
 def build_chair(pose: np.ndarray, seed: int = 0) -> SurfaceMesh:
