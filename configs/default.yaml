@@ -311,6 +311,7 @@ render:  # voodoo render: pictures like the paper's Fig. 4 (colour | depth | 3D 
   video_fps: 0.0            # video frame rate; 0: from the stamps of the rendered frames
 
 synth:
+  sequence_set: default  # the set `voodoo synth OUT` writes: default (movements x subjects) or wide
   movements: []          # movements of the generated set; empty = all ten of the motion library
   subjects: 10           # subjects of the generated set (the first N of the ten)
   duration_s: 12.0       # length of each generated sequence
@@ -353,3 +354,28 @@ synth:
     duration_s: 5.0      # its length (ToF at 20 Hz: about 3.3 MB)
     stereo_rate_hz: 4.0  # every 5th frame (about 0.25 MB each): the file stays under 10 MB
     right_encoding: mono8  # grey right image: a third of the bytes of rgb8
+  wide:                  # the wide set (--set wide): drawn per sequence, deterministic by synth.seed
+    sequences: 40        # sequences of the set (a set of N is the first N of a longer one)
+    duration_s: 6.0      # length of each sequence (640 x 480 depth costs: keep it short)
+    head_height_m: [0.8, 1.8]  # sensor head above the floor
+    pitch_deg: [0.0, 25.0]     # how far the head looks down
+    distance_m: [1.0, 5.0]     # the person's pelvis in front of the robot at the first frame
+    close_range_m: [1.0, 1.6]  # distances of the upper-body-only view
+    yaw_jitter_deg: 35.0       # standing people face the robot within this
+    walk_speed_m_s: [0.8, 1.4] # straight walks towards the robot
+    second_person_behind_m: [0.8, 2.0]  # a second person crosses this far behind the first one
+    stereo_max_rate_hz: 15.0   # stereo at the ToF rate / the smallest whole number that brings it below this
+    subjects: []               # subject indices of the cast to draw from; empty = all ten
+    # Decks: sequence i takes entry i mod len of a seeded shuffle (reshuffled each round), so every
+    # entry appears once the set is as long as the list; list an entry twice to have it twice as often.
+    movements: [point, walk, wave, shake_hands, bow, clap, sit_down, raise_arms, squat, turn,
+                walk_toward, walk_toward, walk_in, walk_in]  # walk_toward: straight at the robot; walk_in: across from outside the view
+    views: [full, full, head_out, legs_out, upper_body]  # of standing movements (walks show what their path shows)
+    rooms: [bare, one_box, cluttered]  # bare: floor and walls only
+    start_poses: [arms_down, arms_down, arms_up, arms_sideways]
+    second_person: [false, false, true]  # someone walking across behind the person
+    cameras:             # depth cameras (ToF topic); one of the rates is drawn per sequence
+      - {name: swissranger_176x144, width: 176, height: 144, fov_x_deg: 43.6, rates_hz: [15.0, 20.0, 25.0]}
+      - {name: swissranger_160x120, width: 160, height: 120, fov_x_deg: 47.5, rates_hz: [15.0, 20.0, 25.0, 30.0]}
+      - {name: kinect_320x240, width: 320, height: 240, fov_x_deg: 57.0, rates_hz: [30.0, 15.0]}
+      - {name: kinect_640x480, width: 640, height: 480, fov_x_deg: 57.0, rates_hz: [15.0, 30.0]}

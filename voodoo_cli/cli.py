@@ -174,6 +174,8 @@ def synth(
     seed: Optional[int] = typer.Option(None, "--seed", help="Seed of the set (same seed, same files)."),
     workers: Optional[int] = typer.Option(None, "--workers", help="Processes (default: one per core)."),
     demo: Optional[Path] = typer.Option(None, "--demo", help="Write the short demo session to this file instead."),
+    sequence_set: Optional[str] = typer.Option(None, "--set", help="default (movements x subjects) or wide (head, camera, room, view, start drawn per sequence)."),
+    sequences: Optional[int] = typer.Option(None, "--sequences", help="Sequences of the wide set."),
     config: Optional[Path] = ConfigOption,
 ) -> None:
     """Generate sessions with ground truth: rendered people in a room, seen by ToF and stereo."""
@@ -188,8 +190,16 @@ def synth(
         return
     if out_dir is None:
         raise VoodooError("give an output folder (or --demo PATH)")
-    changes = {"movements": [m.strip() for m in movements.split(",") if m.strip()] if movements else None,
-               "subjects": subjects, "duration_s": duration, "seed": seed}
+    listed = [m.strip() for m in movements.split(",") if m.strip()] if movements else None
+    if sequence_set is not None:
+        settings = dataclasses.replace(settings, sequence_set=sequence_set)
+    if settings.sequence_set == "wide":
+        wide = {"movements": listed, "subjects": list(range(subjects)) if subjects else None,
+                "duration_s": duration, "sequences": sequences}
+        settings = dataclasses.replace(settings, wide=dataclasses.replace(
+            settings.wide, **{k: v for k, v in wide.items() if v is not None}))
+        listed = subjects = duration = None
+    changes = {"movements": listed, "subjects": subjects, "duration_s": duration, "seed": seed}
     settings = dataclasses.replace(settings, **{k: v for k, v in changes.items() if v is not None})
     total = len(dataset_jobs(out_dir, settings))
     with progress_bar("generating", total, unit="sequences") as advance:

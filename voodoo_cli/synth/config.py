@@ -1,4 +1,5 @@
-"""Settings of the session generator: sensors, their faults, the scene and the 100-sequence set.
+"""Settings of the session generator: sensors, their faults, the scene, the 100-sequence set and
+the wide set.
 
 Units: metres, seconds, degrees where a key ends in ``_deg``; image noise in grey levels (0..255).
 """
@@ -90,9 +91,77 @@ class DemoConfig:
 
 
 @dataclass
+class DepthCameraSpec:
+    """A depth camera of the wide set: image size, horizontal field of view (square pixels),
+    and the frame rates it may run at (one drawn per sequence)."""
+
+    name: str = "swissranger_176x144"
+    width: int = 176
+    height: int = 144
+    fov_x_deg: float = 43.6
+    rates_hz: list[float] = field(default_factory=lambda: [15.0, 20.0, 25.0])
+
+
+def _default_cameras() -> list[DepthCameraSpec]:
+    return [
+        DepthCameraSpec("swissranger_176x144", 176, 144, 43.6, [15.0, 20.0, 25.0]),
+        DepthCameraSpec("swissranger_160x120", 160, 120, 47.5, [15.0, 20.0, 25.0, 30.0]),
+        # Kinect v1: fx = fy ~ 580 px at 640 x 480, 57 deg across; the 320 x 240 mode halves it.
+        DepthCameraSpec("kinect_320x240", 320, 240, 57.0, [30.0, 15.0]),
+        DepthCameraSpec("kinect_640x480", 640, 480, 57.0, [15.0, 30.0]),
+    ]
+
+
+@dataclass
+class WideSetConfig:
+    """The wide set (``voodoo synth OUT --set wide``): each sequence draws its sensor head,
+    camera, room, distance, partial view, start pose and a second person.
+
+    Category lists are decks: sequence ``i`` takes entry ``i mod len`` of a seeded shuffle of
+    the list (a new shuffle each round), so every entry appears once the set is as long as its
+    list and an entry listed twice comes twice as often.
+    """
+
+    sequences: int = 40
+    duration_s: float = 6.0
+    head_height_m: tuple[float, float] = (0.8, 1.8)
+    #: How far the sensor head looks down.
+    pitch_deg: tuple[float, float] = (0.0, 25.0)
+    #: Pelvis distance in front of the robot at the first frame.
+    distance_m: tuple[float, float] = (1.0, 5.0)
+    #: Distances of the upper-body-only view.
+    close_range_m: tuple[float, float] = (1.0, 1.6)
+    #: At most this far from facing the robot (standing movements; walks keep their heading).
+    yaw_jitter_deg: float = 35.0
+    walk_speed_m_s: tuple[float, float] = (0.8, 1.4)
+    #: The second person walks across this far behind the first one's farthest point.
+    second_person_behind_m: tuple[float, float] = (0.8, 2.0)
+    #: The stereo pair runs at the ToF rate divided by the smallest whole number that brings it
+    #: to at most this.
+    stereo_max_rate_hz: float = 15.0
+    #: Subject indices of the cast that the set draws from; empty = all ten.
+    subjects: list[int] = field(default_factory=list)
+    #: Movements (the ten of the library, walk_toward: straight at the robot, walk_in: across
+    #: the view from outside it).
+    movements: list[str] = field(default_factory=lambda: [
+        "point", "walk", "wave", "shake_hands", "bow", "clap", "sit_down", "raise_arms", "squat",
+        "turn", "walk_toward", "walk_toward", "walk_in", "walk_in",
+    ])
+    #: Views of standing movements: full, head_out (above the view), legs_out (below it),
+    #: upper_body (only the upper body, at close range).
+    views: list[str] = field(default_factory=lambda: ["full", "full", "head_out", "legs_out", "upper_body"])
+    rooms: list[str] = field(default_factory=lambda: ["bare", "one_box", "cluttered"])
+    start_poses: list[str] = field(default_factory=lambda: ["arms_down", "arms_down", "arms_up", "arms_sideways"])
+    second_person: list[bool] = field(default_factory=lambda: [False, False, True])
+    cameras: list[DepthCameraSpec] = field(default_factory=_default_cameras)
+
+
+@dataclass
 class SynthConfig:
     """Settings of the session generator."""
 
+    #: The set ``voodoo synth`` writes: "default" (movements x subjects) or "wide".
+    sequence_set: str = "default"
     #: Movements of the generated set; empty = all ten of the motion library.
     movements: list[str] = field(default_factory=list)
     #: Subjects of the generated set (the first N of the ten).
@@ -106,3 +175,4 @@ class SynthConfig:
     head: SensorHeadConfig = field(default_factory=SensorHeadConfig)
     scene: SceneConfig = field(default_factory=SceneConfig)
     demo: DemoConfig = field(default_factory=DemoConfig)
+    wide: WideSetConfig = field(default_factory=WideSetConfig)

@@ -33,59 +33,69 @@ from voodoo_cli.synth.cameras import SensorHead, sensor_head
 from voodoo_cli.synth.config import SynthConfig
 from voodoo_cli.synth.render import RenderedFrame, Renderer, millimetres_from_depth
 from voodoo_cli.synth.room import build_chair, build_room
-from voodoo_cli.synth.surface import merge
+from voodoo_cli.synth.plan import CAST, SequencePlan, realise_plan
+from voodoo_cli.synth.surface import empty_mesh, merge
+from voodoo_cli.synth.wide import wide_plans
 
 #: Nearest distance of the person's pelvis to the robot along its view (walks come closer).
 NEAREST_M = 1.8
-#: Number of subjects of the fixed cast.
-CAST = 10
 
 
 @dataclass(frozen=True)
 class SynthSequence:
-    """Everything that stays fixed through one sequence."""
+    """Everything that stays fixed through one sequence.
+
+    ``subject``, ``motion`` and ``body`` are None in a scene without anybody; ``others`` are
+    further people (body, placed motion) that are seen but have no ground truth; ``extra`` are
+    further ``voodoo.sequence`` keys (a planned sequence's record of what it drew);
+    ``noise_stream`` seeds the sensor noise of every frame.
+    """
 
     movement: str
-    subject_index: int
+    subject_index: int | None
     seed: int
-    subject: Subject
-    motion: Motion  #: placed in the room, facing the robot
-    body: BodyTemplate
+    subject: Subject | None
+    motion: Motion | None  #: placed in the room, facing the robot
+    body: BodyTemplate | None
     head: SensorHead
     renderer: Renderer
     distance_m: float
     yaw_deg: float
     motion_source: str  #: "procedural" or "mocap"
+    noise_stream: tuple[int, ...]
+    others: tuple[tuple[BodyTemplate, Motion], ...] = ()
+    extra: dict[str, str] = dataclasses.field(default_factory=dict)
 
     def metadata(self, config: SynthConfig, stereo_rate_hz: float) -> dict[str, str]:
         """The ``voodoo.sequence`` record (all values strings)."""
         s = self.subject
         return {
             "movement": self.movement,
-            "subject": s.name,
-            "subject_index": str(self.subject_index),
+            "subject": s.name if s else "none",
+            "subject_index": str(self.subject_index) if s else "",
             "seed": str(self.seed),
-            "height_m": f"{s.height_m:.3f}",
-            "build": f"{s.build:.3f}",
-            "skin_rgb": ",".join(f"{c:.3f}" for c in s.skin_rgb),
+            "height_m": f"{s.height_m:.3f}" if s else "",
+            "build": f"{s.build:.3f}" if s else "",
+            "skin_rgb": ",".join(f"{c:.3f}" for c in s.skin_rgb) if s else "",
             "duration_s": f"{config.duration_s:g}",
             "tof_rate_hz": f"{config.tof.rate_hz:g}",
             "stereo_rate_hz": f"{stereo_rate_hz:g}",
-            "distance_m": f"{self.distance_m:.3f}",
-            "yaw_deg": f"{self.yaw_deg:.1f}",
+            "distance_m": f"{self.distance_m:.3f}" if s else "",
+            "yaw_deg": f"{self.yaw_deg:.1f}" if s else "",
             "motion_source": self.motion_source,
             "generator": "voodoo synth",
+            **self.extra,
         }
 
 
-def _sequence_rng(movement: str, subject_index: int, seed: int, *stream: int) -> np.random.Generator:
-    return np.random.default_rng([seed, MOVEMENTS.index(movement), subject_index, *stream])
+def _sequence_stream(movement: str, subject_index: int, seed: int) -> tuple[int, int, int]:
+    return (seed, MOVEMENTS.index(movement), subject_index)
 
 
 def frame_rngs(seq: SynthSequence, index: int) -> list[np.random.Generator]:
     """Noise generators of the ToF, left and right camera for frame ``index`` of ``seq``; a
     frame's noise depends only on the sequence and its index, not on the frames before it."""
-    return [_sequence_rng(seq.movement, seq.subject_index, seq.seed, 1, index, camera) for camera in range(3)]
+    return [np.random.default_rng([*seq.noise_stream, 1, index, camera]) for camera in range(3)]
 
 
 def place_motion(motion: Motion, rng: np.random.Generator, config: SynthConfig) -> tuple[Motion, float, float]:
@@ -122,7 +132,8 @@ def prepare_sequence(movement: str, subject_index: int, seed: int, config: Synth
     motion = make_motion(movement, subject, seed=seed, duration_s=config.duration_s,
                          fps=config.tof.rate_hz, mocap_dir=mocap)
     source = "mocap" if seed % 2 == 1 and mocap_clips(movement, mocap) else "procedural"
-    rng = _sequence_rng(movement, subject_index, seed, 0)
+    stream = _sequence_stream(movement, subject_index, seed)
+    rng = np.random.default_rng([*stream, 0])
     placed, distance, yaw = place_motion(motion, rng, config)
     room_seed = int(rng.integers(2**31))
     static = [build_room(room_seed)]
@@ -132,7 +143,30 @@ def prepare_sequence(movement: str, subject_index: int, seed: int, config: Synth
     return SynthSequence(
         movement=movement, subject_index=subject_index, seed=seed, subject=subject, motion=placed,
         body=build_body(subject), head=head, renderer=Renderer(merge(static), head, config),
-        distance_m=distance, yaw_deg=yaw, motion_source=source,
+        distance_m=distance, yaw_deg=yaw, motion_source=source, noise_stream=stream,
+    )
+
+
+#: Tag of the noise streams of planned sequences (default-set streams start with a seed, then
+#: a movement index below 10).
+_PLANNED_STREAM = 7000
+
+
+def prepare_planned(plan: SequencePlan, config: SynthConfig | None = None) -> SynthSequence:
+    """Subjects, placed motions, room, sensors and renderer of a planned sequence; ``config``
+    gives the sensors' faults (its camera, rates, head and duration come from ``plan``)."""
+    config = plan.sensor_config(config or SynthConfig())
+    realised = realise_plan(plan, config)
+    head = plan.head(config)
+    bodies = [build_body(s) for s in realised.subjects]
+    first = realised.motions[0] if realised.motions else None
+    return SynthSequence(
+        movement=plan.movement, subject_index=plan.subject_index, seed=plan.seed,
+        subject=realised.subjects[0] if realised.subjects else None, motion=first,
+        body=bodies[0] if bodies else None, head=head, renderer=Renderer(realised.static, head, config),
+        distance_m=float(first.joints[0, 0, 0]) if first is not None else 0.0, yaw_deg=plan.yaw_deg,
+        motion_source=realised.motion_source, noise_stream=(plan.seed, _PLANNED_STREAM, plan.index),
+        others=tuple(zip(bodies[1:], realised.motions[1:])), extra=realised.flags,
     )
 
 
@@ -156,11 +190,16 @@ def _frames(seq: SynthSequence, config: SynthConfig, times_s: Sequence[float],
     """Render ``times_s``; the stereo pair at every ``stereo_every``-th one (None: at each)."""
     start = config.scene.start_stamp_s
     for index, t in enumerate(times_s):
-        joints, orientations = pose_at(seq.motion, float(t))
         rngs = frame_rngs(seq, index)
-        truth = {name: joints[k].astype(np.float64) for k, name in enumerate(JOINT_NAMES)}
+        truth, mesh = None, empty_mesh()
+        if seq.motion is not None:
+            joints, orientations = pose_at(seq.motion, float(t))
+            truth = {name: joints[k].astype(np.float64) for k, name in enumerate(JOINT_NAMES)}
+            mesh = seq.body.pose(joints, orientations)
+        if seq.others:
+            mesh = merge([mesh] + [body.pose(*pose_at(motion, float(t))) for body, motion in seq.others])
         yield seq.renderer.render(
-            seq.body.pose(joints, orientations), rngs, index=index, stamp=start + float(t),
+            mesh, rngs, index=index, stamp=start + float(t),
             ground_truth=truth, stereo=stereo_every is None or index % stereo_every == 0,
         )
 
@@ -199,10 +238,38 @@ def generate_session(path: Path, movement: str, subject_index: int, *, seed: int
     """Write one sequence as a session file (recording-format.md) with ground truth; returns
     ``path``. The file appears whole or not at all."""
     config = config or SynthConfig()
-    every = _stereo_every(config)
+    _check_frames(config)
+    return write_sequence(Path(path), prepare_sequence(movement, subject_index, seed, config), config)
+
+
+def generate_planned(path: Path, plan: SequencePlan, config: SynthConfig | None = None, *,
+                     frames: int | None = None) -> Path:
+    """Write a planned sequence (only its first ``frames`` frames, if given) as a session file."""
+    config = plan.sensor_config(config or SynthConfig())
+    _check_frames(config)
+    return write_sequence(Path(path), prepare_planned(plan, config), config, frames=frames)
+
+
+def planned_frames(plan: SequencePlan, *, times_s: Sequence[float] | None = None,
+                   config: SynthConfig | None = None) -> Iterator[RenderedFrame]:
+    """Rendered frames of a planned sequence without writing a file (see
+    :func:`synthetic_frames`)."""
+    config = plan.sensor_config(config or SynthConfig())
+    seq = prepare_planned(plan, config)
+    times = frame_times(config) if times_s is None else np.asarray(times_s, dtype=float)
+    yield from _frames(seq, config, times, None)
+
+
+def _check_frames(config: SynthConfig) -> None:
+    _stereo_every(config)
     if len(frame_times(config)) < 1:
         raise VoodooError(f"a sequence of {config.duration_s:g} s has no frame at {config.tof.rate_hz:g} Hz")
-    seq = prepare_sequence(movement, subject_index, seed, config)
+
+
+def write_sequence(path: Path, seq: SynthSequence, config: SynthConfig, *, frames: int | None = None) -> Path:
+    """Write ``seq`` (its first ``frames`` frames, if given) to ``path``, whole or not at all."""
+    every = _stereo_every(config)
+    times = frame_times(config)[:frames]
     topics = RecordingConfig()
     head = seq.head
     start = config.scene.start_stamp_s
@@ -212,7 +279,7 @@ def generate_session(path: Path, movement: str, subject_index: int, *, seed: int
     with SessionWriter(Path(path), topics) as writer:
         writer.add_metadata("voodoo.sequence", seq.metadata(config, config.tof.rate_hz / every))
         writer.write_static_transforms(start, head.world_from_camera())
-        for rendered in _frames(seq, config, frame_times(config), every):
+        for rendered in _frames(seq, config, times, every):
             frame = rendered.frame
             stamp = frame.stamp
             writer.write_camera_info(topics.depth_info_topic, stamp, head.tof.model)
@@ -225,7 +292,8 @@ def generate_session(path: Path, movement: str, subject_index: int, *, seed: int
                 right = frame.right.rgb[:, :, 0] if mono else frame.right.rgb
                 writer.write_image(topics.right_topic, stamp, head.right.frame_id, right,
                                    "mono8" if mono else "rgb8")
-            writer.write_ground_truth(stamp, frame.ground_truth)
+            if frame.ground_truth is not None:
+                writer.write_ground_truth(stamp, frame.ground_truth)
     return Path(path)
 
 
@@ -234,7 +302,10 @@ def sequence_name(movement: str, subject_index: int) -> str:
     return f"{movement}_s{subject_index:02d}.mcap"
 
 
-def _job(args: tuple[Path, str, int, int, SynthConfig]) -> Path:
+def _job(args: tuple[Path, str, int, int, SynthConfig] | tuple[Path, SequencePlan, SynthConfig]) -> Path:
+    if isinstance(args[1], SequencePlan):
+        path, plan, config = args
+        return generate_planned(path, plan, config)
     path, movement, subject_index, seed, config = args
     return generate_session(path, movement, subject_index, seed=seed, config=config)
 
@@ -244,12 +315,17 @@ def _worker_start() -> None:
     cv2.setNumThreads(1)
 
 
-def dataset_jobs(out_dir: Path, config: SynthConfig) -> list[tuple[Path, str, int, int, SynthConfig]]:
-    """(path, movement, subject index, seed, config) of every sequence of the set.
+def dataset_jobs(out_dir: Path, config: SynthConfig) -> list[tuple]:
+    """(path, movement, subject index, seed, config) of every sequence of the default set, or
+    (path, plan, config) of every sequence of the wide set (``config.sequence_set``).
 
     Sequence seeds are ``config.seed + subject index``, so that the motion library alternates
     between motion capture clips (odd seeds) and its procedural motions across subjects.
     """
+    if config.sequence_set == "wide":
+        return [(Path(out_dir) / f"{plan.name}.mcap", plan, config) for plan in wide_plans(config)]
+    if config.sequence_set != "default":
+        raise VoodooError(f"unknown sequence set {config.sequence_set!r}: choose default or wide")
     movements = list(config.movements) or list(MOVEMENTS)
     unknown = [m for m in movements if m not in MOVEMENTS]
     if unknown:

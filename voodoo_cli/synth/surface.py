@@ -53,6 +53,15 @@ class SurfaceMesh:
     materials: tuple[Material, ...]
 
 
+def empty_mesh() -> SurfaceMesh:
+    """A mesh without triangles (a scene without anybody in it)."""
+    return SurfaceMesh(
+        vertices=np.zeros((0, 3), np.float32), normals=np.zeros((0, 3), np.float32),
+        texcoords=np.zeros((0, 2), np.float32), triangles=np.zeros((0, 3), np.uint32),
+        material=np.zeros(0, np.int32), label=np.zeros(0, np.uint8), materials=(),
+    )
+
+
 def merge(meshes: list[SurfaceMesh]) -> SurfaceMesh:
     """One mesh holding all of ``meshes`` (their vertex and material indices shifted)."""
     v_offsets = np.cumsum([0] + [len(m.vertices) for m in meshes])
