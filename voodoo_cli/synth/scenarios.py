@@ -8,14 +8,14 @@ seconds keep them fast enough for tests:
 
 - ``wall_split``: a person standing 3 m in front of a bare wall 4 m away, so that the wall shows
   left and right of them (the wall beside a person is not person-sized);
-- ``head_out_of_view``: a tall person 1.5 m from a low sensor head looking straight ahead: the
-  head is above the depth image;
+- ``head_out_of_view``: a tall person (1.9 m) 1.9 m from a low sensor head (1.15 m) looking
+  straight ahead: the head is above the depth image, the shoulders just inside it;
 - ``upper_body_1m2``: a Kinect-like 320 x 240 camera 1.2 m from the person, who is seen from the
   hips up;
 - ``arms_raised_start``: a person holding both arms above the head from the first frame on;
 - ``walk_in_from_side``: a person walking in from beside the view, 3 m away;
 - ``nobody``: a cluttered room without anybody (no track);
-- ``cabinet_beside``: a person 3 m away with a person-sized cabinet 0.8 m beside them (centre to
+- ``cabinet_beside``: a person 3.3 m away with a person-sized cabinet 0.8 m beside them (centre to
   centre) in a bare room.
 """
 
@@ -43,7 +43,7 @@ _BASE = SequencePlan(
 
 _SCENES: dict[str, dict] = {
     "wall_split": dict(distance_m=3.0, back_wall_m=4.0),
-    "head_out_of_view": dict(subject_index=8, distance_m=1.5, head_height_m=1.0, head_pitch_deg=0.0,
+    "head_out_of_view": dict(subject_index=8, distance_m=1.9, head_height_m=1.15, head_pitch_deg=0.0,
                              view="head_out"),
     "upper_body_1m2": dict(camera="kinect_320x240", tof_width=320, tof_height=240, tof_fov_x_deg=57.0,
                            distance_m=1.2, head_height_m=1.5, head_pitch_deg=0.0, view="upper_body"),
@@ -53,7 +53,8 @@ _SCENES: dict[str, dict] = {
                               distance_m=3.0, lateral_m=1.75, yaw_deg=-90.0, walk_speed_m_s=1.1,
                               walk_start_s=0.1, view="walking"),
     "nobody": dict(movement="none", subject_index=None, room="cluttered", view="none"),
-    "cabinet_beside": dict(distance_m=3.0, boxes=(((3.0, 0.8, CABINET_SIZE_M[2] / 2), CABINET_SIZE_M, 0.0),)),
+    "cabinet_beside": dict(distance_m=3.3, head_pitch_deg=5.0,
+                           boxes=(((3.3, 0.8, CABINET_SIZE_M[2] / 2), CABINET_SIZE_M, 0.0),)),
 }
 
 #: Names of the scenes.
