@@ -2,12 +2,15 @@
 
 Prints frames per second of rendering all cameras of a frame (ToF with its faults and the stereo
 pair) in one thread, of writing whole sessions, and the sizes of the demo and of one typical
-12-second sequence of the set. Run: ``.venv/bin/python scripts/bench_synth.py [--quick]``.
+12-second sequence of the set; then, for each depth camera of the wide set, the rendering cost of
+the depth image alone and with the stereo pair, on the same scene (a person 3.3 m away beside a
+cabinet). Run: ``.venv/bin/python scripts/bench_synth.py [--quick]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import tempfile
 import time
 from pathlib import Path
@@ -15,7 +18,16 @@ from pathlib import Path
 import numpy as np
 
 from voodoo_cli.synth.config import SynthConfig
-from voodoo_cli.synth.generate import frame_rngs, generate_demo, generate_session, pose_at, prepare_sequence
+from voodoo_cli.synth.generate import (
+    frame_rngs,
+    generate_demo,
+    generate_planned,
+    generate_session,
+    pose_at,
+    prepare_planned,
+    prepare_sequence,
+)
+from voodoo_cli.synth.scenarios import scenario
 
 
 def render_speed(movement: str, frames: int, config: SynthConfig) -> tuple[float, float]:
@@ -33,6 +45,25 @@ def render_speed(movement: str, frames: int, config: SynthConfig) -> tuple[float
         pose_s += c1 - c0
         render_s += c2 - c1
     return pose_s / frames, render_s / frames
+
+
+def camera_speed(camera, frames: int, config: SynthConfig) -> tuple[float, float, float]:
+    """Seconds to prepare (room cast once per camera), CPU seconds per frame of the depth image
+    alone and of all three cameras, for the wide set's ``camera`` at its first rate."""
+    plan = dataclasses.replace(scenario("cabinet_beside"), camera=camera.name, tof_width=camera.width,
+                               tof_height=camera.height, tof_fov_x_deg=camera.fov_x_deg, duration_s=4.0)
+    c0 = time.process_time()
+    seq = prepare_planned(plan, config)
+    prepare = time.process_time() - c0
+    cost = []
+    for stereo in (False, True):
+        c0 = time.process_time()
+        for index in range(frames):
+            body = seq.body.pose(*pose_at(seq.motion, index / plan.tof_rate_hz))
+            seq.renderer.render(body, frame_rngs(seq, index), index=index, stamp=0.0, ground_truth=None,
+                                stereo=stereo)
+        cost.append((time.process_time() - c0) / frames)
+    return prepare, cost[0], cost[1]
 
 
 def main() -> None:
@@ -62,6 +93,22 @@ def main() -> None:
             n = int(round(config.duration_s * config.tof.rate_hz))
             print(f"typical sequence (wave, {config.duration_s:g} s, all streams at {config.tof.rate_hz:g} Hz): "
                   f"{seq.stat().st_size / 1e6:.1f} MB, {n / (c1 - c0):.1f} frames/s CPU written, {w1 - w0:.1f} s wall")
+    print(f"wide set cameras, one thread, {frames // 4} frames each (stereo 2 x 320x240):")
+    for camera in config.wide.cameras:
+        prepare, depth, both = camera_speed(camera, max(frames // 4, 5), config)
+        print(f"  {camera.name:20s} prepare {prepare:4.2f} s  depth {1e3 * depth:6.1f} ms/frame  "
+              f"all cameras {1e3 * both:6.1f} ms/frame")
+    if args.quick:
+        return
+    with tempfile.TemporaryDirectory() as tmp:
+        for camera in config.wide.cameras:
+            plan = dataclasses.replace(scenario("cabinet_beside"), camera=camera.name, tof_width=camera.width,
+                                       tof_height=camera.height, tof_fov_x_deg=camera.fov_x_deg, duration_s=6.0,
+                                       tof_rate_hz=15.0, stereo_rate_hz=15.0)
+            c0 = time.process_time()
+            path = generate_planned(Path(tmp) / f"{camera.name}.mcap", plan, config)
+            print(f"  {camera.name:20s} 6 s at 15 Hz written: {path.stat().st_size / 1e6:5.1f} MB, "
+                  f"{time.process_time() - c0:5.1f} s CPU")
 
 
 if __name__ == "__main__":
