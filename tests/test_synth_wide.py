@@ -281,3 +281,14 @@ def test_cli_writes_the_wide_set(tmp_path):
     assert meta["set"] == "wide" and meta["duration_s"] == "0.2"
     result = runner.invoke(app, ["synth", str(tmp_path / "x"), "--set", "narrow"])
     assert result.exit_code != 0 and "narrow" in result.output and "Traceback" not in result.output
+
+
+def test_the_wide_set_runs_in_worker_processes(tmp_path):
+    from voodoo_cli.synth.generate import generate_dataset
+
+    config = dataclasses.replace(CONFIG, sequence_set="wide",
+                                 wide=dataclasses.replace(CONFIG.wide, sequences=2, duration_s=0.1))
+    done = []
+    paths = generate_dataset(tmp_path, config, workers=2, on_done=done.append)
+    assert [p.name for p in paths] == [f"{p.name}.mcap" for p in wide_plans(config)] and sorted(done) == sorted(paths)
+    assert [Session.open(p).sequence["set_index"] for p in paths] == ["0", "1"]
