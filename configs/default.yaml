@@ -371,7 +371,7 @@ synth:
     movements: [point, walk, wave, shake_hands, bow, clap, sit_down, raise_arms, squat, turn,
                 walk_toward, walk_toward, walk_in, walk_in]  # walk_toward: straight at the robot; walk_in: across from outside the view
     views: [full, full, head_out, legs_out, upper_body]  # of standing movements (walks show what their path shows)
-    rooms: [bare, one_box, cluttered]  # bare: floor and walls only
+    rooms: [bare, one_box, cluttered]  # bare: floor, walls and ceiling only
     start_poses: [arms_down, arms_down, arms_up, arms_sideways]
     second_person: [false, false, true]  # someone walking across behind the person
     cameras:             # depth cameras (ToF topic); one of the rates is drawn per sequence

@@ -240,7 +240,7 @@ def test_start_poses_hold_the_arms_up_or_out(plans, realised):
 def test_rooms_bare_one_box_and_nobody_walks_through_furniture(plans, realised):
     _, bare = room_boxes(3, "bare")
     _, one = room_boxes(3, "one_box")
-    assert len(bare) == 1 and len(bare[0]) == 4 and len(one) == 2 and len(one[1]) == 1
+    assert len(bare) == 1 and len(bare[0]) == 5 and len(one) == 2 and len(one[1]) == 1
     _, cluttered = room_boxes(3, "cluttered")
     table = cluttered[3]
     on_table = np.asarray(table[0][0][:2])[None]
@@ -253,7 +253,7 @@ def test_rooms_bare_one_box_and_nobody_walks_through_furniture(plans, realised):
                                 for m in r.motions])
         materials, groups = room_boxes(r.plan.room_seed, r.plan.room, back_min_m=floor[:, 0].max() + 0.8,
                                        half_width_min_m=np.abs(floor[:, 1]).max() + 0.6)
-        back_wall = groups[0][-3]  # floor, (ceiling,) back wall, side walls
+        back_wall = groups[0][2]  # floor, ceiling, back wall, side walls
         assert back_wall[0][0] > floor[:, 0].max() + 0.5
         for group in clear_of(groups, floor, 0.35)[1:]:
             assert all(box_footprint_distance(b, floor).min() > 0.35 for b in group)
@@ -292,3 +292,13 @@ def test_the_wide_set_runs_in_worker_processes(tmp_path):
     paths = generate_dataset(tmp_path, config, workers=2, on_done=done.append)
     assert [p.name for p in paths] == [f"{p.name}.mcap" for p in wide_plans(config)] and sorted(done) == sorted(paths)
     assert [Session.open(p).sequence["set_index"] for p in paths] == ["0", "1"]
+
+
+def test_nothing_in_the_room_stands_between_the_camera_and_the_person(plans, realised):
+    from voodoo_cli.synth.render import Scene
+
+    for p, r in zip(plans, realised):
+        origin = p.head(CONFIG).tof.world_from_camera.translation
+        targets = r.motions[0].joints[::10][:, [J["humanoid_root"], J["vc7"]]].reshape(-1, 3)
+        hits = Scene(r.static).cast(origin, (targets - origin).astype(np.float32))
+        assert np.all(hits.t > 0.999), p.name  # t along the ray: 1 is the joint itself

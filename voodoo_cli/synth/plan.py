@@ -228,7 +228,8 @@ def realise_plan(plan: SequencePlan, config: SynthConfig) -> RealisedPlan:
 
 def planned_room(plan: SequencePlan, motions: list[Motion]) -> SurfaceMesh:
     """The room of ``plan`` around ``motions``: deep and wide enough for all of them, its
-    furniture kept off their floor paths; the extra boxes and a chair where a motion sits."""
+    furniture kept off their floor paths and off the robot's line of sight to the first person;
+    the extra boxes and a chair where a motion sits."""
     if motions:
         joints = np.concatenate([m.joints.reshape(-1, 3) for m in motions])
         back_min, half_min = float(joints[:, 0].max()) + 0.8, float(np.abs(joints[:, 1]).max()) + 0.6
@@ -239,7 +240,10 @@ def planned_room(plan: SequencePlan, motions: list[Motion]) -> SurfaceMesh:
     if motions:
         floor_xy = np.concatenate([m.joints[:, [JOINT_INDEX["humanoid_root"], JOINT_INDEX["l_ankle"],
                                                 JOINT_INDEX["r_ankle"]], :2].reshape(-1, 2) for m in motions])
-        groups = clear_of(groups, floor_xy, CLEARANCE_M)
+        # Nor does it stand between the robot and the person (occlusion is not what these test).
+        pelvis = motions[0].joints[:, JOINT_INDEX["humanoid_root"], :2]
+        sight = (np.linspace(0.1, 0.9, 9)[:, None, None] * pelvis[None]).reshape(-1, 2)
+        groups = clear_of(groups, np.concatenate([floor_xy, sight]), CLEARANCE_M)
     groups = groups + [[extra_box(*b)] for b in plan.boxes]
     static = [room_mesh(materials, groups)]
     for m in motions:

@@ -2,8 +2,8 @@
 
 The robot stands at the origin looking along +x. In the default set's cluttered room the person
 moves in the free area in front of it (about 1.2 to 4.5 m ahead, up to 1.3 m to either side);
-clutter stands behind and beside it. The wide set also has bare rooms (floor and walls only) and
-rooms with one box, made deeper and wider where its people go farther.
+clutter stands behind and beside it. The wide set also has bare rooms (floor, walls and ceiling
+only) and rooms with one box, made deeper and wider where its people go farther.
 """
 
 from __future__ import annotations
@@ -101,8 +101,8 @@ def _room_materials(rng: np.random.Generator) -> tuple[Material, ...]:
 FLOOR, WALL, CEILING, CABINET, CARDBOARD, METAL, POSTER, TABLE, DOOR = range(9)
 
 
-#: Kinds of room: the cluttered office of the default set, walls and floor only, or those and
-#: one box somewhere.
+#: Kinds of room: the cluttered office of the default set, bare (floor, walls and ceiling only),
+#: or bare with one box somewhere.
 ROOM_KINDS = ("cluttered", "bare", "one_box")
 
 #: A box of a room: centre (3,), size (3,) metres, yaw (radians about z), material index.
@@ -114,8 +114,8 @@ def room_boxes(seed: int, kind: str = "cluttered", *, back_min_m: float = 0.0,
                ) -> tuple[tuple[Material, ...], list[list[Box]]]:
     """Materials and boxes of a room drawn from ``seed``, grouped by the object they make.
 
-    The first group is the shell (floor and walls; the cluttered room also has a ceiling); each
-    further group is one piece of furniture (a table with its legs and the box on it is one).
+    The first group is the shell (floor, ceiling and walls; the cluttered room's door and poster
+    are a group of their own); each further group is one piece of furniture (a table with its legs and the box on it is one).
     ``back_min_m`` and ``half_width_min_m`` make the room at least that deep (x of the wall the
     robot faces) and half as wide, for people farther away or farther to the side; at their
     default 0 a cluttered room is the default set's room, draw for draw. ``back_m`` puts the
@@ -140,7 +140,7 @@ def room_boxes(seed: int, kind: str = "cluttered", *, back_min_m: float = 0.0,
         (np.array([back / 2, -half_width - t / 2, height / 2]), np.array([back + 4.0, t, height]), 0.0, WALL),
     ]
     if kind != "cluttered":
-        groups = [[floor, *walls]]
+        groups = [[floor, ceiling, *walls]]
         if kind == "one_box":
             size = rng.uniform([0.4, 0.4, 0.4], [0.9, 1.2, 1.9])
             groups.append([(np.array([rng.uniform(2.0, back - 0.6), rng.uniform(-half_width + 0.6, half_width - 0.6),
