@@ -66,7 +66,7 @@ def test_deal_gives_every_option_once_per_round():
 
 
 def test_every_category_is_in_the_set(plans, realised):
-    cats = {c for r in realised for c in r.flags["categories"].split(",") if c}
+    cats = {c for r in realised for c in r.metadata["categories"].split(",") if c}
     assert {"head_out_of_view", "legs_out_of_view", "upper_body_only", "enters_from_side", "second_person",
             "walk_toward", "walk_from_side", "start_arms_up", "start_arms_sideways", "room_bare",
             "room_one_box"} <= cats
@@ -81,7 +81,7 @@ def test_every_category_is_in_the_set(plans, realised):
     assert 0.0 <= min(pitches) < 5.0 and 20.0 < max(pitches) <= 25.0
     start = [r.motions[0].joints[0, 0, 0] for r in realised]
     assert min(start) < 1.3 and max(start) > 4.3
-    upper = [p for p, r in zip(plans, realised) if r.flags["upper_body_only"] == "true"]
+    upper = [p for p, r in zip(plans, realised) if r.metadata["upper_body_only"] == "true"]
     assert upper and all(p.distance_m <= CONFIG.wide.close_range_m[1] for p in upper if p.view == "upper_body")
     # Standing movements meet the view they were planned for.
     met = {"full": lambda f: f["head_out_of_view"] == f["legs_out_of_view"] == "false",
@@ -89,7 +89,7 @@ def test_every_category_is_in_the_set(plans, realised):
            "legs_out": lambda f: f["legs_out_of_view"] == "true" and f["upper_body_only"] == "false",
            "upper_body": lambda f: f["upper_body_only"] == "true"}
     standing = [(p, r) for p, r in zip(plans, realised) if p.walk_path == "none"]
-    assert sum(met[p.view](r.flags) for p, r in standing) >= 0.9 * len(standing)
+    assert sum(met[p.view](r.metadata) for p, r in standing) >= 0.9 * len(standing)
 
 
 def test_stereo_runs_at_a_whole_fraction_of_the_tof_rate_up_to_the_maximum(plans):
@@ -108,18 +108,18 @@ def test_flagged_views_are_out_of_view_in_the_ground_truth(plans, realised):
         h, w = p.tof_height, p.tof_width
         above, below = uv[..., 1] < 0, uv[..., 1] > h - 1
         inside = (z > 0) & (uv[..., 0] >= 0) & (uv[..., 0] <= w - 1) & ~above & ~below
-        if r.flags["head_out_of_view"] == "true":
+        if r.metadata["head_out_of_view"] == "true":
             checked["head"] += 1
             assert np.mean(above[:, J["skullbase"]] & above[:, J["skull_vertex"]]) >= 0.5, p.name
         else:
             assert np.mean(above[:, J["skullbase"]]) < 0.5, p.name
-        if r.flags["legs_out_of_view"] == "true":
+        if r.metadata["legs_out_of_view"] == "true":
             checked["legs"] += 1
             assert np.mean(below[:, J["l_knee"]] & below[:, J["r_knee"]] & below[:, J["l_ankle"]]) >= 0.5, p.name
-        if r.flags["upper_body_only"] == "true":
+        if r.metadata["upper_body_only"] == "true":
             checked["upper"] += 1
             assert np.mean(below[:, J["humanoid_root"]] & inside[:, J["skull_vertex"]]) >= 0.5, p.name
-        if p.view == "full" and r.flags["head_out_of_view"] == r.flags["legs_out_of_view"] == "false":
+        if p.view == "full" and r.metadata["head_out_of_view"] == r.metadata["legs_out_of_view"] == "false":
             assert inside.all(axis=1).mean() >= 0.85, p.name
     assert min(checked.values()) >= 2
 
@@ -202,7 +202,7 @@ def test_metadata_records_every_draw_as_strings(tmp_path, plans, realised):
     assert float(meta["head_pitch_deg"]) == pytest.approx(plan.head_pitch_deg, abs=0.05)
     assert float(meta["tof_rate_hz"]) == plan.tof_rate_hz and meta["room"] == plan.room
     assert meta["subject"] == f"subject{plan.subject_index:02d}" and meta["start_pose"] == plan.start_pose
-    assert {k: meta[k] for k in realised[i].flags} == realised[i].flags
+    assert {k: meta[k] for k in realised[i].metadata} == realised[i].metadata
     frames = list(Session.open(path).frames())
     assert len(frames) == 2 and frames[0].depth.depth.shape == (plan.tof_height, plan.tof_width)
     pitch = np.degrees(np.arcsin(-frames[0].world_from_camera[frames[0].depth.camera.frame_id].rotation[2, 2]))
@@ -218,7 +218,7 @@ def test_walks_go_towards_the_robot_and_in_from_the_side(plans, realised):
         assert x[0] - x[-1] > 1.5 and x.min() >= 1.0 - 1e-6
         assert np.all(r.motions[0].orientations[:, 0, 0, 0] < -0.8)  # the torso faces the robot
     for p, r in side:
-        assert r.flags["enters_from_side"] == "true"
+        assert r.metadata["enters_from_side"] == "true"
         assert abs(r.motions[0].joints[-1, 0, 1]) < abs(r.motions[0].joints[0, 0, 1]) - 1.0
 
 

@@ -166,7 +166,7 @@ def prepare_planned(plan: SequencePlan, config: SynthConfig | None = None) -> Sy
         body=bodies[0] if bodies else None, head=head, renderer=Renderer(realised.static, head, config),
         distance_m=float(first.joints[0, 0, 0]) if first is not None else 0.0, yaw_deg=plan.yaw_deg,
         motion_source=realised.motion_source, noise_stream=(plan.seed, _PLANNED_STREAM, plan.index),
-        others=tuple(zip(bodies[1:], realised.motions[1:])), extra=realised.flags,
+        others=tuple(zip(bodies[1:], realised.motions[1:])), extra=realised.metadata,
     )
 
 

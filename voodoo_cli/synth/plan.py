@@ -20,14 +20,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from voodoo_cli.errors import VoodooError
-from voodoo_cli.motion.library import REST_S
+from voodoo_cli.motion.library import REST_S, procedural_motion
 from voodoo_cli.motion.motion import Motion, rot_z
 from voodoo_cli.motion.movements import MOVEMENTS, default_mocap_dir, make_motion, mocap_clips
-from voodoo_cli.motion.library import procedural_motion
 from voodoo_cli.motion.subjects import Subject, make_subjects
 from voodoo_cli.skeleton import JOINT_INDEX
 from voodoo_cli.synth.cameras import Camera, SensorHead, sensor_head
-from voodoo_cli.synth.config import SensorHeadConfig, SynthConfig
+from voodoo_cli.synth.config import SynthConfig
 from voodoo_cli.synth.room import CABINET, Box, build_chair, clear_of, room_boxes, room_mesh
 from voodoo_cli.synth.surface import SurfaceMesh, merge
 
@@ -111,14 +110,15 @@ class SequencePlan:
 @dataclass(frozen=True)
 class RealisedPlan:
     """A plan's people and room: ``motions`` placed in world (the first is the tracked person;
-    empty where nobody is there), their subjects, the static scene, the view flags."""
+    empty where nobody is there), their subjects, the static scene, and the plan's metadata
+    record (:func:`plan_metadata`)."""
 
     plan: SequencePlan
     subjects: tuple[Subject, ...]
     motions: tuple[Motion, ...]
     motion_source: str
     static: SurfaceMesh
-    flags: dict[str, str]
+    metadata: dict[str, str]
 
 
 def cast() -> list[Subject]:
@@ -207,7 +207,7 @@ def extra_box(centre, size, yaw: float) -> Box:
 
 
 def realise_plan(plan: SequencePlan, config: SynthConfig) -> RealisedPlan:
-    """The placed motions, the room (no furniture where people walk) and the view flags."""
+    """The placed motions, the room (no furniture where people walk) and the metadata."""
     fps = plan.tof_rate_hz
     subjects, motions, source = [], [], "none"
     if plan.subject_index is not None:
