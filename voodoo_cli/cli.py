@@ -167,8 +167,8 @@ def export(
 
 @app.command()
 def synth(
-    out_dir: Optional[Path] = typer.Argument(None, help="Folder for <movement>_s<NN>.mcap files."),
-    movements: Optional[str] = typer.Option(None, "--movements", help="Comma-separated, e.g. wave,bow (default: all ten)."),
+    out_dir: Optional[Path] = typer.Argument(None, help="Folder for <movement>_s<NN>.mcap files (wide set: wide_<NNN>_<movement>.mcap)."),
+    movements: Optional[str] = typer.Option(None, "--movements", help="Comma-separated, e.g. wave,bow (default: all ten; the wide set also has walk_toward, walk_in)."),
     subjects: Optional[int] = typer.Option(None, "--subjects", help="First N of the ten subjects."),
     duration: Optional[float] = typer.Option(None, "--duration", help="Seconds per sequence."),
     seed: Optional[int] = typer.Option(None, "--seed", help="Seed of the set (same seed, same files)."),
