@@ -3,12 +3,20 @@
 from __future__ import annotations
 
 import colorsys
+import dataclasses
 
 import numpy as np
 import pytest
 
 from voodoo_cli.motion.movements import make_motion
-from voodoo_cli.motion.subjects import is_skin_like, make_subjects
+from voodoo_cli.motion.subjects import (
+    ARM_RANGE,
+    HIP_RANGE,
+    SHOULDER_RANGE,
+    TRUNK_RANGE,
+    is_skin_like,
+    make_subjects,
+)
 from voodoo_cli.skeleton import BONES, JOINT_INDEX as J, JOINT_NAMES
 
 
@@ -53,10 +61,13 @@ def test_bone_lengths_follow_height_and_build():
         lengths = s.bone_lengths()
         assert set(lengths) == set(JOINT_NAMES[1:])
         h = s.height_m
-        # Anthropometric ratios (Drillis-Contini): thigh ~ shin ~ 0.245 H, arm ~ 0.33 H.
-        assert lengths["l_knee"] / h == pytest.approx(0.245, abs=0.01)
-        assert lengths["l_ankle"] / h == pytest.approx(0.246, abs=0.01)
-        assert (lengths["l_elbow"] + lengths["l_wrist"]) / h == pytest.approx(0.332, abs=0.01)
+        # Anthropometric ratios (Drillis-Contini): thigh ~ shin ~ 0.245 H, arm ~ 0.33 H, times
+        # the subject's own proportions.
+        assert lengths["l_knee"] / h == pytest.approx(0.245 * s.leg, abs=0.01)
+        assert lengths["l_ankle"] / h == pytest.approx(0.246 * s.leg, abs=0.01)
+        assert (lengths["l_elbow"] + lengths["l_wrist"]) / h == pytest.approx(0.332 * s.arm,
+                                                                              abs=0.01)
+        assert lengths["vc7"] / h == pytest.approx(0.285 * s.trunk, abs=0.005)
         for name in lengths:
             if name.startswith("l_"):
                 assert lengths[name] == lengths["r_" + name[2:]]
@@ -79,3 +90,35 @@ def test_a_standing_subject_is_as_tall_as_its_height():
         for parent, child in BONES:
             if child.startswith("l_"):
                 assert first[J[child], 1] > 0 and first[J["r" + child[1:]], 1] < 0
+
+
+def test_proportions_vary_within_human_ranges_and_apart_from_height():
+    subjects = make_subjects()
+    heights = np.array([s.height_m for s in subjects])
+    for name, (lo, hi) in {"trunk": TRUNK_RANGE, "arm": ARM_RANGE,
+                           "shoulders": SHOULDER_RANGE, "hips": HIP_RANGE}.items():
+        values = np.array([getattr(s, name) for s in subjects])
+        assert values.min() == pytest.approx(lo) and values.max() == pytest.approx(hi), name
+        # drawn apart from the height: not the same order
+        assert abs(np.corrcoef(values, heights)[0, 1]) < 0.9, name
+    # a long trunk comes with short legs: the sitting-height ratio spans the adult range
+    trunk = np.array([(s.bone_lengths()["vc7"] + s.bone_lengths()["skullbase"]
+                       + s.bone_lengths()["skull_vertex"]) / s.height_m for s in subjects])
+    legs = np.array([(s.bone_lengths()["l_knee"] + s.bone_lengths()["l_ankle"]) / s.height_m
+                     for s in subjects])
+    assert np.corrcoef(trunk, legs)[0, 1] < -0.99
+    assert np.ptp(trunk) > 0.05
+    # shoulders and hips are not tied to each other
+    ratio = [s.bone_lengths()["l_shoulder"] / s.bone_lengths()["l_hip"] for s in subjects]
+    assert np.ptp(ratio) / np.mean(ratio) > 0.15
+
+
+def test_proportions_do_not_change_the_rest_of_the_cast():
+    """Heights, builds, colours and textures are those of the cast before proportions varied
+    (values of that cast, seed 0): the proportions draw from a stream of their own."""
+    cast = make_subjects(10, seed=0)
+    assert [s.texture_seed for s in cast[:4]] == [72124473, 60816030, 2106327851, 1128189816]
+    assert [s.build for s in cast[:4]] == pytest.approx([1.05, 1.15, 0.95, 1.2])
+    assert cast[4].shirt_rgb == pytest.approx((0.45044872, 0.10856160, 0.42956030))
+    plain = dataclasses.replace(cast[0], trunk=1.0, arm=1.0, shoulders=1.0, hips=1.0)
+    assert plain.leg == 1.0 and cast[0].leg != 1.0

@@ -5,6 +5,13 @@ Bone lengths are fractions of the height after Drillis and Contini (1966, as tab
 thigh 0.245 H, upper arm 0.186 H, forearm 0.146 H, shoulder width 0.259 H, hip width 0.191 H; the
 pelvis centre, neck base (vc7), head joint and vertex are placed so they stack up to H. Widths
 (hips, shoulders) also scale with the build.
+
+Proportions vary independently of the height, within the spread of adult populations: the
+trunk (pelvis centre to vertex, a sitting-height proxy) by +-7 % with the legs taking up the
+difference (the sitting-height/stature ratio spans about 0.49-0.55 across adults, mean 0.52;
+NASA Anthropometric Source Book, NASA RP-1024, 1978, vol. II), the arms by +-5 %, the
+shoulder spacing (biacromial breadth / stature 0.21-0.25, SD about 5 %) and the hip spacing
+(bi-iliac breadth / stature, SD about 6 %) by +-10 % each, drawn apart from each other.
 """
 
 from __future__ import annotations
@@ -35,11 +42,22 @@ HEAD = 0.097
 #: Half the distance between the hip joints / shoulder joints at build 1.
 HALF_HIP_SPACING = 0.050
 HALF_SHOULDER_SPACING = 0.108
+#: Range of the build (width factor) of :func:`make_subjects`.
+BUILD_RANGE = (0.85, 1.30)
+#: Ranges of the proportion factors of :func:`make_subjects` (see the module docstring).
+TRUNK_RANGE = (0.93, 1.07)
+ARM_RANGE = (0.95, 1.05)
+SHOULDER_RANGE = (0.90, 1.10)
+HIP_RANGE = (0.90, 1.10)
 
 
 @dataclass(frozen=True)
 class Subject:
-    """One person: size, build (width factor 0.85 slim .. 1.3 broad), colours (0..1 RGB)."""
+    """One person: size, build (width factor 0.85 slim .. 1.3 broad), colours (0..1 RGB), and
+    proportions independent of the height: ``trunk`` scales the torso, neck and head (the legs
+    change so that the height stays ``height_m``), ``arm`` both arm bones, ``shoulders`` and
+    ``hips`` the spacing of those joints (on top of the build). 1.0 is the Drillis-Contini
+    person."""
 
     name: str
     height_m: float
@@ -49,6 +67,26 @@ class Subject:
     shirt_rgb: tuple[float, float, float]
     trousers_rgb: tuple[float, float, float]
     texture_seed: int
+    trunk: float = 1.0
+    arm: float = 1.0
+    shoulders: float = 1.0
+    hips: float = 1.0
+
+    @property
+    def shoulder_build(self) -> float:
+        """Width factor of the shoulders: build times ``shoulders``, kept in :data:`BUILD_RANGE`
+        (the product of two extremes would leave the human range)."""
+        return float(np.clip(self.build * self.shoulders, *BUILD_RANGE))
+
+    @property
+    def hip_build(self) -> float:
+        """Width factor of the hips: build times ``hips``, kept in :data:`BUILD_RANGE`."""
+        return float(np.clip(self.build * self.hips, *BUILD_RANGE))
+
+    @property
+    def leg(self) -> float:
+        """Factor on both leg bones that keeps the height when the trunk is longer or shorter."""
+        return 1.0 - (self.trunk - 1.0) * (TORSO + NECK + HEAD) / (THIGH + SHIN)
 
     def bone_lengths(self) -> dict[str, float]:
         """Length (m) of the bone that ends at each joint, by child joint name (15 bones).
@@ -56,16 +94,17 @@ class Subject:
         The hips' and shoulders' "bones" are their offsets from the pelvis centre and vc7.
         """
         h = self.height_m
-        half_hip = HALF_HIP_SPACING * h * self.build
-        half_shoulder = HALF_SHOULDER_SPACING * h * self.build
+        half_hip = HALF_HIP_SPACING * h * self.hip_build
+        half_shoulder = HALF_SHOULDER_SPACING * h * self.shoulder_build
+        trunk, leg, arm = self.trunk * h, self.leg * h, self.arm * h
         lengths = {
-            "vc7": TORSO * h,
-            "skullbase": NECK * h,
-            "skull_vertex": HEAD * h,
-            "l_elbow": UPPER_ARM * h,
-            "l_wrist": FOREARM * h,
-            "l_knee": THIGH * h,
-            "l_ankle": SHIN * h,
+            "vc7": TORSO * trunk,
+            "skullbase": NECK * trunk,
+            "skull_vertex": HEAD * trunk,
+            "l_elbow": UPPER_ARM * arm,
+            "l_wrist": FOREARM * arm,
+            "l_knee": THIGH * leg,
+            "l_ankle": SHIN * leg,
             "l_shoulder": half_shoulder / LATERAL_FRACTION["l_shoulder"],
             "l_hip": half_hip / LATERAL_FRACTION["l_hip"],
         }
@@ -122,11 +161,18 @@ def _clothing(rng: np.random.Generator) -> tuple[float, float, float]:
 def make_subjects(n: int = 10, seed: int = 0) -> list[Subject]:
     """``n`` subjects: heights evenly spread over 1.55-1.95 m (subject00 the shortest), builds
     over 0.85-1.3 and skin tones over light..dark in a shuffled order, clothes not
-    skin-coloured; deterministic by ``seed``."""
+    skin-coloured, proportions (trunk, arm, shoulders, hips) each spread over its range in a
+    shuffled order of its own; deterministic by ``seed``.
+
+    The proportions come from a random stream of their own, so heights, builds, colours and
+    textures are those of the cast before proportions varied."""
     rng = np.random.default_rng(seed)
     spread = np.linspace(0.0, 1.0, n) if n > 1 else np.array([0.5])
+    shape_rng = np.random.default_rng([seed, 1])
+    shuffled = [lo + (hi - lo) * shape_rng.permutation(spread)
+                for lo, hi in (TRUNK_RANGE, ARM_RANGE, SHOULDER_RANGE, HIP_RANGE)]
     heights = 1.55 + 0.40 * spread
-    builds = 0.85 + 0.45 * rng.permutation(spread)
+    builds = BUILD_RANGE[0] + (BUILD_RANGE[1] - BUILD_RANGE[0]) * rng.permutation(spread)
     tones = rng.permutation(spread)
     subjects = []
     for i in range(n):
@@ -143,5 +189,9 @@ def make_subjects(n: int = 10, seed: int = 0) -> list[Subject]:
             shirt_rgb=_clothing(rng),
             trousers_rgb=_clothing(rng),
             texture_seed=int(rng.integers(2**31)),
+            trunk=float(shuffled[0][i]),
+            arm=float(shuffled[1][i]),
+            shoulders=float(shuffled[2][i]),
+            hips=float(shuffled[3][i]),
         ))
     return subjects

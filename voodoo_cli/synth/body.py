@@ -214,8 +214,21 @@ def _materials(subject: Subject) -> tuple[Material, ...]:
     )
 
 
+#: Torso sections up to this fraction of pelvis -> vc7 are as wide as the subject's hips, from
+#: the second on as its shoulders; the width factor blends linearly between them.
+_HIP_SECTIONS, _SHOULDER_SECTIONS = 0.10, 0.68
+
+
+def _torso_width_factor(subject: Subject, t: float) -> float:
+    """Width factor of the torso section at ``t`` of a reference person (the subject's hip and
+    shoulder builds: a broad-shouldered subject's chest widens, not its pelvis)."""
+    blend = float(np.clip((t - _HIP_SECTIONS) / (_SHOULDER_SECTIONS - _HIP_SECTIONS), 0.0, 1.0))
+    return (1.0 - blend) * subject.hip_build + blend * subject.shoulder_build
+
+
 def build_body(subject: Subject) -> BodyTemplate:
-    """The body mesh of ``subject`` (height and build scale the reference proportions)."""
+    """The body mesh of ``subject`` (height and build scale the reference proportions, its
+    trunk, arm, shoulders and hips ratios the bone lengths and the torso's widths)."""
     s = subject.height_m / _REFERENCE_HEIGHT
     w = s * subject.build
     bones = subject.bone_lengths()
@@ -232,7 +245,10 @@ def build_body(subject: Subject) -> BodyTemplate:
         exponent, n_around = 2.0, 16
         region = None
         if kind == "torso":
-            rows = [(t, 0.0, hd * w, hw * w, cx * w) for t, hd, hw, cx in _TORSO_PROFILE]
+            widths = [_torso_width_factor(subject, t) for t, *_ in _TORSO_PROFILE]
+            # a broader section is also a little deeper (depth grows as the root of the width)
+            rows = [(t, 0.0, hd * s * np.sqrt(f * subject.build), hw * s * f, cx * w)
+                    for (t, hd, hw, cx), f in zip(_TORSO_PROFILE, widths)]
             exponent, n_around = _TORSO_EXPONENT, 32
             length = bones["vc7"]
             hips = max(r[2] + abs(r[4]) for r in rows[2:5])
