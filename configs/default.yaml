@@ -90,88 +90,88 @@ frontends:
       right_ankle: r_ankle
 
 model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the person's left, z along the limb
-  scale: 1.0  # global scale of every size and offset below (1.0: a person of about 1.72 m; set from the height at initialisation)
+  scale: 1.0  # global scale of every size and offset below (1.0: a person of about 1.71 m; set from the height at initialisation)
   limbs:  # degenerate cylinders in tree order, parents first (the first one is the root)
   - name: torso  # limb name
     parent: null  # parent limb (null for the root)
     bottom: [0.1, 0.15]  # semi-axes (x, y) of the ellipse at z = 0, m
     top: [0.11, 0.17]  # semi-axes (x, y) of the ellipse at z = length, m
-    length: 0.55  # m
+    length: 0.516  # m
     offset: [0.0, 0.0, 0.0]  # origin in the parent frame at rest, m
     rotation: [0.0, 0.0, 0.0]  # rotation vector (axis * angle, rad) parent <- limb at rest (about pi about x: pointing down)
-    points: {humanoid_root: [0.0, 0.0, 0.0], vc7: [0.0, 0.0, 0.55], l_shoulder: [0.0, 0.2, 0.5], r_shoulder: [0.0, -0.2, 0.5], l_hip: [0.0, 0.09, 0.0], r_hip: [0.0, -0.09, 0.0]}  # joints and H-Anim feature points in the limb frame, m
+    points: {humanoid_root: [0.0, 0.0, 0.026], vc7: [0.0, 0.0, 0.516], l_shoulder: [0.0, 0.186, 0.479], r_shoulder: [0.0, -0.186, 0.479], l_hip: [0.0, 0.086, 0.0], r_hip: [0.0, -0.086, 0.0]}  # joints and H-Anim feature points in the limb frame, m
   - name: head
     parent: torso
     bottom: [0.06, 0.06]
     top: [0.1, 0.085]
-    length: 0.26
-    offset: [0.0, 0.0, 0.55]
+    length: 0.284
+    offset: [0.0, 0.0, 0.516]
     rotation: [0.0, 0.0, 0.0]
-    points: {vc7: [0.0, 0.0, 0.0], skullbase: [0.0, 0.0, 0.09], skull_vertex: [0.0, 0.0, 0.26], sellion: [0.09, 0.0, 0.17]}
+    points: {vc7: [0.0, 0.0, 0.0], skullbase: [0.0, 0.0, 0.117], skull_vertex: [0.0, 0.0, 0.284], sellion: [0.09, 0.0, 0.17]}
   - name: l_upper_arm
     parent: torso
     bottom: [0.05, 0.05]
     top: [0.04, 0.04]
-    length: 0.3
-    offset: [0.0, 0.2, 0.5]
+    length: 0.32
+    offset: [0.0, 0.186, 0.479]
     rotation: [3.241592653589793, 0.0, 0.0]
-    points: {l_shoulder: [0.0, 0.0, 0.0], l_elbow: [0.0, 0.0, 0.3]}
+    points: {l_shoulder: [0.0, 0.0, 0.0], l_elbow: [0.0, 0.0, 0.32]}
   - name: l_lower_arm
     parent: l_upper_arm
     bottom: [0.04, 0.04]
     top: [0.035, 0.045]
     length: 0.36
-    offset: [0.0, 0.0, 0.3]
+    offset: [0.0, 0.0, 0.32]
     rotation: [0.0, 0.0, 0.0]
-    points: {l_elbow: [0.0, 0.0, 0.0], l_wrist: [0.0, 0.0, 0.26], l_metacarpal_phalanx_3: [0.0, 0.0, 0.34]}
+    points: {l_elbow: [0.0, 0.0, 0.0], l_wrist: [0.0, 0.0, 0.251], l_metacarpal_phalanx_3: [0.0, 0.0, 0.344]}
   - name: r_upper_arm
     parent: torso
     bottom: [0.05, 0.05]
     top: [0.04, 0.04]
-    length: 0.3
-    offset: [0.0, -0.2, 0.5]
+    length: 0.32
+    offset: [0.0, -0.186, 0.479]
     rotation: [3.041592653589793, 0.0, 0.0]
-    points: {r_shoulder: [0.0, 0.0, 0.0], r_elbow: [0.0, 0.0, 0.3]}
+    points: {r_shoulder: [0.0, 0.0, 0.0], r_elbow: [0.0, 0.0, 0.32]}
   - name: r_lower_arm
     parent: r_upper_arm
     bottom: [0.04, 0.04]
     top: [0.035, 0.045]
     length: 0.36
-    offset: [0.0, 0.0, 0.3]
+    offset: [0.0, 0.0, 0.32]
     rotation: [0.0, 0.0, 0.0]
-    points: {r_elbow: [0.0, 0.0, 0.0], r_wrist: [0.0, 0.0, 0.26], r_metacarpal_phalanx_3: [0.0, 0.0, 0.34]}
+    points: {r_elbow: [0.0, 0.0, 0.0], r_wrist: [0.0, 0.0, 0.251], r_metacarpal_phalanx_3: [0.0, 0.0, 0.344]}
   - name: l_upper_leg
     parent: torso
     bottom: [0.08, 0.08]
     top: [0.055, 0.055]
-    length: 0.44
-    offset: [0.0, 0.09, 0.0]
+    length: 0.421
+    offset: [0.0, 0.086, 0.0]
     rotation: [3.141592653589793, 0.0, 0.0]
-    points: {l_hip: [0.0, 0.0, 0.0], l_knee: [0.0, 0.0, 0.44]}
+    points: {l_hip: [0.0, 0.0, 0.0], l_knee: [0.0, 0.0, 0.421]}
   - name: l_lower_leg
     parent: l_upper_leg
     bottom: [0.05, 0.05]
     top: [0.04, 0.04]
-    length: 0.47
-    offset: [0.0, 0.0, 0.44]
+    length: 0.49
+    offset: [0.0, 0.0, 0.421]
     rotation: [0.0, 0.0, 0.0]
-    points: {l_knee: [0.0, 0.0, 0.0], l_ankle: [0.0, 0.0, 0.43]}
+    points: {l_knee: [0.0, 0.0, 0.0], l_ankle: [0.0, 0.0, 0.423]}
   - name: r_upper_leg
     parent: torso
     bottom: [0.08, 0.08]
     top: [0.055, 0.055]
-    length: 0.44
-    offset: [0.0, -0.09, 0.0]
+    length: 0.421
+    offset: [0.0, -0.086, 0.0]
     rotation: [3.141592653589793, 0.0, 0.0]
-    points: {r_hip: [0.0, 0.0, 0.0], r_knee: [0.0, 0.0, 0.44]}
+    points: {r_hip: [0.0, 0.0, 0.0], r_knee: [0.0, 0.0, 0.421]}
   - name: r_lower_leg
     parent: r_upper_leg
     bottom: [0.05, 0.05]
     top: [0.04, 0.04]
-    length: 0.47
-    offset: [0.0, 0.0, 0.44]
+    length: 0.49
+    offset: [0.0, 0.0, 0.421]
     rotation: [0.0, 0.0, 0.0]
-    points: {r_knee: [0.0, 0.0, 0.0], r_ankle: [0.0, 0.0, 0.43]}
+    points: {r_knee: [0.0, 0.0, 0.0], r_ankle: [0.0, 0.0, 0.423]}
   joints:  # elastic bands between adjacent limbs
   - name: vc7  # the joint point (one of the child's points)
     parent: torso  # parent limb

@@ -189,7 +189,7 @@ def test_a_ray_alone_pulls_the_hand_onto_it():
     before = distance_to_ray()
     for _ in range(10):
         posture = tracker.step(Measurements(line_relations=[ray]))
-    assert before > 0.09
+    assert before > 0.08  # starts well off the ray
     assert distance_to_ray() < 0.01
     # nothing else holds the body: it may follow a little, through the bands
     assert np.linalg.norm(tracker.translation[0] - torso_before) < 0.05

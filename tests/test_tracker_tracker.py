@@ -160,7 +160,7 @@ def test_a_limb_without_data_is_lost_then_found_again():
     for k in range(12):
         cloud = cloud_of(person, rot, trans, seed=k)
         if 2 <= k < 8:  # the left arm disappears (held behind something)
-            cloud = cloud[(cloud - trans[0]) @ left < 0.17]
+            cloud = cloud[(cloud - trans[0]) @ left < 0.15]
         posture = tracker.step(frame(cloud, k / 15))
         lost_seen.append(posture.fits["l_lower_arm"].lost)
     assert lost_seen[:5] == [False] * 5 and lost_seen[6] and not lost_seen[-1]

@@ -2,7 +2,7 @@
 
 Limb frames follow ROS body conventions: x forward, y to the person's left, z along the limb
 (bottom ellipse at z = 0, top ellipse at z = length). Lengths are metres at ``scale`` 1.0, a
-person of about 1.72 m; angles are radians.
+person of about 1.71 m; angles are radians.
 """
 
 from __future__ import annotations
@@ -54,40 +54,56 @@ class JointConfig:
     stiffness: float = 20.0
 
 
+# Joint places of a person of about 1.71 m by the segment lengths of Drillis and Contini (1966,
+# tabulated by Winter, Biomechanics and Motor Control of Human Movement) as fractions of the
+# height H, the same table the generator's subjects follow (voodoo_cli/motion/subjects.py): ankle
+# 0.039 H above the floor, shin 0.246 H, thigh 0.245 H, hip joints 0.050 H either side of and
+# 0.015 H below the pelvis centre (humanoid_root), pelvis centre to vc7 0.285 H, glenohumeral
+# centres 0.108 H either side of and 0.022 H below vc7, vc7 to the top of the head
+# (skull_vertex) 0.165 H, upper arm 0.186 H, forearm 0.146 H, hand 0.108 H. The torso cylinder
+# runs from the hip joints' level up to vc7; the lower leg down to the sole.
+_HIP_Y, _ROOT_Z = 0.086, 0.026
+_SHOULDER_Y, _SHOULDER_Z, _VC7_Z = 0.186, 0.479, 0.516
+_UPPER_ARM, _WRIST, _KNUCKLE, _LOWER_ARM = 0.32, 0.251, 0.344, 0.36
+_THIGH, _ANKLE, _LOWER_LEG = 0.421, 0.423, 0.49
+_HEAD, _SKULLBASE, _SELLION = 0.284, 0.117, (0.09, 0.0, 0.17)
+
+
 def _arm(side: str, sign: float) -> list[LimbConfig]:
     return [
-        LimbConfig(f"{side}_upper_arm", "torso", (0.05, 0.05), (0.04, 0.04), 0.30,
-                   (0.0, sign * 0.20, 0.50), (math.pi + sign * _ARM_OUT, 0.0, 0.0),
-                   {f"{side}_shoulder": (0.0, 0.0, 0.0), f"{side}_elbow": (0.0, 0.0, 0.30)}),
-        LimbConfig(f"{side}_lower_arm", f"{side}_upper_arm", (0.04, 0.04), (0.035, 0.045), 0.36,
-                   (0.0, 0.0, 0.30), (0.0, 0.0, 0.0),
-                   {f"{side}_elbow": (0.0, 0.0, 0.0), f"{side}_wrist": (0.0, 0.0, 0.26),
-                    f"{side}_metacarpal_phalanx_3": (0.0, 0.0, 0.34)}),
+        LimbConfig(f"{side}_upper_arm", "torso", (0.05, 0.05), (0.04, 0.04), _UPPER_ARM,
+                   (0.0, sign * _SHOULDER_Y, _SHOULDER_Z), (math.pi + sign * _ARM_OUT, 0.0, 0.0),
+                   {f"{side}_shoulder": (0.0, 0.0, 0.0), f"{side}_elbow": (0.0, 0.0, _UPPER_ARM)}),
+        LimbConfig(f"{side}_lower_arm", f"{side}_upper_arm", (0.04, 0.04), (0.035, 0.045),
+                   _LOWER_ARM, (0.0, 0.0, _UPPER_ARM), (0.0, 0.0, 0.0),
+                   {f"{side}_elbow": (0.0, 0.0, 0.0), f"{side}_wrist": (0.0, 0.0, _WRIST),
+                    f"{side}_metacarpal_phalanx_3": (0.0, 0.0, _KNUCKLE)}),
     ]
 
 
 def _leg(side: str, sign: float) -> list[LimbConfig]:
     return [
-        LimbConfig(f"{side}_upper_leg", "torso", (0.08, 0.08), (0.055, 0.055), 0.44,
-                   (0.0, sign * 0.09, 0.0), _DOWN,
-                   {f"{side}_hip": (0.0, 0.0, 0.0), f"{side}_knee": (0.0, 0.0, 0.44)}),
-        LimbConfig(f"{side}_lower_leg", f"{side}_upper_leg", (0.05, 0.05), (0.04, 0.04), 0.47,
-                   (0.0, 0.0, 0.44), (0.0, 0.0, 0.0),
-                   {f"{side}_knee": (0.0, 0.0, 0.0), f"{side}_ankle": (0.0, 0.0, 0.43)}),
+        LimbConfig(f"{side}_upper_leg", "torso", (0.08, 0.08), (0.055, 0.055), _THIGH,
+                   (0.0, sign * _HIP_Y, 0.0), _DOWN,
+                   {f"{side}_hip": (0.0, 0.0, 0.0), f"{side}_knee": (0.0, 0.0, _THIGH)}),
+        LimbConfig(f"{side}_lower_leg", f"{side}_upper_leg", (0.05, 0.05), (0.04, 0.04),
+                   _LOWER_LEG, (0.0, 0.0, _THIGH), (0.0, 0.0, 0.0),
+                   {f"{side}_knee": (0.0, 0.0, 0.0), f"{side}_ankle": (0.0, 0.0, _ANKLE)}),
     ]
 
 
 def default_limbs() -> list[LimbConfig]:
-    """The ten limbs of section III-C for a person of about 1.72 m standing upright."""
-    torso = LimbConfig("torso", None, (0.10, 0.15), (0.11, 0.17), 0.55, (0.0, 0.0, 0.0),
+    """The ten limbs of section III-C for a person of about 1.71 m standing upright."""
+    torso = LimbConfig("torso", None, (0.10, 0.15), (0.11, 0.17), _VC7_Z, (0.0, 0.0, 0.0),
                        (0.0, 0.0, 0.0),
-                       {"humanoid_root": (0.0, 0.0, 0.0), "vc7": (0.0, 0.0, 0.55),
-                        "l_shoulder": (0.0, 0.20, 0.50), "r_shoulder": (0.0, -0.20, 0.50),
-                        "l_hip": (0.0, 0.09, 0.0), "r_hip": (0.0, -0.09, 0.0)})
-    head = LimbConfig("head", "torso", (0.06, 0.06), (0.10, 0.085), 0.26, (0.0, 0.0, 0.55),
+                       {"humanoid_root": (0.0, 0.0, _ROOT_Z), "vc7": (0.0, 0.0, _VC7_Z),
+                        "l_shoulder": (0.0, _SHOULDER_Y, _SHOULDER_Z),
+                        "r_shoulder": (0.0, -_SHOULDER_Y, _SHOULDER_Z),
+                        "l_hip": (0.0, _HIP_Y, 0.0), "r_hip": (0.0, -_HIP_Y, 0.0)})
+    head = LimbConfig("head", "torso", (0.06, 0.06), (0.10, 0.085), _HEAD, (0.0, 0.0, _VC7_Z),
                       (0.0, 0.0, 0.0),
-                      {"vc7": (0.0, 0.0, 0.0), "skullbase": (0.0, 0.0, 0.09),
-                       "skull_vertex": (0.0, 0.0, 0.26), "sellion": (0.09, 0.0, 0.17)})
+                      {"vc7": (0.0, 0.0, 0.0), "skullbase": (0.0, 0.0, _SKULLBASE),
+                       "skull_vertex": (0.0, 0.0, _HEAD), "sellion": _SELLION})
     return [torso, head, *_arm("l", 1.0), *_arm("r", -1.0), *_leg("l", 1.0), *_leg("r", -1.0)]
 
 

@@ -1,0 +1,118 @@
+"""Per-joint bias and error of tracks against the ground truth, in the person's own frame.
+
+The bias of a joint is its mean error vector (track minus truth) over the frames where the
+person is tracked, expressed in the person's frame of that frame: forward, left, up. Left is the
+ground truth's right-to-left hip direction made horizontal, up is world z, forward their cross
+product. A frame counts as tracked when every joint is within ``--tracked-m`` of its truth
+(the evaluation's ``lost_m``), after the evaluation's grace period. A proportion the model gets
+wrong shows as a bias; tracking noise averages out of it.
+
+Usage, on the tracks ``voodoo evaluate SET --inputs tof -o OUT`` wrote:
+
+    python scripts/eval_bias.py SET --before OUT_BEFORE/tracks/tof --after OUT_AFTER/tracks/tof
+
+prints, per joint, the bias (forward, left, up) and the mean error in mm for each set of tracks,
+then the mean joint error and the largest bias.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from voodoo_cli.config import Config
+from voodoo_cli.evaluation.runner import find_sessions, ground_truth_of, sequence_name
+from voodoo_cli.evaluation.scoring import pair_with_truth
+from voodoo_cli.recording.session import Session
+from voodoo_cli.skeleton import JOINT_INDEX, JOINT_NAMES
+from voodoo_cli.tracks.reader import read_track
+
+
+def person_frames(truth: np.ndarray) -> np.ndarray:
+    """(F, 3, 3) rows forward, left, up of the person in each ground-truth frame (F, 16, 3)."""
+    left = truth[:, JOINT_INDEX["l_hip"]] - truth[:, JOINT_INDEX["r_hip"]]
+    left[:, 2] = 0.0
+    left /= np.maximum(np.linalg.norm(left, axis=1, keepdims=True), 1e-9)
+    up = np.broadcast_to([0.0, 0.0, 1.0], left.shape)
+    forward = np.cross(left, up)
+    return np.stack([forward, left, up], axis=1)
+
+
+def sequence_errors(session_path: Path, tracks_dir: Path, config: Config, tracked_m: float):
+    """Error vectors (K, 16, 3) in the person's frame over the tracked frames of one sequence,
+    and the number of frames scored; None where no track exists."""
+    name = sequence_name(session_path)
+    path = tracks_dir / name / "tracks.mcap"
+    if not path.is_file():
+        return None
+    track = read_track(path)
+    truth = ground_truth_of(Session.open(session_path, config.recording))
+    period = float(np.median(np.diff(truth.stamps))) if len(truth.stamps) > 1 else 0.05
+    pair = pair_with_truth(track.stamps, truth.stamps, period)
+    scored = (pair >= 0) & (track.stamps >= truth.stamps[0] + config.evaluation.grace_s)
+    est, gt = track.joints[scored], truth.joints[pair[scored]]
+    error = est - gt
+    tracked = np.all(np.linalg.norm(error, axis=2) <= tracked_m, axis=1)
+    own = np.einsum("fij,fkj->fki", person_frames(gt[tracked]), error[tracked])
+    return own, int(scored.sum())
+
+
+def summarise(label: str, sessions: list[Path], tracks_dir: Path, config: Config,
+              tracked_m: float) -> dict[str, np.ndarray]:
+    errors, tracked_sequences = [], []
+    for session_path in sessions:
+        result = sequence_errors(session_path, tracks_dir, config, tracked_m)
+        if result is None:
+            print(f"{label}: no track for {sequence_name(session_path)}")
+            continue
+        own, scored = result
+        share = len(own) / max(scored, 1)
+        print(f"{label}: {sequence_name(session_path):24s} tracked {len(own):4d}/{scored:4d} frames"
+              + (f", mean joint error {np.linalg.norm(own, axis=2).mean() * 1000:5.1f} mm"
+                 if len(own) else ""))
+        # a sequence counts as tracked where most of its scored frames are
+        if share >= 0.5:
+            errors.append(own)
+            tracked_sequences.append(sequence_name(session_path))
+    own = np.concatenate(errors) if errors else np.zeros((0, len(JOINT_NAMES), 3))
+    return {"bias": own.mean(axis=0) if len(own) else np.full((16, 3), np.nan),
+            "error": np.linalg.norm(own, axis=2).mean(axis=0) if len(own) else np.full(16, np.nan),
+            "frames": len(own), "sequences": tracked_sequences}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("sessions", type=Path, help="folder of the generated sessions")
+    parser.add_argument("--before", type=Path, help="tracks folder <sequence>/tracks.mcap")
+    parser.add_argument("--after", type=Path, required=True, help="tracks folder, the same layout")
+    parser.add_argument("--tracked-m", type=float, default=None,
+                        help="a frame is tracked when every joint is this near (default: lost_m)")
+    args = parser.parse_args()
+    config = Config()
+    tracked_m = args.tracked_m or config.evaluation.lost_m
+    sessions = find_sessions(args.sessions)
+    runs = {}
+    for label, folder in (("before", args.before), ("after", args.after)):
+        if folder is not None:
+            runs[label] = summarise(label, sessions, folder, config, tracked_m)
+    print()
+    header = "joint           " + "".join(
+        f"| {label:>6s} bias fwd  left    up  err " for label in runs)
+    print(header + "(mm)")
+    for j, name in enumerate(JOINT_NAMES):
+        row = f"{name:16s}"
+        for run in runs.values():
+            b, e = run["bias"][j] * 1000, run["error"][j] * 1000
+            row += f"|      {b[0]:6.1f} {b[1]:6.1f} {b[2]:6.1f} {e:5.1f} "
+        print(row)
+    for label, run in runs.items():
+        print(f"{label}: {run['frames']} tracked frames of {len(run['sequences'])} tracked "
+              f"sequences; mean joint error {np.nanmean(run['error']) * 1000:.1f} mm; largest "
+              f"bias component {np.nanmax(np.abs(run['bias'])) * 1000:.1f} mm, largest bias "
+              f"length {np.nanmax(np.linalg.norm(run['bias'], axis=1)) * 1000:.1f} mm")
+
+
+if __name__ == "__main__":
+    main()
