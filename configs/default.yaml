@@ -172,7 +172,11 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     offset: [0.0, 0.0, 0.421]
     rotation: [0.0, 0.0, 0.0]
     points: {r_knee: [0.0, 0.0, 0.0], r_ankle: [0.0, 0.0, 0.423]}
-  joints:  # elastic bands between adjacent limbs
+  # joints: elastic bands between adjacent limbs. Limits: ranges of motion after the AAOS tables (Greene and Heckman 1994):
+  # elbow flexion 0-150 deg (-5 .. 150 allowed), knee 0-135; shoulder flexion 0-180, extension 0-60, adduction 30-45: a 115 deg
+  # cone around out-and-forward; hip flexion 0-120, extension 0-30, abduction 0-45: a 75 deg cone around forward-and-down.
+  # A limb past its range is pulled back (artificial correspondences of the joint's stiffness on its axis).
+  joints:
   - name: vc7  # the joint point (one of the child's points)
     parent: torso  # parent limb
     child: head  # child limb
@@ -181,6 +185,9 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     size: [0.05, 0.05]  # hinge: half-length along the axis; elliptic: semi-axes, m
     bands: 6  # number of bands (hinge, elliptic)
     stiffness: 10.0  # weight of each band's correspondences
+    flexion: null  # (lo, hi) rad, the child's turn about axis from rest (+: its z towards its +x); null: no limit
+    cone_axis: [0.0, 0.0, -1.0]  # the child's z stays within cone_angle of this unit direction (parent frame, rest)
+    cone_angle: null  # rad; null: no limit
   - name: l_shoulder
     parent: torso
     child: l_upper_arm
@@ -189,6 +196,9 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     size: [0.0, 0.0]
     bands: 1
     stiffness: 20.0
+    flexion: null
+    cone_axis: [0.5, 0.866, 0.0]
+    cone_angle: 2.0
   - name: l_elbow
     parent: l_upper_arm
     child: l_lower_arm
@@ -197,6 +207,9 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     size: [0.04, 0.0]
     bands: 2
     stiffness: 10.0
+    flexion: [-0.09, 2.62]
+    cone_axis: [0.0, 0.0, -1.0]
+    cone_angle: null
   - name: l_hip
     parent: torso
     child: l_upper_leg
@@ -205,6 +218,9 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     size: [0.0, 0.0]
     bands: 1
     stiffness: 20.0
+    flexion: null
+    cone_axis: [0.707, 0.0, -0.707]
+    cone_angle: 1.31
   - name: l_knee
     parent: l_upper_leg
     child: l_lower_leg
@@ -213,6 +229,9 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     size: [0.05, 0.0]
     bands: 2
     stiffness: 10.0
+    flexion: [-2.36, 0.09]
+    cone_axis: [0.0, 0.0, -1.0]
+    cone_angle: null
   - name: r_shoulder
     parent: torso
     child: r_upper_arm
@@ -221,6 +240,9 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     size: [0.0, 0.0]
     bands: 1
     stiffness: 20.0
+    flexion: null
+    cone_axis: [0.5, -0.866, 0.0]
+    cone_angle: 2.0
   - name: r_elbow
     parent: r_upper_arm
     child: r_lower_arm
@@ -229,6 +251,9 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     size: [0.04, 0.0]
     bands: 2
     stiffness: 10.0
+    flexion: [-0.09, 2.62]
+    cone_axis: [0.0, 0.0, -1.0]
+    cone_angle: null
   - name: r_hip
     parent: torso
     child: r_upper_leg
@@ -237,6 +262,9 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     size: [0.0, 0.0]
     bands: 1
     stiffness: 20.0
+    flexion: null
+    cone_axis: [0.707, 0.0, -0.707]
+    cone_angle: 1.31
   - name: r_knee
     parent: r_upper_leg
     child: r_lower_leg
@@ -245,6 +273,9 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     size: [0.05, 0.0]
     bands: 2
     stiffness: 10.0
+    flexion: [-2.36, 0.09]
+    cone_axis: [0.0, 0.0, -1.0]
+    cone_angle: null
 
 tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   floor_height: 0.1  # step 1: free points lower than this are the floor (and feet) and are dropped, m

@@ -190,7 +190,7 @@ def test_a_ray_alone_pulls_the_hand_onto_it():
     for _ in range(10):
         posture = tracker.step(Measurements(line_relations=[ray]))
     assert before > 0.08  # starts well off the ray
-    assert distance_to_ray() < 0.01
+    assert distance_to_ray() < 0.015  # the elbow's limit (no hyperextension) holds it a little
     # nothing else holds the body: it may follow a little, through the bands
     assert np.linalg.norm(tracker.translation[0] - torso_before) < 0.05
     assert set(posture.correspondences.kind) == {"line", "band"}

@@ -42,6 +42,11 @@ class JointConfig:
     it: ``universal`` one band at the point, ``hinge`` ``bands`` bands along ``axis`` over
     ``size[0]`` either side, ``elliptic`` ``bands`` bands on an ellipse of semi-axes ``size``
     in the plane normal to ``axis``. Axis in the child frame; ``stiffness`` is each band's weight.
+
+    Limits (the paper's future work, section VII), as artificial correspondences of the same
+    stiffness: ``flexion`` (lo, hi) radians of the child's turn about ``axis`` from the rest
+    posture (positive: the child's z towards its +x); ``cone_axis`` (parent frame, at rest) and
+    ``cone_angle``: the child's z stays within that angle of the cone axis. None: no limit.
     """
 
     name: str
@@ -52,6 +57,9 @@ class JointConfig:
     size: tuple[float, float] = (0.0, 0.0)
     bands: int = 1
     stiffness: float = 20.0
+    flexion: tuple[float, float] | None = None
+    cone_axis: tuple[float, float, float] = (0.0, 0.0, -1.0)
+    cone_angle: float | None = None
 
 
 # Joint places of a person of about 1.71 m by the segment lengths of Drillis and Contini (1966,
@@ -107,18 +115,36 @@ def default_limbs() -> list[LimbConfig]:
     return [torso, head, *_arm("l", 1.0), *_arm("r", -1.0), *_leg("l", 1.0), *_leg("r", -1.0)]
 
 
+# Joint ranges of motion after the AAOS tables (American Academy of Orthopaedic Surgeons,
+# Joint Motion: Method of Measuring and Recording, 1965; Greene and Heckman 1994): elbow flexion
+# 0-150 deg (a few degrees of hyperextension), knee flexion 0-135 deg; shoulder flexion 0-180,
+# extension 0-60, abduction 0-180, adduction to about 30-45 across the body; hip flexion 0-120,
+# extension 0-30, abduction 0-45, adduction 0-30. The universal joints' ranges are cones around
+# a centre direction that take in those extremes: the shoulder's points out and forward
+# (115 deg around it excludes the arm behind the back and through the torso), the hip's
+# forward and down (75 deg: flexion 120, extension 30, abduction 60).
+_ELBOW_FLEXION = (-0.09, 2.62)  # rad: -5 .. 150 deg (the forearm's z turns towards +x, forward)
+_KNEE_FLEXION = (-2.36, 0.09)  # rad: -135 .. 5 deg (the shin's z turns towards -x, backward)
+_SHOULDER_CONE, _SHOULDER_CONE_ANGLE = (0.5, 0.866, 0.0), 2.0  # left; y mirrored on the right
+_HIP_CONE, _HIP_CONE_ANGLE = (0.707, 0.0, -0.707), 1.31
+
+
 def default_joints() -> list[JointConfig]:
-    """Shoulders and hips universal, elbows and knees hinges about y, the neck elliptic."""
+    """Shoulders and hips universal, elbows and knees hinges about y, the neck elliptic; human
+    ranges of motion on all but the neck."""
     joints = [JointConfig("vc7", "torso", "head", "elliptic", (0.0, 0.0, 1.0), (0.05, 0.05), 6,
                           10.0)]
-    for side in ("l", "r"):
+    for side, sign in (("l", 1.0), ("r", -1.0)):
+        shoulder_cone = (_SHOULDER_CONE[0], sign * _SHOULDER_CONE[1], _SHOULDER_CONE[2])
         joints += [
-            JointConfig(f"{side}_shoulder", "torso", f"{side}_upper_arm", "universal"),
+            JointConfig(f"{side}_shoulder", "torso", f"{side}_upper_arm", "universal",
+                        cone_axis=shoulder_cone, cone_angle=_SHOULDER_CONE_ANGLE),
             JointConfig(f"{side}_elbow", f"{side}_upper_arm", f"{side}_lower_arm", "hinge",
-                        (0.0, 1.0, 0.0), (0.04, 0.0), 2, 10.0),
-            JointConfig(f"{side}_hip", "torso", f"{side}_upper_leg", "universal"),
+                        (0.0, 1.0, 0.0), (0.04, 0.0), 2, 10.0, flexion=_ELBOW_FLEXION),
+            JointConfig(f"{side}_hip", "torso", f"{side}_upper_leg", "universal",
+                        cone_axis=_HIP_CONE, cone_angle=_HIP_CONE_ANGLE),
             JointConfig(f"{side}_knee", f"{side}_upper_leg", f"{side}_lower_leg", "hinge",
-                        (0.0, 1.0, 0.0), (0.05, 0.0), 2, 10.0),
+                        (0.0, 1.0, 0.0), (0.05, 0.0), 2, 10.0, flexion=_KNEE_FLEXION),
         ]
     return joints
 

@@ -5,6 +5,12 @@ that coincide in the rest posture. In the loop (step IV-B.6) a band becomes two 
 correspondences: each end is pulled towards the band's midpoint. Pulling both ends to the
 midpoint, rather than each end to the other end, lets the two limbs meet instead of swapping
 places when the per-limb fits (step 7) are solved independently.
+
+Joint limits are artificial correspondences too (the paper's proposal, section VII): where a
+child limb has turned past its joint's range (an elbow or knee bent backwards, an arm swung
+behind the back or into the torso), points on the child's axis are pulled towards where they
+would be at the nearest pose within the range (the child turned about the joint point), with the
+joint's stiffness; within the range they weigh nothing.
 """
 
 from __future__ import annotations
@@ -13,16 +19,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from voodoo_cli.tracker.model import BodyModel
+from voodoo_cli.tracker.model import BodyModel, rotations_from_vectors
+
+#: Points on the child's axis, as fractions of its length, that a joint limit pulls.
+LIMIT_POINTS = (0.5, 1.0)
 
 
 @dataclass(frozen=True)
 class Bands:
-    """All bands of a model as arrays (B bands).
+    """All bands of a model as arrays (B bands), and its joint limits (J limited joints).
 
     ``parent`` and ``child`` (B,) limb indices, ``parent_points`` and ``child_points`` (B, 3)
     band ends in those limbs' frames (metres), ``weight`` (B,) the joint stiffness,
     ``joint`` (B,) index into ``names`` (the joint point each band belongs to).
+
+    Limits: ``limit_joint`` (J,) index into ``names``, ``limit_parent``/``limit_child`` (J,)
+    limbs, ``limit_rest`` (J, 3, 3) parent <- child rotation at rest, ``limit_centre`` (J, 3)
+    the joint point in the child frame, ``limit_axis`` (J, 3) unit hinge axis (child frame),
+    ``limit_lo``/``limit_hi`` (J,) radians about it (-inf/inf: none), ``cone_axis`` (J, 3) unit
+    (parent frame at rest), ``cone_angle`` (J,) radians (pi: none), ``limit_weight`` (J,),
+    ``limit_points`` (J, P, 3) the pulled points in the child frame.
     """
 
     parent: np.ndarray
@@ -32,15 +48,49 @@ class Bands:
     weight: np.ndarray
     joint: np.ndarray
     names: tuple[str, ...]
+    limit_joint: np.ndarray
+    limit_parent: np.ndarray
+    limit_child: np.ndarray
+    limit_rest: np.ndarray
+    limit_centre: np.ndarray
+    limit_axis: np.ndarray
+    limit_lo: np.ndarray
+    limit_hi: np.ndarray
+    cone_axis: np.ndarray
+    cone_angle: np.ndarray
+    limit_weight: np.ndarray
+    limit_points: np.ndarray
 
     @classmethod
     def of(cls, model: BodyModel) -> "Bands":
         joints = model.joints
         counts = [len(j.child_points) for j in joints]
+        limited = [k for k, j in enumerate(joints)
+                   if j.flexion is not None or j.cone_angle is not None]
+        lim = [joints[k] for k in limited]
+        child_length = np.array([model.length[model.index[j.child]] for j in lim]).reshape(-1)
+        along = np.array(LIMIT_POINTS)
+        limit_points = np.zeros((len(lim), len(along), 3))
+        limit_points[:, :, 2] = child_length[:, None] * along[None, :]
+        limits = dict(
+            limit_joint=np.array(limited, dtype=int),
+            limit_parent=np.array([model.index[j.parent] for j in lim], dtype=int),
+            limit_child=np.array([model.index[j.child] for j in lim], dtype=int),
+            limit_rest=np.array([model.placement_rotation[model.index[j.child]]
+                                 for j in lim]).reshape(-1, 3, 3),
+            limit_centre=np.array([j.centre for j in lim]).reshape(-1, 3),
+            limit_axis=np.array([j.axis for j in lim]).reshape(-1, 3),
+            limit_lo=np.array([j.flexion[0] if j.flexion else -np.inf for j in lim]),
+            limit_hi=np.array([j.flexion[1] if j.flexion else np.inf for j in lim]),
+            cone_axis=np.array([j.cone_axis for j in lim]).reshape(-1, 3),
+            cone_angle=np.array([np.pi if j.cone_angle is None else j.cone_angle for j in lim]),
+            limit_weight=np.array([j.stiffness for j in lim], dtype=np.float64),
+            limit_points=limit_points,
+        )
         if not joints:
             empty = np.zeros((0, 3))
             return cls(np.zeros(0, int), np.zeros(0, int), empty, empty, np.zeros(0),
-                       np.zeros(0, int), ())
+                       np.zeros(0, int), (), **limits)
         return cls(
             parent=np.repeat([model.index[j.parent] for j in joints], counts),
             child=np.repeat([model.index[j.child] for j in joints], counts),
@@ -49,7 +99,45 @@ class Bands:
             weight=np.repeat([j.stiffness for j in joints], counts).astype(np.float64),
             joint=np.repeat(np.arange(len(joints)), counts),
             names=tuple(j.name for j in joints),
+            **limits,
         )
+
+    # --- joint limits ---------------------------------------------------------------------------
+    def limit_turns(self, rot: np.ndarray, trans: np.ndarray) -> np.ndarray:
+        """(J, 3) world rotation vectors that turn each limited child about its joint point back
+        into its range (zero within it): the hinge's excess about its axis, then the cone's."""
+        rp, rc = rot[self.limit_parent], rot[self.limit_child]
+        # the child's z in its rest frame on the parent (identity at rest), and in the parent's
+        relative = np.einsum("jki,jlk,jlm->jim", self.limit_rest, rp, rc)
+        z_rest = relative[:, :, 2]
+        a = self.limit_axis
+        # angle about a from the rest z (0, 0, 1) to z_rest: atan2((e_z x z) . a, e_z . z)
+        cross = np.stack([-z_rest[:, 1], z_rest[:, 0], np.zeros(len(a))], axis=1)
+        theta = np.arctan2(np.sum(cross * a, axis=1), z_rest[:, 2])
+        excess = np.clip(theta, self.limit_lo, self.limit_hi) - theta
+        turn = np.einsum("jik,jk->ji", rc, a) * excess[:, None]  # a is fixed by the turn about it
+        z_parent = np.einsum("jik,jk->ji", self.limit_rest, z_rest)
+        cosine = np.clip(np.sum(z_parent * self.cone_axis, axis=1), -1.0, 1.0)
+        outside = np.arccos(cosine) - self.cone_angle
+        normal = np.cross(z_parent, self.cone_axis)
+        norm = np.linalg.norm(normal, axis=1)
+        over = (outside > 0) & (norm > 1e-9)
+        normal = np.where(over[:, None], normal / np.maximum(norm, 1e-12)[:, None], 0.0)
+        turn += np.einsum("jik,jk->ji", rp, normal) * np.maximum(outside, 0.0)[:, None]
+        return turn
+
+    def _limit_targets(self, rot: np.ndarray, trans: np.ndarray):
+        """Targets (J*P, 3) world of the limit points and their weights (J*P,)."""
+        turn = self.limit_turns(rot, trans)
+        rc, tc = rot[self.limit_child], trans[self.limit_child]
+        centre = np.einsum("jik,jk->ji", rc, self.limit_centre) + tc
+        points = np.einsum("jik,jpk->jpi", rc, self.limit_points) + tc[:, None, :]
+        turned = np.einsum("jik,jpk->jpi", rotations_from_vectors(turn),
+                           points - centre[:, None, :]) + centre[:, None, :]
+        active = np.linalg.norm(turn, axis=1) > 1e-9
+        weight = np.where(active, self.limit_weight, 0.0)
+        n_points = self.limit_points.shape[1]
+        return turned.reshape(-1, 3), np.repeat(weight, n_points)
 
     def ends_world(self, rot: np.ndarray, trans: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """World positions (B, 3) of the parent ends and the child ends at limb poses
@@ -59,23 +147,29 @@ class Bands:
         return p, c
 
     def correspondences(self, rot: np.ndarray, trans: np.ndarray):
-        """Artificial correspondences of step IV-B.6: both ends pulled to the band midpoint.
+        """Artificial correspondences of step IV-B.6: both ends pulled to the band midpoint,
+        then the limit points pulled into their joint's range.
 
-        Returns data (2B, 3) world targets, model (2B, 3) band ends in their own limb's frame,
-        limb (2B,) indices and weight (2B,): parents' ends first, then children's.
+        Returns data (2B + J*P, 3) world targets, model (2B + J*P, 3) points in their own limb's
+        frame, limb (2B + J*P,) indices and weight (2B + J*P,): parents' ends first, then
+        children's, then the limit points (weight 0 within the range).
         """
-        p, c = self.ends_world(rot, trans)
-        mid = 0.5 * (p + c)
-        return (np.concatenate([mid, mid]),
-                np.concatenate([self.parent_points, self.child_points]),
-                np.concatenate([self.parent, self.child]),
-                np.concatenate([self.weight, self.weight]))
+        data, weight = self.targets(rot, trans)
+        n_points = self.limit_points.shape[1]
+        return (data,
+                np.concatenate([self.parent_points, self.child_points,
+                                self.limit_points.reshape(-1, 3)]),
+                np.concatenate([self.parent, self.child, np.repeat(self.limit_child, n_points)]),
+                weight)
 
-    def midpoints(self, rot: np.ndarray, trans: np.ndarray) -> np.ndarray:
-        """(2B, 3) the data side of :meth:`correspondences` alone (the band midpoints twice)."""
+    def targets(self, rot: np.ndarray, trans: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The data side (2B + J*P, 3) and weights (2B + J*P,) of :meth:`correspondences`
+        alone, for the poses of this iteration (a limit's weight changes as it is passed)."""
         p, c = self.ends_world(rot, trans)
         mid = 0.5 * (p + c)
-        return np.concatenate([mid, mid])
+        limit_data, limit_weight = self._limit_targets(rot, trans)
+        return (np.concatenate([mid, mid, limit_data]),
+                np.concatenate([self.weight, self.weight, limit_weight]))
 
     def gaps(self, rot: np.ndarray, trans: np.ndarray) -> np.ndarray:
         """(B,) distance in metres between the two ends of each band."""

@@ -340,6 +340,9 @@ def fit_frame(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray
     fixed_kind = np.repeat(np.array([POINT, LINE, BAND]),
                            [len(frame.relation_limb), len(frame.ray_limb), len(band_limb)])
     n_anchors = len(anchors_limb)
+    # bands and joint limits: their targets and weights (a limit passed or not) per iteration
+    band_rows = slice(len(frame.relation_limb) + len(frame.ray_limb),
+                      len(frame.relation_limb) + len(frame.ray_limb) + len(band_limb))
     seconds["prefilter"] += clock() - t0
 
     converged = False
@@ -390,8 +393,8 @@ def fit_frame(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray
         t5 = clock()
         seconds["relations"] += t5 - t4
 
-        data = np.concatenate([data, frame.relation_points, ray_targets,
-                               bands.midpoints(rot, trans),
+        band_data, fixed_w[band_rows] = bands.targets(rot, trans)
+        data = np.concatenate([data, frame.relation_points, ray_targets, band_data,
                                _world(rot, trans, anchors_limb, anchors_local)])
         model_pts = np.concatenate([model_pts, fixed_model])
         limb = np.concatenate([limb, fixed_limb])
@@ -411,7 +414,9 @@ def fit_frame(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray
             converged = True
             break
 
-    data, model_pts, limb, weight = data[q], model_pts[q], limb[q], weight[q]
+    held = (weight[q] > 0) | (kind != BAND)  # a joint limit within its range pulls nothing
+    data, model_pts, limb, weight = data[q][held], model_pts[q][held], limb[q][held], weight[q][held]
+    kind = kind[held]
     model_world = _world(rot, trans, limb, model_pts)
     is_data = kind != BAND
     sq = np.sum((model_world - data) ** 2, axis=1)

@@ -89,6 +89,18 @@ class Joint:
     stiffness: float
     child_points: np.ndarray  #: (K, 3) band ends in the child frame
     parent_points: np.ndarray  #: (K, 3) the same band ends in the parent frame (rest posture)
+    #: (3,) unit hinge axis in the child frame, and the range (lo, hi) radians of the child's turn
+    #: about it from the rest posture (None: no limit)
+    axis: np.ndarray = dataclasses.field(default_factory=lambda: np.array([0.0, 1.0, 0.0]))
+    flexion: tuple[float, float] | None = None
+    #: (3,) unit direction in the parent frame the child's z stays within ``cone_angle`` of
+    cone_axis: np.ndarray = dataclasses.field(default_factory=lambda: np.array([0.0, 0.0, -1.0]))
+    cone_angle: float | None = None
+
+    @property
+    def centre(self) -> np.ndarray:
+        """(3,) the joint point in the child frame (the bands lie symmetric around it)."""
+        return self.child_points.mean(axis=0)
 
 
 def band_points(config: JointConfig, centre: np.ndarray, scale: float) -> np.ndarray:
@@ -399,5 +411,22 @@ def make_joint(config: JointConfig, parent: Limb, child: Limb, scale: float = 1.
     if config.stiffness < 0:
         raise VoodooError(f"joint {config.name}: stiffness must not be negative")
     ends = band_points(config, child.points[config.name], scale)
+    flexion = None
+    if config.flexion is not None:
+        flexion = (float(config.flexion[0]), float(config.flexion[1]))
+        if flexion[0] > flexion[1]:
+            raise VoodooError(f"joint {config.name}: flexion must be (lo, hi) with lo <= hi")
+    if config.cone_angle is not None and not 0.0 < config.cone_angle <= np.pi:
+        raise VoodooError(f"joint {config.name}: cone_angle must lie in (0, pi]")
     return Joint(config.name, parent.name, child.name, config.type, float(config.stiffness),
-                 ends, child.placement.apply(ends))
+                 ends, child.placement.apply(ends), _unit(config.axis, f"joint {config.name}: axis"),
+                 flexion, _unit(config.cone_axis, f"joint {config.name}: cone_axis"),
+                 None if config.cone_angle is None else float(config.cone_angle))
+
+
+def _unit(vector, what: str) -> np.ndarray:
+    v = np.asarray(vector, dtype=np.float64)
+    norm = float(np.linalg.norm(v))
+    if norm == 0.0:
+        raise VoodooError(f"{what} must not be zero")
+    return v / norm
