@@ -120,7 +120,7 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     parent: l_upper_arm
     bottom: [0.04, 0.04]
     top: [0.035, 0.045]
-    length: 0.36
+    length: 0.437
     offset: [0.0, 0.0, 0.32]
     rotation: [0.0, 0.0, 0.0]
     points: {l_elbow: [0.0, 0.0, 0.0], l_wrist: [0.0, 0.0, 0.251], l_metacarpal_phalanx_3: [0.0, 0.0, 0.344]}
@@ -136,7 +136,7 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     parent: r_upper_arm
     bottom: [0.04, 0.04]
     top: [0.035, 0.045]
-    length: 0.36
+    length: 0.437
     offset: [0.0, 0.0, 0.32]
     rotation: [0.0, 0.0, 0.0]
     points: {r_elbow: [0.0, 0.0, 0.0], r_wrist: [0.0, 0.0, 0.251], r_metacarpal_phalanx_3: [0.0, 0.0, 0.344]}
@@ -313,6 +313,21 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   init_ray_distance: 2.5  # initialisation auto, 2D input only: face put this far along its ray where its height crossing is unusable, m
   init_ray_min: 1.0  # initialisation auto, 2D input only: nearest face crossing along the ray that is believed, m
   init_ray_max: 4.0  # initialisation auto, 2D input only: furthest face crossing along the ray that is believed, m
+  body_size:  # the person's own proportions, estimated while tracking (voodoo_cli/tracker/body_size.py); ranges are factors on the
+    # prior (default proportions at the person's height): adult segment lengths vary ~5 % (1 SD) of their stature-scaled mean,
+    # breadths 6-8 % (NASA Anthropometric Source Book, NASA RP-1024, 1978; Drillis-Contini in Winter's tables): about 3 SD
+    enabled: true  # false: keep the default proportions (only the global scale is set, at initialisation)
+    prior_frames: 3.0  # evidence of the prior, in supporting frames (the estimate moves from it as frames support a dimension)
+    window_frames: 8  # a dimension's value is the median of its last this many supporting frames
+    min_points: 15  # a limb supports a dimension with at least this many data correspondences ...
+    max_residual: 0.03  # ... and a weighted RMS residual at most this, m
+    facing_spread: 0.7  # widths only while the torso's data span this fraction of its width (facing the sensor)
+    min_bend: 0.5  # the upper arm's/leg's share of the limb only with the elbow/knee bent at least this much, rad
+    max_standing_tilt: 0.25  # the leg's length from the floor only with the lower leg this near vertical and straight, rad
+    min_change: 0.005  # a new model only when a length moved this much (or a ratio or semi-axis 5 %), m
+    length_range: [0.8, 1.2]  # torso, head, arm and leg lengths, shoulder height and depth
+    width_range: [0.75, 1.25]  # shoulder and hip spacing
+    share_range: [0.9, 1.1]  # the upper arm's/leg's share of the arm's/leg's length
 
 evaluation:
   grace_s: 0.5     # first seconds of a sequence not scored (the tracker initialises there)

@@ -67,6 +67,14 @@ def test_track_writes_agreeing_mcap_and_csv(sequences, tmp_path):
     assert {row["joint"] for row in rows} == set(JOINT_NAMES)
     # the person was found and followed: most joints are output in most frames
     assert np.isfinite(from_mcap.joints).mean() > 0.9
+    # the body's estimated proportions: in the summary and a voodoo.body metadata record
+    assert "body " in result.output and "shoulders " in result.output
+    from mcap.reader import make_reader
+    with open(out / "tracks.mcap", "rb") as handle:
+        metadata = {m.name: m.metadata for m in make_reader(handle).iter_metadata()}
+    body = metadata["voodoo.body"]
+    assert 1.4 < float(body["height_m"]) < 2.1
+    assert 0.12 < float(body["shoulder_width_m"]) < 0.26 and 0.5 < float(body["leg_length_m"]) < 1.1
 
 
 def test_export_bvh_after_track(sequences, tmp_path):

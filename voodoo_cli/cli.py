@@ -111,6 +111,12 @@ def track(
         f"mean residual {residual}, {summary.frames_per_second:.1f} frames/s "
         f"({summary.realtime_factor:.2f}x real time)"
     )
+    if summary.body:
+        b = {k: float(v) * 100 for k, v in summary.body.items() if k.endswith("_m")}
+        typer.echo(
+            f"body {b['height_m']:.0f} cm: shoulders {2 * b['shoulder_width_m']:.1f} cm apart, "
+            f"hips {2 * b['hip_width_m']:.1f}, torso {b['torso_length_m']:.1f}, "
+            f"arms {b['arm_length_m']:.1f}, legs {b['leg_length_m']:.1f} (voodoo.body in tracks.mcap)")
     typer.echo(f"wrote {summary.tracks} and {summary.csv}")
 
 

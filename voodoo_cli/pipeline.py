@@ -7,7 +7,7 @@ parses options or prints.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterator
 
@@ -17,6 +17,7 @@ from voodoo_cli.config import Config
 from voodoo_cli.frontends.inputs import FrontEnds, InputSelection
 from voodoo_cli.recording.frames import Frame
 from voodoo_cli.recording.session import Session
+from voodoo_cli.tracker.body_size import body_record
 from voodoo_cli.tracker.measurements import Measurements
 from voodoo_cli.tracker.model import BodyModel, limb_shapes
 from voodoo_cli.tracker.tracker import Posture, Tracker
@@ -50,6 +51,8 @@ class TrackSummary:
     mean_residual_m: float  #: mean over frames of the limbs' mean residual (NaN without any)
     wall_s: float
     recording_s: float  #: the span of the tracked stamps plus one frame period
+    #: the body's estimated dimensions at the end (the ``voodoo.body`` metadata record)
+    body: dict[str, str] = field(default_factory=dict)
 
     @property
     def frames_per_second(self) -> float:
@@ -125,6 +128,9 @@ def track_session(
             last = step.frame.stamp
             if advance is not None:
                 advance(1)
+        body = body_record(model) if model is not None else {}
+        if body:
+            writer.add_metadata("voodoo.body", body)
     wall = time.perf_counter() - start
     finite = [r for r in residuals if np.isfinite(r)]
     span = (last - first + session.frame_period) if frames else 0.0
@@ -137,6 +143,7 @@ def track_session(
         mean_residual_m=float(np.mean(finite)) if finite else float("nan"),
         wall_s=wall,
         recording_s=span,
+        body=body,
     )
 
 

@@ -69,10 +69,11 @@ class JointConfig:
 # 0.015 H below the pelvis centre (humanoid_root), pelvis centre to vc7 0.285 H, glenohumeral
 # centres 0.108 H either side of and 0.022 H below vc7, vc7 to the top of the head
 # (skull_vertex) 0.165 H, upper arm 0.186 H, forearm 0.146 H, hand 0.108 H. The torso cylinder
-# runs from the hip joints' level up to vc7; the lower leg down to the sole.
+# runs from the hip joints' level up to vc7, the lower leg down to the sole, the lower arm to the
+# finger tips (the end of its data).
 _HIP_Y, _ROOT_Z = 0.086, 0.026
 _SHOULDER_Y, _SHOULDER_Z, _VC7_Z = 0.186, 0.479, 0.516
-_UPPER_ARM, _WRIST, _KNUCKLE, _LOWER_ARM = 0.32, 0.251, 0.344, 0.36
+_UPPER_ARM, _WRIST, _KNUCKLE, _LOWER_ARM = 0.32, 0.251, 0.344, 0.437
 _THIGH, _ANKLE, _LOWER_LEG = 0.421, 0.423, 0.49
 _HEAD, _SKULLBASE, _SELLION = 0.284, 0.117, (0.09, 0.0, 0.17)
 
@@ -159,6 +160,30 @@ class BodyModelConfig:
 
 
 @dataclass
+class BodySizeConfig:
+    """Body-size estimation (voodoo_cli/tracker/body_size.py): the person's own proportions.
+
+    Ranges are factors on the prior (the default proportions at the person's height). Adult
+    segment lengths vary about 5 % (one standard deviation) of their stature-scaled mean and
+    breadths 6-8 % (NASA Anthropometric Source Book, NASA RP-1024, 1978; Winter's tables of
+    Drillis-Contini); the ranges take in about three standard deviations.
+    """
+
+    enabled: bool = True
+    prior_frames: float = 3.0
+    window_frames: int = 8
+    min_points: int = 15
+    max_residual: float = 0.03
+    facing_spread: float = 0.7
+    min_bend: float = 0.5
+    max_standing_tilt: float = 0.25
+    min_change: float = 0.005
+    length_range: tuple[float, float] = (0.8, 1.2)
+    width_range: tuple[float, float] = (0.75, 1.25)
+    share_range: tuple[float, float] = (0.9, 1.1)
+
+
+@dataclass
 class TrackerConfig:
     """The tracking loop of section IV-B, the lost-limb rule and the initialisation."""
 
@@ -197,3 +222,4 @@ class TrackerConfig:
     init_ray_distance: float = 2.5
     init_ray_min: float = 1.0
     init_ray_max: float = 4.0
+    body_size: BodySizeConfig = field(default_factory=BodySizeConfig)

@@ -236,6 +236,26 @@ class BodyModel:
             joints.append(j)
         return BodyModel(limbs, joints, self.scale)
 
+    def with_child_offset(self, child: str, offset) -> "BodyModel":
+        """The model with limb ``child`` placed at ``offset`` (3,) metres in its parent's frame
+        at rest: the parent's point of the joint there and the bands' parent ends move with it
+        (the shoulders wider apart, the hips closer together)."""
+        i = self._limb_index(child)
+        limb = self.limbs[i]
+        if limb.parent is None:
+            raise VoodooError(f"limb {child} is the root: it has no parent to be placed on")
+        offset = np.asarray(offset, dtype=np.float64)
+        shift = offset - limb.placement.translation
+        limbs = list(self.limbs)
+        limbs[i] = dataclasses.replace(limb, placement=Transform(limb.placement.rotation, offset))
+        p = self.index[limb.parent]
+        names = {j.name for j in self.joints if j.child == child}
+        limbs[p] = dataclasses.replace(limbs[p], points={
+            k: v + shift if k in names else v for k, v in limbs[p].points.items()})
+        joints = [dataclasses.replace(j, parent_points=limbs[i].placement.apply(j.child_points))
+                  if j.child == child else j for j in self.joints]
+        return BodyModel(limbs, joints, self.scale)
+
     def with_limb(self, limb: Limb, joint: Joint | None = None) -> "BodyModel":
         """The model with a limb added (after its parent) and optionally the joint to it."""
         if limb.name in self.index:

@@ -25,6 +25,7 @@ from voodoo_cli.config import Config
 from voodoo_cli.errors import VoodooError
 from voodoo_cli.recording.frames import Transform
 from voodoo_cli.skeleton import JOINT_NAMES
+from voodoo_cli.tracker.body_size import BodySizeEstimator
 from voodoo_cli.tracker.initialise import (
     PersonEstimate,
     find_person,
@@ -103,6 +104,8 @@ class Tracker:
         self._previous: tuple[np.ndarray, np.ndarray] | None = None
         #: CPU seconds per loop stage of the last frame (for the benchmark)
         self.last_seconds: dict[str, float] = {}
+        #: the person's own proportions, learnt from the fitted frames
+        self.body_size = BodySizeEstimator(config.tracker.body_size)
 
     # --- the model ----------------------------------------------------------------------------
     @property
@@ -165,6 +168,10 @@ class Tracker:
         posture = self._posture(measurements.stamp, result, lost)
         if lost.any() and self.config.reseat_lost:
             self._reseat(lost)
+        resized = self.body_size.observe(self._model, self._bands, result)
+        if resized is not None:  # the same limbs resized: their last motion still predicts
+            previous, self.model = self._previous, resized
+            self._previous = previous
         return posture
 
     def _predicted(self) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,103 @@
+"""Body-size estimation: a person unlike the model is measured while tracked."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from test_tracker_rendered import world_points
+
+from voodoo_cli.config import Config
+from voodoo_cli.motion.subjects import Subject, make_subjects
+from voodoo_cli.tracker.body_size import BodySizeEstimator, dimensions_of, resized
+from voodoo_cli.tracker.joints import Bands
+from voodoo_cli.tracker.measurements import FreePoints, Measurements
+from voodoo_cli.tracker.model import BodyModel
+from voodoo_cli.tracker.tracker import Tracker
+
+generate = pytest.importorskip("voodoo_cli.synth.generate")
+
+
+def true_dimensions(subject: Subject) -> dict[str, float]:
+    """The estimator's dimensions (metres) of a generated subject, from its bone lengths."""
+    bones = subject.bone_lengths()
+    half_hip = bones["l_hip"] * 0.0 + subject.height_m * 0.050 * subject.hip_build
+    half_shoulder = subject.height_m * 0.108 * subject.shoulder_build
+    hip_drop = 0.30 * half_hip  # motion.BONE_DIRECTION: hips below the pelvis centre
+    torso = bones["vc7"] + hip_drop
+    arm = bones["l_elbow"] + bones["l_wrist"] + subject.hand_length_m
+    leg = bones["l_knee"] + bones["l_ankle"] + subject.ankle_height_m
+    return {
+        "torso_length": torso,
+        "head_length": bones["skullbase"] + bones["skull_vertex"],
+        "shoulder_width": half_shoulder,
+        "shoulder_height": torso - 0.20 * half_shoulder,  # shoulders below vc7
+        "hip_width": half_hip,
+        "arm_length": arm,
+        "upper_arm": bones["l_elbow"],
+        "leg_length": leg,
+        "upper_leg": bones["l_knee"],
+    }
+
+
+def estimated_dimensions(model: BodyModel) -> dict[str, float]:
+    dims = {k: v for k, v in dimensions_of(model).items()}
+    dims["upper_arm"] = dims["arm_length"] * dims["upper_arm_share"]
+    dims["upper_leg"] = dims["leg_length"] * dims["upper_leg_share"]
+    return dims
+
+
+def test_dimensions_of_a_resized_model_are_the_dimensions_asked_for():
+    model = BodyModel.from_config(Config().model).scaled(1.1)
+    dims = dimensions_of(model)
+    wanted = {k: v * (1.1 if k.endswith(("_width", "_length")) else 1.0) for k, v in dims.items()}
+    wanted["shoulder_width"] = dims["shoulder_width"] * 0.9
+    wanted["upper_leg_share"] = dims["upper_leg_share"] * 1.05
+    changed = resized(model, wanted)
+    got = dimensions_of(changed)
+    for k in wanted:
+        assert got[k] == pytest.approx(wanted[k], rel=1e-9), k
+    # the joints stay joined: every band's two ends coincide at rest
+    rot, trans = changed.standing_poses((0.0, 0.0), 0.0)
+    assert np.max(Bands.of(changed).gaps(rot, trans)) < 1e-12
+    # the shoulders' points on the torso moved with the arms
+    torso = changed.limbs[0]
+    arm = changed.limbs[changed.index["l_upper_arm"]]
+    np.testing.assert_allclose(torso.points["l_shoulder"], arm.placement.translation)
+    np.testing.assert_allclose(torso.points["r_shoulder"], arm.placement.translation * [1, -1, 1])
+
+
+#: A person 15 % off the model's proportions: a long torso on short legs, long arms, broad
+#: shoulders, narrow hips (subject 4 of the cast, 1.73 m, the model's own height).
+ODD = dataclasses.replace(make_subjects(10)[4], build=1.0, trunk=1.15, arm=1.15, shoulders=1.15,
+                          hips=0.87)
+
+
+def track_subject(subject: Subject, movement: str, seconds: float, enabled: bool = True):
+    original = generate.make_subjects
+    generate.make_subjects = lambda n, seed=0: [subject] * n
+    try:
+        frames = generate.synthetic_frames(movement, 0, seed=0, times_s=np.arange(
+            int(seconds * 20)) / 20)
+        config = Config()
+        config.tracker.body_size.enabled = enabled
+        tracker = Tracker(config)
+        for rendered in frames:
+            frame = rendered.frame
+            tracker.step(Measurements(frame.stamp, [FreePoints.make(world_points(frame))]))
+    finally:
+        generate.make_subjects = original
+    return tracker
+
+
+def test_a_person_15_percent_off_the_model_is_measured_within_2_cm():
+    truth = true_dimensions(ODD)
+    prior = estimated_dimensions(track_subject(ODD, "wave", 0.1, enabled=False).model)
+    tracker = track_subject(ODD, "wave", 2.5)
+    got = estimated_dimensions(tracker.model)
+    print("dimension        truth   prior  estimate (m)")
+    for k in truth:
+        print(f"{k:16s} {truth[k]:.3f}  {prior[k]:.3f}  {got[k]:.3f}")
+    off = {k: abs(prior[k] - truth[k]) for k in truth}
+    assert max(off.values()) > 0.04  # the prior is well off
+    for k in truth:
+        assert abs(got[k] - truth[k]) < 0.02, k

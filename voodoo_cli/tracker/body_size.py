@@ -1,0 +1,330 @@
+"""Body-size estimation: the person's own proportions from the tracked frames (paper, VII).
+
+The tracker's model starts as the default proportions scaled to the person's height (the prior).
+After each fit, :meth:`BodySizeEstimator.observe` reads what the frame's correspondences say
+about each dimension, in the limb frames:
+
+- where a joint's elastic bands pull: the mean gap between a band's child end and its parent end,
+  in the parent's frame, is where the data put the child's joint point against where the model
+  has it: the shoulders' place (width, height and depth on the torso), the hips' spacing, vc7
+  (the torso's length), the elbows and knees (the upper limbs' share of the arm and leg);
+- how far a limb's data reach along its axis: the finger tips (the whole arm, measured in the
+  upper arm's frame, so a straight arm whose split is unknown still gives its length), the top of
+  the head; for the legs the floor (z = 0) under the standing foot gives the whole leg;
+
+A frame supports a dimension only where it shows it: the limb (and its neighbour) held by enough
+correspondences with a small residual; widths only where the torso faces the sensor (its data
+span most of its width); arm lengths only with the arm away from the body; the upper limbs'
+share only with the elbow or knee bent. Left and right are tied. Each dimension keeps the
+values of its last ``window_frames`` supporting frames; their median, shrunk towards the prior
+with a weight that grows with the number of supporting frames (``prior_frames`` of evidence for
+the prior), clipped to the human range, is the estimate. When some dimension moved by
+``min_change`` metres (or 5 % for a ratio), the estimate is applied to the model: a new
+:class:`BodyModel` for the tracker's ``model`` setter.
+
+Dimensions are kept at the model's scale 1, so a new global scale (a re-initialisation) keeps
+the proportions learnt.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from voodoo_cli.tracker import geometry
+from voodoo_cli.tracker.config import BodySizeConfig
+from voodoo_cli.tracker.joints import Bands
+from voodoo_cli.tracker.loop import BODY, FREE, LIMB, LoopResult
+from voodoo_cli.tracker.model import BodyModel
+
+_POINT_KINDS = (FREE, BODY, LIMB)
+
+#: Dimensions (metres at scale 1, factors for the radii) and the kind of range each keeps to.
+LENGTHS = ("torso_length", "head_length", "arm_length", "leg_length")
+WIDTHS = ("shoulder_width", "hip_width")
+PLACES = ("shoulder_height", "shoulder_depth")
+SHARES = ("upper_arm_share", "upper_leg_share")
+DIMENSIONS = LENGTHS + WIDTHS + PLACES + SHARES
+#: The limbs whose lengths the dimensions set; their sections (semi-axes) are the prior's.
+SECTIONS = ("torso", "head", "upper_arm", "lower_arm", "upper_leg", "lower_leg")
+
+#: Quantile of a limb's data along its axis taken as the limb's end (robust to a stray point).
+END_QUANTILE = 0.98
+
+
+def _sides(kind: str) -> tuple[str, str]:
+    return f"l_{kind}", f"r_{kind}"
+
+
+@dataclass
+class _Track:
+    """One dimension's prior (at scale 1), its recent values and how many frames supported it."""
+
+    prior: float
+    values: deque
+    count: int = 0
+
+
+class BodySizeEstimator:
+    """Accumulates the frames' evidence on the body's dimensions; see the module docstring."""
+
+    def __init__(self, config: BodySizeConfig):
+        self.config = config
+        self._tracks: dict[str, _Track] | None = None
+        self._prior_model: BodyModel | None = None  #: the model the prior came from, scale 1
+        self._applied: dict[str, float] = {}
+
+    # --- the interface ------------------------------------------------------------------------
+    def observe(self, model: BodyModel, bands: Bands, result: LoopResult) -> BodyModel | None:
+        """Take one fitted frame (``result`` of the loop on ``model`` with ``bands``); a resized
+        model when the estimate changed enough, else None.
+
+        Uses the fitted world <- limb poses and the frame's point correspondences (free, body
+        and limb points; not bands, relations or rays), with each limb's count and residual.
+        """
+        if not self.config.enabled or not self._has_limbs(model):
+            return None
+        if self._tracks is None:
+            self._start(model)
+        if len(model.limbs) != len(self._prior_model.limbs):  # a held object: leave the model be
+            return None
+        s = model.scale
+        with np.errstate(invalid="ignore"):
+            held = ((result.n_points >= self.config.min_points)
+                    & (result.residual <= self.config.max_residual))
+        rot, trans, data, limb = data_poses(result, held)
+        local = np.einsum("mji,mj->mi", rot[limb], data - trans[limb]) / s
+        samples = self._samples(model, bands, rot, trans, local, limb, held)
+        for name, value in samples.items():
+            if np.isfinite(value):
+                track = self._tracks[name]
+                track.values.append(float(value))
+                track.count += 1
+        estimate = self.estimate()
+        if all(abs(estimate[k] - self._applied[k]) < self._threshold(k) for k in estimate):
+            return None
+        self._applied = estimate
+        return self.model_of(model, estimate)
+
+    def estimate(self) -> dict[str, float]:
+        """The current estimate of every dimension (metres at scale 1, or factors)."""
+        if self._tracks is None:
+            return {}
+        c = self.config
+        out = {}
+        for name, track in self._tracks.items():
+            value = track.prior
+            if track.values:
+                evidence = track.count / (track.count + c.prior_frames)
+                value = track.prior + evidence * (float(np.median(track.values)) - track.prior)
+            lo, hi = self._range(name)
+            out[name] = float(np.clip(value, lo * track.prior, hi * track.prior))
+        return out
+
+    # --- the dimensions of a model and a model of dimensions ----------------------------------
+    @staticmethod
+    def _has_limbs(model: BodyModel) -> bool:
+        need = ["torso", "head", *_sides("upper_arm"), *_sides("lower_arm"),
+                *_sides("upper_leg"), *_sides("lower_leg")]
+        return all(n in model.index for n in need)
+
+    def _start(self, model: BodyModel) -> None:
+        prior = model.scaled(1.0)
+        self._prior_model = prior
+        dims = dimensions_of(prior)
+        self._tracks = {k: _Track(v, deque(maxlen=self.config.window_frames))
+                        for k, v in dims.items()}
+        self._applied = dict(dims)
+
+    def model_of(self, model: BodyModel, estimate: dict[str, float]) -> BodyModel:
+        """The prior resized to the dimensions ``estimate`` (at scale 1), at ``model``'s scale."""
+        return resized(self._prior_model, estimate).scaled(model.scale)
+
+    def _range(self, name: str) -> tuple[float, float]:
+        c = self.config
+        if name in WIDTHS:
+            return c.width_range
+        if name in SHARES:
+            return c.share_range
+        return c.length_range
+
+    def _threshold(self, name: str) -> float:
+        if name in SHARES:
+            return 0.05 * self._tracks[name].prior
+        return self.config.min_change
+
+    # --- one frame's samples ------------------------------------------------------------------
+    def _samples(self, model: BodyModel, bands: Bands, rot, trans, local, limb, held):
+        c = self.config
+        ix = model.index
+        s = model.scale
+        gaps = joint_gaps(model, bands, rot, trans)  # (3,) parent frame per joint name, metres
+        samples: dict[str, float] = {}
+
+        def points_of(name: str) -> np.ndarray:
+            return local[limb == ix[name]]
+
+        def tied(values: list[float]) -> float:
+            return float(np.mean(values)) if values else float("nan")
+
+        torso = points_of("torso")
+        facing = False
+        if held[ix["torso"]] and len(torso) >= c.min_points:
+            spread = np.subtract(*np.percentile(torso[:, 1], [95, 5]))
+            facing = spread >= c.facing_spread * 2.0 * max(model.b0[0], model.b1[0]) / s
+
+        # torso length: where the head's bands put vc7 on the torso
+        if held[ix["torso"]] and held[ix["head"]] and "vc7" in gaps:
+            samples["torso_length"] = model.length[0] / s + gaps["vc7"][2] / s
+        # head: the top of its data
+        head = points_of("head")
+        if held[ix["head"]] and len(head) >= c.min_points:
+            samples["head_length"] = float(np.quantile(head[:, 2], END_QUANTILE))
+
+        widths, heights, depths = [], [], []
+        hips = []
+        arms, arm_shares, legs, leg_shares = [], [], [], []
+        feet = []
+        for side, sign in (("l", 1.0), ("r", -1.0)):
+            upper, lower = ix[f"{side}_upper_arm"], ix[f"{side}_lower_arm"]
+            shoulder = gaps.get(f"{side}_shoulder")
+            if facing and held[upper] and shoulder is not None:
+                place = model.placement_translation[upper] + shoulder
+                widths.append(sign * place[1] / s)
+                heights.append(place[2] / s)
+                depths.append(place[0] / s)
+            bend = _bend(rot[upper], rot[lower])
+            elbow = gaps.get(f"{side}_elbow")
+            tip = local[limb == lower]
+            if held[upper] and held[lower] and len(tip) >= c.min_points and elbow is not None:
+                # the arm's reach: the elbow where its bands put it, then the lower arm's data
+                upper_length = model.length[upper] / s + elbow[2] / s
+                reach = upper_length + float(np.quantile(tip[:, 2], END_QUANTILE))
+                arms.append(reach)
+                if bend >= c.min_bend:
+                    arm_shares.append(upper_length / reach)
+            thigh, shin = ix[f"{side}_upper_leg"], ix[f"{side}_lower_leg"]
+            hip = gaps.get(f"{side}_hip")
+            if facing and held[thigh] and hip is not None:
+                hips.append(sign * (model.placement_translation[thigh][1] + hip[1]) / s)
+            knee = gaps.get(f"{side}_knee")
+            if held[thigh] and held[shin] and knee is not None:
+                thigh_length = model.length[thigh] / s + knee[2] / s
+                if _bend(rot[thigh], rot[shin]) >= c.min_bend:
+                    leg_shares.append(thigh_length / (thigh_length + model.length[shin] / s))
+                tilt = float(np.arccos(np.clip(rot[shin][:, 2] @ np.array([0, 0, -1.0]), -1, 1)))
+                if tilt <= c.max_standing_tilt and _bend(rot[thigh], rot[shin]) < c.min_bend:
+                    sole = rot[shin] @ np.array([0.0, 0.0, model.length[shin]]) + trans[shin]
+                    # the sole's height above the floor is what the leg lacks (along its tilt)
+                    legs.append((thigh_length + model.length[shin] / s
+                                 + sole[2] / np.cos(tilt) / s, sole[2]))
+        samples["shoulder_width"] = tied(widths)
+        samples["shoulder_height"] = tied(heights)
+        samples["shoulder_depth"] = tied(depths)
+        samples["hip_width"] = tied(hips)
+        samples["arm_length"] = tied(arms)
+        samples["upper_arm_share"] = tied(arm_shares)
+        samples["upper_leg_share"] = tied(leg_shares)
+        if legs:  # the standing foot is the lower one: the other may be lifted
+            samples["leg_length"] = min(legs, key=lambda x: x[1])[0]
+
+        return samples
+
+
+def data_poses(result: LoopResult, held: np.ndarray):
+    """Where the frame's data alone put each limb: the fit's poses moved by one more least-squares
+    step on the last iteration's point correspondences without the bands (the bands hold a limb
+    part of the way to its joint, which hides the gap the data would leave). Limbs not ``held``
+    keep the fitted pose. Returns rot (L, 3, 3), trans (L, 3), and the data points (M, 3) world
+    with their limbs (M,)."""
+    rot, trans = result.rotation, result.translation
+    corr = result.correspondences
+    points = np.isin(corr.kind, _POINT_KINDS)
+    data, limb = corr.data[points], corr.limb[points]
+    local = np.einsum("mji,mj->mi", rot[limb], corr.model[points] - trans[limb])
+    new_rot, new_trans, valid = geometry.horn_batch(local, data, corr.weight[points], limb,
+                                                    len(rot))
+    use = valid & held
+    return (np.where(use[:, None, None], new_rot, rot), np.where(use[:, None], new_trans, trans),
+            data, limb)
+
+
+def _bend(parent_rot: np.ndarray, child_rot: np.ndarray) -> float:
+    """Angle (radians) between a limb's axis and its child's."""
+    return float(np.arccos(np.clip(parent_rot[:, 2] @ child_rot[:, 2], -1.0, 1.0)))
+
+
+def joint_gaps(model: BodyModel, bands: Bands, rot, trans) -> dict[str, np.ndarray]:
+    """Per joint name, the mean of its bands' (child end - parent end) in the parent's frame."""
+    p, c = bands.ends_world(rot, trans)
+    out = {}
+    for k, name in enumerate(bands.names):
+        rows = bands.joint == k
+        if rows.any():
+            parent = bands.parent[rows][0]
+            out[name] = rot[parent].T @ (c[rows] - p[rows]).mean(axis=0)
+    return out
+
+
+# --- dimensions <-> model ------------------------------------------------------------------------
+def dimensions_of(model: BodyModel) -> dict[str, float]:
+    """The :data:`DIMENSIONS` of a model with the ten default limbs (metres at its scale; the
+    left side's where left and right are tied)."""
+    ix = model.index
+    length = model.length
+    out = {
+        "torso_length": float(length[0]),
+        "head_length": float(length[ix["head"]]),
+        "arm_length": float(length[ix["l_upper_arm"]] + length[ix["l_lower_arm"]]),
+        "leg_length": float(length[ix["l_upper_leg"]] + length[ix["l_lower_leg"]]),
+        "shoulder_width": float(model.placement_translation[ix["l_upper_arm"]][1]),
+        "hip_width": float(model.placement_translation[ix["l_upper_leg"]][1]),
+        "shoulder_height": float(model.placement_translation[ix["l_upper_arm"]][2]),
+        "shoulder_depth": float(model.placement_translation[ix["l_upper_arm"]][0]),
+        "upper_arm_share": float(length[ix["l_upper_arm"]]
+                                 / (length[ix["l_upper_arm"]] + length[ix["l_lower_arm"]])),
+        "upper_leg_share": float(length[ix["l_upper_leg"]]
+                                 / (length[ix["l_upper_leg"]] + length[ix["l_lower_leg"]])),
+    }
+    return out
+
+
+def resized(prior: BodyModel, dims: dict[str, float]) -> BodyModel:
+    """The ``prior`` model (ten default limbs) with the dimensions ``dims`` (at its scale):
+    the limbs' lengths, the shoulders' and hips' places on the torso (left and right
+    mirrored)."""
+    m = prior
+    for section in SECTIONS:
+        names = [section] if section in ("torso", "head") else list(_sides(section))
+        if section == "torso":
+            length = dims["torso_length"]
+        elif section == "head":
+            length = dims["head_length"]
+        else:
+            whole = dims["arm_length"] if "arm" in section else dims["leg_length"]
+            share = dims["upper_arm_share"] if "arm" in section else dims["upper_leg_share"]
+            length = whole * (share if section.startswith("upper") else 1.0 - share)
+        for name in names:
+            i = m.index[name]
+            m = m.with_limb_size(name, (m.a0[i], m.b0[i]), (m.a1[i], m.b1[i]), length)
+    for side, sign in (("l", 1.0), ("r", -1.0)):
+        m = m.with_child_offset(f"{side}_upper_arm", np.array([
+            dims["shoulder_depth"], sign * dims["shoulder_width"], dims["shoulder_height"]]))
+        hip = m.placement_translation[m.index[f"{side}_upper_leg"]]
+        m = m.with_child_offset(f"{side}_upper_leg",
+                                np.array([hip[0], sign * dims["hip_width"], hip[2]]))
+    return m
+
+
+def body_record(model: BodyModel) -> dict[str, str]:
+    """The ``voodoo.body`` metadata record of a model: its global scale, standing height and
+    :data:`DIMENSIONS` (metres; shares as fractions), strings as MCAP metadata wants them;
+    empty for a model without the ten default limbs."""
+    if not BodySizeEstimator._has_limbs(model):
+        return {}
+    out = {"scale": f"{model.scale:.4f}", "height_m": f"{model.height():.3f}"}
+    for name, value in dimensions_of(model).items():
+        out[name if name in SHARES else f"{name}_m"] = f"{value:.4f}"
+    return out
