@@ -6,8 +6,12 @@ about each dimension, in the limb frames:
 
 - where a joint's elastic bands pull: the mean gap between a band's child end and its parent end,
   in the parent's frame, is where the data put the child's joint point against where the model
-  has it: the shoulders' place (width, height and depth on the torso), the hips' spacing, vc7
-  (the torso's length), the elbows and knees (the upper limbs' share of the arm and leg);
+  has it: the shoulders' place (width and height on the torso), the hips' spacing, vc7 (the
+  torso's length), the elbows and knees (the upper limbs' share of the arm and leg); arms and
+  legs hanging behind the torso's joint line say the torso is deeper than the model (a depth
+  sensor sees its front only);
+- how far the torso's data reach to a side while it faces the sensor and the arm on that side is
+  away from the body (a hanging arm takes the torso's edge);
 - how far a limb's data reach along its axis: the finger tips (the whole arm, measured in the
   upper arm's frame, so a straight arm whose split is unknown still gives its length), the top of
   the head; for the legs the floor (z = 0) under the standing foot gives the whole leg;
@@ -43,8 +47,8 @@ _POINT_KINDS = (FREE, BODY, LIMB)
 
 #: Dimensions (metres at scale 1, factors for the radii) and the kind of range each keeps to.
 LENGTHS = ("torso_length", "head_length", "arm_length", "leg_length")
-WIDTHS = ("shoulder_width", "hip_width")
-PLACES = ("shoulder_height", "shoulder_depth")
+WIDTHS = ("shoulder_width", "hip_width", "torso_width")
+PLACES = ("shoulder_height", "torso_depth")
 SHARES = ("upper_arm_share", "upper_leg_share")
 DIMENSIONS = LENGTHS + WIDTHS + PLACES + SHARES
 #: The limbs whose lengths the dimensions set; their sections (semi-axes) are the prior's.
@@ -144,7 +148,7 @@ class BodySizeEstimator:
 
     def _range(self, name: str) -> tuple[float, float]:
         c = self.config
-        if name in WIDTHS:
+        if name in WIDTHS or name == "torso_depth":
             return c.width_range
         if name in SHARES:
             return c.share_range
@@ -174,6 +178,14 @@ class BodySizeEstimator:
         if held[ix["torso"]] and len(torso) >= c.min_points:
             spread = np.subtract(*np.percentile(torso[:, 1], [95, 5]))
             facing = spread >= c.facing_spread * 2.0 * max(model.b0[0], model.b1[0]) / s
+        sides = []
+        for side, sign in (("l", 1.0), ("r", -1.0)):
+            # the torso's side where the arm is away from it (a hanging arm takes the torso's
+            # edge for its own): how far its data reach that way
+            arm = rot[ix[f"{side}_upper_arm"]][:, 2]
+            if facing and np.arccos(np.clip(arm @ -rot[0][:, 2], -1, 1)) >= c.min_away:
+                sides.append(float(np.quantile(sign * torso[:, 1], END_QUANTILE)))
+        samples["torso_width"] = tied(sides)
 
         # torso length: where the head's bands put vc7 on the torso
         if held[ix["torso"]] and held[ix["head"]] and "vc7" in gaps:
@@ -186,7 +198,6 @@ class BodySizeEstimator:
         widths, heights, depths = [], [], []
         hips = []
         arms, arm_shares, legs, leg_shares = [], [], [], []
-        feet = []
         for side, sign in (("l", 1.0), ("r", -1.0)):
             upper, lower = ix[f"{side}_upper_arm"], ix[f"{side}_lower_arm"]
             shoulder = gaps.get(f"{side}_shoulder")
@@ -194,7 +205,7 @@ class BodySizeEstimator:
                 place = model.placement_translation[upper] + shoulder
                 widths.append(sign * place[1] / s)
                 heights.append(place[2] / s)
-                depths.append(place[0] / s)
+                depths.append(shoulder[0] / s)
             bend = _bend(rot[upper], rot[lower])
             elbow = gaps.get(f"{side}_elbow")
             tip = local[limb == lower]
@@ -203,12 +214,13 @@ class BodySizeEstimator:
                 upper_length = model.length[upper] / s + elbow[2] / s
                 reach = upper_length + float(np.quantile(tip[:, 2], END_QUANTILE))
                 arms.append(reach)
-                if bend >= c.min_bend:
-                    arm_shares.append(upper_length / reach)
+                if bend >= c.min_bend:  # a bent arm's hand is often hidden: the model's reach
+                    arm_shares.append(upper_length * s / (model.length[upper] + model.length[lower]))
             thigh, shin = ix[f"{side}_upper_leg"], ix[f"{side}_lower_leg"]
             hip = gaps.get(f"{side}_hip")
             if facing and held[thigh] and hip is not None:
                 hips.append(sign * (model.placement_translation[thigh][1] + hip[1]) / s)
+                depths.append(hip[0] / s)
             knee = gaps.get(f"{side}_knee")
             if held[thigh] and held[shin] and knee is not None:
                 thigh_length = model.length[thigh] / s + knee[2] / s
@@ -222,9 +234,12 @@ class BodySizeEstimator:
                                  + sole[2] / np.cos(tilt) / s, sole[2]))
         samples["shoulder_width"] = tied(widths)
         samples["shoulder_height"] = tied(heights)
-        samples["shoulder_depth"] = tied(depths)
+        # the arms and legs hang behind (in front of) the torso's joint line: the torso is deeper
+        # (shallower) than the model, whose front is held by the data
+        samples["torso_depth"] = 0.5 * (model.a0[0] + model.a1[0]) / s - tied(depths)
         samples["hip_width"] = tied(hips)
-        samples["arm_length"] = tied(arms)
+        # an occluded hand or one taken by a neighbour only shortens the reach: the longer arm
+        samples["arm_length"] = max(arms) if arms else float("nan")
         samples["upper_arm_share"] = tied(arm_shares)
         samples["upper_leg_share"] = tied(leg_shares)
         if legs:  # the standing foot is the lower one: the other may be lifted
@@ -282,7 +297,8 @@ def dimensions_of(model: BodyModel) -> dict[str, float]:
         "shoulder_width": float(model.placement_translation[ix["l_upper_arm"]][1]),
         "hip_width": float(model.placement_translation[ix["l_upper_leg"]][1]),
         "shoulder_height": float(model.placement_translation[ix["l_upper_arm"]][2]),
-        "shoulder_depth": float(model.placement_translation[ix["l_upper_arm"]][0]),
+        "torso_depth": float(0.5 * (model.a0[0] + model.a1[0])),
+        "torso_width": float(0.5 * (model.b0[0] + model.b1[0])),
         "upper_arm_share": float(length[ix["l_upper_arm"]]
                                  / (length[ix["l_upper_arm"]] + length[ix["l_lower_arm"]])),
         "upper_leg_share": float(length[ix["l_upper_leg"]]
@@ -306,12 +322,17 @@ def resized(prior: BodyModel, dims: dict[str, float]) -> BodyModel:
             whole = dims["arm_length"] if "arm" in section else dims["leg_length"]
             share = dims["upper_arm_share"] if "arm" in section else dims["upper_leg_share"]
             length = whole * (share if section.startswith("upper") else 1.0 - share)
+        deeper = wider = 1.0
+        if section == "torso":
+            deeper = dims["torso_depth"] / dimensions_of(prior)["torso_depth"]
+            wider = dims["torso_width"] / dimensions_of(prior)["torso_width"]
         for name in names:
             i = m.index[name]
-            m = m.with_limb_size(name, (m.a0[i], m.b0[i]), (m.a1[i], m.b1[i]), length)
+            m = m.with_limb_size(name, (m.a0[i] * deeper, m.b0[i] * wider),
+                                 (m.a1[i] * deeper, m.b1[i] * wider), length)
     for side, sign in (("l", 1.0), ("r", -1.0)):
         m = m.with_child_offset(f"{side}_upper_arm", np.array([
-            dims["shoulder_depth"], sign * dims["shoulder_width"], dims["shoulder_height"]]))
+            0.0, sign * dims["shoulder_width"], dims["shoulder_height"]]))
         hip = m.placement_translation[m.index[f"{side}_upper_leg"]]
         m = m.with_child_offset(f"{side}_upper_leg",
                                 np.array([hip[0], sign * dims["hip_width"], hip[2]]))
