@@ -54,6 +54,9 @@ DIMENSIONS = LENGTHS + WIDTHS + PLACES + SHARES
 #: The limbs whose lengths the dimensions set; their sections (semi-axes) are the prior's.
 SECTIONS = ("torso", "head", "upper_arm", "lower_arm", "upper_leg", "lower_leg")
 
+#: A gap's component along a direction counts only where the child's axis is further than this
+#: (cosine) from that direction: along its axis a cylinder's data leave it free.
+AXIAL = 0.7
 #: Quantile of a limb's data along its axis taken as the limb's end (robust to a stray point).
 END_QUANTILE = 0.98
 
@@ -182,8 +185,7 @@ class BodySizeEstimator:
         for side, sign in (("l", 1.0), ("r", -1.0)):
             # the torso's side where the arm is away from it (a hanging arm takes the torso's
             # edge for its own): how far its data reach that way
-            arm = rot[ix[f"{side}_upper_arm"]][:, 2]
-            if facing and np.arccos(np.clip(arm @ -rot[0][:, 2], -1, 1)) >= c.min_away:
+            if facing and _bend(-rot[0], rot[ix[f"{side}_upper_arm"]]) >= c.min_away:
                 sides.append(float(np.quantile(sign * torso[:, 1], END_QUANTILE)))
         samples["torso_width"] = tied(sides)
 
@@ -202,10 +204,15 @@ class BodySizeEstimator:
             upper, lower = ix[f"{side}_upper_arm"], ix[f"{side}_lower_arm"]
             shoulder = gaps.get(f"{side}_shoulder")
             if facing and held[upper] and shoulder is not None:
-                place = model.placement_translation[upper] + shoulder
-                widths.append(sign * place[1] / s)
-                heights.append(place[2] / s)
-                depths.append(shoulder[0] / s)
+                # along its own axis a limb's data do not place it: only the gap across it counts
+                across, axis = _across(shoulder, rot[0].T @ rot[upper][:, 2])
+                place = model.placement_translation[upper] + across
+                if abs(axis[1]) < AXIAL:
+                    widths.append(sign * place[1] / s)
+                if abs(axis[2]) < AXIAL:
+                    heights.append(place[2] / s)
+                if abs(axis[0]) < AXIAL:
+                    depths.append(across[0] / s)
             bend = _bend(rot[upper], rot[lower])
             elbow = gaps.get(f"{side}_elbow")
             tip = local[limb == lower]
@@ -219,8 +226,11 @@ class BodySizeEstimator:
             thigh, shin = ix[f"{side}_upper_leg"], ix[f"{side}_lower_leg"]
             hip = gaps.get(f"{side}_hip")
             if facing and held[thigh] and hip is not None:
-                hips.append(sign * (model.placement_translation[thigh][1] + hip[1]) / s)
-                depths.append(hip[0] / s)
+                across, axis = _across(hip, rot[0].T @ rot[thigh][:, 2])
+                if abs(axis[1]) < AXIAL:
+                    hips.append(sign * (model.placement_translation[thigh][1] + across[1]) / s)
+                if abs(axis[0]) < AXIAL:
+                    depths.append(across[0] / s)
             knee = gaps.get(f"{side}_knee")
             if held[thigh] and held[shin] and knee is not None:
                 thigh_length = model.length[thigh] / s + knee[2] / s
@@ -264,6 +274,12 @@ def data_poses(result: LoopResult, held: np.ndarray):
     use = valid & held
     return (np.where(use[:, None, None], new_rot, rot), np.where(use[:, None], new_trans, trans),
             data, limb)
+
+
+def _across(gap: np.ndarray, axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The part of a joint's ``gap`` (3,) across the child's unit ``axis`` (3,) (both in the
+    parent's frame), and the axis."""
+    return gap - np.dot(gap, axis) * axis, axis
 
 
 def _bend(parent_rot: np.ndarray, child_rot: np.ndarray) -> float:
