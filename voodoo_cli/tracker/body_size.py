@@ -189,9 +189,11 @@ class BodySizeEstimator:
                 sides.append(float(np.quantile(sign * torso[:, 1], END_QUANTILE)))
         samples["torso_width"] = tied(sides)
 
-        # torso length: where the head's bands put vc7 on the torso
+        # torso length: where the head's bands put vc7 on the torso (along the head's axis, so
+        # mostly the top of the head's data), and below where the arms put the shoulders
+        torso_lengths = []
         if held[ix["torso"]] and held[ix["head"]] and "vc7" in gaps:
-            samples["torso_length"] = model.length[0] / s + gaps["vc7"][2] / s
+            torso_lengths.append(model.length[0] / s + gaps["vc7"][2] / s)
         # head: the top of its data
         head = points_of("head")
         if held[ix["head"]] and len(head) >= c.min_points:
@@ -211,6 +213,8 @@ class BodySizeEstimator:
                     widths.append(sign * place[1] / s)
                 if abs(axis[2]) < AXIAL:
                     heights.append(place[2] / s)
+                    torso_lengths.append((place[2] + model.length[0]
+                                          - model.placement_translation[upper][2]) / s)
                 if abs(axis[0]) < AXIAL:
                     depths.append(across[0] / s)
             bend = _bend(rot[upper], rot[lower])
@@ -242,6 +246,7 @@ class BodySizeEstimator:
                     # the sole's height above the floor is what the leg lacks (along its tilt)
                     legs.append((thigh_length + model.length[shin] / s
                                  + sole[2] / np.cos(tilt) / s, sole[2]))
+        samples["torso_length"] = tied(torso_lengths)
         samples["shoulder_width"] = tied(widths)
         samples["shoulder_height"] = tied(heights)
         # the arms and legs hang behind (in front of) the torso's joint line: the torso is deeper
