@@ -322,12 +322,11 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
     min_points: 15  # a limb supports a dimension with at least this many data correspondences ...
     max_residual: 0.03  # ... and a weighted RMS residual at most this, m
     facing_spread: 0.7  # widths only while the torso's data span this fraction of its width (facing the sensor)
-    min_away: 0.35  # the torso's width on a side only with that upper arm at least this far from the torso's down, rad
     min_bend: 0.5  # the upper arm's/leg's share of the limb only with the elbow/knee bent at least this much, rad
     max_standing_tilt: 0.25  # the leg's length from the floor only with the lower leg this near vertical and straight, rad
     min_change: 0.005  # a new model only when a length moved this much (or a ratio or semi-axis 5 %), m
     length_range: [0.8, 1.2]  # torso, head, arm and leg lengths, shoulder height
-    width_range: [0.75, 1.25]  # shoulder and hip spacing, torso width and depth
+    width_range: [0.75, 1.25]  # shoulder and hip spacing
     share_range: [0.9, 1.1]  # the upper arm's/leg's share of the arm's/leg's length
 
 evaluation:

@@ -7,11 +7,8 @@ about each dimension, in the limb frames:
 - where a joint's elastic bands pull: the mean gap between a band's child end and its parent end,
   in the parent's frame, is where the data put the child's joint point against where the model
   has it: the shoulders' place (width and height on the torso), the hips' spacing, vc7 (the
-  torso's length), the elbows and knees (the upper limbs' share of the arm and leg); arms and
-  legs hanging behind the torso's joint line say the torso is deeper than the model (a depth
-  sensor sees its front only);
-- how far the torso's data reach to a side while it faces the sensor and the arm on that side is
-  away from the body (a hanging arm takes the torso's edge);
+  torso's length), the elbows and knees (the upper limbs' share of the arm and leg); only the
+  part of a gap across the child's axis counts (along it a cylinder's data leave it free);
 - how far a limb's data reach along its axis: the finger tips (the whole arm, measured in the
   upper arm's frame, so a straight arm whose split is unknown still gives its length), the top of
   the head; for the legs the floor (z = 0) under the standing foot gives the whole leg;
@@ -47,8 +44,8 @@ _POINT_KINDS = (FREE, BODY, LIMB)
 
 #: Dimensions (metres at scale 1, factors for the radii) and the kind of range each keeps to.
 LENGTHS = ("torso_length", "head_length", "arm_length", "leg_length")
-WIDTHS = ("shoulder_width", "hip_width", "torso_width")
-PLACES = ("shoulder_height", "torso_depth")
+WIDTHS = ("shoulder_width", "hip_width")
+PLACES = ("shoulder_height",)
 SHARES = ("upper_arm_share", "upper_leg_share")
 DIMENSIONS = LENGTHS + WIDTHS + PLACES + SHARES
 #: The limbs whose lengths the dimensions set; their sections (semi-axes) are the prior's.
@@ -151,7 +148,7 @@ class BodySizeEstimator:
 
     def _range(self, name: str) -> tuple[float, float]:
         c = self.config
-        if name in WIDTHS or name == "torso_depth":
+        if name in WIDTHS:
             return c.width_range
         if name in SHARES:
             return c.share_range
@@ -181,13 +178,6 @@ class BodySizeEstimator:
         if held[ix["torso"]] and len(torso) >= c.min_points:
             spread = np.subtract(*np.percentile(torso[:, 1], [95, 5]))
             facing = spread >= c.facing_spread * 2.0 * max(model.b0[0], model.b1[0]) / s
-        sides = []
-        for side, sign in (("l", 1.0), ("r", -1.0)):
-            # the torso's side where the arm is away from it (a hanging arm takes the torso's
-            # edge for its own): how far its data reach that way
-            if facing and _bend(-rot[0], rot[ix[f"{side}_upper_arm"]]) >= c.min_away:
-                sides.append(float(np.quantile(sign * torso[:, 1], END_QUANTILE)))
-        samples["torso_width"] = tied(sides)
 
         # torso length: where the head's bands put vc7 on the torso (along the head's axis, so
         # mostly the top of the head's data), and below where the arms put the shoulders
@@ -199,7 +189,7 @@ class BodySizeEstimator:
         if held[ix["head"]] and len(head) >= c.min_points:
             samples["head_length"] = float(np.quantile(head[:, 2], END_QUANTILE))
 
-        widths, heights, depths = [], [], []
+        widths, heights = [], []
         hips = []
         arms, arm_shares, legs, leg_shares = [], [], [], []
         for side, sign in (("l", 1.0), ("r", -1.0)):
@@ -215,8 +205,6 @@ class BodySizeEstimator:
                     heights.append(place[2] / s)
                     torso_lengths.append((place[2] + model.length[0]
                                           - model.placement_translation[upper][2]) / s)
-                if abs(axis[0]) < AXIAL:
-                    depths.append(across[0] / s)
             bend = _bend(rot[upper], rot[lower])
             elbow = gaps.get(f"{side}_elbow")
             tip = local[limb == lower]
@@ -233,8 +221,6 @@ class BodySizeEstimator:
                 across, axis = _across(hip, rot[0].T @ rot[thigh][:, 2])
                 if abs(axis[1]) < AXIAL:
                     hips.append(sign * (model.placement_translation[thigh][1] + across[1]) / s)
-                if abs(axis[0]) < AXIAL:
-                    depths.append(across[0] / s)
             knee = gaps.get(f"{side}_knee")
             if held[thigh] and held[shin] and knee is not None:
                 thigh_length = model.length[thigh] / s + knee[2] / s
@@ -249,9 +235,6 @@ class BodySizeEstimator:
         samples["torso_length"] = tied(torso_lengths)
         samples["shoulder_width"] = tied(widths)
         samples["shoulder_height"] = tied(heights)
-        # the arms and legs hang behind (in front of) the torso's joint line: the torso is deeper
-        # (shallower) than the model, whose front is held by the data
-        samples["torso_depth"] = 0.5 * (model.a0[0] + model.a1[0]) / s - tied(depths)
         samples["hip_width"] = tied(hips)
         # an occluded hand or one taken by a neighbour only shortens the reach: the longer arm
         samples["arm_length"] = max(arms) if arms else float("nan")
@@ -318,8 +301,6 @@ def dimensions_of(model: BodyModel) -> dict[str, float]:
         "shoulder_width": float(model.placement_translation[ix["l_upper_arm"]][1]),
         "hip_width": float(model.placement_translation[ix["l_upper_leg"]][1]),
         "shoulder_height": float(model.placement_translation[ix["l_upper_arm"]][2]),
-        "torso_depth": float(0.5 * (model.a0[0] + model.a1[0])),
-        "torso_width": float(0.5 * (model.b0[0] + model.b1[0])),
         "upper_arm_share": float(length[ix["l_upper_arm"]]
                                  / (length[ix["l_upper_arm"]] + length[ix["l_lower_arm"]])),
         "upper_leg_share": float(length[ix["l_upper_leg"]]
@@ -343,14 +324,9 @@ def resized(prior: BodyModel, dims: dict[str, float]) -> BodyModel:
             whole = dims["arm_length"] if "arm" in section else dims["leg_length"]
             share = dims["upper_arm_share"] if "arm" in section else dims["upper_leg_share"]
             length = whole * (share if section.startswith("upper") else 1.0 - share)
-        deeper = wider = 1.0
-        if section == "torso":
-            deeper = dims["torso_depth"] / dimensions_of(prior)["torso_depth"]
-            wider = dims["torso_width"] / dimensions_of(prior)["torso_width"]
         for name in names:
             i = m.index[name]
-            m = m.with_limb_size(name, (m.a0[i] * deeper, m.b0[i] * wider),
-                                 (m.a1[i] * deeper, m.b1[i] * wider), length)
+            m = m.with_limb_size(name, (m.a0[i], m.b0[i]), (m.a1[i], m.b1[i]), length)
     for side, sign in (("l", 1.0), ("r", -1.0)):
         m = m.with_child_offset(f"{side}_upper_arm", np.array([
             0.0, sign * dims["shoulder_width"], dims["shoulder_height"]]))

@@ -175,7 +175,6 @@ class BodySizeConfig:
     min_points: int = 15
     max_residual: float = 0.03
     facing_spread: float = 0.7
-    min_away: float = 0.35
     min_bend: float = 0.5
     max_standing_tilt: float = 0.25
     min_change: float = 0.005
