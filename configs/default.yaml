@@ -90,6 +90,7 @@ frontends:
       right_ankle: r_ankle
 
 model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the person's left, z along the limb
+  # joints where H-Anim puts them, at the Drillis-Contini segment lengths (Winter's tables) of a 1.71 m person (table in README)
   scale: 1.0  # global scale of every size and offset below (1.0: a person of about 1.71 m; set from the height at initialisation)
   limbs:  # degenerate cylinders in tree order, parents first (the first one is the root)
   - name: torso  # limb name

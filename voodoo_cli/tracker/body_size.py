@@ -2,7 +2,8 @@
 
 The tracker's model starts as the default proportions scaled to the person's height (the prior).
 After each fit, :meth:`BodySizeEstimator.observe` reads what the frame's correspondences say
-about each dimension, in the limb frames:
+about each dimension, in the limb frames, with every held limb first moved by one least-squares
+step on its data alone (the bands hold a limb part of the way, which hides the gap):
 
 - where a joint's elastic bands pull: the mean gap between a band's child end and its parent end,
   in the parent's frame, is where the data put the child's joint point against where the model
@@ -15,8 +16,9 @@ about each dimension, in the limb frames:
 
 A frame supports a dimension only where it shows it: the limb (and its neighbour) held by enough
 correspondences with a small residual; widths only where the torso faces the sensor (its data
-span most of its width); arm lengths only with the arm away from the body; the upper limbs'
-share only with the elbow or knee bent. Left and right are tied. Each dimension keeps the
+span most of its width); the upper limbs' share only with the elbow or knee bent; the leg's
+length only with the lower leg upright and straight. Left and right are tied (the arm's reach is
+the longer arm's: a hidden hand only shortens it). Each dimension keeps the
 values of its last ``window_frames`` supporting frames; their median, shrunk towards the prior
 with a weight that grows with the number of supporting frames (``prior_frames`` of evidence for
 the prior), clipped to the human range, is the estimate. When some dimension moved by
@@ -42,7 +44,7 @@ from voodoo_cli.tracker.model import BodyModel
 
 _POINT_KINDS = (FREE, BODY, LIMB)
 
-#: Dimensions (metres at scale 1, factors for the radii) and the kind of range each keeps to.
+#: Dimensions (metres at scale 1; shares as fractions) and the kind of range each keeps to.
 LENGTHS = ("torso_length", "head_length", "arm_length", "leg_length")
 WIDTHS = ("shoulder_width", "hip_width")
 PLACES = ("shoulder_height",)
