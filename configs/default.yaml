@@ -91,89 +91,94 @@ frontends:
   prefetch: true                # read and measure the next frame in a second thread while the tracker fits this one (the skin labels and the stereo window then follow the frame before the last)
 
 model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the person's left, z along the limb
-  scale: 1.0  # global scale of every size and offset below (1.0: a person of about 1.72 m; set from the height at initialisation)
+  # joints where H-Anim puts them, at the Drillis-Contini segment lengths (Winter's tables) of a 1.71 m person (table in README)
+  scale: 1.0  # global scale of every size and offset below (1.0: a person of about 1.71 m; set from the height at initialisation)
   limbs:  # degenerate cylinders in tree order, parents first (the first one is the root)
   - name: torso  # limb name
     parent: null  # parent limb (null for the root)
     bottom: [0.1, 0.15]  # semi-axes (x, y) of the ellipse at z = 0, m
     top: [0.11, 0.17]  # semi-axes (x, y) of the ellipse at z = length, m
-    length: 0.55  # m
+    length: 0.516  # m
     offset: [0.0, 0.0, 0.0]  # origin in the parent frame at rest, m
     rotation: [0.0, 0.0, 0.0]  # rotation vector (axis * angle, rad) parent <- limb at rest (about pi about x: pointing down)
-    points: {humanoid_root: [0.0, 0.0, 0.0], vc7: [0.0, 0.0, 0.55], l_shoulder: [0.0, 0.2, 0.5], r_shoulder: [0.0, -0.2, 0.5], l_hip: [0.0, 0.09, 0.0], r_hip: [0.0, -0.09, 0.0]}  # joints and H-Anim feature points in the limb frame, m
+    points: {humanoid_root: [0.0, 0.0, 0.026], vc7: [0.0, 0.0, 0.516], l_shoulder: [0.0, 0.186, 0.479], r_shoulder: [0.0, -0.186, 0.479], l_hip: [0.0, 0.086, 0.0], r_hip: [0.0, -0.086, 0.0]}  # joints and H-Anim feature points in the limb frame, m
   - name: head
     parent: torso
     bottom: [0.06, 0.06]
     top: [0.1, 0.085]
-    length: 0.26
-    offset: [0.0, 0.0, 0.55]
+    length: 0.284
+    offset: [0.0, 0.0, 0.516]
     rotation: [0.0, 0.0, 0.0]
-    points: {vc7: [0.0, 0.0, 0.0], skullbase: [0.0, 0.0, 0.09], skull_vertex: [0.0, 0.0, 0.26], sellion: [0.09, 0.0, 0.17]}
+    points: {vc7: [0.0, 0.0, 0.0], skullbase: [0.0, 0.0, 0.117], skull_vertex: [0.0, 0.0, 0.284], sellion: [0.09, 0.0, 0.17]}
   - name: l_upper_arm
     parent: torso
     bottom: [0.05, 0.05]
     top: [0.04, 0.04]
-    length: 0.3
-    offset: [0.0, 0.2, 0.5]
+    length: 0.32
+    offset: [0.0, 0.186, 0.479]
     rotation: [3.241592653589793, 0.0, 0.0]
-    points: {l_shoulder: [0.0, 0.0, 0.0], l_elbow: [0.0, 0.0, 0.3]}
+    points: {l_shoulder: [0.0, 0.0, 0.0], l_elbow: [0.0, 0.0, 0.32]}
   - name: l_lower_arm
     parent: l_upper_arm
     bottom: [0.04, 0.04]
     top: [0.035, 0.045]
-    length: 0.36
-    offset: [0.0, 0.0, 0.3]
+    length: 0.437
+    offset: [0.0, 0.0, 0.32]
     rotation: [0.0, 0.0, 0.0]
-    points: {l_elbow: [0.0, 0.0, 0.0], l_wrist: [0.0, 0.0, 0.26], l_metacarpal_phalanx_3: [0.0, 0.0, 0.34]}
+    points: {l_elbow: [0.0, 0.0, 0.0], l_wrist: [0.0, 0.0, 0.251], l_metacarpal_phalanx_3: [0.0, 0.0, 0.344]}
   - name: r_upper_arm
     parent: torso
     bottom: [0.05, 0.05]
     top: [0.04, 0.04]
-    length: 0.3
-    offset: [0.0, -0.2, 0.5]
+    length: 0.32
+    offset: [0.0, -0.186, 0.479]
     rotation: [3.041592653589793, 0.0, 0.0]
-    points: {r_shoulder: [0.0, 0.0, 0.0], r_elbow: [0.0, 0.0, 0.3]}
+    points: {r_shoulder: [0.0, 0.0, 0.0], r_elbow: [0.0, 0.0, 0.32]}
   - name: r_lower_arm
     parent: r_upper_arm
     bottom: [0.04, 0.04]
     top: [0.035, 0.045]
-    length: 0.36
-    offset: [0.0, 0.0, 0.3]
+    length: 0.437
+    offset: [0.0, 0.0, 0.32]
     rotation: [0.0, 0.0, 0.0]
-    points: {r_elbow: [0.0, 0.0, 0.0], r_wrist: [0.0, 0.0, 0.26], r_metacarpal_phalanx_3: [0.0, 0.0, 0.34]}
+    points: {r_elbow: [0.0, 0.0, 0.0], r_wrist: [0.0, 0.0, 0.251], r_metacarpal_phalanx_3: [0.0, 0.0, 0.344]}
   - name: l_upper_leg
     parent: torso
     bottom: [0.08, 0.08]
     top: [0.055, 0.055]
-    length: 0.44
-    offset: [0.0, 0.09, 0.0]
+    length: 0.421
+    offset: [0.0, 0.086, 0.0]
     rotation: [3.141592653589793, 0.0, 0.0]
-    points: {l_hip: [0.0, 0.0, 0.0], l_knee: [0.0, 0.0, 0.44]}
+    points: {l_hip: [0.0, 0.0, 0.0], l_knee: [0.0, 0.0, 0.421]}
   - name: l_lower_leg
     parent: l_upper_leg
     bottom: [0.05, 0.05]
     top: [0.04, 0.04]
-    length: 0.47
-    offset: [0.0, 0.0, 0.44]
+    length: 0.49
+    offset: [0.0, 0.0, 0.421]
     rotation: [0.0, 0.0, 0.0]
-    points: {l_knee: [0.0, 0.0, 0.0], l_ankle: [0.0, 0.0, 0.43]}
+    points: {l_knee: [0.0, 0.0, 0.0], l_ankle: [0.0, 0.0, 0.423]}
   - name: r_upper_leg
     parent: torso
     bottom: [0.08, 0.08]
     top: [0.055, 0.055]
-    length: 0.44
-    offset: [0.0, -0.09, 0.0]
+    length: 0.421
+    offset: [0.0, -0.086, 0.0]
     rotation: [3.141592653589793, 0.0, 0.0]
-    points: {r_hip: [0.0, 0.0, 0.0], r_knee: [0.0, 0.0, 0.44]}
+    points: {r_hip: [0.0, 0.0, 0.0], r_knee: [0.0, 0.0, 0.421]}
   - name: r_lower_leg
     parent: r_upper_leg
     bottom: [0.05, 0.05]
     top: [0.04, 0.04]
-    length: 0.47
-    offset: [0.0, 0.0, 0.44]
+    length: 0.49
+    offset: [0.0, 0.0, 0.421]
     rotation: [0.0, 0.0, 0.0]
-    points: {r_knee: [0.0, 0.0, 0.0], r_ankle: [0.0, 0.0, 0.43]}
-  joints:  # elastic bands between adjacent limbs
+    points: {r_knee: [0.0, 0.0, 0.0], r_ankle: [0.0, 0.0, 0.423]}
+  # joints: elastic bands between adjacent limbs. Limits: ranges of motion after the AAOS tables (Greene and Heckman 1994):
+  # elbow flexion 0-150 deg (-5 .. 150 allowed), knee 0-135; shoulder flexion 0-180, extension 0-60, adduction 30-45: a 115 deg
+  # cone around out-and-forward; hip flexion 0-120, extension 0-30, abduction 0-45: a 75 deg cone around forward-and-down.
+  # A limb past its range is pulled back (artificial correspondences of the joint's stiffness on its axis).
+  joints:
   - name: vc7  # the joint point (one of the child's points)
     parent: torso  # parent limb
     child: head  # child limb
@@ -182,6 +187,9 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     size: [0.05, 0.05]  # hinge: half-length along the axis; elliptic: semi-axes, m
     bands: 6  # number of bands (hinge, elliptic)
     stiffness: 10.0  # weight of each band's correspondences
+    flexion: null  # (lo, hi) rad, the child's turn about axis from rest (+: its z towards its +x); null: no limit
+    cone_axis: [0.0, 0.0, -1.0]  # the child's z stays within cone_angle of this unit direction (parent frame, rest)
+    cone_angle: null  # rad; null: no limit
   - name: l_shoulder
     parent: torso
     child: l_upper_arm
@@ -190,6 +198,9 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     size: [0.0, 0.0]
     bands: 1
     stiffness: 20.0
+    flexion: null
+    cone_axis: [0.5, 0.866, 0.0]
+    cone_angle: 2.0
   - name: l_elbow
     parent: l_upper_arm
     child: l_lower_arm
@@ -198,6 +209,9 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     size: [0.04, 0.0]
     bands: 2
     stiffness: 10.0
+    flexion: [-0.09, 2.62]
+    cone_axis: [0.0, 0.0, -1.0]
+    cone_angle: null
   - name: l_hip
     parent: torso
     child: l_upper_leg
@@ -206,6 +220,9 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     size: [0.0, 0.0]
     bands: 1
     stiffness: 20.0
+    flexion: null
+    cone_axis: [0.707, 0.0, -0.707]
+    cone_angle: 1.31
   - name: l_knee
     parent: l_upper_leg
     child: l_lower_leg
@@ -214,6 +231,9 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     size: [0.05, 0.0]
     bands: 2
     stiffness: 10.0
+    flexion: [-2.36, 0.09]
+    cone_axis: [0.0, 0.0, -1.0]
+    cone_angle: null
   - name: r_shoulder
     parent: torso
     child: r_upper_arm
@@ -222,6 +242,9 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     size: [0.0, 0.0]
     bands: 1
     stiffness: 20.0
+    flexion: null
+    cone_axis: [0.5, -0.866, 0.0]
+    cone_angle: 2.0
   - name: r_elbow
     parent: r_upper_arm
     child: r_lower_arm
@@ -230,6 +253,9 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     size: [0.04, 0.0]
     bands: 2
     stiffness: 10.0
+    flexion: [-0.09, 2.62]
+    cone_axis: [0.0, 0.0, -1.0]
+    cone_angle: null
   - name: r_hip
     parent: torso
     child: r_upper_leg
@@ -238,6 +264,9 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     size: [0.0, 0.0]
     bands: 1
     stiffness: 20.0
+    flexion: null
+    cone_axis: [0.707, 0.0, -0.707]
+    cone_angle: 1.31
   - name: r_knee
     parent: r_upper_leg
     child: r_lower_leg
@@ -246,6 +275,9 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     size: [0.05, 0.0]
     bands: 2
     stiffness: 10.0
+    flexion: [-2.36, 0.09]
+    cone_axis: [0.0, 0.0, -1.0]
+    cone_angle: null
 
 tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   floor_height: 0.1  # step 1: free points lower than this are the floor (and feet) and are dropped, m
@@ -284,6 +316,21 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   init_ray_min: 1.0  # initialisation auto, 2D input only: nearest face crossing along the ray that is believed, m
   init_ray_max: 4.0  # initialisation auto, 2D input only: furthest face crossing along the ray that is believed, m
   kernels: numba  # the loop's per-point work: numba (compiled kernels) | numpy (the reference they are tested against; same fit to rounding)
+  body_size:  # the person's own proportions, estimated while tracking (voodoo_cli/tracker/body_size.py); ranges are factors on the
+    # prior (default proportions at the person's height): adult segment lengths vary ~5 % (1 SD) of their stature-scaled mean,
+    # breadths 6-8 % (NASA Anthropometric Source Book, NASA RP-1024, 1978; Drillis-Contini in Winter's tables): about 3 SD
+    enabled: true  # false: keep the default proportions (only the global scale is set, at initialisation)
+    prior_frames: 3.0  # evidence of the prior, in supporting frames (the estimate moves from it as frames support a dimension)
+    window_frames: 8  # a dimension's value is the median of its last this many supporting frames
+    min_points: 15  # a limb supports a dimension with at least this many data correspondences ...
+    max_residual: 0.03  # ... and a weighted RMS residual at most this, m
+    facing_spread: 0.7  # widths only while the torso's data span this fraction of its width (facing the sensor)
+    min_bend: 0.5  # the upper arm's/leg's share of the limb only with the elbow/knee bent at least this much, rad
+    max_standing_tilt: 0.25  # the leg's length from the floor only with the lower leg this near vertical and straight, rad
+    min_change: 0.005  # a new model only when a length moved this much (or a ratio or semi-axis 5 %), m
+    length_range: [0.8, 1.2]  # torso, head, arm and leg lengths, shoulder height
+    width_range: [0.75, 1.25]  # shoulder and hip spacing
+    share_range: [0.9, 1.1]  # the upper arm's/leg's share of the arm's/leg's length
 
 evaluation:
   grace_s: 0.5     # first seconds of a sequence not scored (the tracker initialises there)

@@ -2,7 +2,7 @@
 
 Limb frames follow ROS body conventions: x forward, y to the person's left, z along the limb
 (bottom ellipse at z = 0, top ellipse at z = length). Lengths are metres at ``scale`` 1.0, a
-person of about 1.72 m; angles are radians.
+person of about 1.71 m; angles are radians.
 """
 
 from __future__ import annotations
@@ -42,6 +42,11 @@ class JointConfig:
     it: ``universal`` one band at the point, ``hinge`` ``bands`` bands along ``axis`` over
     ``size[0]`` either side, ``elliptic`` ``bands`` bands on an ellipse of semi-axes ``size``
     in the plane normal to ``axis``. Axis in the child frame; ``stiffness`` is each band's weight.
+
+    Limits (the paper's future work, section VII), as artificial correspondences of the same
+    stiffness: ``flexion`` (lo, hi) radians of the child's turn about ``axis`` from the rest
+    posture (positive: the child's z towards its +x); ``cone_axis`` (parent frame, at rest) and
+    ``cone_angle``: the child's z stays within that angle of the cone axis. None: no limit.
     """
 
     name: str
@@ -52,57 +57,95 @@ class JointConfig:
     size: tuple[float, float] = (0.0, 0.0)
     bands: int = 1
     stiffness: float = 20.0
+    flexion: tuple[float, float] | None = None
+    cone_axis: tuple[float, float, float] = (0.0, 0.0, -1.0)
+    cone_angle: float | None = None
+
+
+# Joint places of a person of about 1.71 m by the segment lengths of Drillis and Contini (1966,
+# tabulated by Winter, Biomechanics and Motor Control of Human Movement) as fractions of the
+# height H, the same table the generator's subjects follow (voodoo_cli/motion/subjects.py): ankle
+# 0.039 H above the floor, shin 0.246 H, thigh 0.245 H, hip joints 0.050 H either side of and
+# 0.015 H below the pelvis centre (humanoid_root), pelvis centre to vc7 0.285 H, glenohumeral
+# centres 0.108 H either side of and 0.022 H below vc7, vc7 to the top of the head
+# (skull_vertex) 0.165 H, upper arm 0.186 H, forearm 0.146 H, hand 0.108 H. The torso cylinder
+# runs from the hip joints' level up to vc7, the lower leg down to the sole, the lower arm to the
+# finger tips (the end of its data).
+_HIP_Y, _ROOT_Z = 0.086, 0.026
+_SHOULDER_Y, _SHOULDER_Z, _VC7_Z = 0.186, 0.479, 0.516
+_UPPER_ARM, _WRIST, _KNUCKLE, _LOWER_ARM = 0.32, 0.251, 0.344, 0.437
+_THIGH, _ANKLE, _LOWER_LEG = 0.421, 0.423, 0.49
+_HEAD, _SKULLBASE, _SELLION = 0.284, 0.117, (0.09, 0.0, 0.17)
 
 
 def _arm(side: str, sign: float) -> list[LimbConfig]:
     return [
-        LimbConfig(f"{side}_upper_arm", "torso", (0.05, 0.05), (0.04, 0.04), 0.30,
-                   (0.0, sign * 0.20, 0.50), (math.pi + sign * _ARM_OUT, 0.0, 0.0),
-                   {f"{side}_shoulder": (0.0, 0.0, 0.0), f"{side}_elbow": (0.0, 0.0, 0.30)}),
-        LimbConfig(f"{side}_lower_arm", f"{side}_upper_arm", (0.04, 0.04), (0.035, 0.045), 0.36,
-                   (0.0, 0.0, 0.30), (0.0, 0.0, 0.0),
-                   {f"{side}_elbow": (0.0, 0.0, 0.0), f"{side}_wrist": (0.0, 0.0, 0.26),
-                    f"{side}_metacarpal_phalanx_3": (0.0, 0.0, 0.34)}),
+        LimbConfig(f"{side}_upper_arm", "torso", (0.05, 0.05), (0.04, 0.04), _UPPER_ARM,
+                   (0.0, sign * _SHOULDER_Y, _SHOULDER_Z), (math.pi + sign * _ARM_OUT, 0.0, 0.0),
+                   {f"{side}_shoulder": (0.0, 0.0, 0.0), f"{side}_elbow": (0.0, 0.0, _UPPER_ARM)}),
+        LimbConfig(f"{side}_lower_arm", f"{side}_upper_arm", (0.04, 0.04), (0.035, 0.045),
+                   _LOWER_ARM, (0.0, 0.0, _UPPER_ARM), (0.0, 0.0, 0.0),
+                   {f"{side}_elbow": (0.0, 0.0, 0.0), f"{side}_wrist": (0.0, 0.0, _WRIST),
+                    f"{side}_metacarpal_phalanx_3": (0.0, 0.0, _KNUCKLE)}),
     ]
 
 
 def _leg(side: str, sign: float) -> list[LimbConfig]:
     return [
-        LimbConfig(f"{side}_upper_leg", "torso", (0.08, 0.08), (0.055, 0.055), 0.44,
-                   (0.0, sign * 0.09, 0.0), _DOWN,
-                   {f"{side}_hip": (0.0, 0.0, 0.0), f"{side}_knee": (0.0, 0.0, 0.44)}),
-        LimbConfig(f"{side}_lower_leg", f"{side}_upper_leg", (0.05, 0.05), (0.04, 0.04), 0.47,
-                   (0.0, 0.0, 0.44), (0.0, 0.0, 0.0),
-                   {f"{side}_knee": (0.0, 0.0, 0.0), f"{side}_ankle": (0.0, 0.0, 0.43)}),
+        LimbConfig(f"{side}_upper_leg", "torso", (0.08, 0.08), (0.055, 0.055), _THIGH,
+                   (0.0, sign * _HIP_Y, 0.0), _DOWN,
+                   {f"{side}_hip": (0.0, 0.0, 0.0), f"{side}_knee": (0.0, 0.0, _THIGH)}),
+        LimbConfig(f"{side}_lower_leg", f"{side}_upper_leg", (0.05, 0.05), (0.04, 0.04),
+                   _LOWER_LEG, (0.0, 0.0, _THIGH), (0.0, 0.0, 0.0),
+                   {f"{side}_knee": (0.0, 0.0, 0.0), f"{side}_ankle": (0.0, 0.0, _ANKLE)}),
     ]
 
 
 def default_limbs() -> list[LimbConfig]:
-    """The ten limbs of section III-C for a person of about 1.72 m standing upright."""
-    torso = LimbConfig("torso", None, (0.10, 0.15), (0.11, 0.17), 0.55, (0.0, 0.0, 0.0),
+    """The ten limbs of section III-C for a person of about 1.71 m standing upright."""
+    torso = LimbConfig("torso", None, (0.10, 0.15), (0.11, 0.17), _VC7_Z, (0.0, 0.0, 0.0),
                        (0.0, 0.0, 0.0),
-                       {"humanoid_root": (0.0, 0.0, 0.0), "vc7": (0.0, 0.0, 0.55),
-                        "l_shoulder": (0.0, 0.20, 0.50), "r_shoulder": (0.0, -0.20, 0.50),
-                        "l_hip": (0.0, 0.09, 0.0), "r_hip": (0.0, -0.09, 0.0)})
-    head = LimbConfig("head", "torso", (0.06, 0.06), (0.10, 0.085), 0.26, (0.0, 0.0, 0.55),
+                       {"humanoid_root": (0.0, 0.0, _ROOT_Z), "vc7": (0.0, 0.0, _VC7_Z),
+                        "l_shoulder": (0.0, _SHOULDER_Y, _SHOULDER_Z),
+                        "r_shoulder": (0.0, -_SHOULDER_Y, _SHOULDER_Z),
+                        "l_hip": (0.0, _HIP_Y, 0.0), "r_hip": (0.0, -_HIP_Y, 0.0)})
+    head = LimbConfig("head", "torso", (0.06, 0.06), (0.10, 0.085), _HEAD, (0.0, 0.0, _VC7_Z),
                       (0.0, 0.0, 0.0),
-                      {"vc7": (0.0, 0.0, 0.0), "skullbase": (0.0, 0.0, 0.09),
-                       "skull_vertex": (0.0, 0.0, 0.26), "sellion": (0.09, 0.0, 0.17)})
+                      {"vc7": (0.0, 0.0, 0.0), "skullbase": (0.0, 0.0, _SKULLBASE),
+                       "skull_vertex": (0.0, 0.0, _HEAD), "sellion": _SELLION})
     return [torso, head, *_arm("l", 1.0), *_arm("r", -1.0), *_leg("l", 1.0), *_leg("r", -1.0)]
 
 
+# Joint ranges of motion after the AAOS tables (American Academy of Orthopaedic Surgeons,
+# Joint Motion: Method of Measuring and Recording, 1965; Greene and Heckman 1994): elbow flexion
+# 0-150 deg (a few degrees of hyperextension), knee flexion 0-135 deg; shoulder flexion 0-180,
+# extension 0-60, abduction 0-180, adduction to about 30-45 across the body; hip flexion 0-120,
+# extension 0-30, abduction 0-45, adduction 0-30. The universal joints' ranges are cones around
+# a centre direction that take in those extremes: the shoulder's points out and forward
+# (115 deg around it excludes the arm behind the back and through the torso), the hip's
+# forward and down (75 deg: flexion 120, extension 30, abduction 60).
+_ELBOW_FLEXION = (-0.09, 2.62)  # rad: -5 .. 150 deg (the forearm's z turns towards +x, forward)
+_KNEE_FLEXION = (-2.36, 0.09)  # rad: -135 .. 5 deg (the shin's z turns towards -x, backward)
+_SHOULDER_CONE, _SHOULDER_CONE_ANGLE = (0.5, 0.866, 0.0), 2.0  # left; y mirrored on the right
+_HIP_CONE, _HIP_CONE_ANGLE = (0.707, 0.0, -0.707), 1.31
+
+
 def default_joints() -> list[JointConfig]:
-    """Shoulders and hips universal, elbows and knees hinges about y, the neck elliptic."""
+    """Shoulders and hips universal, elbows and knees hinges about y, the neck elliptic; human
+    ranges of motion on all but the neck."""
     joints = [JointConfig("vc7", "torso", "head", "elliptic", (0.0, 0.0, 1.0), (0.05, 0.05), 6,
                           10.0)]
-    for side in ("l", "r"):
+    for side, sign in (("l", 1.0), ("r", -1.0)):
+        shoulder_cone = (_SHOULDER_CONE[0], sign * _SHOULDER_CONE[1], _SHOULDER_CONE[2])
         joints += [
-            JointConfig(f"{side}_shoulder", "torso", f"{side}_upper_arm", "universal"),
+            JointConfig(f"{side}_shoulder", "torso", f"{side}_upper_arm", "universal",
+                        cone_axis=shoulder_cone, cone_angle=_SHOULDER_CONE_ANGLE),
             JointConfig(f"{side}_elbow", f"{side}_upper_arm", f"{side}_lower_arm", "hinge",
-                        (0.0, 1.0, 0.0), (0.04, 0.0), 2, 10.0),
-            JointConfig(f"{side}_hip", "torso", f"{side}_upper_leg", "universal"),
+                        (0.0, 1.0, 0.0), (0.04, 0.0), 2, 10.0, flexion=_ELBOW_FLEXION),
+            JointConfig(f"{side}_hip", "torso", f"{side}_upper_leg", "universal",
+                        cone_axis=_HIP_CONE, cone_angle=_HIP_CONE_ANGLE),
             JointConfig(f"{side}_knee", f"{side}_upper_leg", f"{side}_lower_leg", "hinge",
-                        (0.0, 1.0, 0.0), (0.05, 0.0), 2, 10.0),
+                        (0.0, 1.0, 0.0), (0.05, 0.0), 2, 10.0, flexion=_KNEE_FLEXION),
         ]
     return joints
 
@@ -114,6 +157,30 @@ class BodyModelConfig:
     scale: float = 1.0
     limbs: list[LimbConfig] = field(default_factory=default_limbs)
     joints: list[JointConfig] = field(default_factory=default_joints)
+
+
+@dataclass
+class BodySizeConfig:
+    """Body-size estimation (voodoo_cli/tracker/body_size.py): the person's own proportions.
+
+    Ranges are factors on the prior (the default proportions at the person's height). Adult
+    segment lengths vary about 5 % (one standard deviation) of their stature-scaled mean and
+    breadths 6-8 % (NASA Anthropometric Source Book, NASA RP-1024, 1978; Winter's tables of
+    Drillis-Contini); the ranges take in about three standard deviations.
+    """
+
+    enabled: bool = True
+    prior_frames: float = 3.0
+    window_frames: int = 8
+    min_points: int = 15
+    max_residual: float = 0.03
+    facing_spread: float = 0.7
+    min_bend: float = 0.5
+    max_standing_tilt: float = 0.25
+    min_change: float = 0.005
+    length_range: tuple[float, float] = (0.8, 1.2)
+    width_range: tuple[float, float] = (0.75, 1.25)
+    share_range: tuple[float, float] = (0.9, 1.1)
 
 
 @dataclass
@@ -156,3 +223,4 @@ class TrackerConfig:
     init_ray_min: float = 1.0
     init_ray_max: float = 4.0
     kernels: str = "numba"
+    body_size: BodySizeConfig = field(default_factory=BodySizeConfig)

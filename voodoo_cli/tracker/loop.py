@@ -371,13 +371,18 @@ def fit_frame(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray
                              np.full(len(anchors_limb), config.prior_weight)]))
     fixed_kind = np.repeat(np.array([POINT, LINE, BAND]),
                            [len(frame.relation_limb), len(frame.ray_limb), len(band_limb)])
+    # bands and joint limits: their targets and weights (a limit passed or not) per iteration
+    band_rows = slice(len(frame.relation_limb) + len(frame.ray_limb),
+                      len(frame.relation_limb) + len(frame.ray_limb) + len(band_limb))
     seconds["prefilter"] += clock() - t0
 
     iterate = _iterate_compiled if compiled else _iterate_reference
     rot, trans, iteration, converged, data, model_pts, limb, weight, kind = iterate(
         model, bands, rot, trans, frame, config, cloud, cloud_w, cloud_kind, fixed,
-        len(anchors_limb), seconds)
+        len(anchors_limb), band_rows, seconds)
     kind = np.concatenate([kind, fixed_kind])
+    held = (weight > 0) | (kind != BAND)  # a joint limit within its range pulls nothing
+    data, model_pts, limb, weight, kind = (a[held] for a in (data, model_pts, limb, weight, kind))
     model_world = _world(rot, trans, limb, model_pts)
     is_data = kind != BAND
     sq = np.sum((model_world - data) ** 2, axis=1)
@@ -391,8 +396,8 @@ def fit_frame(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray
 
 
 def _iterate_compiled(model, bands, rot, trans, frame, config, cloud, cloud_w, cloud_kind,
-                      fixed, n_anchors, seconds):
-    """The iterations with the compiled kernels: steps 1-4 in one call, the band midpoints
+                      fixed, n_anchors, band_rows, seconds):
+    """The iterations with the compiled kernels: steps 1-4 in one call, the targets of the bands and joint limits
     (``bands``, numpy), steps 5 and 7 in another. Returns the poses, the iteration count,
     whether it converged and the last iteration's correspondences without the anchors
     (data, model points in limb frames, limb, weight, data kind)."""
@@ -419,11 +424,12 @@ def _iterate_compiled(model, bands, rot, trans, frame, config, cloud, cloud_w, c
             config.sampling_factor, config.min_points_per_limb, config.max_points_per_limb,
             config.max_distance)
         t1 = clock()
-        midpoints = np.ascontiguousarray(bands.midpoints(rot, trans), dtype=f64)
+        band_data, fixed_w[band_rows] = bands.targets(rot, trans)
+        band_data = np.ascontiguousarray(band_data, dtype=f64)
         t2 = clock()
         rot, trans, before, after, fixed_data = kernels.fit(
             data, model_pts, weight, limb, fixed_model, fixed_limb, fixed_w, relation_points,
-            ray_origins, ray_directions, midpoints, n_anchors, rot, trans)
+            ray_origins, ray_directions, band_data, n_anchors, rot, trans)
         t3 = clock()
         seconds["correspond"] += t1 - t0
         seconds["bands"] += t2 - t1
@@ -438,7 +444,7 @@ def _iterate_compiled(model, bands, rot, trans, frame, config, cloud, cloud_w, c
 
 
 def _iterate_reference(model, bands, rot, trans, frame, config, cloud, cloud_w, cloud_kind,
-                       fixed, n_anchors, seconds):
+                       fixed, n_anchors, band_rows, seconds):
     """The iterations in numpy, step by step (the reference of the kernels); returns as
     :func:`_iterate_compiled`."""
     n_limbs = len(model.names)
@@ -494,8 +500,8 @@ def _iterate_reference(model, bands, rot, trans, frame, config, cloud, cloud_w, 
         t5 = clock()
         seconds["relations"] += t5 - t4
 
-        data = np.concatenate([data, frame.relation_points, ray_targets,
-                               bands.midpoints(rot, trans),
+        band_data, fixed_w[band_rows] = bands.targets(rot, trans)
+        data = np.concatenate([data, frame.relation_points, ray_targets, band_data,
                                _world(rot, trans, anchors_limb, anchors_local)])
         model_pts = np.concatenate([model_pts, fixed_model])
         limb = np.concatenate([limb, fixed_limb])
