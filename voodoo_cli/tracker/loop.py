@@ -397,8 +397,8 @@ def fit_frame(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray
 
 def _iterate_compiled(model, bands, rot, trans, frame, config, cloud, cloud_w, cloud_kind,
                       fixed, n_anchors, band_rows, seconds):
-    """The iterations with the compiled kernels: steps 1-4 in one call, the targets of the bands and joint limits
-    (``bands``, numpy), steps 5 and 7 in another. Returns the poses, the iteration count,
+    """The iterations with the compiled kernels: steps 1-4 in one call, the targets of the
+    bands and joint limits (``bands``, numpy), steps 5 and 7 in another. Returns the poses, the iteration count,
     whether it converged and the last iteration's correspondences without the anchors
     (data, model points in limb frames, limb, weight, data kind)."""
     clock = time.process_time
