@@ -15,15 +15,38 @@ recording:
   chunk_size_bytes: 1048576                      # uncompressed chunk size of files voodoo writes
 
 frontends:
-  tof:                          # time-of-flight depth image -> free 3D points
-    weight: 1.0                 # weight of one ToF point (paper: 3D points 1.0)
+  background:                   # the session's static background per depth pixel (frontends/background.py)
+    enabled: true               # build it in a pre-pass over the depth frames (only where the depth camera does not move)
+    max_frames: 48              # depth frames sampled for it, spread evenly over the session (bounds memory)
+    min_support: 0.05           # a surface seen in at least this share of them can be background ...
+    min_support_frames: 2       # ... and in at least this many; the farthest such surface is the background
+    sigmas: 3.0                 # points this many range-noise sigmas in front of the background are on the body
+    min_neighbours: 3           # a foreground pixel with fewer foreground neighbours (of 8) is noise
+    grow_min_seeds: 10          # a surface (between depth breaks, off the floor) with this many foreground pixels is foreground whole (0: off) ...
+    grow_min_share: 0.02        # ... if they are at least this share of its pixels
+    grow_floor_m: 0.06          # pixels this near the floor plane never join a grown surface
+    static_translation_m: 0.01  # camera poses that differ less are the same (sensor static)
+    static_rotation_rad: 0.005
+    plane_distance_m: 0.03      # RANSAC inlier distance of floor and wall planes (Open3D segment_plane)
+    plane_iterations: 500       # RANSAC iterations per plane
+    max_planes: 4               # planes searched for in the background, largest first
+    min_plane_points: 300       # a plane has at least this many background points
+    max_floor_tilt_deg: 20.0    # the floor's normal lies within this of world z
+    max_plane_points: 20000     # the background cloud is thinned evenly to this many points for RANSAC
+  tof:                          # time-of-flight depth image -> free 3D points (and points on the body)
+    weight: 1.0                 # weight of one ToF point at reference_range_m (paper: 3D points 1.0)
+    noise_at_2m_m: 0.01         # range noise (1 sigma) at 2 m, growing linearly with range
+    accuracy_m: 0.01            # systematic error (1 sigma) at any range (paper: accuracy within a few cm)
+    reference_range_m: 2.0      # points weigh weight * sigma(reference)^2 / sigma(z)^2
     min_range_m: 0.5            # valid depth range (paper: 0.5 m .. 7.5 m), on the depth z
     max_range_m: 7.5
     edge_relative: 0.02         # neighbour on the same surface if |dz| <= max(edge_min_m, edge_relative * z)
     edge_min_m: 0.02            # (a surface slanting more than 2 % of its depth per pixel counts as an edge)
     min_surface_neighbours: 3   # fewer such neighbours (of 8): a flying pixel at a depth edge, dropped
   stereo:                       # stereo pair -> OpenCV semi-global matcher -> free 3D points
-    weight: 0.5                 # weight of one stereo point (depth error grows with z^2)
+    disparity_noise_px: 0.2     # matching noise (1 sigma): depth error z^2 * this / (f * baseline), weight by it
+    accuracy_m: 0.01            # systematic error (1 sigma) added to it
+    tof_conflict_sigmas: 3.0    # stereo points further than this many combined sigmas off the ToF surface are dropped
     min_disparity: 0            # pixels
     num_disparities: 64         # search range, a multiple of 16 (0.5 m at 320x240, ~9 cm baseline)
     block_size: 5               # odd matching block size, pixels
@@ -54,6 +77,7 @@ frontends:
     max_std_scale: 2.0
     open_px: 3                  # morphological opening/closing kernel, pixels
     min_blob_area_px: 20        # smaller skin blobs are ignored
+    ray_support_m: 0.3          # a ray whose 3D data lie further than this from the point it pulls its model point to weighs (this / distance)^2
     max_blobs: 24               # only the largest blobs are labelled (furniture may break into many)
     gate_m: 0.45                # a blob further than this from its predicted point is not that label
     depth_gate_m: 0.5           # a blob whose stereo depth is further than this off the prediction is not it

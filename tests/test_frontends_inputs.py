@@ -72,7 +72,17 @@ def test_tof_and_stereo_clouds_agree_where_both_see_the_person():
     frame, truth = make_frame(room())
     m = FrontEnds(FrontendConfig(), parse_inputs("3d")).measure(frame)
     clouds = {f.source: f for f in m.free}
-    assert clouds["tof"].weights[0] == 1.0 and clouds["stereo"].weights[0] == 0.5
+    # inverse-variance weights, 1.0 for a ToF point at 2 m (sigma = hypot(1 cm, 0.5 % of z))
+    def depth(points, frame_id):
+        pose = frame.world_from_camera[frame_id]
+        return (points - pose.translation) @ pose.rotation[:, 2]
+
+    tof_z = depth(clouds["tof"].points, "tof")
+    assert np.allclose(clouds["tof"].weights, 2e-4 / (1e-4 + (0.005 * tof_z) ** 2))
+    # stereo (f 300 px, baseline 9 cm, 0.2 px): sigma = hypot(1 cm, z^2 0.2 / 27), below ToF's
+    stereo_z = depth(clouds["stereo"].points, "stereo_left")
+    assert np.allclose(clouds["stereo"].weights, 2e-4 / (1e-4 + (stereo_z**2 * 0.2 / 27.0) ** 2))
+    assert np.median(clouds["stereo"].weights) < 0.5 * np.median(clouds["tof"].weights)
     from scipy.spatial import cKDTree
 
     tof = clouds["tof"].points

@@ -84,7 +84,10 @@ def test_tof_points_lie_on_the_rendered_surfaces_in_world():
     on_wall = np.abs(free.points[:, 1] - 4.0)
     on_ball = np.abs(np.linalg.norm(free.points - [0.0, 2.5, 1.1], axis=1) - 0.3)
     assert np.minimum(on_wall, on_ball).max() < 1e-4
-    assert (on_ball < 1e-4).sum() > 300 and np.all(free.weights == 0.7) and free.source == "tof"
+    assert (on_ball < 1e-4).sum() > 300 and free.source == "tof"
+    # inverse-variance weights, 0.7 at 2 m: sigma = hypot(1 cm, 0.5 % of the depth z)
+    z = (free.points - pose.translation) @ pose.rotation[:, 2]
+    assert np.allclose(free.weights, 0.7 * 2e-4 / (1e-4 + (0.005 * z) ** 2))
 
 
 def test_identity_pose_keeps_camera_coordinates():

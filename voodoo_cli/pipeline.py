@@ -14,6 +14,7 @@ from typing import Callable, Iterator
 import numpy as np
 
 from voodoo_cli.config import Config
+from voodoo_cli.frontends.background import session_background
 from voodoo_cli.frontends.inputs import FrontEnds, InputSelection
 from voodoo_cli.recording.frames import Frame
 from voodoo_cli.recording.session import Session
@@ -71,7 +72,9 @@ def expected_frames(session: Session) -> int | None:
 
 def track_steps(session: Session, config: Config, inputs: InputSelection) -> Iterator[TrackStep]:
     """Track every frame of ``session`` in order; the previous posture steers the skin labels."""
-    frontends = FrontEnds(config.frontends, inputs)
+    background = (session_background(session.path, config.recording, config.frontends)
+                  if config.frontends.background.enabled and "tof" in inputs else None)
+    frontends = FrontEnds(config.frontends, inputs, background)
     tracker = Tracker(config)
     previous: dict[str, np.ndarray] | None = None
     person: np.ndarray | None = None

@@ -13,7 +13,13 @@ from dataclasses import dataclass, field
 class TofConfig:
     """Time-of-flight depth image to free 3D points."""
 
-    weight: float = 1.0  # paper: a 3D data point weighs 1.0
+    weight: float = 1.0  # paper: a 3D data point weighs 1.0 (a ToF point at the reference range)
+    # Error model (datasheet-like, the paper's "accuracy within a few centimetres"): per-frame
+    # range noise grows linearly with range (a return's amplitude falls as 1/r^2, its phase
+    # noise as 1/sqrt(amplitude)); a constant systematic error adds to it for the weights.
+    noise_at_2m_m: float = 0.01  # range noise (1 sigma) at 2 m
+    accuracy_m: float = 0.01  # systematic error (1 sigma), the same at every range
+    reference_range_m: float = 2.0  # a ToF point at this depth weighs ``weight``
     min_range_m: float = 0.5  # paper: 0.5 m <= range <= 7.5 m (applied to the depth z)
     max_range_m: float = 7.5
     # A neighbour lies on the same surface when |dz| <= max(edge_min_m, edge_relative * z);
@@ -27,7 +33,13 @@ class TofConfig:
 class StereoConfig:
     """Stereo pair to free 3D points through OpenCV's semi-global matcher."""
 
-    weight: float = 0.5  # stereo depth error grows with z^2: worth less than a ToF point
+    # Error model: sigma_z = z^2 * disparity_noise_px / (f * baseline) on top of a constant
+    # systematic error; a point's weight is the ToF reference's variance over its own.
+    disparity_noise_px: float = 0.2  # sub-pixel matching noise of the semi-global matcher (1 sigma)
+    accuracy_m: float = 0.01  # systematic error (calibration, matching), 1 sigma
+    # A stereo point whose depth seen from the ToF camera lies further than this many combined
+    # sigmas in front of or behind the ToF surface at its pixel contradicts the ToF: dropped.
+    tof_conflict_sigmas: float = 3.0
     min_disparity: int = 0
     num_disparities: int = 64  # a multiple of 16; covers 0.5 m at 320 x 240 with a ~9 cm baseline
     block_size: int = 5  # odd; small blocks keep the arms' edges at 320 x 240
@@ -69,6 +81,10 @@ class SkinConfig:
     max_std_scale: float = 2.0
     open_px: int = 3  # morphological opening/closing kernel against single-pixel noise
     min_blob_area_px: int = 20
+    # A ray whose 3D data (the ToF surface, else the blob's stereo depth, along the ray) lies
+    # further than ray_support_m from the point the ray pulls its model point to (its closest
+    # approach to that point in the last posture) weighs (ray_support_m / distance)^2 of its weight.
+    ray_support_m: float = 0.3
     max_blobs: int = 24  # the largest blobs considered (skin-coloured furniture breaks into many)
     gate_m: float = 0.45  # a blob centre further than this from the predicted point is not it
     depth_gate_m: float = 0.5  # a blob whose stereo depth is further off the predicted one is not it
@@ -108,9 +124,40 @@ class ExternalConfig:
 
 
 @dataclass
+class BackgroundConfig:
+    """The session's static background, per depth pixel, and the floor plane in it.
+
+    See voodoo_cli.frontends.background: where the depth camera does not move, what each pixel
+    sees farthest and often enough over the session is the room; points clearly in front of it
+    are points on the body.
+    """
+
+    enabled: bool = True
+    max_frames: int = 48  # the model is built from at most this many depth frames, spread evenly
+    min_support: float = 0.05  # a surface seen in at least this share of them can be background
+    min_support_frames: int = 2  # ... and in at least this many
+    sigmas: float = 3.0  # a point this many noise sigmas (at the background's depth) in front is foreground
+    min_neighbours: int = 3  # a foreground pixel with fewer foreground neighbours (of 8) is noise
+    # A surface (connected between depth breaks, off the floor) with at least this
+    # many foreground pixels is foreground whole: the torso of a person who only moves an arm.
+    grow_min_seeds: int = 10  # 0: no growing
+    grow_min_share: float = 0.02  # ... and at least this share of its pixels
+    grow_floor_m: float = 0.06  # pixels this near the floor plane never join a grown surface
+    static_translation_m: float = 0.01  # camera poses differing less are the same (sensor static)
+    static_rotation_rad: float = 0.005
+    plane_distance_m: float = 0.03  # RANSAC inlier distance of the floor and wall planes
+    plane_iterations: int = 500  # RANSAC iterations per plane
+    max_planes: int = 4  # planes searched for, largest first
+    min_plane_points: int = 300  # a plane has at least this many of the background points
+    max_floor_tilt_deg: float = 20.0  # the floor's normal is at most this far from world z
+    max_plane_points: int = 20000  # the background cloud is thinned to this many points for RANSAC
+
+
+@dataclass
 class FrontendConfig:
     """Sensor front-end settings, one section per front-end."""
 
+    background: BackgroundConfig = field(default_factory=BackgroundConfig)
     tof: TofConfig = field(default_factory=TofConfig)
     stereo: StereoConfig = field(default_factory=StereoConfig)
     skin: SkinConfig = field(default_factory=SkinConfig)

@@ -24,7 +24,9 @@ from voodoo_cli.frontends.external import (
     marker_relations,
     parse_external,
 )
-from voodoo_cli.frontends.skin import SkinObservation, SkinTracker, limb_points, line_relations
+from voodoo_cli.frontends.background import BackgroundModel, tof_view
+from voodoo_cli.frontends.fusion import stereo_limb_points, stereo_measurements, supported_rays
+from voodoo_cli.frontends.skin import LABELS, SkinObservation, SkinTracker, limb_points, line_relations
 from voodoo_cli.frontends.stereo import (
     DisparityMatcher,
     StereoView,
@@ -33,9 +35,9 @@ from voodoo_cli.frontends.stereo import (
     stereo_view,
     world_from_rectified,
 )
-from voodoo_cli.frontends.tof import tof_points
+from voodoo_cli.frontends.tof import TofView, tof_measurements
 from voodoo_cli.recording.frames import Frame, Transform
-from voodoo_cli.tracker.measurements import Measurements
+from voodoo_cli.tracker.measurements import BodyPoints, FreePoints, Measurements
 
 SOURCES: tuple[str, ...] = ("tof", "stereo", "skin2d", "skin3d", "external")
 PRESETS: dict[str, tuple[str, ...]] = {
@@ -89,12 +91,25 @@ def _pose(frame: Frame, frame_id: str) -> Transform:
     return frame.world_from_camera[frame_id]
 
 
-class FrontEnds:
-    """All selected front-ends; keeps the skin tracker's state (model, labels) over frames."""
+def _add_points(m: Measurements, free: FreePoints, body: BodyPoints | None) -> None:
+    m.free.append(free)
+    if body is not None:
+        m.body.append(body)
 
-    def __init__(self, config: FrontendConfig, inputs: InputSelection):
+
+class FrontEnds:
+    """All selected front-ends; keeps the skin tracker's state (model, labels) over frames.
+
+    ``background`` (the session's, :func:`voodoo_cli.frontends.background.session_background`)
+    splits the depth points into points on the body and free points and gives the floor; it is
+    used only where the ToF camera is among the inputs (it is made of its images).
+    """
+
+    def __init__(self, config: FrontendConfig, inputs: InputSelection,
+                 background: BackgroundModel | None = None):
         self.config = config
         self.inputs = inputs
+        self.background = background if "tof" in inputs else None
         needs_stereo = "stereo" in inputs or "skin3d" in inputs
         self._matcher = DisparityMatcher(config.stereo) if needs_stereo else None
         self.skin_tracker = SkinTracker(config.skin) if ("skin2d" in inputs or "skin3d" in inputs) else None
@@ -111,14 +126,18 @@ class FrontEnds:
         the stereo matching to the image window around them (``stereo.person_margin_m``); None
         (the first frame, a lost limb): the whole image.
         """
-        m = Measurements(stamp=frame.stamp)
+        floor = self.background.floor if self.background is not None else None
+        m = Measurements(stamp=frame.stamp, floor=floor.as_tuple if floor is not None else None)
+        tof = None
         if "tof" in self.inputs and frame.depth is not None:
-            m.free.append(tof_points(frame.depth, _pose(frame, frame.depth.frame_id), self.config.tof))
+            tof = tof_view(frame.depth, _pose(frame, frame.depth.frame_id), self.config, self.background)
+            _add_points(m, *tof_measurements(tof, self.config.tof))
         view = self._stereo(frame, person_points)
         if view is not None and "stereo" in self.inputs:
-            m.free.append(view.free_points(self.config.stereo.weight))
+            _add_points(m, *stereo_measurements(view, self._world_from_rect(frame), frame.left.camera,
+                                                frame.right.camera, tof, self.background, self.config))
         if self.skin_tracker is not None and frame.left is not None:
-            self._measure_skin(frame, view, previous_points, m)
+            self._measure_skin(frame, view, tof, previous_points, m)
         if "external" in self.inputs:
             self._measure_external(frame, m)
         return m
@@ -129,9 +148,14 @@ class FrontEnds:
         return stereo_view(frame.left, frame.right, _pose(frame, frame.left.frame_id), self._matcher,
                            person_points)
 
-    def _measure_skin(self, frame: Frame, view: StereoView | None, previous_points, m: Measurements) -> None:
+    @staticmethod
+    def _world_from_rect(frame: Frame) -> Transform:
+        return world_from_rectified(frame.left.camera, _pose(frame, frame.left.frame_id))
+
+    def _measure_skin(self, frame: Frame, view: StereoView | None, tof: TofView | None, previous_points,
+                      m: Measurements) -> None:
         left = frame.left
-        world_from_rect = world_from_rectified(left.camera, _pose(frame, left.frame_id))
+        world_from_rect = self._world_from_rect(frame)
         k_rect = rectified_intrinsics(left.camera)
         rgb = view.left_rgb if view is not None else rectify(left)
         depth = view.depth if view is not None else None
@@ -141,9 +165,13 @@ class FrontEnds:
         if "skin2d" in self.inputs:
             relations = line_relations(observation.features, k_rect, world_from_rect, self.config.skin)
             if relations is not None:
-                m.line_relations.append(relations)
+                depths = np.array([observation.features[label].blob.depth_m for label in LABELS
+                                   if label in observation.features], dtype=np.float64)
+                m.line_relations.append(supported_rays(relations, previous_points, tof, depths,
+                                                       world_from_rect.rotation[:, 2], self.config))
         if "skin3d" in self.inputs and view is not None:
-            m.limb.extend(limb_points(observation, view, self.config.skin))
+            m.limb.extend(stereo_limb_points(limb_points(observation, view, self.config.skin), world_from_rect,
+                                             left.camera, frame.right.camera, self.config))
 
     def _measure_external(self, frame: Frame, m: Measurements) -> None:
         for message in frame.external:

@@ -8,6 +8,7 @@ flying pixels (mixtures of two surfaces at a depth edge, on neither of them) are
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import lru_cache
 
 import cv2
@@ -15,7 +16,8 @@ import numpy as np
 
 from voodoo_cli.frontends.config import TofConfig
 from voodoo_cli.recording.frames import CameraModel, DepthImage, Transform
-from voodoo_cli.tracker.measurements import FreePoints
+from voodoo_cli.frontends.sensor_model import point_weights, tof_sigma
+from voodoo_cli.tracker.measurements import BodyPoints, FreePoints
 
 #: Iterate undistortion to convergence: OpenCV's default of 5 steps leaves errors at the corners.
 _UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 50, 1e-10)
@@ -105,9 +107,9 @@ def camera_points_to_pixels(points: np.ndarray, camera: CameraModel) -> np.ndarr
     return pixels.reshape(-1, 2)
 
 
-def tof_points(image: DepthImage, world_from_camera: Transform, config: TofConfig) -> FreePoints:
-    """Free 3D points in world of one ToF depth image, each weighing ``config.weight``."""
-    mask = valid_depth_mask(image.depth, config)
+def _world_points(image: DepthImage, world_from_camera: Transform, mask: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """World points (N, 3) and their depths z (N,), metres, of the pixels where ``mask`` holds."""
     rays = ray_grid(image.camera, image.depth.shape)
     x, y, z = rays[..., 0][mask], rays[..., 1][mask], image.depth[mask].astype(np.float64)
     # world = z (R (x, y, 1)) + t a coordinate at a time: no (N, 3) camera-frame temporary
@@ -115,4 +117,33 @@ def tof_points(image: DepthImage, world_from_camera: Transform, config: TofConfi
     points = np.empty((len(z), 3))
     for i in range(3):
         points[:, i] = (rotation[i, 0] * x + rotation[i, 1] * y + rotation[i, 2]) * z + translation[i]
-    return FreePoints.make(points, config.weight, source="tof")
+    return points, z
+
+
+def tof_points(image: DepthImage, world_from_camera: Transform, config: TofConfig) -> FreePoints:
+    """Free 3D points in world of one ToF depth image, weighted by the ToF error model."""
+    points, z = _world_points(image, world_from_camera, valid_depth_mask(image.depth, config))
+    return FreePoints.make(points, point_weights(tof_sigma(z, config), config), source="tof")
+
+
+@dataclass(frozen=True)
+class TofView:
+    """One ToF image as the other front-ends need it: ``valid`` (H, W) its usable pixels and
+    ``foreground`` (H, W) those in front of the session's background (None without one)."""
+
+    image: DepthImage
+    world_from_camera: Transform
+    valid: np.ndarray
+    foreground: np.ndarray | None
+
+
+def tof_measurements(view: TofView, config: TofConfig) -> tuple[FreePoints, BodyPoints | None]:
+    """The view's points in world weighted by the ToF error model: those in front of the
+    background as points on the body, the others as free points (all free without one)."""
+    free_mask = view.valid if view.foreground is None else view.valid & ~view.foreground
+    points, z = _world_points(view.image, view.world_from_camera, free_mask)
+    free = FreePoints.make(points, point_weights(tof_sigma(z, config), config), source="tof")
+    if view.foreground is None:
+        return free, None
+    points, z = _world_points(view.image, view.world_from_camera, view.foreground)
+    return free, BodyPoints.make(points, point_weights(tof_sigma(z, config), config), source="tof")

@@ -73,6 +73,7 @@ class FrameInput:
     ray_weights: np.ndarray
     ray_limb: np.ndarray
     ray_local: np.ndarray
+    floor: tuple[np.ndarray, float] | None = None  #: ``Measurements.floor``
 
     @classmethod
     def gather(cls, measurements: Measurements, model: BodyModel) -> "FrameInput":
@@ -116,6 +117,7 @@ class FrameInput:
             ray_weights=stack(measurements.line_relations, "weights", 0)[ray_rows],
             ray_limb=ray_limb,
             ray_local=ray_local,
+            floor=measurements.floor,
         )
 
 
@@ -317,7 +319,8 @@ def fit_frame(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray
     t0 = clock()
     free, free_w = frame.free_points, frame.free_weights
     lo, hi = body_box(model, rot, trans, config.body_box_margin)
-    inside = in_box(free, lo, hi) & (free[:, 2] > config.floor_height)
+    height = free[:, 2] if frame.floor is None else free @ frame.floor[0] - frame.floor[1]
+    inside = in_box(free, lo, hi) & (height > config.floor_height)
     free, free_w = free[inside], free_w[inside]
     if config.kdtree_prune and len(free):
         local, limb_of = model.surface_samples(config.kdtree_spacing)

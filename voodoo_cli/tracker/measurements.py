@@ -121,9 +121,15 @@ class LineRelations:
 
 @dataclass
 class Measurements:
-    """Everything one frame tells the tracker, several sources of each kind allowed."""
+    """Everything one frame tells the tracker, several sources of each kind allowed.
+
+    ``floor``: the floor plane found in the data, ``(normal (3,) unit and pointing up, offset
+    metres)`` with the floor ``{p : normal . p = offset}`` and a point's height above it
+    ``normal . p - offset``; None where none was found (then the floor is z = 0 of world).
+    """
 
     stamp: float = 0.0
+    floor: tuple[np.ndarray, float] | None = None
     free: list[FreePoints] = field(default_factory=list)
     body: list[BodyPoints] = field(default_factory=list)
     limb: list[LimbPoints] = field(default_factory=list)
