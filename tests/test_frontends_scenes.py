@@ -58,6 +58,26 @@ class Sphere:
     label: int = BACKGROUND
 
 
+@dataclass
+class Box:
+    """An axis-aligned box from corner ``lo`` to corner ``hi`` (a cabinet, a person's body)."""
+
+    lo: tuple
+    hi: tuple
+    colour: tuple
+    label: int = BACKGROUND
+
+
+def _box_hits(rays: np.ndarray, origin: np.ndarray, box: Box) -> np.ndarray:
+    """(N,) ray parameter of the first hit of each ray with the box (slabs), inf for a miss."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t0 = (np.asarray(box.lo, float) - origin) / rays
+        t1 = (np.asarray(box.hi, float) - origin) / rays
+    near = np.nanmax(np.minimum(t0, t1), axis=1)
+    far = np.nanmin(np.maximum(t0, t1), axis=1)
+    return np.where((near <= far) & (near > 0), near, np.inf)
+
+
 def _texture(points: np.ndarray, seed: int = 3) -> np.ndarray:
     """(N,) brightness factors in [0.55, 1.0] of world points: a sum of 3D waves, 2-8 cm long."""
     rng = np.random.default_rng(seed)
@@ -87,7 +107,9 @@ def render(scene, camera: CameraModel, pose: Transform, noise: float = 0.0, seed
     colour = np.zeros((len(rays), 3))
     labels = np.zeros(len(rays), dtype=np.uint8)
     for item in scene:
-        if isinstance(item, Plane):
+        if isinstance(item, Box):
+            t = _box_hits(rays, o, item)
+        elif isinstance(item, Plane):
             n = np.asarray(item.normal, float)
             denom = rays @ n
             with np.errstate(divide="ignore", invalid="ignore"):
@@ -195,6 +217,16 @@ def test_plane_depth_is_its_distance_along_the_axis():
     depth, rgb, labels = render([Plane((0, 3.0, 0), (0, -1, 0), (100, 100, 100))], cam, pose)
     assert np.allclose(depth, 3.0, atol=1e-5)
     assert rgb.shape == (124, 160, 3) and np.all(labels == BACKGROUND)
+
+
+def test_box_front_face_is_seen_at_its_distance():
+    cam = camera_model("c")
+    pose = look_at((0, 0, 1), (0, 1, 1))
+    box = Box((-0.3, 2.0, 0.5), (0.3, 2.5, 1.5), (100, 100, 100), BODY)
+    depth, _, labels = render([Plane((0, 4.0, 0), (0, -1, 0), (90, 90, 90)), box], cam, pose)
+    assert np.allclose(depth[labels == BODY], 2.0, atol=1e-5)
+    # the face spans 0.6 m x 1.0 m at 2 m: 45 x 75 pixels at f = 150
+    assert abs((labels == BODY).sum() - 45 * 75) < 0.06 * 45 * 75
 
 
 def test_sphere_is_seen_where_it_projects():

@@ -77,7 +77,8 @@ def info(
     """Describe a session: topics, cameras, what the tracker would use, ground truth, metadata."""
     from voodoo_cli.recording.info import describe_session
 
-    typer.echo(describe_session(session, load_config(config).recording))
+    settings = load_config(config)
+    typer.echo(describe_session(session, settings.recording, settings.frontends.background))
 
 
 InputsOption = typer.Option(

@@ -203,7 +203,8 @@ def grow_foreground(image: DepthImage, world_from_camera: Transform, valid: np.n
         with np.errstate(invalid="ignore"):
             candidates &= plane_heights(background.floor, image.depth, image.camera,
                                         world_from_camera) > config.grow_floor_m
-        candidates &= ~background.on_floor  # the floor's noisy far end, by its denoised background
+        # the floor's noisy far end, by its denoised background, where it shows now
+        candidates &= ~(background.on_floor & ~seeds)
     # seeds on a depth break are no bridge: a silhouette's rim would join the person to the wall
     count, regions = cv2.connectedComponents(candidates.astype(np.uint8), connectivity=4)
     held_seeds = np.bincount(regions[seeds & candidates], minlength=count)
@@ -305,7 +306,7 @@ def sensor_motion(session: Session, config: BackgroundConfig) -> str:
     topic = session.roles.get("tf_static")
     cameras = {c.frame_id for c in session.cameras.values()}
     if topic is None or not cameras:
-        return "sensor: unknown (no camera poses): the tracker cannot place the cameras"
+        return "sensor: unknown (no cameras with poses in /tf_static)"
     edges: dict[str, tuple[str, Transform]] = {}
     first: dict[str, Transform] = {}
     moved: set[str] = set()

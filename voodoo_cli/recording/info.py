@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from voodoo_cli.frontends.config import BackgroundConfig
 from voodoo_cli.recording.config import RecordingConfig
 from voodoo_cli.recording.frames import CameraModel
 from voodoo_cli.recording.session import Session
@@ -36,8 +37,9 @@ def _camera_line(name: str, topic: str, camera: CameraModel, image_size: tuple[i
     return line
 
 
-def describe_session(path: Path, config: RecordingConfig) -> str:
-    """A plain-text description of the session at ``path`` (VoodooError for bad input)."""
+def describe_session(path: Path, config: RecordingConfig, background: BackgroundConfig | None = None) -> str:
+    """A plain-text description of the session at ``path`` (VoodooError for bad input);
+    ``background`` the settings that say when the cameras count as static."""
     session = Session.open(path, config)
     lines = [f"session: {session.path}"]
     for c in session.contents:
@@ -76,6 +78,9 @@ def describe_session(path: Path, config: RecordingConfig) -> str:
         lines.append(f"camera poses in world: {', '.join(sorted(session.static_transforms))}")
     else:
         lines.append("camera poses in world: none (no tf_static)")
+    from voodoo_cli.frontends.background import sensor_motion  # the tracker's view of the poses
+
+    lines.append(sensor_motion(session, background or BackgroundConfig()))
 
     lines.append("tracker inputs:")
     inputs = _tracker_inputs(session)
