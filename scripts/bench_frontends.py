@@ -2,6 +2,7 @@
 
 Usage: .venv/bin/python scripts/bench_frontends.py [--movement wave] [--frames 5] [--repeat 10]
        .venv/bin/python scripts/bench_frontends.py --quality [--subjects 3] [--seconds 4]
+       .venv/bin/python scripts/bench_frontends.py --track SESSION.mcap [--frames 60] [--inputs fused]
 
 The frames come from the session generator (voodoo_cli.synth.generate); every stage runs
 ``--repeat`` times on each frame and the median is printed, with the whole fused ``measure``
@@ -12,6 +13,10 @@ reprojection's points are checked equal to the replaced one's.
 ``--quality`` prints, per movement and input selection, the skin labels' right-rate and the
 rendered-mask IoU of the labelled regions, and the ToF and stereo clouds' errors against the
 true surfaces. The previous posture that the skin labels follow is the previous frame's truth.
+``--track`` times ``voodoo track``'s work on a session: the background pre-pass once, then per
+frame the front-ends and the tracker step, with the background (points on the body, the floor)
+and without it (every point free, as before it existed); both runs alternate twice in one
+process, and the stereo check against the ToF is timed against plain free stereo points.
 On a shared machine, run with ``OPENBLAS_NUM_THREADS=1`` for steady figures; OpenCV runs on
 one thread here (the figures are per frame of one process).
 """
@@ -147,6 +152,74 @@ def quality(subjects: int, seconds: float, rate_hz: float) -> None:
         print(f"  subject {subject}: " + ", ".join(f"{k} {v:.3f}" for k, v in figures.items()))
 
 
+def track_cost(path: str, n_frames: int, inputs_text: str) -> None:
+    """Pre-pass and per-frame cost of tracking with and without the session background."""
+    from pathlib import Path
+
+    from voodoo_cli.config import Config
+    from voodoo_cli.frontends.background import session_background, tof_view
+    from voodoo_cli.frontends.fusion import stereo_measurements
+    from voodoo_cli.recording.session import Session
+    from voodoo_cli.tracker.tracker import Tracker
+
+    config = Config()
+    inputs = parse_inputs(inputs_text)
+    session = Session.open(Path(path), config.recording)
+    start = time.perf_counter()
+    background = session_background(Path(path), config.recording, config.frontends)
+    prepass = time.perf_counter() - start
+    print(f"{path}: {background.describe() if background else 'no depth camera'}")
+    frames = [f for _, f in zip(range(n_frames), session.frames())]
+
+    def run(model) -> tuple[list[float], list[float], int]:
+        fe, tracker = FrontEnds(config.frontends, inputs, model), Tracker(config)
+        measure_s, step_s, body = [], [], 0
+        previous = person = None
+        for frame in frames:  # as pipeline.track_steps passes the last posture on
+            t0 = time.perf_counter()
+            m = fe.measure(frame, previous, person)
+            t1 = time.perf_counter()
+            posture = tracker.step(m)
+            step_s.append(time.perf_counter() - t1)
+            measure_s.append(t1 - t0)
+            body += sum(len(b.points) for b in m.body)
+            previous = posture.points or None
+            failed = not posture.initialised or any(f.lost for f in posture.fits.values())
+            person = None if failed else np.array(list(posture.points.values()))
+        return measure_s, step_s, body
+
+    runs: dict[str, list] = {"without background": [[], [], 0], "with background": [[], [], 0]}
+    for name in ["without background", "with background", "with background", "without background"]:
+        measure_s, step_s, body = run(background if name == "with background" else None)
+        runs[name][0] += measure_s
+        runs[name][1] += step_s
+        runs[name][2] = body
+    total = {}
+    print(f"{len(frames)} frames, inputs {inputs.name}; per frame, median ms (2 runs each, interleaved):")
+    for name, (measure_s, step_s, body) in runs.items():
+        total[name] = 1000 * (statistics.median(measure_s) + statistics.median(step_s))
+        print(f"  {name:<20} front-ends {1000 * statistics.median(measure_s):7.2f}  tracker step "
+              f"{1000 * statistics.median(step_s):7.2f}  total {total[name]:7.2f}  "
+              f"body points/frame {body / len(frames):7.0f}")
+    n_all = next((t.count for t in session.topics if t.name == session.roles.get(session.driver, "")), len(frames))
+    print(f"  pre-pass {prepass:.2f} s for the whole session ({n_all} frames): "
+          f"{1000 * prepass / max(n_all, 1):.2f} ms per frame")
+    ratio = (total["with background"] + 1000 * prepass / max(n_all, 1)) / total["without background"]
+    print(f"  per-frame cost with background and pre-pass / without: {ratio:.3f}")
+    if "stereo" in inputs and frames[0].left is not None and frames[0].depth is not None:
+        frame = frames[len(frames) // 2]
+        matcher = DisparityMatcher(config.frontends.stereo)
+        left_pose = frame.world_from_camera[frame.left.frame_id]
+        view = stereo_view(frame.left, frame.right, left_pose, matcher)
+        rect = world_from_rectified(frame.left.camera, left_pose)
+        tof = tof_view(frame.depth, frame.world_from_camera[frame.depth.frame_id], config.frontends, background)
+        checked = _median_ms(lambda: stereo_measurements(view, rect, frame.left.camera, frame.right.camera,
+                                                         tof, background, config.frontends), 10)
+        plain = _median_ms(lambda: FreePoints.make(view.points, 0.5, source="stereo"), 10)
+        print(f"  stereo points checked against ToF {checked:.2f} ms vs plain free points {plain:.2f} ms "
+              f"({len(view.points)} points)")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--movement", default="wave")
@@ -156,8 +229,13 @@ def main() -> None:
     parser.add_argument("--subjects", type=int, default=3)
     parser.add_argument("--seconds", type=float, default=4.0)
     parser.add_argument("--rate", type=float, default=20.0, help="frames per second of --quality")
+    parser.add_argument("--track", help="a session: time the background pre-pass and tracking per frame")
+    parser.add_argument("--inputs", default="fused", help="input selection of --track")
     args = parser.parse_args()
     cv2.setNumThreads(1)
+    if args.track:
+        track_cost(args.track, args.frames if args.frames != 5 else 60, args.inputs)
+        return
     if args.quality:
         quality(args.subjects, args.seconds, args.rate)
         return

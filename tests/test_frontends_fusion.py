@@ -57,8 +57,13 @@ def test_stereo_points_contradicting_the_tof_surface_are_dropped():
     ys = np.array([3.0, 2.6, 3.4, 3.0, 2.6])
     xs = np.array([0.2, 0.2, 0.2, -1.5, -1.5])
     points = np.column_stack([xs, ys, np.full(5, 1.3)])
-    view = StereoView(np.zeros((124, 160, 3), np.uint8), np.zeros((124, 160)), np.zeros((124, 160)),
-                      points, np.arange(5))
+    depth = np.full((124, 160), np.nan)
+    depth.ravel()[:5] = ys  # the rectified camera is the ToF's: depth z = world y
+
+    def view_of(points):
+        return StereoView(np.zeros((124, 160, 3), np.uint8), np.zeros((124, 160)), depth, points, np.arange(5))
+
+    view = view_of(points)
     left = right = _Camera(300.0, 0.09)
     free, body = stereo_measurements(view, TOF_POSE, left, right, wall_view(), None, config)
     # tolerance at 3 m: 3 * hypot(6.7 cm, 1.8 cm) = 21 cm: 40 cm off contradicts; no ToF: no verdict
@@ -68,9 +73,9 @@ def test_stereo_points_contradicting_the_tof_surface_are_dropped():
     sigma = stereo_sigma(free.points[:, 1], 300.0, 0.09, config.stereo)
     assert np.allclose(free.weights, point_weights(sigma, config.tof))
     # a more accurate stereo head (10x the baseline) has a tighter tolerance: 10 cm off is out
-    points[1, 1] = 2.9
+    points[1, 1] = depth.ravel()[1] = 2.9
     wide = _Camera(300.0, 0.9)
-    free, _ = stereo_measurements(view, TOF_POSE, wide, wide, wall_view(), None, config)
+    free, _ = stereo_measurements(view_of(points), TOF_POSE, wide, wide, wall_view(), None, config)
     assert not np.any(np.isclose(free.points[:, 1], 2.9) & np.isclose(free.points[:, 0], 0.2))
 
 
@@ -128,3 +133,24 @@ def test_the_fixture_tof_camera_looks_along_y():
     # the tests above rely on it: depth z of the ToF camera is world y
     p = TOF_POSE.inverse().apply(np.array([[0.3, 2.5, 1.1]]))
     assert np.isclose(p[0, 2], 2.5)
+
+
+def test_the_projection_kernel_agrees_with_opencv_on_a_distorted_camera():
+    from voodoo_cli.frontends.fusion import _camera_args, _project
+    from voodoo_cli.frontends.tof import camera_points_to_pixels
+
+    camera = camera_model("tof", 160, 124, 150.0, d=[-0.25, 0.08, 0.001, -0.002, -0.01])
+    pose = look_at((0.2, -0.1, 1.3), (0.0, 3.0, 1.0))
+    view = TofView(DepthImage(0.0, "tof", np.ones((124, 160), np.float32), camera), pose,
+                   np.ones((124, 160), bool), None)
+    rng = np.random.default_rng(2)
+    cam = np.column_stack([rng.uniform(-1.5, 1.5, (500, 2)), rng.uniform(0.8, 5.0, 500)])
+    cam[:, :2] *= cam[:, 2:] * 0.5
+    world = pose.apply(cam)
+    depth, index = _project(world, *_camera_args(view))
+    pixels = camera_points_to_pixels(cam, camera)
+    u, v = np.floor(pixels[:, 0] + 0.5), np.floor(pixels[:, 1] + 0.5)
+    inside = (u >= 0) & (u < 160) & (v >= 0) & (v < 124)
+    assert 100 < inside.sum() < 500
+    assert np.allclose(depth, cam[:, 2])
+    assert np.array_equal(index[inside], (v * 160 + u)[inside].astype(int)) and np.all(index[~inside] == -1)

@@ -119,7 +119,7 @@ def _stereo_errors(**rig):
         pose_l,
         DisparityMatcher(StereoConfig()),
     )
-    points = view.free_points(0.5).points
+    points = view.points
     to_wall = np.abs((points - [0, 4.0, 0]) @ WALL_NORMAL)
     to_floor = np.abs(points[:, 2])
     to_ball = np.abs(np.linalg.norm(points - [0.1, 2.2, 1.2], axis=1) - 0.3)
@@ -169,7 +169,7 @@ def test_featureless_pair_gives_no_false_points():
         DisparityMatcher(StereoConfig()),
     )
     # a uniform image has no unique match anywhere; whatever survives must still be in range
-    points = view.free_points(0.5).points
+    points = view.points
     z = (points - pose_l.translation) @ pose_l.rotation[:, 2]
     assert len(points) < 0.05 * 320 * 240
     assert np.all((z >= 0.5 - 1e-9) & (z <= 7.5 + 1e-9))

@@ -18,36 +18,89 @@
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from voodoo_cli.frontends.background import BackgroundModel
 from voodoo_cli.frontends.config import FrontendConfig
-from voodoo_cli.frontends.sensor_model import point_weights, stereo_sigma, tof_sigma
+from voodoo_cli.frontends.sensor_model import point_weights, stereo_sigma
 from voodoo_cli.frontends.stereo import StereoView, rectified_intrinsics
-from voodoo_cli.frontends.tof import TofView, camera_points_to_pixels, ray_grid
+from voodoo_cli.frontends.tof import TofView, ray_grid
 from voodoo_cli.recording.frames import CameraModel, Transform
 from voodoo_cli.tracker.measurements import BodyPoints, FreePoints, LimbPoints, LineRelations
 
 
-def _tof_pixels(points: np.ndarray, tof: TofView) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Of (N, 3) world points: ToF camera depth z (N,), pixel row and column (N,) int, and (N,)
-    bool whether they fall into the image in front of the camera."""
+@numba.njit(cache=True)
+def _pixel(x, y, z, rotation, translation, k, d, width, height):
+    """ToF camera depth of one world point and the flat row-major index of the pixel it falls
+    on (-1: outside the image or behind the camera). ``rotation``, ``translation``: camera <-
+    world; ``k`` (3, 3); ``d`` (8,) k1 k2 p1 p2 k3 k4 k5 k6 (plumb_bob or rational_polynomial,
+    OpenCV's forward model; zeros: a pinhole)."""
+    cx = rotation[0, 0] * x + rotation[0, 1] * y + rotation[0, 2] * z + translation[0]
+    cy = rotation[1, 0] * x + rotation[1, 1] * y + rotation[1, 2] * z + translation[1]
+    cz = rotation[2, 0] * x + rotation[2, 1] * y + rotation[2, 2] * z + translation[2]
+    if cz <= 1e-6:
+        return cz, -1
+    xn, yn = cx / cz, cy / cz
+    r2 = xn * xn + yn * yn
+    radial = (1.0 + r2 * (d[0] + r2 * (d[1] + r2 * d[4]))) / (1.0 + r2 * (d[5] + r2 * (d[6] + r2 * d[7])))
+    xd = xn * radial + 2.0 * d[2] * xn * yn + d[3] * (r2 + 2.0 * xn * xn)
+    yd = yn * radial + d[2] * (r2 + 2.0 * yn * yn) + 2.0 * d[3] * xn * yn
+    u = k[0, 0] * xd + k[0, 1] * yd + k[0, 2] + 0.5  # half a pixel on: truncation rounds
+    v = k[1, 1] * yd + k[1, 2] + 0.5
+    if not (0.0 <= u < width and 0.0 <= v < height):
+        return cz, -1
+    return cz, int(v) * width + int(u)
+
+
+@numba.njit(cache=True)
+def _project(points, rotation, translation, k, d, width, height):
+    """(N,) ToF depths and flat pixel indices (-1: outside) of (N, 3) world points."""
+    n = points.shape[0]
+    depth = np.empty(n)
+    index = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        depth[i], index[i] = _pixel(points[i, 0], points[i, 1], points[i, 2], rotation, translation, k, d,
+                                    width, height)
+    return depth, index
+
+
+@numba.njit(cache=True)
+def _classify_stereo(points, variance, rotation, translation, k, d, width, height, tof_depth, tof_valid,
+                     tof_accuracy, tof_noise_per_m, conflict_sigmas, back_depth, back_noise, body_sigmas):
+    """(N,) int8 per stereo point: 0 free, 1 on the body (in front of the ToF background), 2 in
+    conflict with the ToF surface at its pixel (see the module's docstring). ``variance`` (N,)
+    the stereo depth variances; ``back_depth`` empty: no background."""
+    n = points.shape[0]
+    codes = np.zeros(n, dtype=np.int8)
+    background = back_depth.shape[0] > 0
+    for i in range(n):
+        z, j = _pixel(points[i, 0], points[i, 1], points[i, 2], rotation, translation, k, d, width, height)
+        if j < 0:
+            continue
+        if tof_valid[j]:
+            noise = tof_noise_per_m * tof_depth[j]
+            off = z - tof_depth[j]
+            if off * off > conflict_sigmas**2 * (variance[i] + tof_accuracy**2 + noise * noise):
+                codes[i] = 2
+                continue
+        if background and back_depth[j] == back_depth[j]:  # not NaN
+            margin = body_sigmas * np.sqrt(variance[i] + back_noise[j] * back_noise[j])
+            if z < back_depth[j] - margin:
+                codes[i] = 1
+    return codes
+
+
+def _camera_args(tof: TofView) -> tuple:
+    """The ToF camera as the kernels take it: camera <- world, k, d padded to 8, width, height."""
     camera = tof.image.camera
-    cam = tof.world_from_camera.inverse().apply(points)
-    z = cam[:, 2]
-    ahead = z > 1e-6
-    pixels = np.full((len(points), 2), -1.0)
-    if np.any(ahead):
-        if np.any(camera.d):
-            pixels[ahead] = camera_points_to_pixels(cam[ahead], camera)
-        else:  # pinhole: no OpenCV call per frame
-            k = camera.k
-            pixels[ahead] = (cam[ahead, :2] / z[ahead, None]) * np.diag(k)[:2] + k[:2, 2]
-    col = np.rint(pixels[:, 0]).astype(np.int64)
-    row = np.rint(pixels[:, 1]).astype(np.int64)
+    d = np.zeros(8)
+    coefficients = np.asarray(camera.d, dtype=np.float64).ravel()[:8]
+    d[: len(coefficients)] = coefficients
+    inverse = tof.world_from_camera.inverse()
     height, width = tof.image.depth.shape
-    inside = ahead & (col >= 0) & (col < width) & (row >= 0) & (row < height)
-    return z, np.where(inside, row, 0), np.where(inside, col, 0), inside
+    return (np.ascontiguousarray(inverse.rotation), np.ascontiguousarray(inverse.translation),
+            np.ascontiguousarray(camera.k, dtype=np.float64), d, width, height)
 
 
 def stereo_sigmas(points: np.ndarray, world_from_rect: Transform, left: CameraModel, right: CameraModel,
@@ -71,26 +124,24 @@ def stereo_measurements(view: StereoView, world_from_rect: Transform, left: Came
     """The view's points weighted by the stereo error model, those contradicting the ToF image
     dropped, those in front of the ToF background as points on the body (None: no ToF)."""
     points = view.points
-    sigma = stereo_sigmas(points, world_from_rect, left, right, config)
-    if tof is None:
-        return FreePoints.make(points, point_weights(sigma, config.tof), source="stereo"), None
-    z, row, col, inside = _tof_pixels(points, tof)
-    z_tof = tof.image.depth[row, col].astype(np.float64)
-    seen = inside & tof.valid[row, col]
-    limit = config.stereo.tof_conflict_sigmas
-    with np.errstate(invalid="ignore"):
-        conflict = seen & (np.abs(z - z_tof) > limit * np.hypot(sigma, tof_sigma(z_tof, config.tof)))
-        on_body = np.zeros(len(points), dtype=bool)
-        if tof.foreground is not None and background is not None:
-            z_back = background.depth[row, col].astype(np.float64)
-            margin = config.background.sigmas * np.hypot(sigma, background.noise[row, col])
-            on_body = inside & ~conflict & (z < z_back - margin)
+    sigma = stereo_sigma(view.depth.ravel()[view.index], rectified_intrinsics(left)[0, 0], right.baseline,
+                         config.stereo)
     weights = point_weights(sigma, config.tof)
-    free = ~conflict & ~on_body
-    free_points = FreePoints.make(points[free], weights[free], source="stereo")
-    if tof.foreground is None:
+    if tof is None:
+        return FreePoints.make(points, weights, source="stereo"), None
+    use_background = tof.foreground is not None and background is not None
+    empty = np.zeros(0, dtype=np.float32)
+    codes = _classify_stereo(
+        np.ascontiguousarray(points), sigma * sigma, *_camera_args(tof),
+        tof.image.depth.ravel(), tof.valid.ravel(), config.tof.accuracy_m, config.tof.noise_at_2m_m / 2.0,
+        config.stereo.tof_conflict_sigmas, background.depth.ravel() if use_background else empty,
+        background.noise.ravel() if use_background else empty, config.background.sigmas)
+    free = np.flatnonzero(codes == 0)
+    free_points = FreePoints.make(points.take(free, axis=0), weights[free], source="stereo")
+    if not use_background:
         return free_points, None
-    return free_points, BodyPoints.make(points[on_body], weights[on_body], source="stereo")
+    body = np.flatnonzero(codes == 1)
+    return free_points, BodyPoints.make(points.take(body, axis=0), weights[body], source="stereo")
 
 
 def supported_rays(lines: LineRelations, previous_points: dict[str, np.ndarray] | None,
@@ -114,11 +165,11 @@ def supported_rays(lines: LineRelations, previous_points: dict[str, np.ndarray] 
     with np.errstate(invalid="ignore", divide="ignore"):
         data = lines.origins + (blob_depth / cosine)[:, None] * lines.directions
     if tof is not None:
-        _, row, col, inside = _tof_pixels(pulled, tof)
-        seen = inside & tof.valid[row, col]
+        _, flat = _project(np.ascontiguousarray(pulled), *_camera_args(tof))
+        seen = (flat >= 0) & tof.valid.ravel()[np.maximum(flat, 0)]
         if np.any(seen):
-            rays = ray_grid(tof.image.camera, tof.image.depth.shape)[row[seen], col[seen]]
-            depth = tof.image.depth[row[seen], col[seen]].astype(np.float64)
+            rays = ray_grid(tof.image.camera, tof.image.depth.shape).reshape(-1, 2)[flat[seen]]
+            depth = tof.image.depth.ravel()[flat[seen]].astype(np.float64)
             cam = np.column_stack([rays * depth[:, None], depth])
             data[seen] = tof.world_from_camera.apply(cam)
     distance = np.linalg.norm(data - pulled, axis=1)

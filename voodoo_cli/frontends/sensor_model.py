@@ -27,14 +27,17 @@ def tof_noise(z: np.ndarray, config: TofConfig) -> np.ndarray:
 
 def tof_sigma(z: np.ndarray, config: TofConfig) -> np.ndarray:
     """Total depth error (1 sigma, metres) of a ToF point at depth ``z``: noise and systematic."""
-    return np.hypot(config.accuracy_m, tof_noise(z, config))
+    noise = tof_noise(z, config)
+    return np.sqrt(config.accuracy_m**2 + noise * noise)  # np.hypot is several times slower
 
 
 def stereo_sigma(z: np.ndarray, focal_px: float, baseline_m: float, config: StereoConfig) -> np.ndarray:
     """Total depth error (1 sigma, metres) of a stereo point at depth ``z`` of a rectified pair
     with focal length ``focal_px`` and baseline ``baseline_m``."""
     z = np.asarray(z, dtype=np.float64)
-    return np.hypot(config.accuracy_m, z * z * (config.disparity_noise_px / (focal_px * baseline_m)))
+    error = z * z
+    error *= config.disparity_noise_px / (focal_px * baseline_m)
+    return np.sqrt(config.accuracy_m**2 + error * error)
 
 
 def point_weights(sigma: np.ndarray, config: TofConfig) -> np.ndarray:

@@ -21,7 +21,6 @@ import numpy as np
 from voodoo_cli.errors import VoodooError
 from voodoo_cli.frontends.config import StereoConfig
 from voodoo_cli.recording.frames import CameraModel, ColorImage, Transform
-from voodoo_cli.tracker.measurements import FreePoints
 
 _MODES = {
     "sgbm": cv2.STEREO_SGBM_MODE_SGBM,
@@ -259,10 +258,6 @@ class StereoView:
     depth: np.ndarray
     points: np.ndarray
     index: np.ndarray
-
-    def free_points(self, weight: float) -> FreePoints:
-        """All kept points as free 3D points, each weighing ``weight``."""
-        return FreePoints.make(self.points, weight, source="stereo")
 
     def points_in(self, mask: np.ndarray) -> np.ndarray:
         """(M, 3) world points of the kept pixels where ``mask`` (H, W) bool holds, row-major."""
