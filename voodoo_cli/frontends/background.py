@@ -26,7 +26,6 @@ What this cannot do: a person who never moves at all over the session, at every 
 from __future__ import annotations
 
 import dataclasses
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable
@@ -124,18 +123,35 @@ def background_depth(stack: np.ndarray, tof: TofConfig, config: BackgroundConfig
         surface = np.take_along_axis(block, (last + m // 2)[None], axis=0)[0]
         surface[~found] = np.nan
         # The farthest run sits at the far end of its surface's noise: its median is re-taken
-        # over every sample of that surface (twice, the second around the first's answer).
-        model_noise = tof_noise(surface, tof)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN pixels stay NaN
-            for _ in range(2):
-                with np.errstate(invalid="ignore"):
-                    on_surface = np.where(np.abs(block - surface) <= config.sigmas * model_noise, block, np.nan)
-                surface = np.nanmedian(on_surface, axis=0)
-            spread = 1.4826 * np.nanmedian(np.abs(on_surface - surface), axis=0)
+        # over every sample of that surface (twice, the second around the first's answer). The
+        # samples within a band of depths are a contiguous range of the sorted block.
+        band = config.sigmas * tof_noise(surface, tof)
+        for _ in range(2):
+            with np.errstate(invalid="ignore"):
+                inside = np.abs(block - surface) <= band
+                first = np.sum(block < surface - band, axis=0)
+            count = np.sum(inside, axis=0)
+            surface = _sorted_quantile(block, first, count, 0.5)
+        # their spread: 1.4826 times the median absolute deviation (1 sigma if Gaussian)
+        deviation = np.sort(np.where(inside, np.abs(block - surface), np.nan), axis=0)
+        spread = 1.4826 * _sorted_quantile(deviation, np.zeros_like(count), count, 0.5)
         out[row : row + _ROW_BLOCK] = surface
         noise[row : row + _ROW_BLOCK] = np.fmax(tof_noise(surface, tof), spread)
     return out, noise
+
+
+def _sorted_quantile(block: np.ndarray, first: np.ndarray, count: np.ndarray, q: float) -> np.ndarray:
+    """(H', W) the ``q`` quantile (linear between ranks, as numpy's) of the ``count`` (H', W)
+    samples from index ``first`` (H', W) on of the (K, H', W) ``block`` sorted along K; NaN
+    where there are none."""
+    position = first + q * np.maximum(count - 1, 0)
+    low = np.minimum(np.floor(position).astype(np.int64), block.shape[0] - 1)
+    high = np.minimum(low + 1, block.shape[0] - 1)
+    share = (position - low)[None]
+    lower = np.take_along_axis(block, low[None], axis=0)
+    upper = np.take_along_axis(block, high[None], axis=0)
+    value = lower + share * (np.where(share > 0, upper, lower) - lower)
+    return np.where(count > 0, value[0], np.nan)
 
 
 def foreground_mask(depth: np.ndarray, valid: np.ndarray, background: np.ndarray, noise: np.ndarray,
