@@ -271,7 +271,7 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     stiffness: 10.0
 
 tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
-  floor_height: 0.1  # step 1: free points lower than this are the floor (and feet) and are dropped, m
+  floor_height: 0.1  # step 1: free points lower than this above the floor (the plane found in the data, else z = 0) are dropped, m
   body_box_margin: 0.2  # step 1: enlargement of the whole-body bounding box, m
   kdtree_prune: true  # step 1: also drop free points far from the model surface (Open3D KD-tree search)
   kdtree_radius: 0.1  # step 1: KD-tree pruning keeps points within this distance of the model surface, m

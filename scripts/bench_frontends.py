@@ -128,7 +128,32 @@ def _cloud_quality(movement: str, subject: int) -> dict[str, float]:
     }
 
 
+def _body_quality(movement: str, subject: int, seconds: float) -> tuple[float, float]:
+    """Precision and recall of the ToF points on the body (the background model built from the
+    sequence's frames at 10 Hz) against the rendered person mask, over every 5th frame."""
+    from voodoo_cli.frontends.background import build_background, tof_view
+
+    config = FrontendConfig()
+    frames = list(synthetic_frames(movement, subject, times_s=np.arange(0.0, seconds, 0.1)))
+    model = build_background(((r.frame.depth, r.frame.world_from_camera[r.frame.depth.frame_id])
+                              for r in frames), len(frames), config)
+    tp = found = person = 0
+    for rendered in frames[::5]:
+        frame = rendered.frame
+        view = tof_view(frame.depth, frame.world_from_camera[frame.depth.frame_id], config, model)
+        truth = (rendered.tof_labels > 0) & view.valid
+        tp += int((view.foreground & truth).sum())
+        found += int(view.foreground.sum())
+        person += int(truth.sum())
+    return tp / max(found, 1), tp / max(person, 1)
+
+
 def quality(subjects: int, seconds: float, rate_hz: float) -> None:
+    print(f"points on the body (session background), {subjects} subjects, {seconds:g} s each")
+    for movement in ("wave", "bow", "walk"):
+        rows = [_body_quality(movement, subject, seconds) for subject in range(subjects)]
+        print(f"  {movement:5s} precision {np.mean([r[0] for r in rows]):.3f}  "
+              f"recall {np.mean([r[1] for r in rows]):.3f}")
     print(f"skin labels, {subjects} subjects, {seconds:g} s at {rate_hz:g} Hz each "
           "(right = a third of the region shows the label)")
     for movement in ("wave", "clap"):
