@@ -14,6 +14,7 @@ from typing import Callable, Iterator
 import numpy as np
 
 from voodoo_cli.config import Config
+from voodoo_cli.frontends.background import session_background
 from voodoo_cli.frontends.inputs import FrontEnds, InputSelection
 from voodoo_cli.prefetch import MeasuredFrames
 from voodoo_cli.recording.frames import Frame
@@ -76,7 +77,9 @@ def expected_frames(session: Session) -> int | None:
 def track_steps(session: Session, config: Config, inputs: InputSelection) -> Iterator[TrackStep]:
     """Track every frame of ``session`` in order; the previous posture steers the skin labels
     (with ``frontends.prefetch`` the one before it: the next frame is measured meanwhile)."""
-    frontends = FrontEnds(config.frontends, inputs)
+    background = (session_background(session.path, config.recording, config.frontends)
+                  if config.frontends.background.enabled and "tof" in inputs else None)
+    frontends = FrontEnds(config.frontends, inputs, background)
     tracker = Tracker(config)
     with MeasuredFrames(session.frames(), frontends.measure, config.frontends.prefetch) as measured:
         for frame, measurements in measured:

@@ -74,6 +74,7 @@ class FrameInput:
     ray_weights: np.ndarray
     ray_limb: np.ndarray
     ray_local: np.ndarray
+    floor: tuple[np.ndarray, float] | None = None  #: ``Measurements.floor``
 
     @classmethod
     def gather(cls, measurements: Measurements, model: BodyModel) -> "FrameInput":
@@ -117,6 +118,7 @@ class FrameInput:
             ray_weights=stack(measurements.line_relations, "weights", 0)[ray_rows],
             ray_limb=ray_limb,
             ray_local=ray_local,
+            floor=measurements.floor,
         )
 
 
@@ -342,16 +344,22 @@ def fit_frame(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray
     (anchors_local, anchors_limb), (surface_local, surface_limb) = _frame_constants(
         model, config.kdtree_spacing)
     free, free_w = frame.free_points, frame.free_weights
+    if frame.floor is not None:  # the floor found in the data, not assumed at z = 0
+        keep = free @ frame.floor[0] - frame.floor[1] > config.floor_height
+        free, free_w = free[keep], free_w[keep]
+        floor_cut = -np.inf
+    else:
+        floor_cut = config.floor_height
     if compiled:  # box, floor and the pruning in one call
         rot, trans = (np.ascontiguousarray(a, dtype=np.float64) for a in (rot, trans))
         free, free_w = kernels.frame_filter(
             np.ascontiguousarray(free, dtype=np.float64),
             np.ascontiguousarray(free_w, dtype=np.float64), rot, trans, model.a0, model.b0,
-            model.a1, model.b1, model.length, config.body_box_margin, config.floor_height,
+            model.a1, model.b1, model.length, config.body_box_margin, floor_cut,
             config.kdtree_prune, surface_local, surface_limb, config.kdtree_radius)
     else:
         lo, hi = body_box(model, rot, trans, config.body_box_margin)
-        inside = in_box(free, lo, hi) & (free[:, 2] > config.floor_height)
+        inside = in_box(free, lo, hi) & (free[:, 2] > floor_cut)
         free, free_w = free[inside], free_w[inside]
         if config.kdtree_prune and len(free):
             near = near_model_surface(free, _world(rot, trans, surface_limb, surface_local),
