@@ -156,6 +156,22 @@ def test_body_box_and_kdtree_pruning_keep_only_points_near_the_model():
     np.testing.assert_array_equal(near, brute)
 
 
+def test_kdtree_pruning_keeps_a_point_above_the_top_of_the_head():
+    """6 cm above the top of the head and under max_distance: a valid point, kept by the
+    pruning (which once searched only side samples, 11.7 cm from it) and used by the fit."""
+    model = BodyModel.from_config(BodyModelConfig())
+    rot, trans = model.standing_poses((0.0, 3.0), 0.0)
+    h = model.index["head"]
+    above = rot[h] @ np.array([0.0, 0.0, model.length[h] + 0.06]) + trans[h]
+    local, limb = model.surface_samples(0.05)
+    surface = np.einsum("mij,mj->mi", rot[limb], local) + trans[limb]
+    assert loop.near_model_surface(above[None], surface, 0.1)[0]
+    config = TrackerConfig(max_iterations=1, limb_box_margin=0.08)  # the box must hold it too
+    frame = loop.FrameInput.gather(Measurements(free=[FreePoints.make(above[None])]), model)
+    result = loop.fit_frame(model, Bands.of(model), rot, trans, frame, config)
+    assert result.n_points[h] == 1 and result.n_points.sum() == 1
+
+
 def resting_tracker(**settings) -> Tracker:
     config = Config()
     config.tracker.initialisation = "config"

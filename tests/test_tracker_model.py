@@ -105,14 +105,25 @@ def test_limbs_can_be_added_and_removed(model):
         model.with_limb(model.limbs[1])
 
 
-def test_surface_samples_lie_on_the_lateral_surface(model):
+def test_surface_samples_lie_on_the_side_and_cover_the_end_caps(model):
     local, limb = model.surface_samples(0.05)
     s = local[:, 2] / model.length[limb]
     a = model.a0[limb] + s * (model.a1[limb] - model.a0[limb])
     b = model.b0[limb] + s * (model.b1[limb] - model.b0[limb])
-    np.testing.assert_allclose((local[:, 0] / a) ** 2 + (local[:, 1] / b) ** 2, 1.0, atol=1e-12)
-    assert set(np.unique(limb)) == set(range(10))
-    assert s.min() == 0.0 and s.max() == 1.0
+    ellipse = (local[:, 0] / a) ** 2 + (local[:, 1] / b) ** 2
+    on_cap = (s == 0.0) | (s == 1.0)
+    np.testing.assert_allclose(ellipse[~on_cap], 1.0, atol=1e-12)  # side: on the ellipse
+    assert np.all(ellipse[on_cap] <= 1.0 + 1e-12)  # caps: inside the end ellipses
+    assert set(np.unique(limb)) == set(range(10)) and np.all(np.diff(limb) >= 0)
+    # every point of the head's top cap is within one spacing of a sample (brute force)
+    h = model.index["head"]
+    rng = np.random.default_rng(0)
+    r, t = np.sqrt(rng.random(2000)), rng.uniform(0, 2 * np.pi, 2000)
+    cap = np.stack([r * model.a1[h] * np.cos(t), r * model.b1[h] * np.sin(t),
+                    np.full(2000, model.length[h])], axis=1)
+    mine = local[limb == h]
+    nearest = np.min(np.linalg.norm(cap[:, None] - mine[None], axis=2), axis=1)
+    assert nearest.max() < 0.05
 
 
 def test_limb_surface_mesh_is_closed_and_on_the_frustum(model):

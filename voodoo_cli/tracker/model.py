@@ -162,6 +162,7 @@ class BodyModel:
         self.adjacent[children, self.parent_index[children]] = True
         self.adjacent[self.parent_index[children], children] = True
 
+        self._surface_samples: dict[float, tuple[np.ndarray, np.ndarray]] = {}
         #: every named point -> list of (limb index, (3,) position in that limb's frame)
         self.point_locations: dict[str, list[tuple[int, np.ndarray]]] = {}
         for i, limb in enumerate(limbs):
@@ -295,11 +296,22 @@ class BodyModel:
         return np.einsum("lij,lkj->lki", rot, local) + trans[:, None, :]
 
     def surface_samples(self, spacing: float) -> tuple[np.ndarray, np.ndarray]:
-        """Points on every limb's lateral surface about ``spacing`` metres apart.
+        """Points on every limb's closed surface, lateral side and both end caps, about
+        ``spacing`` metres apart.
 
-        Returns (local (S, 3) in each limb's own frame, limb (S,) index). Rings are spaced
-        along the axis, points around each ring by the larger ellipse's circumference.
+        Returns (local (S, 3) in each limb's own frame, limb (S,) index), the samples of each
+        limb together. Side rings are spaced along the axis, points around each ring by the
+        larger ellipse's circumference; each cap is filled with concentric ellipses (and its
+        centre), so that a point above the top of the head or below a foot is as near a sample
+        as one beside the limb. Computed once per model and spacing.
         """
+        key = float(spacing)
+        if key not in self._surface_samples:
+            self._surface_samples[key] = self._sample_surface(key)
+        local, limb = self._surface_samples[key]
+        return local.copy(), limb.copy()
+
+    def _sample_surface(self, spacing: float) -> tuple[np.ndarray, np.ndarray]:
         n_rings = np.maximum(2, np.ceil(self.length / spacing).astype(int) + 1)
         radius = np.maximum.reduce([self.a0, self.b0, self.a1, self.b1])
         n_around = np.maximum(6, np.ceil(2 * np.pi * radius / spacing).astype(int))
@@ -312,8 +324,26 @@ class BodyModel:
         theta = 2 * np.pi * (k % n_around[limb]) / n_around[limb]
         a = self.a0[limb] + s * (self.a1[limb] - self.a0[limb])
         b = self.b0[limb] + s * (self.b1[limb] - self.b0[limb])
-        local = np.stack([a * np.cos(theta), b * np.sin(theta), s * self.length[limb]], axis=1)
-        return local, limb
+        side = np.stack([a * np.cos(theta), b * np.sin(theta), s * self.length[limb]], axis=1)
+        # caps: the centre and the ellipses at fractions j / n of the rim (j < n: the rim
+        # itself is the side's end ring), each ring's points spaced by its own circumference
+        caps, cap_limb = [], []
+        for i in range(len(self.limbs)):
+            for a_cap, b_cap, z in ((self.a0[i], self.b0[i], 0.0),
+                                    (self.a1[i], self.b1[i], self.length[i])):
+                n = max(1, int(np.ceil(max(a_cap, b_cap) / spacing)))
+                for j in range(n):
+                    f = j / n
+                    m = 1 if j == 0 else max(6, int(np.ceil(2 * np.pi * f * max(a_cap, b_cap)
+                                                            / spacing)))
+                    t = 2 * np.pi * np.arange(m) / m
+                    caps.append(np.stack([f * a_cap * np.cos(t), f * b_cap * np.sin(t),
+                                          np.full(m, z)], axis=1))
+                    cap_limb.append(np.full(m, i))
+        local = np.concatenate([side, *caps])
+        limb = np.concatenate([limb, *cap_limb])
+        order = np.argsort(limb, kind="stable")
+        return local[order], limb[order]
 
     def limb_surface(self, name: str, n_around: int = 16,
                      n_rings: int = 2) -> tuple[np.ndarray, np.ndarray]:
