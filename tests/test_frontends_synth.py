@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-generate = pytest.importorskip("voodoo_cli.synth.generate")
+from voodoo_cli.synth import generate  # the project's own module: an import error must fail
 
-from voodoo_cli.frontends.config import FrontendConfig  # noqa: E402
-from voodoo_cli.frontends.inputs import FrontEnds, parse_inputs  # noqa: E402
-from voodoo_cli.frontends.tof import depth_to_camera_points  # noqa: E402
-from voodoo_cli.tracker.measurements import FACE_POINT, HAND_POINTS  # noqa: E402
+from voodoo_cli.frontends.config import FrontendConfig
+from voodoo_cli.frontends.inputs import FrontEnds, parse_inputs
+from voodoo_cli.frontends.tof import depth_to_camera_points
+from voodoo_cli.tracker.measurements import FACE_POINT, HAND_POINTS
 
 CODES = {"face": 2, "l_hand": 3, "r_hand": 4}
 

@@ -3,13 +3,12 @@ body model (the renderer's skinned mesh, another subject's proportions), seen by
 ToF camera with its faults, initialised automatically and tracked against the ground truth."""
 
 import numpy as np
-import pytest
 
 from voodoo_cli.config import Config
 from voodoo_cli.tracker.measurements import FreePoints, Measurements
 from voodoo_cli.tracker.tracker import Tracker
 
-generate = pytest.importorskip("voodoo_cli.synth.generate")
+from voodoo_cli.synth import generate  # the project's own module: an import error must fail
 
 
 def world_points(frame) -> np.ndarray:
