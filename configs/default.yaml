@@ -273,15 +273,32 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   init_floor_height: 0.08  # initialisation auto: points below this are floor, m
   init_max_range: 6.0  # initialisation auto: points further from the world origin (horizontally) are background, m
   init_voxel: 0.05  # initialisation auto: voxel size of the connected-component clustering, m
-  init_min_height: 1.0  # initialisation auto: a person's top is at least this high, m
   init_max_height: 2.3  # initialisation auto: points above this are ignored (no person is taller), m
-  init_max_width: 1.5  # initialisation auto: a person's horizontal extent is at most this, m
-  init_min_points: 150  # initialisation auto: a person cluster has at least this many points
-  init_fit_distance: 0.1  # initialisation auto: a cluster point this near the placed standing model is explained by it, m
-  init_min_explained: 0.8  # initialisation auto: the person's cluster has at least this fraction explained (not a cabinet)
+  init_max_width: 2.0  # initialisation auto: a candidate's horizontal extent is at most this (arms out), m
+  init_min_points: 150  # initialisation auto: a candidate cluster has at least this many points
+  init_max_candidates: 5  # initialisation auto: at most this many of the largest clusters are tried
+  init_plane_distance: 0.03  # initialisation auto, free points only: a point this near a room plane lies on it, m
+  init_plane_min_extent: 2.5  # initialisation auto, free points only: a plane wider than this is room (wall, floor), not a person, m
+  init_max_planes: 3  # initialisation auto, free points only: at most this many room planes are removed
+  init_floor_contact: 0.25  # initialisation auto: a candidate reaching this low stands in view on the floor (scale from its extent if its top is in view too), m
+  init_arm_raises: [0.0, 1.47, 2.8]  # initialisation auto: arm postures tried, raised sideways from hanging (0: down, 1.47: out, 2.8: up), rad
+  init_facings_deg: [0.0, 90.0, -90.0, 180.0]  # initialisation auto: facings tried, turned from facing the sensor, degrees
+  init_refine_best: 4  # initialisation auto: this many best-scoring hypotheses are refined by the loop
+  init_facing_margin: 0.05  # initialisation auto: facing away must score this much better than facing the sensor (depth hardly tells front from back)
+  init_refine_iterations: 4  # initialisation auto: loop iterations refining each of them
+  init_fit_distance: 0.1  # a point this near the model surface is explained by it; a model sample this near the data is supported, m
+  init_min_supported: 20  # a model with fewer surface samples supported by data scores 0 (not in view)
+  init_min_score: 0.8  # initialisation auto: the best start needs explained fraction x surface support of at least this
+  view_bin: 0.01  # direction bins of the range images that tell supported, occluded and free space, rad
+  free_space_margin: 0.15  # a model sample with data this far beyond it is in free space (the sensor saw through it), m
+  loss_min_score: 0.5  # each frame: a model scoring below this (explained body points x surface support) has a bad frame
+  loss_frames: 3  # the whole person is lost after this many bad frames in a row: no joints, search again
+  loss_check_points: 6000  # the per-frame check thins each depth cloud to at most this many points
   init_ray_distance: 2.5  # initialisation auto, 2D input only: face put this far along its ray where its height crossing is unusable, m
   init_ray_min: 1.0  # initialisation auto, 2D input only: nearest face crossing along the ray that is believed, m
   init_ray_max: 4.0  # initialisation auto, 2D input only: furthest face crossing along the ray that is believed, m
+  backward_pass: true  # batch: track backwards from a confident frame over the frames before it (not found, lost) and keep the better explained
+  backward_max_frames: 100  # batch: at most this many frames are held for the backward pass (memory bound)
 
 evaluation:
   grace_s: 0.5     # first seconds of a sequence not scored (the tracker initialises there)

@@ -26,7 +26,9 @@ def test_tracks_a_standing_person_in_rendered_tof_frames():
     errors = []
     for rendered in generate.synthetic_frames("wave", 0, seed=0, times_s=np.arange(10) / 20):
         frame = rendered.frame
-        posture = tracker.step(Measurements(frame.stamp, [FreePoints.make(world_points(frame))]))
+        origin = frame.world_from_camera[frame.depth.frame_id].translation
+        posture = tracker.step(Measurements(frame.stamp, [FreePoints.make(world_points(frame), source="tof")],
+                                            viewpoints={"tof": origin}))
         assert posture.initialised  # found in the very first frame
         errors.append([np.linalg.norm(posture.joints[j] - frame.ground_truth[j])
                        for j in posture.joints])

@@ -4,15 +4,15 @@ import dataclasses
 
 import numpy as np
 import pytest
-from test_tracker_scene import (background, clutter, ellipsoid_body, joint_errors, tof_cloud,
-                                true_points)
+from test_tracker_scene import (CAMERA, background, clutter, ellipsoid_body, joint_errors,
+                                tof_cloud, true_points)
 
 from voodoo_cli.config import Config
 from voodoo_cli.errors import VoodooError
 from voodoo_cli.recording.frames import Transform
 from voodoo_cli.skeleton import JOINT_NAMES
 from voodoo_cli.tracker.config import JointConfig
-from voodoo_cli.tracker.initialise import find_person, person_sized_clusters
+from voodoo_cli.tracker.initialise import candidate_clusters, find_start
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.loop import KINDS
 from voodoo_cli.tracker.measurements import FreePoints, Measurements
@@ -28,7 +28,8 @@ def cloud_of(model, rot, trans, seed=0, extra=None):
 
 
 def frame(cloud, stamp=0.0):
-    return Measurements(stamp=stamp, free=[FreePoints.make(cloud)])
+    return Measurements(stamp=stamp, free=[FreePoints.make(cloud, source="tof")],
+                        viewpoints={"tof": CAMERA})
 
 
 def test_nothing_is_output_before_a_person_is_found():
@@ -40,20 +41,21 @@ def test_nothing_is_output_before_a_person_is_found():
 
 
 def test_automatic_initialisation_finds_place_height_and_facing():
+    """4 m away the feet and the top of the head are in view: the scale comes from the extent."""
     person = BodyModel.from_config(Config().model).scaled(1.1)
-    yaw = float(np.arctan2(-2.8, -0.3))  # facing the robot at the origin
-    rot, trans = person.standing_poses((0.3, 2.8), yaw)
+    yaw = float(np.arctan2(-4.0, -0.3))  # facing the robot at the origin
+    rot, trans = person.standing_poses((0.3, 4.0), yaw)
     cloud = cloud_of(person, rot, trans)
-    estimate = find_person(cloud, Config().tracker, BodyModel.from_config(Config().model))
-    assert estimate is not None and estimate.explained > 0.8
-    assert estimate.height == pytest.approx(person.height(), abs=0.05)
-    assert np.linalg.norm(estimate.position - [0.3, 2.8]) < 0.08
-    assert abs(estimate.yaw - yaw) < np.radians(5)
+    start = find_start(frame(cloud), Config().tracker, BodyModel.from_config(Config().model))
+    assert start is not None and start.score > 0.8
+    assert start.model.scale == pytest.approx(1.1, abs=0.05)
+    assert np.linalg.norm(start.translation[0, :2] - [0.3, 4.0]) < 0.1
+    facing = start.rotation[0][:, 0]
+    assert abs(np.arctan2(facing[1], facing[0]) - yaw) < np.radians(10)
 
     tracker = Tracker(Config())
     posture = tracker.step(frame(cloud))
-    assert posture.initialised
-    assert tracker.model.scale == pytest.approx(1.1, abs=0.04)
+    assert posture.initialised and posture.score > 0.8
     for k in range(1, 4):
         posture = tracker.step(frame(cloud_of(person, rot, trans, seed=k), k / 15))
     errors = joint_errors(posture, true_points(person, rot, trans))
@@ -67,12 +69,12 @@ def test_the_person_is_told_from_walls_floor_furniture_and_a_cabinet():
     # a cabinet of a person's size, nearer than the person and so with more points
     cabinet = o3d.geometry.TriangleMesh.create_box(0.7, 0.4, 1.8).translate((0.1, 2.0, 0.0))
     cloud = cloud_of(model, rot, trans, extra=clutter() + cabinet)
-    clusters = person_sized_clusters(cloud, Config().tracker)
+    clusters = candidate_clusters(cloud, Config().tracker, remove_planes=True)
     assert len(clusters) >= 2 and np.median(clusters[0][:, 0]) > 0.1  # the cabinet is larger
-    estimate = find_person(cloud, Config().tracker, model)
-    assert np.linalg.norm(estimate.position - [-0.45, 3.0]) < 0.1
+    start = find_start(frame(cloud), Config().tracker, model)
+    assert np.linalg.norm(start.translation[0, :2] - [-0.45, 3.0]) < 0.1
     empty_room = tof_cloud(background() + clutter() + cabinet, np.random.default_rng(0))
-    assert find_person(empty_room, Config().tracker, model) is None
+    assert find_start(frame(empty_room), Config().tracker, model) is None
 
 
 def test_posture_carries_every_joint_point_pose_fit_and_correspondence():

@@ -17,6 +17,7 @@ from voodoo_cli.config import Config
 from voodoo_cli.frontends.inputs import FrontEnds, InputSelection
 from voodoo_cli.recording.frames import Frame
 from voodoo_cli.recording.session import Session
+from voodoo_cli.tracker.batch import backward_filled
 from voodoo_cli.tracker.measurements import Measurements
 from voodoo_cli.tracker.model import BodyModel, limb_shapes
 from voodoo_cli.tracker.tracker import Posture, Tracker
@@ -70,6 +71,15 @@ def expected_frames(session: Session) -> int | None:
 
 
 def track_steps(session: Session, config: Config, inputs: InputSelection) -> Iterator[TrackStep]:
+    """Track every frame of ``session`` in order; frames before the person is found (or after
+    a loss) are tracked backwards too from the next confident frame (``tracker.batch``)."""
+    steps = forward_steps(session, config, inputs)
+    if config.tracker.backward_pass:
+        steps = backward_filled(steps, lambda: Tracker(config), config.tracker)
+    return steps
+
+
+def forward_steps(session: Session, config: Config, inputs: InputSelection) -> Iterator[TrackStep]:
     """Track every frame of ``session`` in order; the previous posture steers the skin labels."""
     frontends = FrontEnds(config.frontends, inputs)
     tracker = Tracker(config)

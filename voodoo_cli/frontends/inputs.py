@@ -113,10 +113,13 @@ class FrontEnds:
         """
         m = Measurements(stamp=frame.stamp)
         if "tof" in self.inputs and frame.depth is not None:
-            m.free.append(tof_points(frame.depth, _pose(frame, frame.depth.frame_id), self.config.tof))
+            pose = _pose(frame, frame.depth.frame_id)
+            m.free.append(tof_points(frame.depth, pose, self.config.tof))
+            m.viewpoints["tof"] = pose.translation
         view = self._stereo(frame, person_points)
         if view is not None and "stereo" in self.inputs:
             m.free.append(view.free_points(self.config.stereo.weight))
+            m.viewpoints["stereo"] = _pose(frame, frame.left.frame_id).translation
         if self.skin_tracker is not None and frame.left is not None:
             self._measure_skin(frame, view, previous_points, m)
         if "external" in self.inputs:

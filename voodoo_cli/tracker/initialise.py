@@ -1,15 +1,27 @@
-"""Where the tracking starts, which the paper leaves open (section VII).
+"""Where the tracking starts, which the paper leaves open (section VII): no pose is assumed.
 
-Automatic: in the free 3D points of a frame, remove the floor (z near 0), points above any
-person and the far background, and join the rest into connected components on a voxel grid.
-Components whose extent fits a standing person are candidates; for each, a standing model is
-placed and scaled from the component (its height sets the global scale) and the candidate of
-which the model explains the largest fraction of points wins, if that is at least
-``init_min_explained``: a cabinet or a door has the size of a person but not the shape (its
-points fill the gaps between the limbs), and being nearer gives it more points, not a better
-fit. The person is assumed to face the robot, that is the world origin (free points carry no
-sensor position); because a depth sensor sees only the front of the body, the model is set
-back from the visible surface by the torso's depth.
+Automatic, from the 3D points of one frame:
+
+1. *Candidates* from the data. Where a front-end gives points on the body (``BodyPoints``, in
+   front of a background learned over the session), their connected clusters; otherwise the
+   free points, from which the large planes of the room (floor, walls: wider than any person,
+   ``init_plane_min_extent``) are removed first. Points are joined into 26-connected voxels of
+   ``init_voxel``; a cluster is a candidate when it has ``init_min_points`` and is no wider
+   than ``init_max_width``. There is no height rule: a person cut by the image border (head
+   above the view, legs below, upper body at close range, half out at the side) is a person.
+2. *Hypotheses* per candidate: arms down, out and up (``init_arm_raises``) times facing the
+   robot, sideways and away (``init_facings_deg``), set back from the visible surface by the
+   torso's depth, standing on the floor (or hanging from the visible top of the head where the
+   feet are out of view), and, where there is colour, with the face point on the face ray. The
+   model's scale comes from the visible extent only where the top of the head (data above it)
+   and the floor contact are both in view; otherwise the model keeps its scale.
+3. *Scoring* (``evidence``): the fraction of the candidate's points the model explains times
+   the fraction of its sensor-facing surface that has data rather than free space. The best
+   ``init_refine_best`` hypotheses are refined by ``init_refine_iterations`` loop iterations on
+   their candidate (fit_frame) and scored again; the best wins if its score reaches
+   ``init_min_score``. A model in free space has no support; a model on a wall or a cabinet
+   explains few of its points (they fill the gaps between the limbs); a model on the static
+   background explains no body points.
 
 Without 3D points (2D input only), from the face ray: a standing model of the model's own
 scale facing along the ray back to its camera, with its face point on the ray where the ray
@@ -23,45 +35,90 @@ From the config: a standing model at ``start_position``, facing ``start_yaw``.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
+import open3d as o3d
 from scipy import ndimage
 
 from voodoo_cli.tracker.config import TrackerConfig
-from voodoo_cli.tracker.loop import near_model_surface
-from voodoo_cli.tracker.measurements import FACE_POINT, LineRelations
-from voodoo_cli.tracker.model import BodyModel
+from voodoo_cli.tracker.evidence import Evidence, RangeImage, gather_evidence
+from voodoo_cli.tracker.joints import Bands
+from voodoo_cli.tracker.loop import FrameInput, fit_frame
+from voodoo_cli.tracker.measurements import FACE_POINT, BodyPoints, LineRelations, Measurements
+from voodoo_cli.tracker.model import BodyModel, rotation_from_vector, rotation_z
 
-#: At most this many of the largest person-sized components are tried.
-MAX_CANDIDATES = 5
+#: Points per candidate used for scoring and refinement (evenly thinned beyond this).
+MAX_CANDIDATE_POINTS = 1500
 
 
 @dataclass(frozen=True)
-class PersonEstimate:
-    """A standing person: ``position`` (2,) metres on the floor, facing (cos yaw, sin yaw, 0),
-    ``height`` metres (top of the head above the floor, NaN: keep the model's scale),
-    ``n_points`` in the cluster, ``explained`` the fraction of them near the placed model."""
+class Start:
+    """A placed model: ``model`` (at the scale the start chose), limb poses ``rotation``
+    (L, 3, 3) and ``translation`` (L, 3) world <- limb, its ``evidence`` and ``score``."""
 
-    position: np.ndarray
-    yaw: float
-    height: float
-    n_points: int
-    explained: float = float("nan")
+    model: BodyModel
+    rotation: np.ndarray
+    translation: np.ndarray
+    evidence: Evidence | None = None
+    score: float = float("nan")
 
 
-def person_sized_clusters(points: np.ndarray, config: TrackerConfig) -> list[np.ndarray]:
-    """Point sets (K, 3) of the person-sized connected clusters, the largest first.
+# --- views --------------------------------------------------------------------------------
+def range_images(measurements: Measurements, bin_rad: float) -> list[RangeImage]:
+    """One range image per depth source whose sensor origin the measurements carry."""
+    by_source: dict[str, list[np.ndarray]] = {}
+    for m in [*measurements.free, *measurements.body]:
+        if m.source in measurements.viewpoints and len(m.points):
+            by_source.setdefault(m.source, []).append(m.points)
+    return [RangeImage.of(np.concatenate(p), measurements.viewpoints[s], bin_rad)
+            for s, p in by_source.items()]
 
-    ``points`` (N, 3) metres in world. Components are 26-connected voxels of ``init_voxel``;
-    a component is person-sized when its top lies within [init_min_height, init_max_height],
-    its horizontal extent within init_max_width and it has at least init_min_points points.
+
+def thinned(points: np.ndarray, at_most: int) -> np.ndarray:
+    """Every k-th of the (N, 3) points, at most ``at_most`` of them."""
+    step = max(1, int(np.ceil(len(points) / at_most)))
+    return points[::step]
+
+
+# --- candidates -----------------------------------------------------------------------------
+def without_room_planes(points: np.ndarray, config: TrackerConfig) -> np.ndarray:
+    """The (N, 3) points without the planes larger than a person (walls, floor, ceiling)."""
+    p = points
+    for _ in range(config.init_max_planes):
+        if len(p) < 3 * config.init_min_points:
+            break
+        cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(thinned(p, 20000)))
+        o3d.utility.random.seed(0)  # RANSAC: the same frame gives the same planes
+        plane, _ = cloud.segment_plane(config.init_plane_distance, 3, 200)
+        normal, d = np.asarray(plane[:3]), float(plane[3])
+        inlier = np.abs(p @ normal + d) <= config.init_plane_distance
+        if inlier.sum() < config.init_min_points:
+            break
+        on_plane = p[inlier]
+        centred = on_plane - on_plane.mean(axis=0)
+        u = np.linalg.svd(thinned(centred, 5000), full_matrices=False)[2][:2]  # in-plane axes
+        extent = np.ptp(centred @ u.T, axis=0)
+        if extent.max() < config.init_plane_min_extent:
+            break  # the largest plane left is no room structure (a cabinet's face, a torso)
+        p = p[~inlier]
+    return p
+
+
+def candidate_clusters(points: np.ndarray, config: TrackerConfig,
+                       remove_planes: bool) -> list[np.ndarray]:
+    """Point sets (K, 3) of the candidate clusters (see the module docstring), largest first.
+
+    ``points`` (N, 3) metres in world; at most ``init_max_candidates`` are returned.
     """
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     keep = (np.all(np.isfinite(p), axis=1) & (p[:, 2] > config.init_floor_height)
             & (p[:, 2] < config.init_max_height)
             & (np.hypot(p[:, 0], p[:, 1]) < config.init_max_range))
     p = p[keep]
+    if remove_planes:
+        p = without_room_planes(p, config)
     if len(p) < config.init_min_points:
         return []
     cell = np.floor((p - p.min(axis=0)) / config.init_voxel).astype(np.int64)
@@ -71,67 +128,178 @@ def person_sized_clusters(points: np.ndarray, config: TrackerConfig) -> list[np.
     point_label = labels[cell[:, 0], cell[:, 1], cell[:, 2]]
     counts = np.bincount(point_label, minlength=n + 1)
     index = np.arange(n + 1)
-    top = np.asarray(ndimage.maximum(p[:, 2], point_label, index))
     extent = [np.asarray(ndimage.maximum(p[:, k], point_label, index))
               - np.asarray(ndimage.minimum(p[:, k], point_label, index)) for k in (0, 1)]
-    fits = ((top >= config.init_min_height) & (np.hypot(*extent) <= config.init_max_width)
-            & (counts >= config.init_min_points))
+    fits = (np.hypot(*extent) <= config.init_max_width) & (counts >= config.init_min_points)
     fits[0] = False  # label 0 is the empty background of the grid
-    order = np.argsort(-np.where(fits, counts, -1))[: int(fits.sum())]
+    order = np.argsort(-np.where(fits, counts, -1))[: min(int(fits.sum()),
+                                                          config.init_max_candidates)]
     return [p[point_label == label] for label in order]
 
 
-def place_person(cluster: np.ndarray, model: BodyModel) -> PersonEstimate:
-    """A standing person facing the world origin, behind the visible surface ``cluster`` by
-    the torso's depth (at the scale the cluster's height gives the model)."""
-    height = float(np.percentile(cluster[:, 2], 99.5))
-    depth = float(model.a0[0]) * height / model.height()
+# --- hypotheses -----------------------------------------------------------------------------
+def posed(model: BodyModel, position_xy, yaw: float, arm_raise: float,
+          z: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Limb poses of the rest posture with both arms raised sideways by ``arm_raise`` rad
+    (0 down, pi/2 out, about pi up), facing (cos yaw, sin yaw, 0), root at ``position_xy``;
+    standing on the floor (z = 0), or with its top at ``z`` where given."""
+    n = len(model.names)
+    rot, trans = np.empty((n, 3, 3)), np.empty((n, 3))
+    rot[0], trans[0] = rotation_z(yaw), np.zeros(3)
+    raise_by = {"l_upper_arm": arm_raise, "r_upper_arm": -arm_raise}
+    for i in range(1, n):
+        p = model.parent_index[i]
+        bend = rotation_from_vector((raise_by.get(model.names[i], 0.0), 0.0, 0.0))
+        rot[i] = rot[p] @ model.placement_rotation[i] @ bend
+        trans[i] = rot[p] @ model.placement_translation[i] + trans[p]
+    corners_z = model.box_corners_world(rot, trans, 0.0)[..., 2]
+    lift = -corners_z.min() if z is None else z - corners_z.max()
+    trans += np.array([position_xy[0], position_xy[1], lift])
+    return rot, trans
+
+
+def posture_top(model: BodyModel, arm_raise: float) -> float:
+    """Height of the top of the model standing in that arm posture, metres."""
+    rot, trans = posed(model, (0.0, 0.0), 0.0, arm_raise)
+    return float(model.box_corners_world(rot, trans, 0.0)[..., 2].max())
+
+
+def top_in_view(cluster: np.ndarray, views: list[RangeImage], config: TrackerConfig) -> bool:
+    """Whether the sensor sees past the top of the cluster (data above it): the top of the
+    head is then in view, not cut by the image border."""
+    top = cluster[np.argmax(cluster[:, 2])]
+    for view in views:
+        ray = top - view.origin
+        probes = top + np.array([[0.0, 0.0, dz] for dz in (0.05, 0.1, 0.2)])
+        data, own = view.lookup(probes)
+        with np.errstate(invalid="ignore"):
+            if np.any(data > np.linalg.norm(ray) - config.init_fit_distance):
+                return True
+    return False
+
+
+def hypotheses(cluster: np.ndarray, model: BodyModel, config: TrackerConfig,
+               views: list[RangeImage], face_ray: tuple[np.ndarray, np.ndarray] | None):
+    """(model, rot, trans, facing) start postures for one candidate cluster (K, 3); facing in
+    radians from facing the sensor."""
+    origin = views[0].origin if views else np.zeros(3)
     centre = np.median(cluster[:, :2], axis=0)
-    toward_robot = -centre / max(float(np.linalg.norm(centre)), 1e-9)
-    yaw = float(np.arctan2(toward_robot[1], toward_robot[0]))
-    return PersonEstimate(centre - depth * toward_robot, yaw, height, len(cluster))
+    toward = origin[:2] - centre
+    toward /= max(float(np.linalg.norm(toward)), 1e-9)
+    to_robot = float(np.arctan2(toward[1], toward[0]))
+    top = float(np.percentile(cluster[:, 2], 99.5))
+    feet_in_view = float(cluster[:, 2].min()) <= config.init_floor_contact
+    head_in_view = top_in_view(cluster, views, config)
+    out = []
+    for arm_raise in config.init_arm_raises:
+        placed = model
+        if feet_in_view and head_in_view:
+            placed = model.scaled(model.scale * top / posture_top(model, arm_raise))
+        z = top if (head_in_view and not feet_in_view) else None
+        for facing in np.radians(config.init_facings_deg):
+            yaw = to_robot + facing
+            # the torso's radius along the line of sight: its visible front is that far ahead
+            a, b = placed.a0[0], placed.b0[0]
+            depth = float(np.hypot(a * np.cos(facing), b * np.sin(facing)))
+            out.append((placed, *posed(placed, centre - depth * toward, yaw, arm_raise, z),
+                        facing))
+        if face_ray is not None:
+            out.append((placed, *face_on_ray(placed, face_ray, centre, to_robot, arm_raise, z),
+                        0.0))
+    return out
 
 
-def explained_fraction(cluster: np.ndarray, model: BodyModel, person: PersonEstimate,
-                       distance: float) -> float:
-    """Fraction of the cluster's points within ``distance`` of the model placed at ``person``."""
-    scaled = model.scaled(model.scale * person.height / model.height())
-    rot, trans = scaled.standing_poses(person.position, person.yaw)
-    local, limb = scaled.surface_samples(0.05)
-    surface = np.einsum("mij,mj->mi", rot[limb], local) + trans[limb]
-    return float(np.mean(near_model_surface(cluster, surface, distance)))
+def face_on_ray(model: BodyModel, face_ray, centre: np.ndarray, yaw: float, arm_raise: float,
+                z: float | None):
+    """Poses facing ``yaw`` with the face point on the ray (origin, direction) where the ray
+    comes as far from its camera (horizontally) as the candidate's ``centre``."""
+    origin, direction = face_ray
+    rot, trans = posed(model, (0.0, 0.0), yaw, arm_raise, z)
+    limb, local = model.point_locations[FACE_POINT][0]
+    face = rot[limb] @ local + trans[limb]
+    horizontal = max(float(np.linalg.norm(direction[:2])), 1e-9)
+    on_ray = origin + (float(np.linalg.norm(centre - origin[:2])) / horizontal) * direction
+    return rot, trans + np.array([on_ray[0] - face[0], on_ray[1] - face[1], 0.0])
 
 
-def find_person(points: np.ndarray, config: TrackerConfig,
-                model: BodyModel) -> PersonEstimate | None:
-    """The standing person among the (N, 3) points, or None where there is none."""
-    best = None
-    for cluster in person_sized_clusters(points, config)[:MAX_CANDIDATES]:
-        person = place_person(cluster, model)
-        explained = explained_fraction(cluster, model, person, config.init_fit_distance)
-        if explained >= config.init_min_explained and (best is None or explained > best.explained):
-            best = PersonEstimate(person.position, person.yaw, person.height, person.n_points,
-                                  explained)
-    return best
-
-
-def start_from_config(config: TrackerConfig) -> PersonEstimate:
-    """The start posture of the config (no scale change)."""
-    return PersonEstimate(np.asarray(config.start_position, dtype=np.float64),
-                          float(config.start_yaw), float("nan"), 0)
-
-
-def person_from_face_ray(lines: list[LineRelations], config: TrackerConfig,
-                         model: BodyModel) -> PersonEstimate | None:
-    """A standing person whose face point lies on the heaviest face ray, None without one."""
+def heaviest_face_ray(lines: list[LineRelations]) -> tuple[np.ndarray, np.ndarray] | None:
+    """(origin, direction) of the face ray of largest weight, None without one."""
     best = None
     for relations in lines:
         for i, name in enumerate(relations.model_points):
             if name == FACE_POINT and (best is None or relations.weights[i] > best[2]):
                 best = (relations.origins[i], relations.directions[i], relations.weights[i])
-    if best is None or FACE_POINT not in model.point_locations:
+    return None if best is None else (best[0], best[1])
+
+
+# --- the search -----------------------------------------------------------------------------
+def find_start(measurements: Measurements, config: TrackerConfig,
+               model: BodyModel) -> Start | None:
+    """The best-explained start among all candidates and hypotheses, None where none reaches
+    ``init_min_score`` (nobody in view)."""
+    body = [m.points for m in measurements.body]
+    body_points = np.concatenate(body) if body else np.zeros((0, 3))
+    use_body = len(body_points) >= config.init_min_points
+    cloud = body_points if use_body else np.concatenate(
+        [m.points for m in measurements.free] or [np.zeros((0, 3))])
+    clusters = candidate_clusters(cloud, config, remove_planes=not use_body)
+    if not clusters:
         return None
-    origin, direction, _ = best
+    views = range_images(measurements, config.view_bin)
+    face_ray = heaviest_face_ray(measurements.line_relations)
+    if face_ray is not None and FACE_POINT not in model.point_locations:
+        face_ray = None
+    scored = []
+    for c, cluster in enumerate(clusters):
+        cluster = thinned(cluster, MAX_CANDIDATE_POINTS)
+        clusters[c] = cluster
+        for placed, rot, trans, facing in hypotheses(cluster, model, config, views, face_ray):
+            evidence = _evidence(placed, rot, trans, cluster, views, config)
+            scored.append((evidence.score(config.init_min_supported), c, placed, rot, trans,
+                           facing))
+    scored.sort(key=lambda item: -item[0])
+    refine = dataclasses.replace(config, max_iterations=config.init_refine_iterations,
+                                 kdtree_prune=False)
+    refined = []
+    for _, c, placed, rot, trans, facing in scored[: config.init_refine_best]:
+        frame = FrameInput.gather(dataclasses.replace(
+            measurements, free=[], body=[BodyPoints.make(clusters[c])]), placed)
+        result = fit_frame(placed, Bands.of(placed), rot, trans, frame, refine)
+        evidence = _evidence(placed, result.rotation, result.translation, clusters[c], views,
+                             config)
+        refined.append((Start(placed, result.rotation, result.translation, evidence,
+                              evidence.score(config.init_min_supported)), c, facing))
+    if not refined:
+        return None
+    best, c, facing = max(refined, key=lambda item: item[0].score)
+    if np.cos(facing) < 0:
+        # Depth alone hardly tells front from back: facing away must be clearly better than
+        # facing the sensor on the same candidate (a person meeting a robot faces it).
+        toward = [s for s, cc, f in refined if cc == c and np.cos(f) > 0
+                  and s.score >= best.score - config.init_facing_margin]
+        if toward:
+            best = max(toward, key=lambda s: s.score)
+    return best if best.score >= config.init_min_score else None
+
+
+def _evidence(model, rot, trans, person, views, config: TrackerConfig) -> Evidence:
+    return gather_evidence(model, rot, trans, person, views, config.kdtree_spacing,
+                           config.init_fit_distance, config.free_space_margin)
+
+
+def start_from_config(config: TrackerConfig, model: BodyModel) -> Start:
+    """The standing start posture of the config (no scale change)."""
+    rot, trans = model.standing_poses(config.start_position, config.start_yaw)
+    return Start(model, rot, trans)
+
+
+def start_from_face_ray(lines: list[LineRelations], config: TrackerConfig,
+                        model: BodyModel) -> Start | None:
+    """A standing model whose face point lies on the heaviest face ray, None without one."""
+    ray = heaviest_face_ray(lines)
+    if ray is None or FACE_POINT not in model.point_locations:
+        return None
+    origin, direction = ray
     toward_camera = -direction[:2] / max(float(np.linalg.norm(direction[:2])), 1e-9)
     yaw = float(np.arctan2(toward_camera[1], toward_camera[0]))
     rot, trans = model.standing_poses((0.0, 0.0), yaw)
@@ -143,4 +311,4 @@ def person_from_face_ray(lines: list[LineRelations], config: TrackerConfig,
         if config.init_ray_min <= crossing <= config.init_ray_max:
             distance = crossing
     on_ray = origin + distance * direction
-    return PersonEstimate(on_ray[:2] - face[:2], yaw, float("nan"), 0)
+    return Start(model, *model.standing_poses(on_ray[:2] - face[:2], yaw))

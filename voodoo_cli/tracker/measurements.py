@@ -121,7 +121,13 @@ class LineRelations:
 
 @dataclass
 class Measurements:
-    """Everything one frame tells the tracker, several sources of each kind allowed."""
+    """Everything one frame tells the tracker, several sources of each kind allowed.
+
+    ``viewpoints`` maps a point source (``FreePoints.source``, ``BodyPoints.source``) to its
+    sensor's origin (3,) in world: the rays it measured along start there, so the tracker can
+    tell free space (seen through) from occluded space (hidden); sources without one give no
+    such evidence.
+    """
 
     stamp: float = 0.0
     free: list[FreePoints] = field(default_factory=list)
@@ -129,3 +135,4 @@ class Measurements:
     limb: list[LimbPoints] = field(default_factory=list)
     point_relations: list[PointRelations] = field(default_factory=list)
     line_relations: list[LineRelations] = field(default_factory=list)
+    viewpoints: dict[str, np.ndarray] = field(default_factory=dict)

@@ -13,10 +13,17 @@ residual exceeds ``lost_residual``. Where a limb and everything below it are los
 reappear when the person lowers the limb; a limb still held by data further down (a forearm
 followed by a hand tracker in 2D) is left where the bands put it. When the whole body is lost,
 automatic initialisation restarts the search.
+
+The whole body is checked too, each frame (``evidence``): the fraction of the body points the
+model explains times the fraction of its sensor-facing surface that has data rather than free
+space. A model scoring below ``loss_min_score`` for ``loss_frames`` frames in a row has lost
+the person: the frame gives no joints and the search starts again, so that a track never
+settles on the room.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,11 +32,14 @@ from voodoo_cli.config import Config
 from voodoo_cli.errors import VoodooError
 from voodoo_cli.recording.frames import Transform
 from voodoo_cli.skeleton import JOINT_NAMES
+from voodoo_cli.tracker.evidence import Evidence, gather_evidence
 from voodoo_cli.tracker.initialise import (
-    PersonEstimate,
-    find_person,
-    person_from_face_ray,
+    Start,
+    find_start,
+    range_images,
     start_from_config,
+    start_from_face_ray,
+    thinned,
 )
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.loop import KINDS, FrameInput, check_config, fit_frame
@@ -68,7 +78,9 @@ class Posture:
 
     ``limb_poses`` world <- limb by limb name; ``joints`` the contract joints of
     ``voodoo_cli.skeleton.JOINT_NAMES`` (3,) (a joint on two limbs: the mean of both limbs'
-    points); ``points`` every joint and feature point. Empty dicts before initialisation.
+    points); ``points`` every joint and feature point. Empty dicts before initialisation and
+    where the person is lost. ``score`` the whole-body check (explained x surface support, NaN:
+    not checked), ``evidence`` what it rests on.
     """
 
     stamp: float
@@ -79,6 +91,8 @@ class Posture:
     iterations: int = 0
     converged: bool = False
     correspondences: PostureCorrespondences | None = None
+    score: float = float("nan")
+    evidence: Evidence | None = None
 
     @property
     def initialised(self) -> bool:
@@ -99,6 +113,7 @@ class Tracker:
         self.rotation: np.ndarray | None = None  #: (L, 3, 3) world <- limb, None before start
         self.translation: np.ndarray | None = None  #: (L, 3)
         self._bad_frames = np.zeros(len(self._model.names), dtype=int)
+        self._bad_body_frames = 0  #: frames in a row in which the model did not explain the person
         #: the poses of the frame before the last (None: no motion known yet)
         self._previous: tuple[np.ndarray, np.ndarray] | None = None
         #: CPU seconds per loop stage of the last frame (for the benchmark)
@@ -140,15 +155,16 @@ class Tracker:
         self.rotation = self.translation = None
         self._previous = None
         self._bad_frames[:] = 0
+        self._bad_body_frames = 0
 
-    def start(self, person: PersonEstimate) -> None:
-        """Place a standing model for ``person``; a finite height sets the global scale."""
-        if np.isfinite(person.height):
-            self.model = self._model.scaled(self._model.scale * person.height
-                                            / self._model.height())
-        self.rotation, self.translation = self._model.standing_poses(person.position, person.yaw)
+    def start(self, start: Start) -> None:
+        """Continue from a placed model (its scale and limb poses), with no motion known."""
+        if start.model is not self._model:
+            self.model = start.model
+        self.rotation, self.translation = start.rotation.copy(), start.translation.copy()
         self._previous = None
         self._bad_frames[:] = 0
+        self._bad_body_frames = 0
 
     # --- one frame ----------------------------------------------------------------------------
     def step(self, measurements: Measurements) -> Posture:
@@ -162,7 +178,14 @@ class Tracker:
         self.rotation, self.translation = result.rotation, result.translation
         self.last_seconds = result.seconds
         lost = self._update_lost(result.data_weight, result.residual)
+        evidence = self._check(measurements)
+        score = evidence.score(self.config.init_min_supported)
+        self._bad_body_frames = self._bad_body_frames + 1 if score < self.config.loss_min_score else 0
+        if self._bad_body_frames >= self.config.loss_frames and self.config.initialisation == "auto":
+            self.reset()  # the person is lost: no joints rather than a track of the room
+            return Posture(stamp=measurements.stamp, score=score, evidence=evidence)
         posture = self._posture(measurements.stamp, result, lost)
+        posture.score, posture.evidence = score, evidence
         if lost.any() and self.config.reseat_lost:
             self._reseat(lost)
         return posture
@@ -196,17 +219,29 @@ class Tracker:
 
     def _try_start(self, measurements: Measurements) -> bool:
         if self.config.initialisation == "config":
-            self.start(start_from_config(self.config))
+            self.start(start_from_config(self.config, self._model))
             return True
-        clouds = [m.points for m in measurements.free] + [m.points for m in measurements.body]
-        if clouds:
-            person = find_person(np.concatenate(clouds), self.config, self._model)
+        if measurements.free or measurements.body:
+            start = find_start(measurements, self.config, self._model)
         else:  # 2D input only: the face ray is all there is
-            person = person_from_face_ray(measurements.line_relations, self.config, self._model)
-        if person is None:
+            start = start_from_face_ray(measurements.line_relations, self.config, self._model)
+        if start is None:
             return False
-        self.start(person)
+        self.start(start)
         return True
+
+    def _check(self, measurements: Measurements) -> Evidence:
+        """The whole-body evidence for the current poses (thinned clouds: a cheap check)."""
+        cap = self.config.loss_check_points
+        thin = dataclasses.replace(
+            measurements, free=[dataclasses.replace(m, points=thinned(m.points, cap))
+                                for m in measurements.free])
+        body = [m.points for m in measurements.body]
+        person = thinned(np.concatenate(body), cap) if body else None
+        return gather_evidence(self._model, self.rotation, self.translation, person,
+                               range_images(thin, self.config.view_bin),
+                               self.config.kdtree_spacing, self.config.init_fit_distance,
+                               self.config.free_space_margin)
 
     def _update_lost(self, data_weight: np.ndarray, residual: np.ndarray) -> np.ndarray:
         bad = (data_weight < self.config.lost_min_weight) | (residual > self.config.lost_residual)

@@ -1,0 +1,144 @@
+"""How well a placed model explains a frame: the person's points it explains and the model
+surface that has data, the two signals that both the start (``initialise``) and the loss check
+(``tracker``) rest on.
+
+A depth sensor sees along rays from its origin (the ``viewpoints`` of ``Measurements``). Binned
+by direction around that origin, its points form a range image: the nearest range per angular
+bin. A surface sample of the model that faces the sensor is then
+
+- *supported* where the range image has data within ``fit_distance`` of the sample's range,
+- *contradicted* where the data lies more than ``free_space_margin`` beyond it: the sensor
+  saw through the place where the model claims a body, which is free space,
+- *occluded* where the data lies in front of it (something, or another limb, hides it),
+- *unknown* where the bin has no data (outside the field of view, no return).
+
+Only supported and contradicted samples carry evidence; so a model partly outside the view,
+or behind a table, is judged on what the sensor could see of it. A model standing in free space
+has no support; a model on a flat wall is supported but explains none of the person's points.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from voodoo_cli.tracker.loop import near_model_surface
+from voodoo_cli.tracker.model import BodyModel
+
+
+@dataclass(frozen=True)
+class RangeImage:
+    """Nearest range per direction bin of a point cloud seen from ``origin`` (3,) world metres.
+
+    ``keys`` (B,) sorted bin codes, ``ranges`` (B,) metres; bins of ``bin_rad`` radians in
+    azimuth (about world z) and elevation.
+    """
+
+    origin: np.ndarray
+    bin_rad: float
+    keys: np.ndarray
+    ranges: np.ndarray
+
+    @classmethod
+    def of(cls, points: np.ndarray, origin: np.ndarray, bin_rad: float) -> "RangeImage":
+        """The range image of (N, 3) world points seen from ``origin``."""
+        origin = np.asarray(origin, dtype=np.float64)
+        key, rng = _bins(points, origin, bin_rad)
+        order = np.lexsort((rng, key))  # by bin, nearest first
+        key, rng = key[order], rng[order]
+        first = np.ones(len(key), dtype=bool)
+        first[1:] = key[1:] != key[:-1]
+        return cls(origin, float(bin_rad), key[first], rng[first])
+
+    def lookup(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(data range (N,), NaN where the bin is empty; the points' own range (N,))."""
+        key, rng = _bins(points, self.origin, self.bin_rad)
+        if len(self.keys) == 0:
+            return np.full(len(key), np.nan), rng
+        at = np.clip(np.searchsorted(self.keys, key), 0, len(self.keys) - 1)
+        found = self.keys[at] == key
+        return np.where(found, self.ranges[at], np.nan), rng
+
+
+def _bins(points: np.ndarray, origin: np.ndarray, bin_rad: float) -> tuple[np.ndarray, np.ndarray]:
+    d = np.asarray(points, dtype=np.float64).reshape(-1, 3) - origin
+    rng = np.linalg.norm(d, axis=1)
+    azimuth = np.arctan2(d[:, 1], d[:, 0])
+    elevation = np.arcsin(np.clip(d[:, 2] / np.maximum(rng, 1e-12), -1.0, 1.0))
+    ia = np.floor((azimuth + np.pi) / bin_rad).astype(np.int64)
+    ie = np.floor((elevation + np.pi / 2) / bin_rad).astype(np.int64)
+    return ia * (int(np.ceil(np.pi / bin_rad)) + 2) + ie, rng
+
+
+@dataclass(frozen=True)
+class Evidence:
+    """``explained``: fraction of the person's points near the model (NaN without points);
+    ``supported``, ``contradicted``: counts of sensor-facing model surface samples (see the
+    module docstring); ``views``: range images they were looked up in."""
+
+    explained: float
+    supported: int
+    contradicted: int
+    views: int = 0
+
+    @property
+    def support(self) -> float:
+        """Fraction of the model surface with evidence that has data (0 without evidence)."""
+        total = self.supported + self.contradicted
+        return self.supported / total if total else 0.0
+
+    def score(self, min_supported: int) -> float:
+        """explained x support; 0 where fewer than ``min_supported`` samples have data. Without
+        a view (no sensor origin known) the explained fraction alone, without points the
+        support alone."""
+        explained = 1.0 if np.isnan(self.explained) else self.explained
+        if self.views == 0:
+            return explained
+        if self.supported < min_supported:
+            return 0.0
+        return explained * self.support
+
+
+def surface_with_normals(model: BodyModel, spacing: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Surface samples (local (S, 3), limb (S,)) and their outward unit normals (S, 3), local.
+
+    Side samples take the normal of the elliptic cylinder through them (the taper is small),
+    samples inside an end ellipse the cap's normal.
+    """
+    local, limb = model.surface_samples(spacing)
+    s = local[:, 2] / model.length[limb]
+    a = model.a0[limb] + s * (model.a1[limb] - model.a0[limb])
+    b = model.b0[limb] + s * (model.b1[limb] - model.b0[limb])
+    ellipse = (local[:, 0] / a) ** 2 + (local[:, 1] / b) ** 2
+    normal = np.stack([local[:, 0] / a**2, local[:, 1] / b**2, np.zeros(len(local))], axis=1)
+    cap = ellipse < 1.0 - 1e-9
+    normal[cap] = [0.0, 0.0, 0.0]
+    normal[cap, 2] = np.where(s[cap] > 0.5, 1.0, -1.0)
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    return local, limb, normal
+
+
+def gather_evidence(model: BodyModel, rot: np.ndarray, trans: np.ndarray,
+                    person: np.ndarray | None, views: list[RangeImage], spacing: float,
+                    fit_distance: float, free_space_margin: float) -> Evidence:
+    """The evidence for the model at poses ``rot`` (L, 3, 3), ``trans`` (L, 3).
+
+    ``person`` (K, 3) the points the model should explain (None: not measured); ``views`` the
+    range images of the frame's depth sensors.
+    """
+    local, limb, normal = surface_with_normals(model, spacing)
+    world = np.einsum("mij,mj->mi", rot[limb], local) + trans[limb]
+    if person is not None and len(person):
+        explained = float(np.mean(near_model_surface(person, world, fit_distance)))
+    else:
+        explained = float("nan")
+    world_normal = np.einsum("mij,mj->mi", rot[limb], normal)
+    supported = contradicted = 0
+    for view in views:
+        facing = np.einsum("mi,mi->m", world_normal, view.origin - world) > 0
+        data, own = view.lookup(world[facing])
+        with np.errstate(invalid="ignore"):
+            supported += int(np.sum(np.abs(data - own) <= fit_distance))
+            contradicted += int(np.sum(data > own + free_space_margin))
+    return Evidence(explained, supported, contradicted, len(views))
