@@ -77,18 +77,21 @@ def clutter() -> o3d.geometry.TriangleMesh:
 
 
 def tof_cloud(mesh: o3d.geometry.TriangleMesh, rng: np.random.Generator, noise: float = 0.01,
-              outliers: float = 0.0, resolution: float = 1.0) -> np.ndarray:
+              outliers: float = 0.0, resolution: float = 1.0, camera=CAMERA,
+              pitch: float = 0.0) -> np.ndarray:
     """World points (N, 3) of a 160 x 124 depth image (times ``resolution`` in each direction,
-    same field of view) of ``mesh`` from ``CAMERA`` looking along +y: Gaussian range noise
-    (metres), a fraction of pixels replaced by random ranges."""
+    same field of view) of ``mesh`` from ``camera`` (3,) looking along +y, ``pitch`` rad
+    down: Gaussian range noise (metres), a fraction of pixels replaced by random ranges."""
     scene = o3d.t.geometry.RaycastingScene()
     scene.add_triangles(o3d.t.geometry.TriangleMesh.from_legacy(mesh))
     width, height = round(TOF_WIDTH * resolution), round(TOF_HEIGHT * resolution)
     fx = TOF_FX * width / TOF_WIDTH
     k = np.array([[fx, 0, width / 2], [0, fx, height / 2], [0, 0, 1]])
     world_from_camera = np.eye(4)
-    world_from_camera[:3, :3] = np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])  # optical axes
-    world_from_camera[:3, 3] = CAMERA
+    c, s = np.cos(pitch), np.sin(pitch)
+    down = np.array([[1.0, 0, 0], [0, c, s], [0, -s, c]])  # about world x: +y tilts to -z
+    world_from_camera[:3, :3] = down @ np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])  # optical
+    world_from_camera[:3, 3] = camera
     rays = scene.create_rays_pinhole(o3d.core.Tensor(k), o3d.core.Tensor(
         np.linalg.inv(world_from_camera)), width, height)
     t_hit = scene.cast_rays(rays)["t_hit"].numpy().ravel()

@@ -33,10 +33,11 @@ def confident(posture: Posture, config: TrackerConfig) -> bool:
     return posture.initialised and bool(posture.score >= config.init_min_score)
 
 
-def better(candidate: Posture, current: Posture) -> bool:
-    """Whether ``candidate`` explains its frame better than ``current`` (an empty posture
-    explains nothing; an unchecked score counts as zero)."""
-    if not candidate.initialised:
+def better(candidate: Posture, current: Posture, config: TrackerConfig) -> bool:
+    """Whether ``candidate`` explains its frame better than ``current``: it must pass the
+    whole-body check itself (a backward track running out of view does not), and an empty
+    posture explains nothing."""
+    if not candidate.initialised or not candidate.score >= config.loss_min_score:
         return False
     if not current.initialised:
         return True
@@ -51,7 +52,7 @@ def backward_filled(steps: Iterable[Step], make_tracker: Callable[[], Tracker],
         posture = step.posture
         if confident(posture, config):
             if held:
-                yield from _track_back(held, step, make_tracker)
+                yield from _track_back(held, step, make_tracker, config)
                 held.clear()
             yield step
         elif held or not posture.initialised:
@@ -63,7 +64,8 @@ def backward_filled(steps: Iterable[Step], make_tracker: Callable[[], Tracker],
     yield from held
 
 
-def _track_back(held: deque, anchor, make_tracker: Callable[[], Tracker]) -> list:
+def _track_back(held: deque, anchor, make_tracker: Callable[[], Tracker],
+                config: TrackerConfig) -> list:
     """The held steps, each with the better of its forward and backward posture."""
     tracker = make_tracker()
     model = anchor.model
@@ -75,6 +77,6 @@ def _track_back(held: deque, anchor, make_tracker: Callable[[], Tracker]) -> lis
         backward = tracker.step(out[i].measurements)
         if not backward.initialised:
             break  # lost going back: the frames before stay as the forward pass left them
-        if better(backward, out[i].posture):
+        if better(backward, out[i].posture, config):
             out[i] = dataclasses.replace(out[i], posture=backward, model=tracker.model)
     return out

@@ -157,11 +157,11 @@ class TrackerConfig:
     init_arm_raises: tuple[float, ...] = (0.0, 1.47, 2.8)
     init_facings_deg: tuple[float, ...] = (0.0, 90.0, -90.0, 180.0)
     init_refine_best: int = 4
-    init_facing_margin: float = 0.05
+    init_prior_margin: float = 0.03
     init_refine_iterations: int = 4
     init_fit_distance: float = 0.10
     init_min_supported: int = 20
-    init_min_score: float = 0.8
+    init_min_score: float = 0.7
     view_bin: float = 0.01
     free_space_margin: float = 0.15
     loss_min_score: float = 0.5

@@ -20,11 +20,16 @@ has no support; a model on a flat wall is supported but explains none of the per
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
 from voodoo_cli.tracker.loop import near_model_surface
 from voodoo_cli.tracker.model import BodyModel
+
+
+#: A surface sample counts as facing the sensor where its normal is within 60 degrees of the ray.
+FACING_COS = 0.5
 
 
 @dataclass(frozen=True)
@@ -100,11 +105,12 @@ class Evidence:
         return explained * self.support
 
 
+@lru_cache(maxsize=8)
 def surface_with_normals(model: BodyModel, spacing: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Surface samples (local (S, 3), limb (S,)) and their outward unit normals (S, 3), local.
 
     Side samples take the normal of the elliptic cylinder through them (the taper is small),
-    samples inside an end ellipse the cap's normal.
+    samples inside an end ellipse the cap's normal. Cached per model (models are not mutated).
     """
     local, limb = model.surface_samples(spacing)
     s = local[:, 2] / model.length[limb]
@@ -121,24 +127,49 @@ def surface_with_normals(model: BodyModel, spacing: float) -> tuple[np.ndarray, 
 
 def gather_evidence(model: BodyModel, rot: np.ndarray, trans: np.ndarray,
                     person: np.ndarray | None, views: list[RangeImage], spacing: float,
-                    fit_distance: float, free_space_margin: float) -> Evidence:
+                    fit_distance: float, free_space_margin: float,
+                    nearby: np.ndarray | None = None) -> Evidence:
     """The evidence for the model at poses ``rot`` (L, 3, 3), ``trans`` (L, 3).
 
-    ``person`` (K, 3) the points the model should explain (None: not measured); ``views`` the
-    range images of the frame's depth sensors.
+    ``person`` (K, 3) the points the model should explain. Without them (free points only),
+    ``nearby`` (N, 3) stand in: those within ``fit_distance`` of the model's bounding box and
+    not behind the model (seen past its surface by more than ``free_space_margin``), which is
+    where the person's points are if the model sits on the person. Neither: not measured.
+    ``views`` the range images of the frame's depth sensors.
     """
     local, limb, normal = surface_with_normals(model, spacing)
     world = np.einsum("mij,mj->mi", rot[limb], local) + trans[limb]
+    world_normal = np.einsum("mij,mj->mi", rot[limb], normal)
+    if person is None and nearby is not None:
+        person = _around(world, world_normal, nearby, views, fit_distance, free_space_margin)
     if person is not None and len(person):
         explained = float(np.mean(near_model_surface(person, world, fit_distance)))
     else:
         explained = float("nan")
-    world_normal = np.einsum("mij,mj->mi", rot[limb], normal)
     supported = contradicted = 0
     for view in views:
-        facing = np.einsum("mi,mi->m", world_normal, view.origin - world) > 0
+        to_view = view.origin - world
+        # only samples facing the sensor squarely: at grazing angles (a limb's silhouette) a
+        # centimetre of pose error decides whether the ray hits the limb or the wall behind
+        facing = (np.einsum("mi,mi->m", world_normal, to_view)
+                  > FACING_COS * np.linalg.norm(to_view, axis=1))
         data, own = view.lookup(world[facing])
         with np.errstate(invalid="ignore"):
             supported += int(np.sum(np.abs(data - own) <= fit_distance))
             contradicted += int(np.sum(data > own + free_space_margin))
     return Evidence(explained, supported, contradicted, len(views))
+
+
+def _around(world: np.ndarray, world_normal: np.ndarray, points: np.ndarray,
+            views: list[RangeImage], fit_distance: float, free_space_margin: float) -> np.ndarray:
+    """The (N, 3) points in the model's box, less those the sensor saw behind the model."""
+    lo, hi = world.min(axis=0) - fit_distance, world.max(axis=0) + fit_distance
+    p = points[np.all((points >= lo) & (points <= hi), axis=1)]
+    for view in views:
+        front = np.einsum("mi,mi->m", world_normal, view.origin - world) > 0
+        # the model's own range image, coarser than its sample spacing so it has no holes
+        silhouette = RangeImage.of(world[front], view.origin, 3 * view.bin_rad)
+        model_range, own = silhouette.lookup(p)
+        with np.errstate(invalid="ignore"):
+            p = p[~(own > model_range + free_space_margin)]
+    return p

@@ -164,24 +164,23 @@ def posture_top(model: BodyModel, arm_raise: float) -> float:
     return float(model.box_corners_world(rot, trans, 0.0)[..., 2].max())
 
 
-def top_in_view(cluster: np.ndarray, views: list[RangeImage], config: TrackerConfig) -> bool:
-    """Whether the sensor sees past the top of the cluster (data above it): the top of the
-    head is then in view, not cut by the image border."""
-    top = cluster[np.argmax(cluster[:, 2])]
+def seen_past(point: np.ndarray, step: np.ndarray, views: list[RangeImage],
+              config: TrackerConfig) -> bool:
+    """Whether a sensor sees past ``point`` (3,) in the direction ``step`` (3,): data (not
+    nearer than the point) 1, 2 and 4 steps beyond it. Beyond the image border there is none."""
+    probes = point + np.outer([1.0, 2.0, 4.0], step)
     for view in views:
-        ray = top - view.origin
-        probes = top + np.array([[0.0, 0.0, dz] for dz in (0.05, 0.1, 0.2)])
-        data, own = view.lookup(probes)
+        data, _ = view.lookup(probes)
         with np.errstate(invalid="ignore"):
-            if np.any(data > np.linalg.norm(ray) - config.init_fit_distance):
+            if np.any(data > np.linalg.norm(point - view.origin) - config.init_fit_distance):
                 return True
     return False
 
 
 def hypotheses(cluster: np.ndarray, model: BodyModel, config: TrackerConfig,
                views: list[RangeImage], face_ray: tuple[np.ndarray, np.ndarray] | None):
-    """(model, rot, trans, facing) start postures for one candidate cluster (K, 3); facing in
-    radians from facing the sensor."""
+    """(model, rot, trans, prior) start postures for one candidate cluster (K, 3); ``prior``
+    ranks how usual the posture is for a person meeting a robot (0: arms down, facing it)."""
     origin = views[0].origin if views else np.zeros(3)
     centre = np.median(cluster[:, :2], axis=0)
     toward = origin[:2] - centre
@@ -189,23 +188,33 @@ def hypotheses(cluster: np.ndarray, model: BodyModel, config: TrackerConfig,
     to_robot = float(np.arctan2(toward[1], toward[0]))
     top = float(np.percentile(cluster[:, 2], 99.5))
     feet_in_view = float(cluster[:, 2].min()) <= config.init_floor_contact
-    head_in_view = top_in_view(cluster, views, config)
+    head_in_view = seen_past(cluster[np.argmax(cluster[:, 2])], np.array([0.0, 0.0, 0.05]),
+                             views, config)
+    # a candidate cut by the left or right image border: the person may reach beyond it, so
+    # the model is tried centred on the visible part and shifted out by the torso's half width
+    side = np.array([-toward[1], toward[0], 0.0])
+    across = cluster @ side
+    centres = [centre]
+    for sign, edge in ((1.0, np.argmax(across)), (-1.0, np.argmin(across))):
+        if not seen_past(cluster[edge], sign * 0.05 * side, views, config):
+            centres.append(centre + sign * model.b0[0] * side[:2])
     out = []
-    for arm_raise in config.init_arm_raises:
+    for arm_rank, arm_raise in enumerate(config.init_arm_raises):
         placed = model
         if feet_in_view and head_in_view:
             placed = model.scaled(model.scale * top / posture_top(model, arm_raise))
         z = top if (head_in_view and not feet_in_view) else None
-        for facing in np.radians(config.init_facings_deg):
+        for facing_rank, facing in enumerate(np.radians(config.init_facings_deg)):
             yaw = to_robot + facing
             # the torso's radius along the line of sight: its visible front is that far ahead
             a, b = placed.a0[0], placed.b0[0]
             depth = float(np.hypot(a * np.cos(facing), b * np.sin(facing)))
-            out.append((placed, *posed(placed, centre - depth * toward, yaw, arm_raise, z),
-                        facing))
+            for shifted, at in enumerate(centres):
+                out.append((placed, *posed(placed, at - depth * toward, yaw, arm_raise, z),
+                            arm_rank + facing_rank + (shifted > 0)))
         if face_ray is not None:
             out.append((placed, *face_on_ray(placed, face_ray, centre, to_robot, arm_raise, z),
-                        0.0))
+                        arm_rank))
     return out
 
 
@@ -239,7 +248,9 @@ def find_start(measurements: Measurements, config: TrackerConfig,
     ``init_min_score`` (nobody in view)."""
     body = [m.points for m in measurements.body]
     body_points = np.concatenate(body) if body else np.zeros((0, 3))
-    use_body = len(body_points) >= config.init_min_points
+    # a front-end with a background model gives body points: nobody in front of the
+    # background is nobody, and the free points are not searched (they hold the static room)
+    use_body = bool(measurements.body)
     cloud = body_points if use_body else np.concatenate(
         [m.points for m in measurements.free] or [np.zeros((0, 3))])
     clusters = candidate_clusters(cloud, config, remove_planes=not use_body)
@@ -253,32 +264,31 @@ def find_start(measurements: Measurements, config: TrackerConfig,
     for c, cluster in enumerate(clusters):
         cluster = thinned(cluster, MAX_CANDIDATE_POINTS)
         clusters[c] = cluster
-        for placed, rot, trans, facing in hypotheses(cluster, model, config, views, face_ray):
+        for placed, rot, trans, prior in hypotheses(cluster, model, config, views, face_ray):
             evidence = _evidence(placed, rot, trans, cluster, views, config)
             scored.append((evidence.score(config.init_min_supported), c, placed, rot, trans,
-                           facing))
+                           prior))
     scored.sort(key=lambda item: -item[0])
     refine = dataclasses.replace(config, max_iterations=config.init_refine_iterations,
                                  kdtree_prune=False)
     refined = []
-    for _, c, placed, rot, trans, facing in scored[: config.init_refine_best]:
+    for _, c, placed, rot, trans, prior in scored[: config.init_refine_best]:
         frame = FrameInput.gather(dataclasses.replace(
             measurements, free=[], body=[BodyPoints.make(clusters[c])]), placed)
         result = fit_frame(placed, Bands.of(placed), rot, trans, frame, refine)
         evidence = _evidence(placed, result.rotation, result.translation, clusters[c], views,
                              config)
         refined.append((Start(placed, result.rotation, result.translation, evidence,
-                              evidence.score(config.init_min_supported)), c, facing))
+                              evidence.score(config.init_min_supported)), c, prior))
     if not refined:
         return None
-    best, c, facing = max(refined, key=lambda item: item[0].score)
-    if np.cos(facing) < 0:
-        # Depth alone hardly tells front from back: facing away must be clearly better than
-        # facing the sensor on the same candidate (a person meeting a robot faces it).
-        toward = [s for s, cc, f in refined if cc == c and np.cos(f) > 0
-                  and s.score >= best.score - config.init_facing_margin]
-        if toward:
-            best = max(toward, key=lambda s: s.score)
+    best, c, _ = max(refined, key=lambda item: item[0].score)
+    # Depth alone hardly tells front from back, nor where the arms of a person half out of
+    # view are: of the postures on the winning candidate that score within the margin of
+    # the best, the most usual one wins (arms down, facing the robot, before the others).
+    near = [(prior, -s.score, i) for i, (s, cc, prior) in enumerate(refined)
+            if cc == c and s.score >= best.score - config.init_prior_margin]
+    best = refined[min(near)[2]][0]
     return best if best.score >= config.init_min_score else None
 
 

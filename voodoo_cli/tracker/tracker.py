@@ -238,10 +238,11 @@ class Tracker:
                                 for m in measurements.free])
         body = [m.points for m in measurements.body]
         person = thinned(np.concatenate(body), cap) if body else None
+        nearby = np.concatenate([m.points for m in thin.free]) if thin.free else None
         return gather_evidence(self._model, self.rotation, self.translation, person,
                                range_images(thin, self.config.view_bin),
                                self.config.kdtree_spacing, self.config.init_fit_distance,
-                               self.config.free_space_margin)
+                               self.config.free_space_margin, nearby)
 
     def _update_lost(self, data_weight: np.ndarray, residual: np.ndarray) -> np.ndarray:
         bad = (data_weight < self.config.lost_min_weight) | (residual > self.config.lost_residual)

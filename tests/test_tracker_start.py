@@ -1,0 +1,250 @@
+"""Finding the person and holding on, whatever the room and the start: known answers for each
+failure case of issue 8, on ray-cast scenes (test_tracker_scene) of an ellipsoid person who is
+not made of the model's cylinders.
+
+Each scene says where the person truly is; the tests assert where the tracker starts (or that
+it gives no track at all) and how far its joints are from the truth after a few frames.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import open3d as o3d
+import pytest
+from test_tracker_scene import CAMERA, POSTURES, ellipsoid_body, posed, tof_cloud, true_points
+
+from voodoo_cli.config import Config
+from voodoo_cli.tracker.batch import backward_filled
+from voodoo_cli.tracker.measurements import BodyPoints, FreePoints, Measurements
+from voodoo_cli.tracker.model import BodyModel
+from voodoo_cli.tracker.tracker import Tracker
+
+UPPER_BODY = ("vc7", "l_shoulder", "r_shoulder", "l_elbow", "r_elbow")
+
+
+def box(size, corner) -> o3d.geometry.TriangleMesh:
+    return o3d.geometry.TriangleMesh.create_box(*size).translate(corner)
+
+
+def floor() -> o3d.geometry.TriangleMesh:
+    return box((8.0, 8.0, 0.01), (-4.0, 0.0, -0.01))
+
+
+def measured(cloud, stamp=0.0, camera=CAMERA, body=None) -> Measurements:
+    m = Measurements(stamp=stamp, free=[FreePoints.make(cloud, source="tof")],
+                     viewpoints={"tof": np.asarray(camera, dtype=float)})
+    if body is not None:
+        m.body.append(BodyPoints.make(body, source="tof"))
+    return m
+
+
+def person(bends=None, xy=(0.0, 3.0), scale=1.0, yaw=-np.pi / 2):
+    model = BodyModel.from_config(Config().model).scaled(scale)
+    rot, trans = posed(model, xy, yaw, bends or {})
+    return model, rot, trans
+
+
+def track(scene, model, rot, trans, frames=4, camera=CAMERA, pitch=0.0, config=None):
+    """Postures of ``frames`` frames of the still person in the scene, and the truth."""
+    tracker = Tracker(config or Config())
+    rng = np.random.default_rng(0)
+    mesh = ellipsoid_body(model, rot, trans) + scene
+    postures = [tracker.step(measured(tof_cloud(mesh, rng, outliers=0.01, camera=camera,
+                                                 pitch=pitch), k / 15, camera))
+                for k in range(frames)]
+    return postures, true_points(model, rot, trans), tracker
+
+
+def errors(posture, truth, names=None):
+    names = names or list(posture.joints)
+    return {n: float(np.linalg.norm(posture.joints[n] - truth[n])) for n in names}
+
+
+def test_a_person_splitting_a_wall_is_found_not_the_wall():
+    """A wall 0.4 m behind the person fills the view left and right of them."""
+    wall = box((6.0, 0.05, 2.6), (-3.0, 3.4, 0.0))
+    model, rot, trans = person()
+    postures, truth, _ = track(floor() + wall, model, rot, trans)
+    assert postures[0].initialised
+    e = errors(postures[-1], truth)
+    print({k: round(v, 3) for k, v in e.items()})
+    assert np.linalg.norm(postures[-1].joints["humanoid_root"][:2] - truth["humanoid_root"][:2]) < 0.1
+    assert np.mean(list(e.values())) < 0.06
+
+
+def test_the_wall_alone_gives_no_track():
+    wall = box((6.0, 0.05, 2.6), (-3.0, 3.4, 0.0))
+    rng = np.random.default_rng(0)
+    tracker = Tracker(Config())
+    for k in range(3):
+        posture = tracker.step(measured(tof_cloud(floor() + wall, rng), k / 15))
+        assert not posture.initialised and posture.joints == {}
+
+
+def test_a_head_above_the_view_is_still_a_person():
+    """A tall person (1.9 m) 1.6 m from a sensor 1.2 m high: the view ends at 1.74 m, the head
+    is cut. No full-height rule rejects them; the scale is not taken from the cut extent."""
+    model, rot, trans = person(scale=1.1, xy=(0.0, 1.6))
+    postures, truth, tracker = track(floor(), model, rot, trans, frames=5)
+    assert truth["skull_vertex"][2] > CAMERA[2] + 1.6 * 62 / 181  # truly out of view
+    assert postures[0].initialised
+    assert tracker.model.scale == 1.0
+    e = errors(postures[-1], truth, UPPER_BODY)
+    print({k: round(v, 3) for k, v in e.items()})
+    assert max(e.values()) < 0.12
+
+
+def test_upper_body_only_at_1_2_m():
+    """Sensor 1.4 m high pitched 10 degrees down, person 1.2 m away: the view holds the
+    chest, shoulders, arms and neck; the head top and the legs are out of it."""
+    camera = np.array([0.0, 0.0, 1.4])
+    model, rot, trans = person(xy=(0.0, 1.2))
+    postures, truth, _ = track(floor(), model, rot, trans, frames=5, camera=camera,
+                               pitch=np.radians(10))
+    assert postures[0].initialised
+    e = errors(postures[-1], truth, UPPER_BODY)
+    print({k: round(v, 3) for k, v in e.items()})
+    assert max(e.values()) < 0.12
+
+
+def test_a_start_with_arms_raised():
+    """Arms raised 45 degrees above the horizontal from the first frame on: found at once,
+    the wrists within 10 cm by the third frame."""
+    model, rot, trans = person(POSTURES["arms_raised"])
+    postures, truth, _ = track(floor(), model, rot, trans, frames=3)
+    assert postures[0].initialised
+    e = errors(postures[2], truth)
+    print({k: round(v, 3) for k, v in e.items()})
+    assert e["l_wrist"] < 0.1 and e["r_wrist"] < 0.1
+    assert np.mean(list(e.values())) < 0.06
+
+
+def test_a_person_sized_cabinet_beside_the_person():
+    """A cabinet of a person's size at the person's distance, 0.6 m to their side."""
+    cabinet = box((0.6, 0.45, 1.8), (0.45, 2.8, 0.0))
+    model, rot, trans = person(xy=(-0.3, 3.0))
+    postures, truth, _ = track(floor() + cabinet, model, rot, trans)
+    root = postures[0].joints["humanoid_root"]
+    assert np.linalg.norm(root[:2] - truth["humanoid_root"][:2]) < 0.1
+    assert np.mean(list(errors(postures[-1], truth).values())) < 0.06
+
+
+def test_nobody_in_view_gives_no_track():
+    """A room with walls, a table and a chair-sized box, nobody in it: no track."""
+    table = box((1.0, 0.6, 0.75), (0.3, 2.6, 0.0))
+    stool = box((0.4, 0.4, 0.5), (-0.9, 2.4, 0.0))
+    walls = box((6.0, 0.05, 2.6), (-3.0, 4.5, 0.0)) + box((0.05, 5.0, 2.6), (-1.6, 0.0, 0.0))
+    rng = np.random.default_rng(1)
+    tracker = Tracker(Config())
+    postures = [tracker.step(measured(tof_cloud(floor() + table + stool + walls, rng), k / 15))
+                for k in range(4)]
+    assert not any(p.initialised for p in postures)
+    assert all(p.joints == {} for p in postures)
+
+
+def test_nobody_in_front_of_the_background_gives_no_track():
+    """With a background model (body points given), a person-sized cabinet that stood there
+    all along is background: nobody, no track. (From free points alone one frame cannot tell
+    such a box from a person standing still.)"""
+    cabinet = box((0.6, 0.45, 1.8), (0.45, 2.8, 0.0))
+    rng = np.random.default_rng(1)
+    free = tof_cloud(floor() + cabinet, rng)
+    noise = free[rng.choice(len(free), 20, replace=False)]  # a few pixels off the background
+    posture = Tracker(Config()).step(measured(free, body=noise))
+    assert not posture.initialised and posture.joints == {}
+
+
+def test_body_points_alone_decide_where_the_person_is():
+    """With points on the body given (a background model), a person-shaped static thing in
+    the free points is no candidate: the start sits on the body points."""
+    model, rot, trans = person(xy=(0.6, 3.0))
+    rng = np.random.default_rng(0)
+    body = tof_cloud(ellipsoid_body(model, rot, trans), rng)
+    decoy_model, decoy_rot, decoy_trans = person(xy=(-0.6, 3.0))  # a mannequin: background
+    free = tof_cloud(ellipsoid_body(model, rot, trans) + ellipsoid_body(decoy_model, decoy_rot,
+                                                                         decoy_trans) + floor(), rng)
+    posture = Tracker(Config()).step(measured(free, body=body))
+    truth = true_points(model, rot, trans)
+    assert np.linalg.norm(posture.joints["humanoid_root"][:2] - truth["humanoid_root"][:2]) < 0.1
+
+
+@dataclasses.dataclass
+class Step:
+    measurements: Measurements
+    posture: object
+    model: BodyModel
+
+
+def walk_in(frames=34):
+    """A person walking in from the left at 0.9 m/s (15 frames/s), 3 m away: out of view
+    (x = -1.8 m) for the first frames, half in view, then fully in view at x = 0 from frame
+    30 on."""
+    model = BodyModel.from_config(Config().model)
+    rng = np.random.default_rng(0)
+    out = []
+    for k in range(frames):
+        x = min(0.0, -1.8 + 0.06 * k)
+        rot, trans = posed(model, (x, 3.0), -np.pi / 2, {})
+        cloud = tof_cloud(ellipsoid_body(model, rot, trans) + floor(), rng, outliers=0.01)
+        out.append((measured(cloud, k / 15), true_points(model, rot, trans), x))
+    return out
+
+
+def test_a_walk_in_from_the_side_is_found_and_filled_backwards():
+    """No joints while the person is wholly out of view; found while half in view; the
+    backward pass reaches at least as early; the root on the person from then on."""
+    frames = walk_in()
+    tracker = Tracker(Config())
+    forward = [Step(m, tracker.step(m), tracker.model) for m, _, _ in frames]
+    half_view = 3.0 * 80 / 181  # the view's half width 3 m away
+    for step, (_, _, x) in zip(forward, frames):
+        if x < -half_view - 0.4:  # wholly out of view: nobody, no joints
+            assert not step.posture.initialised
+    first_forward = next(i for i, s in enumerate(forward) if s.posture.initialised)
+    assert frames[first_forward][2] < -half_view + 0.2  # found while still half out of view
+
+    filled = list(backward_filled(iter(forward), lambda: Tracker(Config()), Config().tracker))
+    assert [s.measurements.stamp for s in filled] == [m.stamp for m, _, _ in frames]
+    first_filled = next(i for i, s in enumerate(filled) if s.posture.initialised)
+    print("first frame tracked forward", first_forward, "with the backward pass", first_filled)
+    assert first_filled <= first_forward
+    for step, (_, truth, x) in zip(filled, frames):
+        if x < -half_view - 0.4:
+            assert not step.posture.initialised
+        elif step.posture.initialised:
+            assert np.linalg.norm(step.posture.joints["humanoid_root"][:2]
+                                  - truth["humanoid_root"][:2]) < 0.15
+    assert all(s.posture.initialised for s in filled[first_forward:])
+
+
+def test_a_person_who_leaves_is_lost_and_gives_no_joints():
+    """Tracked for 4 frames, then the person is gone (the wall behind stays): within
+    loss_frames the track ends rather than settling on the room."""
+    config = Config()
+    wall = box((6.0, 0.05, 2.6), (-3.0, 3.6, 0.0))
+    model, rot, trans = person()
+    rng = np.random.default_rng(0)
+    tracker = Tracker(config)
+    with_person = ellipsoid_body(model, rot, trans) + floor() + wall
+    postures = [tracker.step(measured(tof_cloud(with_person, rng), k / 15)) for k in range(4)]
+    assert all(p.initialised for p in postures)
+    empty = [tracker.step(measured(tof_cloud(floor() + wall, rng), (4 + k) / 15))
+             for k in range(config.tracker.loss_frames + 2)]
+    gone = [p.initialised for p in empty]
+    print("initialised after the person left:", gone)
+    assert not any(gone[config.tracker.loss_frames - 1:])
+    assert all(p.joints == {} for p in empty[config.tracker.loss_frames - 1:])
+
+
+@pytest.mark.parametrize("facing_deg", [90.0])
+def test_a_sideways_start(facing_deg):
+    yaw = -np.pi / 2 + np.radians(facing_deg)
+    model, rot, trans = person(yaw=yaw)
+    postures, truth, tracker = track(floor(), model, rot, trans, frames=3)
+    forward = tracker.rotation[0][:, 0]
+    # seen from the side, depth does not tell which way they face; the axis it does
+    assert abs(np.sin(np.arctan2(forward[1], forward[0]) - yaw)) < np.sin(np.radians(20))
+    root = postures[-1].joints["humanoid_root"]
+    assert np.linalg.norm(root[:2] - truth["humanoid_root"][:2]) < 0.1
