@@ -112,6 +112,50 @@ def test_evaluate_writes_agreeing_reports(sequences, tmp_path):
     assert list(csv.DictReader(open(again / "evaluation.csv", newline=""))) == rows
 
 
+def test_evaluate_tracking_has_a_known_answer(sequences, tmp_path):
+    """The tracker on the generated wave (ToF alone, a person standing 2-3 m away in a room):
+    found in the grace time and followed, class 2 and MPJPE under 100 mm. A tracker that
+    loses every sequence fails here."""
+    out = tmp_path / "eval"
+    result = _invoke("evaluate", str(sequences), "-o", str(out), "--inputs", "tof",
+                     "--workers", "1", "--no-progress")
+    assert result.exit_code == 0, result.output
+    rows = {r["sequence"]: r for r in csv.DictReader(open(out / "evaluation.csv", newline=""))}
+    print({name: (r["class"], r["mpjpe_mm"]) for name, r in rows.items()})
+    assert rows["wave_s00"]["class"] == "2"
+    assert float(rows["wave_s00"]["mpjpe_mm"]) < 100.0
+
+
+def _tracks_from_truth(sequences: Path, out: Path, offset: float) -> None:
+    """tracks.mcap per sequence whose joints are the ground truth moved ``offset`` m along x."""
+    from voodoo_cli.recording.session import Session
+    from voodoo_cli.tracker.tracker import Posture
+    from voodoo_cli.tracks.writer import TrackWriter
+
+    for path in sorted(sequences.glob("*.mcap")):
+        session = Session.open(path)
+        with TrackWriter(out / path.stem) as writer:
+            for stamp, joints in session.ground_truth():
+                moved = {j: np.asarray(p, dtype=float) + [offset, 0.0, 0.0] for j, p in joints.items()}
+                writer.write(Posture(stamp=stamp, joints=moved))
+
+
+@pytest.mark.parametrize("offset, klass, mpjpe_mm", [(0.0, "2", 0.0), (0.5, "0", 500.0)])
+def test_evaluate_scores_known_tracks(sequences, tmp_path, offset, klass, mpjpe_mm):
+    """Reused tracks with a known answer: the ground truth itself is class 2 with MPJPE 0;
+    the ground truth half a metre off (a track of the wall behind) is class 0, MPJPE 500 mm."""
+    _tracks_from_truth(sequences, tmp_path / "tracks", offset)
+    out = tmp_path / "eval"
+    result = _invoke("evaluate", str(sequences), "-o", str(out), "--inputs", "3d",
+                     "--tracks", str(tmp_path / "tracks"), "--workers", "1", "--no-progress")
+    assert result.exit_code == 0, result.output
+    rows = list(csv.DictReader(open(out / "evaluation.csv", newline="")))
+    assert len(rows) == 2
+    for row in rows:
+        assert row["class"] == klass
+        assert float(row["mpjpe_mm"]) == pytest.approx(mpjpe_mm, abs=0.5)
+
+
 def test_evaluate_with_labels_needs_no_tracking(sequences, tmp_path):
     labels = tmp_path / "labels.csv"
     labels.write_text("sequence,class\nwave_s00,2\nbow_s01,1\n")
