@@ -284,7 +284,8 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   init_arm_raises: [0.0, 1.47, 2.8]  # initialisation auto: arm postures tried, raised sideways from hanging (0: down, 1.47: out, 2.8: up), rad
   init_facings_deg: [0.0, 90.0, -90.0, 180.0]  # initialisation auto: facings tried, turned from facing the sensor, degrees
   init_refine_best: 4  # initialisation auto: this many best-scoring hypotheses are refined by the loop
-  init_prior_margin: 0.03  # initialisation auto: a less usual posture (arms up, facing away) must score this much better than arms down facing the sensor (depth hardly tells front from back)
+  init_away_penalty: 0.05  # initialisation auto: facing away must score this much better than facing the sensor to win (depth hardly tells front from back)
+  init_unusual_penalty: 0.01  # initialisation auto: ... and each step of arm raise, turn or shift this much (a tie-break where the data cannot tell)
   init_refine_iterations: 4  # initialisation auto: loop iterations refining each of them
   init_fit_distance: 0.1  # a point this near the model surface is explained by it; a model sample this near the data is supported, m
   init_min_supported: 20  # a model with fewer surface samples supported by data scores 0 (not in view)

@@ -157,7 +157,8 @@ class TrackerConfig:
     init_arm_raises: tuple[float, ...] = (0.0, 1.47, 2.8)
     init_facings_deg: tuple[float, ...] = (0.0, 90.0, -90.0, 180.0)
     init_refine_best: int = 4
-    init_prior_margin: float = 0.03
+    init_away_penalty: float = 0.05
+    init_unusual_penalty: float = 0.01
     init_refine_iterations: int = 4
     init_fit_distance: float = 0.10
     init_min_supported: int = 20

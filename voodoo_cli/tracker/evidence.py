@@ -36,44 +36,48 @@ FACING_COS = 0.5
 class RangeImage:
     """Nearest range per direction bin of a point cloud seen from ``origin`` (3,) world metres.
 
-    ``keys`` (B,) sorted bin codes, ``ranges`` (B,) metres; bins of ``bin_rad`` radians in
-    azimuth (about world z) and elevation.
+    Bins of ``bin_rad`` radians in azimuth (about world z) and elevation; ``grid`` (A, E) the
+    nearest range in metres per bin (inf: no data), ``offset`` (2,) the bin index of its first
+    cell.
     """
 
     origin: np.ndarray
     bin_rad: float
-    keys: np.ndarray
-    ranges: np.ndarray
+    offset: np.ndarray
+    grid: np.ndarray
 
     @classmethod
     def of(cls, points: np.ndarray, origin: np.ndarray, bin_rad: float) -> "RangeImage":
         """The range image of (N, 3) world points seen from ``origin``."""
         origin = np.asarray(origin, dtype=np.float64)
-        key, rng = _bins(points, origin, bin_rad)
-        order = np.lexsort((rng, key))  # by bin, nearest first
-        key, rng = key[order], rng[order]
-        first = np.ones(len(key), dtype=bool)
-        first[1:] = key[1:] != key[:-1]
-        return cls(origin, float(bin_rad), key[first], rng[first])
+        cell, rng = _bins(points, origin, bin_rad)
+        if len(rng) == 0:
+            return cls(origin, float(bin_rad), np.zeros(2, dtype=np.int64), np.full((1, 1), np.inf))
+        offset = cell.min(axis=0)
+        cell -= offset
+        grid = np.full(cell.max(axis=0) + 1, np.inf)
+        np.minimum.at(grid, (cell[:, 0], cell[:, 1]), rng)
+        return cls(origin, float(bin_rad), offset, grid)
 
     def lookup(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(data range (N,), NaN where the bin is empty; the points' own range (N,))."""
-        key, rng = _bins(points, self.origin, self.bin_rad)
-        if len(self.keys) == 0:
-            return np.full(len(key), np.nan), rng
-        at = np.clip(np.searchsorted(self.keys, key), 0, len(self.keys) - 1)
-        found = self.keys[at] == key
-        return np.where(found, self.ranges[at], np.nan), rng
+        cell, rng = _bins(points, self.origin, self.bin_rad)
+        cell -= self.offset
+        inside = np.all((cell >= 0) & (cell < self.grid.shape), axis=1)
+        data = np.full(len(rng), np.nan)
+        data[inside] = self.grid[cell[inside, 0], cell[inside, 1]]
+        data[np.isinf(data)] = np.nan
+        return data, rng
 
 
 def _bins(points: np.ndarray, origin: np.ndarray, bin_rad: float) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 2) int bin (azimuth, elevation) and (N,) range of the points seen from ``origin``."""
     d = np.asarray(points, dtype=np.float64).reshape(-1, 3) - origin
-    rng = np.linalg.norm(d, axis=1)
+    rng = np.sqrt(np.einsum("ij,ij->i", d, d))
     azimuth = np.arctan2(d[:, 1], d[:, 0])
     elevation = np.arcsin(np.clip(d[:, 2] / np.maximum(rng, 1e-12), -1.0, 1.0))
-    ia = np.floor((azimuth + np.pi) / bin_rad).astype(np.int64)
-    ie = np.floor((elevation + np.pi / 2) / bin_rad).astype(np.int64)
-    return ia * (int(np.ceil(np.pi / bin_rad)) + 2) + ie, rng
+    cell = np.floor(np.stack([azimuth, elevation], axis=1) / bin_rad).astype(np.int64)
+    return cell, rng
 
 
 @dataclass(frozen=True)

@@ -179,8 +179,11 @@ def seen_past(point: np.ndarray, step: np.ndarray, views: list[RangeImage],
 
 def hypotheses(cluster: np.ndarray, model: BodyModel, config: TrackerConfig,
                views: list[RangeImage], face_ray: tuple[np.ndarray, np.ndarray] | None):
-    """(model, rot, trans, prior) start postures for one candidate cluster (K, 3); ``prior``
-    ranks how usual the posture is for a person meeting a robot (0: arms down, facing it)."""
+    """(model, rot, trans, penalty) start postures for one candidate cluster (K, 3); the
+    ``penalty`` is what the posture must score better by to win against the usual start of a
+    person meeting a robot (arms down, facing it): ``init_away_penalty`` for facing away (depth
+    hardly tells front from back), ``init_unusual_penalty`` per step of arm raise, turn or shift
+    (a tie-break where the data cannot tell, as for the arms of a person half out of view)."""
     origin = views[0].origin if views else np.zeros(3)
     centre = np.median(cluster[:, :2], axis=0)
     toward = origin[:2] - centre
@@ -209,12 +212,14 @@ def hypotheses(cluster: np.ndarray, model: BodyModel, config: TrackerConfig,
             # the torso's radius along the line of sight: its visible front is that far ahead
             a, b = placed.a0[0], placed.b0[0]
             depth = float(np.hypot(a * np.cos(facing), b * np.sin(facing)))
+            away = config.init_away_penalty if np.cos(facing) < -1e-9 else 0.0
             for shifted, at in enumerate(centres):
+                steps = arm_rank + facing_rank + (shifted > 0)
                 out.append((placed, *posed(placed, at - depth * toward, yaw, arm_raise, z),
-                            arm_rank + facing_rank + (shifted > 0)))
+                            away + steps * config.init_unusual_penalty))
         if face_ray is not None:
             out.append((placed, *face_on_ray(placed, face_ray, centre, to_robot, arm_raise, z),
-                        arm_rank))
+                        arm_rank * config.init_unusual_penalty))
     return out
 
 
@@ -264,31 +269,25 @@ def find_start(measurements: Measurements, config: TrackerConfig,
     for c, cluster in enumerate(clusters):
         cluster = thinned(cluster, MAX_CANDIDATE_POINTS)
         clusters[c] = cluster
-        for placed, rot, trans, prior in hypotheses(cluster, model, config, views, face_ray):
+        for placed, rot, trans, penalty in hypotheses(cluster, model, config, views, face_ray):
             evidence = _evidence(placed, rot, trans, cluster, views, config)
             scored.append((evidence.score(config.init_min_supported), c, placed, rot, trans,
-                           prior))
+                           penalty))
     scored.sort(key=lambda item: -item[0])
     refine = dataclasses.replace(config, max_iterations=config.init_refine_iterations,
                                  kdtree_prune=False)
     refined = []
-    for _, c, placed, rot, trans, prior in scored[: config.init_refine_best]:
+    for _, c, placed, rot, trans, penalty in scored[: config.init_refine_best]:
         frame = FrameInput.gather(dataclasses.replace(
             measurements, free=[], body=[BodyPoints.make(clusters[c])]), placed)
         result = fit_frame(placed, Bands.of(placed), rot, trans, frame, refine)
         evidence = _evidence(placed, result.rotation, result.translation, clusters[c], views,
                              config)
         refined.append((Start(placed, result.rotation, result.translation, evidence,
-                              evidence.score(config.init_min_supported)), c, prior))
+                              evidence.score(config.init_min_supported)), c, penalty))
     if not refined:
         return None
-    best, c, _ = max(refined, key=lambda item: item[0].score)
-    # Depth alone hardly tells front from back, nor where the arms of a person half out of
-    # view are: of the postures on the winning candidate that score within the margin of
-    # the best, the most usual one wins (arms down, facing the robot, before the others).
-    near = [(prior, -s.score, i) for i, (s, cc, prior) in enumerate(refined)
-            if cc == c and s.score >= best.score - config.init_prior_margin]
-    best = refined[min(near)[2]][0]
+    best = max(refined, key=lambda item: item[0].score - item[2])[0]
     return best if best.score >= config.init_min_score else None
 
 
