@@ -25,6 +25,7 @@ from functools import lru_cache
 import numpy as np
 
 from voodoo_cli.tracker.loop import near_model_surface
+from voodoo_cli.tracker.measurements import Measurements
 from voodoo_cli.tracker.model import BodyModel
 
 
@@ -78,6 +79,25 @@ def _bins(points: np.ndarray, origin: np.ndarray, bin_rad: float) -> tuple[np.nd
     elevation = np.arcsin(np.clip(d[:, 2] / np.maximum(rng, 1e-12), -1.0, 1.0))
     cell = np.floor(np.stack([azimuth, elevation], axis=1) / bin_rad).astype(np.int64)
     return cell, rng
+
+
+def range_images(measurements: Measurements, bin_rad: float,
+                 at_most: int | None = None) -> list[RangeImage]:
+    """One range image per depth source whose sensor origin the measurements carry (of at
+    most ``at_most`` of each source's points, evenly thinned, where given)."""
+    by_source: dict[str, list[np.ndarray]] = {}
+    for m in [*measurements.free, *measurements.body]:
+        if m.source in measurements.viewpoints and len(m.points):
+            points = m.points if at_most is None else thinned(m.points, at_most)
+            by_source.setdefault(m.source, []).append(points)
+    return [RangeImage.of(np.concatenate(p), measurements.viewpoints[s], bin_rad)
+            for s, p in by_source.items()]
+
+
+def thinned(points: np.ndarray, at_most: int) -> np.ndarray:
+    """Every k-th of the (N, 3) points, at most ``at_most`` of them."""
+    step = max(1, int(np.ceil(len(points) / at_most)))
+    return points[::step]
 
 
 @dataclass(frozen=True)

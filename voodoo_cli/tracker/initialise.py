@@ -43,7 +43,8 @@ import open3d as o3d
 from scipy import ndimage
 
 from voodoo_cli.tracker.config import TrackerConfig
-from voodoo_cli.tracker.evidence import Evidence, RangeImage, gather_evidence
+from voodoo_cli.tracker.evidence import (Evidence, RangeImage, gather_evidence, range_images,
+                                         thinned)
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.loop import FrameInput, fit_frame
 from voodoo_cli.tracker.measurements import FACE_POINT, BodyPoints, LineRelations, Measurements
@@ -63,23 +64,6 @@ class Start:
     translation: np.ndarray
     evidence: Evidence | None = None
     score: float = float("nan")
-
-
-# --- views --------------------------------------------------------------------------------
-def range_images(measurements: Measurements, bin_rad: float) -> list[RangeImage]:
-    """One range image per depth source whose sensor origin the measurements carry."""
-    by_source: dict[str, list[np.ndarray]] = {}
-    for m in [*measurements.free, *measurements.body]:
-        if m.source in measurements.viewpoints and len(m.points):
-            by_source.setdefault(m.source, []).append(m.points)
-    return [RangeImage.of(np.concatenate(p), measurements.viewpoints[s], bin_rad)
-            for s, p in by_source.items()]
-
-
-def thinned(points: np.ndarray, at_most: int) -> np.ndarray:
-    """Every k-th of the (N, 3) points, at most ``at_most`` of them."""
-    step = max(1, int(np.ceil(len(points) / at_most)))
-    return points[::step]
 
 
 # --- candidates -----------------------------------------------------------------------------

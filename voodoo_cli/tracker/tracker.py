@@ -23,7 +23,6 @@ settles on the room.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -32,15 +31,8 @@ from voodoo_cli.config import Config
 from voodoo_cli.errors import VoodooError
 from voodoo_cli.recording.frames import Transform
 from voodoo_cli.skeleton import JOINT_NAMES
-from voodoo_cli.tracker.evidence import Evidence, gather_evidence
-from voodoo_cli.tracker.initialise import (
-    Start,
-    find_start,
-    range_images,
-    start_from_config,
-    start_from_face_ray,
-    thinned,
-)
+from voodoo_cli.tracker.evidence import Evidence, gather_evidence, range_images, thinned
+from voodoo_cli.tracker.initialise import Start, find_start, start_from_config, start_from_face_ray
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.loop import KINDS, FrameInput, check_config, fit_frame
 from voodoo_cli.tracker.measurements import Measurements
@@ -233,14 +225,12 @@ class Tracker:
     def _check(self, measurements: Measurements) -> Evidence:
         """The whole-body evidence for the current poses (thinned clouds: a cheap check)."""
         cap = self.config.loss_check_points
-        thin = dataclasses.replace(
-            measurements, free=[dataclasses.replace(m, points=thinned(m.points, cap))
-                                for m in measurements.free])
         body = [m.points for m in measurements.body]
         person = thinned(np.concatenate(body), cap) if body else None
-        nearby = np.concatenate([m.points for m in thin.free]) if thin.free else None
+        free = [thinned(m.points, cap) for m in measurements.free]
+        nearby = np.concatenate(free) if free else None
         return gather_evidence(self._model, self.rotation, self.translation, person,
-                               range_images(thin, self.config.view_bin),
+                               range_images(measurements, self.config.view_bin, cap),
                                self.config.kdtree_spacing, self.config.init_fit_distance,
                                self.config.free_space_margin, nearby)
 
