@@ -290,6 +290,7 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   init_fit_distance: 0.1  # a point this near the model surface is explained by it; a model sample this near the data is supported, m
   init_min_supported: 20  # a model with fewer surface samples supported by data scores 0 (not in view)
   init_min_score: 0.7  # initialisation auto: the best start needs explained fraction x surface support of at least this
+  init_retry_frames: 2  # initialisation auto: after a search that found nobody, search again in this many frames (1: every frame; the backward pass fills the frames between)
   view_bin: 0.01  # direction bins of the range images that tell supported, occluded and free space, rad
   free_space_margin: 0.15  # a model sample with data this far beyond it is in free space (the sensor saw through it), m
   loss_min_score: 0.5  # each frame: a model scoring below this (explained body points x surface support) has a bad frame

@@ -178,6 +178,9 @@ def test_a_limb_without_data_is_lost_then_found_again():
     ("initialisation", "magic", "initialisation"),
     ("sampling_factor", 0.0, "sampling_factor"),
     ("min_points_per_limb", 500, "min_points_per_limb"),
+    ("init_retry_frames", 0, "init_retry_frames"),
+    ("init_facings_deg", (), "init_facings_deg"),
+    ("backward_max_frames", -1, "backward_max_frames"),
 ])
 def test_bad_tracker_settings_are_one_clear_error(key, value, message):
     config = Config()

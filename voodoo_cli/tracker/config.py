@@ -163,6 +163,7 @@ class TrackerConfig:
     init_fit_distance: float = 0.10
     init_min_supported: int = 20
     init_min_score: float = 0.7
+    init_retry_frames: int = 2
     view_bin: float = 0.01
     free_space_margin: float = 0.15
     loss_min_score: float = 0.5

@@ -99,6 +99,14 @@ class Tracker:
         if config.tracker.initialisation not in INITIALISATIONS:
             raise VoodooError(f"tracker.initialisation must be one of {', '.join(INITIALISATIONS)},"
                               f" not {config.tracker.initialisation!r}")
+        t = config.tracker
+        for key in ("init_retry_frames", "loss_frames", "init_refine_best", "init_min_points"):
+            if getattr(t, key) < 1:
+                raise VoodooError(f"tracker.{key} must be at least 1")
+        if not t.init_arm_raises or not t.init_facings_deg:
+            raise VoodooError("tracker.init_arm_raises and init_facings_deg need at least one value each")
+        if t.backward_max_frames < 0:
+            raise VoodooError("tracker.backward_max_frames must not be negative")
         self.config = config.tracker
         self._model = BodyModel.from_config(config.model)
         self._bands = Bands.of(self._model)
@@ -106,6 +114,7 @@ class Tracker:
         self.translation: np.ndarray | None = None  #: (L, 3)
         self._bad_frames = np.zeros(len(self._model.names), dtype=int)
         self._bad_body_frames = 0  #: frames in a row in which the model did not explain the person
+        self._search_wait = 0  #: frames to skip before the next search for the person
         #: the poses of the frame before the last (None: no motion known yet)
         self._previous: tuple[np.ndarray, np.ndarray] | None = None
         #: CPU seconds per loop stage of the last frame (for the benchmark)
@@ -213,8 +222,12 @@ class Tracker:
         if self.config.initialisation == "config":
             self.start(start_from_config(self.config, self._model))
             return True
+        if self._search_wait > 0:  # the search is costly; the backward pass fills the gap
+            self._search_wait -= 1
+            return False
         if measurements.free or measurements.body:
             start = find_start(measurements, self.config, self._model)
+            self._search_wait = self.config.init_retry_frames - 1 if start is None else 0
         else:  # 2D input only: the face ray is all there is
             start = start_from_face_ray(measurements.line_relations, self.config, self._model)
         if start is None:
