@@ -3,13 +3,12 @@ body model (the renderer's skinned mesh, another subject's proportions), seen by
 ToF camera with its faults, initialised automatically and tracked against the ground truth."""
 
 import numpy as np
-import pytest
 
 from voodoo_cli.config import Config
 from voodoo_cli.tracker.measurements import FreePoints, Measurements
 from voodoo_cli.tracker.tracker import Tracker
 
-generate = pytest.importorskip("voodoo_cli.synth.generate")
+from voodoo_cli.synth import generate  # the project's own module: an import error must fail
 
 
 def world_points(frame) -> np.ndarray:
@@ -27,7 +26,9 @@ def test_tracks_a_standing_person_in_rendered_tof_frames():
     errors = []
     for rendered in generate.synthetic_frames("wave", 0, seed=0, times_s=np.arange(10) / 20):
         frame = rendered.frame
-        posture = tracker.step(Measurements(frame.stamp, [FreePoints.make(world_points(frame))]))
+        origin = frame.world_from_camera[frame.depth.frame_id].translation
+        posture = tracker.step(Measurements(frame.stamp, [FreePoints.make(world_points(frame), source="tof")],
+                                            viewpoints={"tof": origin}))
         assert posture.initialised  # found in the very first frame
         errors.append([np.linalg.norm(posture.joints[j] - frame.ground_truth[j])
                        for j in posture.joints])

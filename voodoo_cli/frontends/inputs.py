@@ -130,12 +130,15 @@ class FrontEnds:
         m = Measurements(stamp=frame.stamp, floor=floor.as_tuple if floor is not None else None)
         tof = None
         if "tof" in self.inputs and frame.depth is not None:
-            tof = tof_view(frame.depth, _pose(frame, frame.depth.frame_id), self.config, self.background)
+            pose = _pose(frame, frame.depth.frame_id)
+            tof = tof_view(frame.depth, pose, self.config, self.background)
             _add_points(m, *tof_measurements(tof, self.config.tof))
+            m.viewpoints["tof"] = pose.translation
         view = self._stereo(frame, person_points)
         if view is not None and "stereo" in self.inputs:
             _add_points(m, *stereo_measurements(view, self._world_from_rect(frame), frame.left.camera,
                                                 frame.right.camera, tof, self.background, self.config))
+            m.viewpoints["stereo"] = _pose(frame, frame.left.frame_id).translation
         if self.skin_tracker is not None and frame.left is not None:
             self._measure_skin(frame, view, tof, previous_points, m)
         if "external" in self.inputs:

@@ -126,6 +126,11 @@ class Measurements:
     ``floor``: the floor plane found in the data, ``(normal (3,) unit and pointing up, offset
     metres)`` with the floor ``{p : normal . p = offset}`` and a point's height above it
     ``normal . p - offset``; None where none was found (then the floor is z = 0 of world).
+
+    ``viewpoints`` maps a point source (``FreePoints.source``, ``BodyPoints.source``) to its
+    sensor's origin (3,) in world: the rays it measured along start there, so the tracker can
+    tell free space (seen through) from occluded space (hidden); sources without one give no
+    such evidence.
     """
 
     stamp: float = 0.0
@@ -135,3 +140,4 @@ class Measurements:
     point_relations: list[PointRelations] = field(default_factory=list)
     line_relations: list[LineRelations] = field(default_factory=list)
     floor: tuple[np.ndarray, float] | None = None
+    viewpoints: dict[str, np.ndarray] = field(default_factory=dict)
