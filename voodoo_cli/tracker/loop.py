@@ -25,6 +25,10 @@ data); it is not a measurement and is not reported among the correspondences.
 
 The first whole-body filter runs on the full cloud once per frame; later iterations re-run it on
 its survivors only, since within one frame the model moves much less than the enlargement.
+
+``tracker.kernels`` chooses how: ``numba`` (default) does steps 1-4 of an iteration in one call
+of a compiled kernel and steps 5-7 in another (``kernels``); ``numpy`` runs the functions of
+this module and ``geometry`` step by step, the reference the kernels are tested against.
 """
 
 from __future__ import annotations
