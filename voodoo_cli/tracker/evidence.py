@@ -155,17 +155,19 @@ def gather_evidence(model: BodyModel, rot: np.ndarray, trans: np.ndarray,
                     nearby: np.ndarray | None = None) -> Evidence:
     """The evidence for the model at poses ``rot`` (L, 3, 3), ``trans`` (L, 3).
 
-    ``person`` (K, 3) the points the model should explain. Without them (free points only),
-    ``nearby`` (N, 3) stand in: those within ``fit_distance`` of the model's bounding box and
-    not behind the model (seen past its surface by more than ``free_space_margin``), which is
-    where the person's points are if the model sits on the person. Neither: not measured.
+    ``person`` (K, 3) the points the model should explain. ``nearby`` (N, 3) free points add
+    those within ``fit_distance`` of the model's bounding box and not behind the model (seen
+    past its surface by more than ``free_space_margin``), which is where the person's points
+    are if the model sits on the person: a person who stood still is part of the background,
+    so the body points alone may hold only the limbs that moved. Neither: not measured.
     ``views`` the range images of the frame's depth sensors.
     """
     local, limb, normal = surface_with_normals(model, spacing)
     world = np.einsum("mij,mj->mi", rot[limb], local) + trans[limb]
     world_normal = np.einsum("mij,mj->mi", rot[limb], normal)
-    if person is None and nearby is not None:
-        person = _around(world, world_normal, nearby, views, fit_distance, free_space_margin)
+    if nearby is not None:
+        around = _around(world, world_normal, nearby, views, fit_distance, free_space_margin)
+        person = around if person is None else np.concatenate([person, around])
     if person is not None and len(person):
         explained = float(np.mean(near_model_surface(person, world, fit_distance)))
     else:

@@ -236,13 +236,23 @@ def find_start(measurements: Measurements, config: TrackerConfig,
     """The best-explained start among all candidates and hypotheses, None where none reaches
     ``init_min_score`` (nobody in view)."""
     body = [m.points for m in measurements.body]
-    body_points = np.concatenate(body) if body else np.zeros((0, 3))
-    # a front-end with a background model gives body points: nobody in front of the
-    # background is nobody, and the free points are not searched (they hold the static room)
-    use_body = bool(measurements.body)
-    cloud = body_points if use_body else np.concatenate(
-        [m.points for m in measurements.free] or [np.zeros((0, 3))])
-    clusters = candidate_clusters(cloud, config, remove_planes=not use_body)
+    free = [m.points for m in measurements.free]
+    # A front-end with a background model gives body points: what moved in front of the room
+    # is searched first. A person who stood still through the whole recording is part of the
+    # background too, so where the body points hold no start, the free points (room planes
+    # removed) and the body points together are searched as without a background model.
+    if body:
+        start = _search(np.concatenate(body), False, measurements, config, model)
+        if start is not None:
+            return start
+    cloud = np.concatenate(body + free) if body or free else np.zeros((0, 3))
+    return _search(cloud, True, measurements, config, model)
+
+
+def _search(cloud: np.ndarray, remove_planes: bool, measurements: Measurements,
+            config: TrackerConfig, model: BodyModel) -> Start | None:
+    """The best start on the candidate clusters of ``cloud`` (N, 3), None below the score."""
+    clusters = candidate_clusters(cloud, config, remove_planes=remove_planes)
     if not clusters:
         return None
     views = range_images(measurements, config.view_bin)
