@@ -74,7 +74,7 @@ ODD = dataclasses.replace(make_subjects(10)[4], build=1.0, trunk=1.15, arm=1.15,
 
 def track_subject(subject: Subject, movement: str, seconds: float, enabled: bool = True):
     original = generate.make_subjects
-    generate.make_subjects = lambda n, seed=0: [subject] * n
+    generate.make_subjects = lambda n, seed=0, varied=True: [subject] * n
     try:
         frames = generate.synthetic_frames(movement, 0, seed=0, times_s=np.arange(
             int(seconds * 20)) / 20)

@@ -158,14 +158,16 @@ def _clothing(rng: np.random.Generator) -> tuple[float, float, float]:
     return (float(r), float(g), float(b))
 
 
-def make_subjects(n: int = 10, seed: int = 0) -> list[Subject]:
+def make_subjects(n: int = 10, seed: int = 0, varied: bool = True) -> list[Subject]:
     """``n`` subjects: heights evenly spread over 1.55-1.95 m (subject00 the shortest), builds
     over 0.85-1.3 and skin tones over light..dark in a shuffled order, clothes not
     skin-coloured, proportions (trunk, arm, shoulders, hips) each spread over its range in a
     shuffled order of its own; deterministic by ``seed``.
 
     The proportions come from a random stream of their own, so heights, builds, colours and
-    textures are those of the cast before proportions varied."""
+    textures are those of the cast before proportions varied.With ``varied`` false every proportion is 1.0 (the Drillis-Contini person at each
+    height): the cast of the default set, which stays as it was generated before.
+    """
     rng = np.random.default_rng(seed)
     spread = np.linspace(0.0, 1.0, n) if n > 1 else np.array([0.5])
     shape_rng = np.random.default_rng([seed, 1])
@@ -189,9 +191,7 @@ def make_subjects(n: int = 10, seed: int = 0) -> list[Subject]:
             shirt_rgb=_clothing(rng),
             trousers_rgb=_clothing(rng),
             texture_seed=int(rng.integers(2**31)),
-            trunk=float(shuffled[0][i]),
-            arm=float(shuffled[1][i]),
-            shoulders=float(shuffled[2][i]),
-            hips=float(shuffled[3][i]),
+            **({"trunk": float(shuffled[0][i]), "arm": float(shuffled[1][i]),
+                "shoulders": float(shuffled[2][i]), "hips": float(shuffled[3][i])} if varied else {}),
         ))
     return subjects

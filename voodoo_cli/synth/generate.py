@@ -127,7 +127,8 @@ def prepare_sequence(movement: str, subject_index: int, seed: int, config: Synth
         raise VoodooError(f"unknown movement {movement!r}: choose one of {', '.join(MOVEMENTS)}")
     if subject_index < 0:
         raise VoodooError(f"subject index must be 0 or more, not {subject_index}")
-    subject = make_subjects(max(CAST, subject_index + 1), seed=0)[subject_index]
+    # the default set's cast keeps the proportions it was generated with (the wide set varies them)
+    subject = make_subjects(max(CAST, subject_index + 1), seed=0, varied=False)[subject_index]
     mocap = default_mocap_dir()
     motion = make_motion(movement, subject, seed=seed, duration_s=config.duration_s,
                          fps=config.tof.rate_hz, mocap_dir=mocap)

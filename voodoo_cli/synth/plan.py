@@ -121,9 +121,10 @@ class RealisedPlan:
     metadata: dict[str, str]
 
 
-def cast() -> list[Subject]:
-    """The fixed cast of ten subjects."""
-    return make_subjects(CAST, seed=0)
+def cast(set_name: str = "wide") -> list[Subject]:
+    """The fixed cast of ten subjects: in the wide set with their own proportions (issue 9:
+    bodies unlike the model), in the test scenes with the proportions at their heights."""
+    return make_subjects(CAST, seed=0, varied=set_name == "wide")
 
 
 def person_motion(plan: SequencePlan, subject: Subject, fps: float) -> tuple[Motion, str]:
@@ -156,7 +157,7 @@ def place(motion: Motion, distance_m: float, lateral_m: float, yaw_deg: float) -
 def second_person_motion(plan: SequencePlan, fps: float) -> Motion:
     """The second person's walk across the view, placed (its path's middle on the view axis)."""
     other = plan.second_person
-    subject = cast()[other.subject_index]
+    subject = cast(plan.set_name)[other.subject_index]
     rng = np.random.default_rng([plan.seed, 7003, plan.index])
     motion = procedural_motion("walk_line", subject, rng, plan.duration_s, fps,
                                walk_speed_m_s=other.speed_m_s, walk_start_s=other.start_s)
@@ -213,12 +214,12 @@ def realise_plan(plan: SequencePlan, config: SynthConfig) -> RealisedPlan:
     if plan.subject_index is not None:
         if not 0 <= plan.subject_index < CAST:
             raise VoodooError(f"subject index must be 0 to {CAST - 1}, not {plan.subject_index}")
-        subject = cast()[plan.subject_index]
+        subject = cast(plan.set_name)[plan.subject_index]
         motion, source = person_motion(plan, subject, fps)
         subjects.append(subject)
         motions.append(place(motion, plan.distance_m, plan.lateral_m, plan.yaw_deg))
         if plan.second_person is not None:
-            subjects.append(cast()[plan.second_person.subject_index])
+            subjects.append(cast(plan.set_name)[plan.second_person.subject_index])
             motions.append(second_person_motion(plan, fps))
     static = planned_room(plan, motions)
     head = plan.head(config)

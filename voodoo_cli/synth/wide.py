@@ -169,7 +169,7 @@ def _fit_view(plan: SequencePlan, config: SynthConfig, rng: np.random.Generator)
     person shows ``plan.view``; after :data:`VIEW_TRIES` draws, the last one (the metadata
     then says what it shows)."""
     wide = config.wide
-    motion, _ = person_motion(plan, cast()[plan.subject_index], plan.tof_rate_hz)
+    motion, _ = person_motion(plan, cast(plan.set_name)[plan.subject_index], plan.tof_rate_hz)
     frames = slice(None, None, max(1, int(round(plan.tof_rate_hz / 5))))
     low, high = _view_distance(plan.view, config)
     for _ in range(VIEW_TRIES):
@@ -191,7 +191,7 @@ def _fit_loop(plan: SequencePlan, config: SynthConfig, rng: np.random.Generator)
     lo, hi = config.wide.distance_m
     yaw = 180.0 + float(rng.uniform(-15.0, 15.0))
     centre, lateral = float(rng.uniform(lo, hi)), float(rng.uniform(-0.3, 0.3))
-    motion, _ = person_motion(plan, cast()[plan.subject_index], plan.tof_rate_hz)
+    motion, _ = person_motion(plan, cast(plan.set_name)[plan.subject_index], plan.tof_rate_hz)
     path = place(motion, 0.0, 0.0, yaw).joints[:, 0, :2]
     mid = 0.5 * (path.min(axis=0) + path.max(axis=0))
     shift = np.array([centre, lateral]) - mid
@@ -203,7 +203,7 @@ def _fit_loop(plan: SequencePlan, config: SynthConfig, rng: np.random.Generator)
 def _with_second_person(plan: SequencePlan, config: SynthConfig, rng: np.random.Generator) -> SequencePlan:
     """``plan`` with another subject of the set walking across behind the first person."""
     subjects = [s for s in (config.wide.subjects or range(CAST)) if s != plan.subject_index]
-    motion, _ = person_motion(plan, cast()[plan.subject_index], plan.tof_rate_hz)
+    motion, _ = person_motion(plan, cast(plan.set_name)[plan.subject_index], plan.tof_rate_hz)
     farthest = float(place(motion, plan.distance_m, plan.lateral_m, plan.yaw_deg).joints[:, :, 0].max())
     behind = farthest + float(rng.uniform(*config.wide.second_person_behind_m))
     other = SecondPerson(
