@@ -3,8 +3,11 @@
 The paper compares tracking on the same sequences with 3D data only, 2D data only and both
 fused (section V); ``--inputs`` chooses one of these or names the sources one by one:
 
-- ``tof``: ToF depth image -> free 3D points
-- ``stereo``: stereo disparity -> free 3D points
+- ``tof``: ToF depth image -> free 3D points; where the session's background is known
+  (``frontends/background.py``), the points in front of it are 3D points on the body
+- ``stereo``: stereo disparity -> free 3D points, checked against the ToF image where both
+  run; those in front of the ToF background are points on the body (``frontends/fusion.py``).
+  Stereo without ToF stays free points: the stereo images get no background of their own.
 - ``skin2d``: skin-colour face and hands -> point-to-line relations
 - ``skin3d``: stereo points on the face and hand blobs -> points of the head and forearms
 - ``external``: keypoints or markers of another detector -> line or point relations
