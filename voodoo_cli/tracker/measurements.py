@@ -129,9 +129,9 @@ class Measurements:
     """
 
     stamp: float = 0.0
-    floor: tuple[np.ndarray, float] | None = None
     free: list[FreePoints] = field(default_factory=list)
     body: list[BodyPoints] = field(default_factory=list)
     limb: list[LimbPoints] = field(default_factory=list)
     point_relations: list[PointRelations] = field(default_factory=list)
     line_relations: list[LineRelations] = field(default_factory=list)
+    floor: tuple[np.ndarray, float] | None = None  # last: positional construction keeps its meaning
