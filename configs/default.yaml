@@ -95,8 +95,8 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
   limbs:  # degenerate cylinders in tree order, parents first (the first one is the root)
   - name: torso  # limb name
     parent: null  # parent limb (null for the root)
-    bottom: [0.1, 0.15]  # semi-axes (x, y) of the ellipse at z = 0, m
-    top: [0.11, 0.17]  # semi-axes (x, y) of the ellipse at z = length, m
+    bottom: [0.115, 0.15]  # semi-axes (x, y) of the ellipse at z = 0, m (depths: NASA RP-1024 buttock/chest depth ~23/24 cm)
+    top: [0.12, 0.17]  # semi-axes (x, y) of the ellipse at z = length, m
     length: 0.516  # m
     offset: [0.0, 0.0, 0.0]  # origin in the parent frame at rest, m
     rotation: [0.0, 0.0, 0.0]  # rotation vector (axis * angle, rad) parent <- limb at rest (about pi about x: pointing down)

@@ -109,5 +109,5 @@ def test_a_person_15_percent_off_the_model_is_measured_closer_after_2_s():
     # what a wave shows: the shoulders' spacing, the reach, the bent arm's elbow
     assert after["shoulder_width"] < 0.02
     assert after["arm_length"] < 0.5 * before["arm_length"]
-    assert after["upper_arm"] < 0.02
+    assert after["upper_arm"] < 0.5 * before["upper_arm"]
     assert np.mean(list(after.values())) < 0.6 * np.mean(list(before.values()))

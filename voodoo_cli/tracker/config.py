@@ -76,6 +76,10 @@ _SHOULDER_Y, _SHOULDER_Z, _VC7_Z = 0.186, 0.479, 0.516
 _UPPER_ARM, _WRIST, _KNUCKLE, _LOWER_ARM = 0.32, 0.251, 0.344, 0.437
 _THIGH, _ANKLE, _LOWER_LEG = 0.421, 0.423, 0.49
 _HEAD, _SKULLBASE, _SELLION = 0.284, 0.117, (0.09, 0.0, 0.17)
+# The torso's depth from the body-depth tables (NASA RP-1024, 1978: chest depth about 24 cm,
+# buttock depth about 23 cm for adults of this stature): a depth sensor sees the front, and the
+# joints sit this far behind it.
+_TORSO_BOTTOM, _TORSO_TOP = (0.115, 0.15), (0.12, 0.17)
 
 
 def _arm(side: str, sign: float) -> list[LimbConfig]:
@@ -103,7 +107,7 @@ def _leg(side: str, sign: float) -> list[LimbConfig]:
 
 def default_limbs() -> list[LimbConfig]:
     """The ten limbs of section III-C for a person of about 1.71 m standing upright."""
-    torso = LimbConfig("torso", None, (0.10, 0.15), (0.11, 0.17), _VC7_Z, (0.0, 0.0, 0.0),
+    torso = LimbConfig("torso", None, _TORSO_BOTTOM, _TORSO_TOP, _VC7_Z, (0.0, 0.0, 0.0),
                        (0.0, 0.0, 0.0),
                        {"humanoid_root": (0.0, 0.0, _ROOT_Z), "vc7": (0.0, 0.0, _VC7_Z),
                         "l_shoulder": (0.0, _SHOULDER_Y, _SHOULDER_Z),
