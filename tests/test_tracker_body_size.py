@@ -40,7 +40,8 @@ def true_dimensions(subject: Subject) -> dict[str, float]:
 
 
 def estimated_dimensions(model: BodyModel) -> dict[str, float]:
-    dims = {k: v for k, v in dimensions_of(model).items()}
+    dims = dict(dimensions_of(model))
+    dims["shoulder_height"] = float(model.placement_translation[model.index["l_upper_arm"]][2])
     dims["upper_arm"] = dims["arm_length"] * dims["upper_arm_share"]
     dims["upper_leg"] = dims["leg_length"] * dims["upper_leg_share"]
     return dims

@@ -7,7 +7,7 @@ step on its data alone (the bands hold a limb part of the way, which hides the g
 
 - where a joint's elastic bands pull: the mean gap between a band's child end and its parent end,
   in the parent's frame, is where the data put the child's joint point against where the model
-  has it: the shoulders' place (width and height on the torso), the hips' spacing, vc7 (the
+  has it: the shoulders' and the hips' spacing, vc7 (the
   torso's length), the elbows and knees (the upper limbs' share of the arm and leg); only the
   part of a gap across the child's axis counts (along it a cylinder's data leave it free);
 - how far a limb's data reach along its axis: the finger tips (the whole arm, measured in the
@@ -47,9 +47,8 @@ _POINT_KINDS = (FREE, BODY, LIMB)
 #: Dimensions (metres at scale 1; shares as fractions) and the kind of range each keeps to.
 LENGTHS = ("torso_length", "head_length", "arm_length", "leg_length")
 WIDTHS = ("shoulder_width", "hip_width")
-PLACES = ("shoulder_height",)
 SHARES = ("upper_arm_share", "upper_leg_share")
-DIMENSIONS = LENGTHS + WIDTHS + PLACES + SHARES
+DIMENSIONS = LENGTHS + WIDTHS + SHARES
 #: The limbs whose lengths the dimensions set; their sections (semi-axes) are the prior's.
 SECTIONS = ("torso", "head", "upper_arm", "lower_arm", "upper_leg", "lower_leg")
 
@@ -182,16 +181,15 @@ class BodySizeEstimator:
             facing = spread >= c.facing_spread * 2.0 * max(model.b0[0], model.b1[0]) / s
 
         # torso length: where the head's bands put vc7 on the torso (along the head's axis, so
-        # mostly the top of the head's data), and below where the arms put the shoulders
-        torso_lengths = []
+        # mostly the top of the head's data)
         if held[ix["torso"]] and held[ix["head"]] and "vc7" in gaps:
-            torso_lengths.append(model.length[0] / s + gaps["vc7"][2] / s)
+            samples["torso_length"] = model.length[0] / s + gaps["vc7"][2] / s
         # head: the top of its data
         head = points_of("head")
         if held[ix["head"]] and len(head) >= c.min_points:
             samples["head_length"] = float(np.quantile(head[:, 2], END_QUANTILE))
 
-        widths, heights = [], []
+        widths = []
         hips = []
         arms, arm_shares, legs, leg_shares = [], [], [], []
         for side, sign in (("l", 1.0), ("r", -1.0)):
@@ -203,10 +201,6 @@ class BodySizeEstimator:
                 place = model.placement_translation[upper] + across
                 if abs(axis[1]) < AXIAL:
                     widths.append(sign * place[1] / s)
-                if abs(axis[2]) < AXIAL:
-                    heights.append(place[2] / s)
-                    torso_lengths.append((place[2] + model.length[0]
-                                          - model.placement_translation[upper][2]) / s)
             bend = _bend(rot[upper], rot[lower])
             elbow = gaps.get(f"{side}_elbow")
             tip = local[limb == lower]
@@ -234,9 +228,7 @@ class BodySizeEstimator:
                     # the sole's height above the floor is what the leg lacks (along its tilt)
                     legs.append((thigh_length + model.length[shin] / s
                                  + sole[2] / np.cos(tilt) / s, sole[2]))
-        samples["torso_length"] = tied(torso_lengths)
         samples["shoulder_width"] = tied(widths)
-        samples["shoulder_height"] = tied(heights)
         samples["hip_width"] = tied(hips)
         # an occluded hand or one taken by a neighbour only shortens the reach: the longer arm
         samples["arm_length"] = max(arms) if arms else float("nan")
@@ -302,7 +294,6 @@ def dimensions_of(model: BodyModel) -> dict[str, float]:
         "leg_length": float(length[ix["l_upper_leg"]] + length[ix["l_lower_leg"]]),
         "shoulder_width": float(model.placement_translation[ix["l_upper_arm"]][1]),
         "hip_width": float(model.placement_translation[ix["l_upper_leg"]][1]),
-        "shoulder_height": float(model.placement_translation[ix["l_upper_arm"]][2]),
         "upper_arm_share": float(length[ix["l_upper_arm"]]
                                  / (length[ix["l_upper_arm"]] + length[ix["l_lower_arm"]])),
         "upper_leg_share": float(length[ix["l_upper_leg"]]
@@ -330,8 +321,9 @@ def resized(prior: BodyModel, dims: dict[str, float]) -> BodyModel:
             i = m.index[name]
             m = m.with_limb_size(name, (m.a0[i], m.b0[i]), (m.a1[i], m.b1[i]), length)
     for side, sign in (("l", 1.0), ("r", -1.0)):
+        shoulder = m.placement_translation[m.index[f"{side}_upper_arm"]]
         m = m.with_child_offset(f"{side}_upper_arm", np.array([
-            0.0, sign * dims["shoulder_width"], dims["shoulder_height"]]))
+            shoulder[0], sign * dims["shoulder_width"], shoulder[2]]))
         hip = m.placement_translation[m.index[f"{side}_upper_leg"]]
         m = m.with_child_offset(f"{side}_upper_leg",
                                 np.array([hip[0], sign * dims["hip_width"], hip[2]]))
