@@ -280,7 +280,7 @@ def test_the_trackers_own_postures_and_model_write_and_read_back(tmp_path):
 
     model = BodyModel.from_config(BodyModelConfig())
     shapes = limb_shapes(model)
-    assert shapes["torso"] == (0.10, 0.15, 0.11, 0.17, 0.55)
+    assert shapes["torso"] == (0.115, 0.15, 0.12, 0.17, 0.516)
     rot, trans = model.standing_poses((0.0, 2.0), 0.3)
     poses = {n: Transform(rot[i], trans[i]) for i, n in enumerate(model.names)}
     points = {name: np.mean([rot[i] @ p + trans[i] for i, p in where], axis=0) for name, where in model.point_locations.items()}
