@@ -294,7 +294,7 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   view_bin: 0.01  # direction bins of the range images that tell supported, occluded and free space, rad
   free_space_margin: 0.15  # a model sample with data this far beyond it is in free space (the sensor saw through it), m
   loss_min_score: 0.5  # each frame: a model scoring below this (explained body points x surface support) has a bad frame
-  loss_frames: 3  # the whole person is lost after this many bad frames in a row: no joints, search again
+  loss_frames: 10  # the whole person is lost after this many bad frames in a row (as a limb after lost_frames): no joints, search again
   loss_check_points: 6000  # the per-frame check thins each depth cloud to at most this many points
   init_ray_distance: 2.5  # initialisation auto, 2D input only: face put this far along its ray where its height crossing is unusable, m
   init_ray_min: 1.0  # initialisation auto, 2D input only: nearest face crossing along the ray that is believed, m

@@ -167,7 +167,7 @@ class TrackerConfig:
     view_bin: float = 0.01
     free_space_margin: float = 0.15
     loss_min_score: float = 0.5
-    loss_frames: int = 3
+    loss_frames: int = 10
     loss_check_points: int = 6000
     init_ray_distance: float = 2.5
     init_ray_min: float = 1.0
