@@ -22,6 +22,7 @@ Typical use, for content at hand or streamed into a file::
 
 from __future__ import annotations
 
+import glob
 import os
 import secrets
 from pathlib import Path
@@ -75,6 +76,18 @@ class TemporaryBeside:
         self.discard()
         if isinstance(exc, OSError):
             raise write_failed(self.target, exc) from None
+
+
+def remove_temporaries(path: Path) -> int:
+    """Remove the temporaries that writers of ``path`` left behind (a killed process cannot
+    discard its own); returns how many. Only for a caller that knows no writer of ``path`` is
+    still running, such as the one task that produces it in a resumed run."""
+    path = Path(path)
+    removed = 0
+    for temporary in path.parent.glob(f".{glob.escape(path.name)}.*.part"):
+        temporary.unlink(missing_ok=True)
+        removed += 1
+    return removed
 
 
 def write_bytes_atomically(path: Path, data: bytes, *, make_folder: bool = False) -> None:

@@ -114,6 +114,11 @@ def track(
     typer.echo(f"wrote {summary.tracks} and {summary.csv}")
 
 
+SchedulerOption = typer.Option(
+    None, "--scheduler", help="Run on this Dask cluster (tcp://HOST:8786) instead of this machine's cores.",
+)
+
+
 @app.command()
 def evaluate(
     sequences: Path = typer.Argument(..., help="A folder of sessions (*.mcap files or rosbag2 folders)."),
@@ -124,6 +129,8 @@ def evaluate(
         help="Input configurations, comma separated: 3d, 2d, fused, or sources joined by + (tof+skin2d).",
     ),
     workers: Optional[int] = typer.Option(None, "--workers", "-j", help="Worker processes (default: all cores)."),
+    scheduler: Optional[str] = SchedulerOption,
+    fresh: bool = typer.Option(False, "--fresh", help="Track everything again (default: reuse complete tracks in OUT)."),
     tracks: Optional[Path] = typer.Option(None, "--tracks", help="Reuse the tracks in this folder instead of tracking."),
     labels: Optional[Path] = typer.Option(None, "--labels", help="CSV sequence,class rated by a person (no ground truth needed)."),
     progress: bool = typer.Option(True, help="Show a progress bar."),
@@ -143,7 +150,7 @@ def evaluate(
         total = len(find_sessions(sequences)) * len(configurations)
         with progress_bar("evaluating", total, unit="sequences", enabled=progress) as advance:
             scores = evaluate_folder(sequences, settings, configurations, out, workers=workers,
-                                     tracks_dir=tracks, advance=advance)
+                                     scheduler=scheduler, tracks_dir=tracks, fresh=fresh, advance=advance)
     paths = write_reports(scores, out, settings.evaluation)
     failed = sum(s.klass is None for s in scores)
     typer.echo(f"scored {len(scores) - failed} of {len(scores)} runs ({failed} failed)")
@@ -173,6 +180,8 @@ def synth(
     duration: Optional[float] = typer.Option(None, "--duration", help="Seconds per sequence."),
     seed: Optional[int] = typer.Option(None, "--seed", help="Seed of the set (same seed, same files)."),
     workers: Optional[int] = typer.Option(None, "--workers", help="Processes (default: one per core)."),
+    scheduler: Optional[str] = SchedulerOption,
+    fresh: bool = typer.Option(False, "--fresh", help="Write every file again (default: keep complete ones in OUT)."),
     demo: Optional[Path] = typer.Option(None, "--demo", help="Write the short demo session to this file instead."),
     config: Optional[Path] = ConfigOption,
 ) -> None:
@@ -193,7 +202,8 @@ def synth(
     settings = dataclasses.replace(settings, **{k: v for k, v in changes.items() if v is not None})
     total = len(dataset_jobs(out_dir, settings))
     with progress_bar("generating", total, unit="sequences") as advance:
-        paths = generate_dataset(out_dir, settings, workers=workers, on_done=lambda _: advance())
+        paths = generate_dataset(out_dir, settings, workers=workers, scheduler=scheduler, fresh=fresh,
+                                 on_done=lambda _: advance())
     typer.echo(f"wrote {len(paths)} sequences to {out_dir}")
 
 

@@ -1,20 +1,23 @@
 """``voodoo evaluate``: track every session of a folder under each input configuration, in
-worker processes, and score each against its ground truth (or take the classes a person rated).
+worker processes here or on a Dask cluster, and score each against its ground truth (or take
+the classes a person rated).
 
 Tracks go to ``OUT/tracks/<inputs>/<sequence>/tracks.mcap``; ``--tracks DIR`` reuses a folder of
-the same layout (or ``DIR/<sequence>/tracks.mcap`` for a single configuration).
+the same layout (or ``DIR/<sequence>/tracks.mcap`` for a single configuration). A run into an
+``OUT`` that holds complete tracks of the same voodoo and settings (``OUT/tracks/voodoo-run.json``)
+tracks only the rest.
 """
 
 from __future__ import annotations
 
-import multiprocessing
-from concurrent.futures import ProcessPoolExecutor, as_completed
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
+from voodoo_cli.cluster import one_line, resume_record, run_tasks
 from voodoo_cli.config import Config
 from voodoo_cli.errors import VoodooError
 from voodoo_cli.evaluation.labels import read_labels, scores_from_labels
@@ -53,6 +56,12 @@ def ground_truth_of(session) -> GroundTruth:
     return GroundTruth(np.asarray(stamps, dtype=float), np.asarray(rows).reshape(-1, len(JOINT_NAMES), 3))
 
 
+#: Where ``OUT/tracks`` records the voodoo and settings that made its tracks (see resume).
+TRACKS_RECORD = "voodoo-run.json"
+#: Settings that do not change a track (scored, drawn or generated after it).
+_NOT_TRACKING = ("evaluation", "render", "synth")
+
+
 @dataclass(frozen=True)
 class _Task:
     session: Path
@@ -62,20 +71,24 @@ class _Task:
     config: Config
 
 
-def _one_line(error: BaseException) -> str:
-    text = str(error).strip().splitlines()
-    return text[0] if text else type(error).__name__
+def _names(task: _Task) -> dict[str, str]:
+    """The row names of a task, movement and subject from the session's metadata where known."""
+    from voodoo_cli.frontends.inputs import parse_inputs
+
+    return dict(sequence=sequence_name(task.session), movement=UNKNOWN, subject="",
+                inputs=parse_inputs(task.inputs).name)
 
 
 def _run(task: _Task) -> SequenceScore:
     """Track (unless reused) and score one session; every failure becomes a failed row."""
+    from voodoo_cli.atomic import remove_temporaries
     from voodoo_cli.frontends.inputs import parse_inputs
     from voodoo_cli.pipeline import track_session
     from voodoo_cli.recording.session import Session
     from voodoo_cli.tracks.reader import read_track
 
     inputs = parse_inputs(task.inputs)
-    names = dict(sequence=sequence_name(task.session), movement=UNKNOWN, subject="", inputs=inputs.name)
+    names = _names(task)
     try:
         session = Session.open(task.session, task.config.recording)
         names.update(movement=session.sequence.get("movement") or UNKNOWN,
@@ -83,21 +96,35 @@ def _run(task: _Task) -> SequenceScore:
         if not session.has_ground_truth:
             raise VoodooError("the session has no ground truth (/ground_truth/tf); rate it with --labels")
         if not task.reuse:
+            for left in (task.tracks, task.tracks.with_suffix(".csv")):  # by a killed worker
+                remove_temporaries(left)
             track_session(task.session, task.config, task.tracks.parent, inputs, session=session)
         elif not task.tracks.is_file():
             raise VoodooError(f"no tracks to reuse at {task.tracks}")
         return score_sequence(read_track(task.tracks), ground_truth_of(session), task.config.evaluation, **names)
     except VoodooError as error:
-        return failed_score(**names, error=_one_line(error))
+        return failed_score(**names, error=one_line(error))
     except Exception as error:  # a bug in one session must not stop the others
-        return failed_score(**names, error=f"internal error: {type(error).__name__}: {_one_line(error)}")
+        return failed_score(**names, error=f"internal error: {type(error).__name__}: {one_line(error)}")
 
 
-def _quiet_worker() -> None:
-    """One thread per worker: the workers already use every core."""
-    import cv2
+def _lost(task: _Task, message: str) -> SequenceScore:
+    """The failed row of a task that never finished (its worker died on every try)."""
+    from voodoo_cli.recording.session import Session
 
-    cv2.setNumThreads(1)
+    names = _names(task)
+    try:
+        sequence = Session.open(task.session, task.config.recording).sequence
+        names.update(movement=sequence.get("movement") or UNKNOWN, subject=sequence.get("subject", ""))
+    except VoodooError:
+        pass
+    return failed_score(**names, error=message)
+
+
+def track_complete(tracks: Path) -> bool:
+    """Whether ``tracks`` (tracks.mcap) and its tracks.csv are both there: each is renamed into
+    place only when whole, the CSV last."""
+    return Path(tracks).is_file() and Path(tracks).with_suffix(".csv").is_file()
 
 
 def evaluate_folder(
@@ -107,15 +134,25 @@ def evaluate_folder(
     out_dir: Path,
     *,
     workers: int | None = None,
+    scheduler: str | None = None,
     tracks_dir: Path | None = None,
+    fresh: bool = False,
     advance: Callable[[int], None] | None = None,
 ) -> list[SequenceScore]:
-    """Scores of every session x input configuration, in session order then configuration order."""
+    """Scores of every session x input configuration, in session order then configuration order.
+
+    Tasks run on this machine (``workers`` processes) or on the Dask cluster at ``scheduler``
+    (voodoo_cli.cluster). Resume: a track that an earlier run into the same ``out_dir`` finished
+    with the same voodoo and tracking settings is scored again, not tracked again; ``fresh``
+    removes those tracks and tracks everything. ``advance(1)`` as each task finishes.
+    """
     from voodoo_cli.frontends.inputs import parse_inputs
 
+    if fresh and tracks_dir is not None:
+        raise VoodooError("--fresh tracks everything again and --tracks reuses tracks: give one of them")
     sessions = find_sessions(folder)
     selections = [parse_inputs(text) for text in inputs]
-    tasks = []
+    targets = []
     for selection in selections:
         for session in sessions:
             name = sequence_name(session)
@@ -125,23 +162,22 @@ def evaluate_folder(
                 nested = Path(tracks_dir) / selection.name / name / "tracks.mcap"
                 flat = Path(tracks_dir) / name / "tracks.mcap"
                 tracks = nested if nested.is_file() or len(selections) > 1 else flat
-            tasks.append(_Task(session, selection.name, tracks, tracks_dir is not None, config))
-    workers = max(1, min(workers or multiprocessing.cpu_count(), len(tasks)))
-    results: dict[int, SequenceScore] = {}
-    if workers == 1:
-        for i, task in enumerate(tasks):
-            results[i] = _run(task)
-            if advance:
-                advance(1)
+            targets.append((session, selection.name, tracks))
+    if tracks_dir is not None:
+        reuse = [True] * len(targets)
     else:
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(workers, mp_context=context, initializer=_quiet_worker) as pool:
-            futures = {pool.submit(_run, task): i for i, task in enumerate(tasks)}
-            for future in as_completed(futures):
-                results[futures[future]] = future.result()
-                if advance:
-                    advance(1)
-    return [results[i] for i in range(len(tasks))]
+        settings = {k: v for k, v in dataclasses.asdict(config).items() if k not in _NOT_TRACKING}
+        resumable = resume_record(Path(out_dir) / "tracks" / TRACKS_RECORD, settings, fresh=fresh)
+        reuse = [resumable and track_complete(tracks) for _, _, tracks in targets]
+        for (_, _, tracks), kept in zip(targets, reuse):
+            if not kept:  # a track of other settings must not survive into a later resume
+                tracks.unlink(missing_ok=True)
+                tracks.with_suffix(".csv").unlink(missing_ok=True)
+    tasks = [_Task(session, selection, tracks, kept, config)
+             for (session, selection, tracks), kept in zip(targets, reuse)]
+    names = [f"{task.inputs}/{sequence_name(task.session)}" for task in tasks]
+    return run_tasks(_run, tasks, names, scheduler=scheduler, workers=workers, failed=_lost,
+                     on_done=(lambda i, score: advance(1)) if advance else None)
 
 
 def scores_of_labels(folder: Path, labels_path: Path, config: Config, inputs: str) -> list[SequenceScore]:

@@ -12,15 +12,14 @@ Stamps are ``scene.start_stamp_s`` plus the time into the sequence.
 from __future__ import annotations
 
 import dataclasses
-import multiprocessing
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterator, Sequence
 
-import cv2
 import numpy as np
 
+from voodoo_cli.atomic import remove_temporaries
+from voodoo_cli.cluster import resume_record, run_tasks
 from voodoo_cli.errors import VoodooError
 from voodoo_cli.motion.motion import Motion, rot_z
 from voodoo_cli.motion.movements import MOVEMENTS, default_mocap_dir, make_motion, mocap_clips
@@ -236,12 +235,8 @@ def sequence_name(movement: str, subject_index: int) -> str:
 
 def _job(args: tuple[Path, str, int, int, SynthConfig]) -> Path:
     path, movement, subject_index, seed, config = args
+    remove_temporaries(path)  # left by a killed worker of an earlier run
     return generate_session(path, movement, subject_index, seed=seed, config=config)
-
-
-def _worker_start() -> None:
-    # One process per core: OpenCV's own threads would only compete with the other workers.
-    cv2.setNumThreads(1)
 
 
 def dataset_jobs(out_dir: Path, config: SynthConfig) -> list[tuple[Path, str, int, int, SynthConfig]]:
@@ -260,28 +255,39 @@ def dataset_jobs(out_dir: Path, config: SynthConfig) -> list[tuple[Path, str, in
             for m in movements for s in range(config.subjects)]
 
 
+#: Where a generated set records the voodoo and settings that made its files (see resume).
+SET_RECORD = "voodoo-synth.json"
+#: Settings that choose which sequences make the set, or how fast, not what a file holds.
+_NOT_CONTENT = ("movements", "subjects", "threads", "demo")
+
+
 def generate_dataset(out_dir: Path, config: SynthConfig | None = None, *, workers: int | None = None,
+                     scheduler: str | None = None, fresh: bool = False,
                      on_done: Callable[[Path], None] | None = None) -> list[Path]:
     """Write the set (``config.movements`` x ``config.subjects``, default 10 x 10 = 100
-    sequences) into ``out_dir``, one process per core (or ``workers``); ``on_done`` is called
-    with each finished file. Returns the paths in set order."""
+    sequences) into ``out_dir``, one process per core (or ``workers``), or on the Dask cluster
+    at ``scheduler`` (voodoo_cli.cluster); ``on_done`` is called with each finished file.
+    Returns the paths in set order.
+
+    Resume: files that an earlier run of the same voodoo and settings finished in ``out_dir``
+    (``voodoo-synth.json``) are kept and count as done at once; ``fresh`` writes all again.
+    """
     config = config or SynthConfig()
     _stereo_every(config)
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     jobs = dataset_jobs(out_dir, config)
-    workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
-    if workers == 1:
-        for job in jobs:
-            done = _job(job)
+    settings = {k: v for k, v in dataclasses.asdict(config).items() if k not in _NOT_CONTENT}
+    resumable = resume_record(out_dir / SET_RECORD, settings, fresh=fresh)
+    todo = []
+    for job in jobs:
+        if resumable and job[0].is_file():
             if on_done:
-                on_done(done)
-    else:
-        # spawn: ray casting threads of a parent must not be forked into the workers.
-        with multiprocessing.get_context("spawn").Pool(workers, initializer=_worker_start) as pool:
-            for done in pool.imap_unordered(_job, jobs):
-                if on_done:
-                    on_done(done)
+                on_done(job[0])
+        else:
+            job[0].unlink(missing_ok=True)  # of other settings: must not survive into a resume
+            todo.append(job)
+    run_tasks(_job, todo, [job[0].stem for job in todo], scheduler=scheduler, workers=workers,
+              on_done=(lambda i, path: on_done(path)) if on_done else None)
     return [job[0] for job in jobs]
 
 
