@@ -16,8 +16,10 @@ import cloudpickle
 import dask
 import pytest
 from distributed import Client, LocalCluster, WorkerPlugin
+from typer.testing import CliRunner
 
 import voodoo_cli.cluster as cluster
+from voodoo_cli.cli import app
 from voodoo_cli.config import Config
 from voodoo_cli.errors import VoodooError
 from voodoo_cli.evaluation.report import csv_text
@@ -190,11 +192,16 @@ def test_a_worker_of_another_voodoo_is_refused_before_any_task(sequences, client
         cluster._run_checked(len, [], "0.0.9+0123456789ab")
 
 
-def test_an_unreachable_scheduler_is_one_line(sequences, tmp_path):
-    with pytest.raises(VoodooError, match="cannot reach the Dask scheduler at tcp://127.0.0.1:1"):
-        evaluate_folder(sequences, Config(), INPUTS, tmp_path, scheduler="tcp://127.0.0.1:1")
-    with pytest.raises(VoodooError, match="not a Dask scheduler address"):
-        evaluate_folder(sequences, Config(), INPUTS, tmp_path, scheduler="http://host:8786")
+@pytest.mark.parametrize("args, needle", [
+    (["--scheduler", "tcp://127.0.0.1:1"], "cannot reach the Dask scheduler at tcp://127.0.0.1:1"),
+    (["--scheduler", "http://host:8786"], "not a Dask scheduler address"),
+    (["--fresh", "--tracks", "."], "--fresh"),
+])
+def test_cluster_options_fail_in_one_line(sequences, tmp_path, args, needle):
+    result = CliRunner().invoke(app, ["evaluate", str(sequences), "-o", str(tmp_path), "--no-progress", *args])
+    assert result.exit_code == 2, result.output
+    assert result.output.strip().splitlines() == [result.output.strip()]
+    assert needle in result.output and "Traceback" not in result.output
 
 
 def test_synth_on_the_cluster_resumes_and_keeps_complete_files(client, tmp_path):

@@ -148,7 +148,8 @@ def evaluate(
         scores = scores_of_labels(sequences, labels, settings, configurations[0])
     else:
         total = len(find_sessions(sequences)) * len(configurations)
-        with progress_bar("evaluating", total, unit="sequences", enabled=progress) as advance:
+        where = f"evaluating on {scheduler}" if scheduler else "evaluating"
+        with progress_bar(where, total, unit="sequences", enabled=progress) as advance:
             scores = evaluate_folder(sequences, settings, configurations, out, workers=workers,
                                      scheduler=scheduler, tracks_dir=tracks, fresh=fresh, advance=advance)
     paths = write_reports(scores, out, settings.evaluation)
@@ -201,7 +202,7 @@ def synth(
                "subjects": subjects, "duration_s": duration, "seed": seed}
     settings = dataclasses.replace(settings, **{k: v for k, v in changes.items() if v is not None})
     total = len(dataset_jobs(out_dir, settings))
-    with progress_bar("generating", total, unit="sequences") as advance:
+    with progress_bar(f"generating on {scheduler}" if scheduler else "generating", total, unit="sequences") as advance:
         paths = generate_dataset(out_dir, settings, workers=workers, scheduler=scheduler, fresh=fresh,
                                  on_done=lambda _: advance())
     typer.echo(f"wrote {len(paths)} sequences to {out_dir}")

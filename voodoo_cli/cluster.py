@@ -30,6 +30,7 @@ import hashlib
 import json
 import multiprocessing
 import os
+import signal
 import uuid
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -106,11 +107,37 @@ def _failure(task, name: str, message: str, failed):
     return failed(task, message)
 
 
-def _worker_start() -> None:
+def _one_thread() -> None:
     """One OpenCV thread per worker: one worker per core already uses every core."""
     import cv2
 
     cv2.setNumThreads(1)
+
+
+_interrupted = False  #: a local pool worker was told to stop (Ctrl-C)
+
+
+def _on_interrupt(signum, frame) -> None:
+    """The first Ctrl-C stops a pool worker's task (its writers discard their temporaries while
+    the exception unwinds) and every task after it; later ones are ignored so that the clean-up
+    is not cut short."""
+    global _interrupted
+    if not _interrupted:
+        _interrupted = True
+        raise KeyboardInterrupt
+
+
+def _pool_worker_start() -> None:
+    _one_thread()
+    signal.signal(signal.SIGINT, _on_interrupt)
+
+
+def _in_pool(function, task):
+    """``function(task)`` in a pool worker, unless a Ctrl-C has stopped it: then the tasks queued
+    in it end at once instead of running to their end while the pool shuts down."""
+    if _interrupted:
+        raise KeyboardInterrupt
+    return function(task)
 
 
 def _on_this_machine(function, tasks, names, workers, on_done, failed) -> list:
@@ -137,9 +164,10 @@ def _on_this_machine(function, tasks, names, workers, on_done, failed) -> list:
     context = multiprocessing.get_context("spawn")
     pending = list(range(len(tasks)))
     for attempt in range(1 + LOCAL_RESTARTS):
-        pool = ProcessPoolExecutor(min(workers, len(pending)), mp_context=context, initializer=_worker_start)
+        pool = ProcessPoolExecutor(min(workers, len(pending)), mp_context=context,
+                                   initializer=_pool_worker_start)
         try:
-            futures = {pool.submit(function, tasks[i]): i for i in pending}
+            futures = {pool.submit(_in_pool, function, tasks[i]): i for i in pending}
             broken = False
             while futures:
                 done, _ = wait(futures, return_when=FIRST_COMPLETED)
@@ -148,13 +176,18 @@ def _on_this_machine(function, tasks, names, workers, on_done, failed) -> list:
                     error = future.exception()
                     if isinstance(error, BrokenProcessPool):
                         broken = True
+                    elif isinstance(error, KeyboardInterrupt):  # a worker was told to stop
+                        raise error
                     elif error is None:
                         finish(i, future.result())
                     elif failed is None:
                         raise error
                     else:
                         finish(i, failed(tasks[i], one_line(error)))
-        except BaseException:
+        except BaseException as error:
+            if isinstance(error, KeyboardInterrupt):  # also where only this process was told
+                for child in multiprocessing.active_children():
+                    os.kill(child.pid, signal.SIGINT)
             pool.shutdown(wait=True, cancel_futures=True)
             raise
         pool.shutdown(wait=True)
@@ -173,7 +206,7 @@ def _run_checked(function, task, expected: str):
     if mine != expected:
         raise WorkerMismatch(f"a worker runs voodoo {mine}, this is voodoo {expected}: "
                              "install the same voodoo on every worker")
-    _worker_start()
+    _one_thread()
     return function(task)
 
 
