@@ -75,7 +75,7 @@ class KillOnStart(WorkerPlugin):
     executing: the first such start in the whole cluster only (a marker file taken with O_EXCL
     decides), or every one with ``every``. Each kill appends the key and pid to the marker."""
 
-    def __init__(self, marker: Path, needle: str = "", every: bool = False, delay_s: float = 0.3):
+    def __init__(self, marker: Path, needle: str = "voodoo-3d/", every: bool = False, delay_s: float = 0.3):
         self.marker, self.needle, self.every, self.delay_s = str(marker), needle, every, delay_s
 
     def transition(self, key, start, finish, **kwargs):
@@ -189,7 +189,7 @@ def test_a_worker_of_another_voodoo_is_refused_before_any_task(sequences, client
     assert not list(tmp_path.rglob("tracks.mcap"))
     # a worker that joins later checks each task itself
     with pytest.raises(cluster.WorkerMismatch, match="0.0.9"):
-        cluster._run_checked(len, [], "0.0.9+0123456789ab")
+        cluster._run_checked(_die_once, "never", "run", "0.0.9+0123456789ab")
 
 
 @pytest.mark.parametrize("args, needle", [
@@ -226,17 +226,17 @@ def test_synth_on_the_cluster_resumes_and_keeps_complete_files(client, tmp_path)
         generate_dataset(tmp_path, dataclasses.replace(config, duration_s=0.2), workers=1)
 
 
-def _die_once(marker: str) -> str:
+def _die_once(marker: str, common: str) -> str:
     """In a local pool worker: the first call anywhere kills its own process."""
     try:
         os.close(os.open(marker, os.O_WRONLY | os.O_CREAT | os.O_EXCL))
     except FileExistsError:
-        return "ran"
+        return f"ran with {common}"
     os.kill(os.getpid(), signal.SIGKILL)
 
 
 def test_a_dead_local_worker_process_costs_one_more_pool(tmp_path):
     marker = str(tmp_path / "died")
-    results = cluster.run_tasks(_die_once, [marker] * 3, ["a", "b", "c"], workers=2)
-    assert results == ["ran"] * 3
+    results = cluster.run_tasks(_die_once, [marker] * 3, ["a", "b", "c"], "settings", workers=2)
+    assert results == ["ran with settings"] * 3
     assert os.path.exists(marker)

@@ -42,6 +42,7 @@ from voodoo_cli.atomic import write_text_atomically
 from voodoo_cli.errors import VoodooError
 
 T = TypeVar("T")
+C = TypeVar("C")
 R = TypeVar("R")
 
 #: Seconds to reach the scheduler, and to wait for its first worker.
@@ -76,20 +77,23 @@ def one_line(error: BaseException) -> str:
 
 
 def run_tasks(
-    function: Callable[[T], R],
+    function: Callable[[T, C], R],
     tasks: Sequence[T],
     names: Sequence[str],
+    common: C = None,
     *,
     scheduler: str | None = None,
     workers: int | None = None,
     on_done: Callable[[int, R], None] | None = None,
     failed: Callable[[T, str], R] | None = None,
 ) -> list[R]:
-    """``[function(task) for task in tasks]``, run in parallel here or on the cluster at
+    """``[function(task, common) for task in tasks]``, run in parallel here or on the cluster at
     ``scheduler``; ``on_done(index, result)`` as each task finishes (in finishing order).
 
-    ``function`` and the tasks must pickle (a module-level function, dataclasses). ``names``
-    are short unique names of the tasks (``3d/wave_s00``), for Dask's keys and for messages.
+    ``function``, the tasks and ``common`` must pickle (a module-level function, dataclasses).
+    ``common`` is what every task needs (the settings): a cluster sends it to each worker once,
+    not with each of 10,000 tasks. ``names`` are short unique names of the tasks
+    (``3d/wave_s00``), for Dask's keys and for messages.
     ``workers`` caps the local processes (default: one per core); a cluster uses all its workers.
     """
     if len(names) != len(tasks):
@@ -97,8 +101,8 @@ def run_tasks(
     if not tasks:
         return []
     if scheduler:
-        return _on_cluster(function, tasks, names, scheduler, on_done, failed)
-    return _on_this_machine(function, tasks, names, workers, on_done, failed)
+        return _on_cluster(function, tasks, names, common, scheduler, on_done, failed)
+    return _on_this_machine(function, tasks, names, common, workers, on_done, failed)
 
 
 def _failure(task, name: str, message: str, failed):
@@ -132,15 +136,15 @@ def _pool_worker_start() -> None:
     signal.signal(signal.SIGINT, _on_interrupt)
 
 
-def _in_pool(function, task):
-    """``function(task)`` in a pool worker, unless a Ctrl-C has stopped it: then the tasks queued
+def _in_pool(function, task, common):
+    """``function(task, common)`` in a pool worker, unless a Ctrl-C has stopped it: then the tasks queued
     in it end at once instead of running to their end while the pool shuts down."""
     if _interrupted:
         raise KeyboardInterrupt
-    return function(task)
+    return function(task, common)
 
 
-def _on_this_machine(function, tasks, names, workers, on_done, failed) -> list:
+def _on_this_machine(function, tasks, names, common, workers, on_done, failed) -> list:
     workers = max(1, min(workers or os.cpu_count() or 1, len(tasks)))
     results: dict[int, object] = {}
 
@@ -152,7 +156,7 @@ def _on_this_machine(function, tasks, names, workers, on_done, failed) -> list:
     if workers == 1:
         for i, task in enumerate(tasks):
             try:
-                result = function(task)
+                result = function(task, common)
             except Exception as error:
                 if failed is None:
                     raise
@@ -167,7 +171,7 @@ def _on_this_machine(function, tasks, names, workers, on_done, failed) -> list:
         pool = ProcessPoolExecutor(min(workers, len(pending)), mp_context=context,
                                    initializer=_pool_worker_start)
         try:
-            futures = {pool.submit(_in_pool, function, tasks[i]): i for i in pending}
+            futures = {pool.submit(_in_pool, function, tasks[i], common): i for i in pending}
             broken = False
             while futures:
                 done, _ = wait(futures, return_when=FIRST_COMPLETED)
@@ -200,14 +204,14 @@ def _on_this_machine(function, tasks, names, workers, on_done, failed) -> list:
     return [results[i] for i in range(len(tasks))]
 
 
-def _run_checked(function, task, expected: str):
-    """``function(task)`` on a Dask worker, if that worker runs the client's voodoo."""
+def _run_checked(function, task, common, expected: str):
+    """``function(task, common)`` on a Dask worker, if that worker runs the client's voodoo."""
     mine = voodoo_identity()
     if mine != expected:
         raise WorkerMismatch(f"a worker runs voodoo {mine}, this is voodoo {expected}: "
                              "install the same voodoo on every worker")
     _one_thread()
-    return function(task)
+    return function(task, common)
 
 
 def connect(scheduler: str):
@@ -266,16 +270,25 @@ def check_workers(client) -> None:
                                  "install the same voodoo on every worker")
 
 
-def _on_cluster(function, tasks, names, scheduler, on_done, failed) -> list:
+def _same(value):
+    return value
+
+
+def _on_cluster(function, tasks, names, common, scheduler, on_done, failed) -> list:
     from distributed import KilledWorker, as_completed
 
     client = connect(scheduler)
     run = uuid.uuid4().hex[:8]  # keys stay unique when several runs share the scheduler
     expected = voodoo_identity()
-    futures = []
+    submitted = []
     try:
-        futures = [client.submit(_run_checked, function, task, expected, key=f"voodoo-{name}-{run}",
+        # a task of its own rather than scattered data: the scheduler computes it again should
+        # every worker that held it die
+        shared = client.submit(_same, common, key=f"voodoo-common-{run}", pure=False)
+        submitted.append(shared)
+        futures = [client.submit(_run_checked, function, task, shared, expected, key=f"voodoo-{name}-{run}",
                                  retries=RETRIES, pure=False) for task, name in zip(tasks, names)]
+        submitted += futures
         index = {future.key: i for i, future in enumerate(futures)}
         results: dict[int, object] = {}
         for future in as_completed(futures):
@@ -300,7 +313,7 @@ def _on_cluster(function, tasks, names, scheduler, on_done, failed) -> list:
                 on_done(i, result)
         return [results[i] for i in range(len(tasks))]
     except BaseException:
-        client.cancel(futures)
+        client.cancel(submitted)
         raise
     finally:
         client.close()

@@ -68,7 +68,6 @@ class _Task:
     inputs: str  #: the selection's name (parse_inputs reads it back)
     tracks: Path  #: tracks.mcap to write (or reuse)
     reuse: bool
-    config: Config
 
 
 def _names(task: _Task) -> dict[str, str]:
@@ -79,7 +78,7 @@ def _names(task: _Task) -> dict[str, str]:
                 inputs=parse_inputs(task.inputs).name)
 
 
-def _run(task: _Task) -> SequenceScore:
+def _run(task: _Task, config: Config) -> SequenceScore:
     """Track (unless reused) and score one session; every failure becomes a failed row."""
     from voodoo_cli.atomic import remove_temporaries
     from voodoo_cli.frontends.inputs import parse_inputs
@@ -90,7 +89,7 @@ def _run(task: _Task) -> SequenceScore:
     inputs = parse_inputs(task.inputs)
     names = _names(task)
     try:
-        session = Session.open(task.session, task.config.recording)
+        session = Session.open(task.session, config.recording)
         names.update(movement=session.sequence.get("movement") or UNKNOWN,
                      subject=session.sequence.get("subject", ""))
         if not session.has_ground_truth:
@@ -98,23 +97,23 @@ def _run(task: _Task) -> SequenceScore:
         if not task.reuse:
             for left in (task.tracks, task.tracks.with_suffix(".csv")):  # by a killed worker
                 remove_temporaries(left)
-            track_session(task.session, task.config, task.tracks.parent, inputs, session=session)
+            track_session(task.session, config, task.tracks.parent, inputs, session=session)
         elif not task.tracks.is_file():
             raise VoodooError(f"no tracks to reuse at {task.tracks}")
-        return score_sequence(read_track(task.tracks), ground_truth_of(session), task.config.evaluation, **names)
+        return score_sequence(read_track(task.tracks), ground_truth_of(session), config.evaluation, **names)
     except VoodooError as error:
         return failed_score(**names, error=one_line(error))
     except Exception as error:  # a bug in one session must not stop the others
         return failed_score(**names, error=f"internal error: {type(error).__name__}: {one_line(error)}")
 
 
-def _lost(task: _Task, message: str) -> SequenceScore:
+def _lost(task: _Task, message: str, config: Config) -> SequenceScore:
     """The failed row of a task that never finished (its worker died on every try)."""
     from voodoo_cli.recording.session import Session
 
     names = _names(task)
     try:
-        sequence = Session.open(task.session, task.config.recording).sequence
+        sequence = Session.open(task.session, config.recording).sequence
         names.update(movement=sequence.get("movement") or UNKNOWN, subject=sequence.get("subject", ""))
     except VoodooError:
         pass
@@ -173,10 +172,11 @@ def evaluate_folder(
             if not kept:  # a track of other settings must not survive into a later resume
                 tracks.unlink(missing_ok=True)
                 tracks.with_suffix(".csv").unlink(missing_ok=True)
-    tasks = [_Task(session, selection, tracks, kept, config)
+    tasks = [_Task(session, selection, tracks, kept)
              for (session, selection, tracks), kept in zip(targets, reuse)]
     names = [f"{task.inputs}/{sequence_name(task.session)}" for task in tasks]
-    return run_tasks(_run, tasks, names, scheduler=scheduler, workers=workers, failed=_lost,
+    return run_tasks(_run, tasks, names, config, scheduler=scheduler, workers=workers,
+                     failed=lambda task, message: _lost(task, message, config),
                      on_done=(lambda i, score: advance(1)) if advance else None)
 
 

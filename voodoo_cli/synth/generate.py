@@ -233,8 +233,8 @@ def sequence_name(movement: str, subject_index: int) -> str:
     return f"{movement}_s{subject_index:02d}.mcap"
 
 
-def _job(args: tuple[Path, str, int, int, SynthConfig]) -> Path:
-    path, movement, subject_index, seed, config = args
+def _job(args: tuple[Path, str, int, int, SynthConfig], config: SynthConfig) -> Path:
+    path, movement, subject_index, seed, _ = args
     remove_temporaries(path)  # left by a killed worker of an earlier run
     return generate_session(path, movement, subject_index, seed=seed, config=config)
 
@@ -286,7 +286,7 @@ def generate_dataset(out_dir: Path, config: SynthConfig | None = None, *, worker
         else:
             job[0].unlink(missing_ok=True)  # of other settings: must not survive into a resume
             todo.append(job)
-    run_tasks(_job, todo, [job[0].stem for job in todo], scheduler=scheduler, workers=workers,
+    run_tasks(_job, todo, [job[0].stem for job in todo], config, scheduler=scheduler, workers=workers,
               on_done=(lambda i, path: on_done(path)) if on_done else None)
     return [job[0] for job in jobs]
 
