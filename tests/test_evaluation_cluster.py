@@ -60,7 +60,8 @@ def client():
     with dask.config.set({"distributed.scheduler.allowed-failures": 1,
                           "distributed.scheduler.worker-saturation": 1.0}):
         with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                          dashboard_address=None) as local, Client(local) as client:
+                          dashboard_address=None) as local, Client(local, set_as_default=False) as client:
+            # not the default client: voodoo's own client must work without one (as in the CLI)
             yield client
 
 
@@ -96,7 +97,8 @@ def _with_plugin(client, plugin, run):
         return run()
     finally:
         client.unregister_worker_plugin("kill")
-        client.wait_for_workers(2, timeout=120)  # the nannies restart the killed workers
+        # the nannies restart the killed workers (slowly on a busy machine)
+        client.wait_for_workers(2, timeout=600)
 
 
 def test_cluster_gives_the_local_table_and_counts_every_task(sequences, local_table, client, tmp_path):

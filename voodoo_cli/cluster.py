@@ -258,16 +258,22 @@ def _probe(scheduler: str) -> None:
 
 
 def check_workers(client) -> None:
-    """Refuse (WorkerMismatch) when a worker of ``client`` runs another voodoo, or none."""
+    """Refuse (WorkerMismatch) when the scheduler or a worker of ``client`` runs another
+    voodoo, or none."""
     mine = voodoo_identity()
-    theirs = client.run(voodoo_identity, on_error="return")
+    theirs = {f"worker {address}": identity
+              for address, identity in client.run(voodoo_identity, on_error="return").items()}
+    try:  # the scheduler unpickles the tasks: it too needs this voodoo
+        theirs[f"the scheduler {client.scheduler.address}"] = client.run_on_scheduler(voodoo_identity)
+    except Exception as error:
+        theirs[f"the scheduler {client.scheduler.address}"] = error
     for address, identity in sorted(theirs.items()):
         if isinstance(identity, BaseException):
-            raise WorkerMismatch(f"worker {address} cannot run voodoo ({one_line(identity)}): "
-                                 f"install voodoo {mine} on every worker")
+            raise WorkerMismatch(f"{address} cannot run voodoo ({one_line(identity)}): "
+                                 f"install voodoo {mine} on the scheduler and every worker")
         if identity != mine:
-            raise WorkerMismatch(f"worker {address} runs voodoo {identity}, this is voodoo {mine}: "
-                                 "install the same voodoo on every worker")
+            raise WorkerMismatch(f"{address} runs voodoo {identity}, this is voodoo {mine}: "
+                                 "install the same voodoo on the scheduler and every worker")
 
 
 def _same(value):
@@ -291,7 +297,7 @@ def _on_cluster(function, tasks, names, common, scheduler, on_done, failed) -> l
         submitted += futures
         index = {future.key: i for i, future in enumerate(futures)}
         results: dict[int, object] = {}
-        for future in as_completed(futures):
+        for future in as_completed(futures, loop=client.loop):  # not the default client's
             i = index[future.key]
             if future.status == "finished":
                 result = future.result()
