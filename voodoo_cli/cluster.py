@@ -5,12 +5,13 @@ result is the same list, in task order, wherever the tasks ran:
 
 - ``scheduler=None``: on this machine, in the calling process for one worker, else in a pool of
   spawned processes. The pool is lighter than a ``distributed.LocalCluster`` of the same size
-  (``scripts/bench_cluster.py``: about 1-2 s less to start and to stop, and no scheduler and
-  nanny processes beside the workers), and tasks here are whole sessions, so nothing else of a
-  cluster pays off on one machine.
-- ``scheduler="tcp://host:8786"``: on the workers of a running ``dask scheduler``. Every worker
-  must run the same voodoo (:func:`voodoo_identity`); one that does not is refused before any
-  task is submitted, and one that joins later refuses its tasks.
+  (``scripts/bench_cluster.py``, two workers that import the tracker: ready in 3.0-3.4 s
+  against 4.1-5.6 s and stopped 0.7 s against 1.5-2.6 s later, 80-115 MiB less memory, at load
+  2.5-3.1 on two cores), and tasks here are whole sessions, so nothing else of a cluster pays
+  off on one machine.
+- ``scheduler="tcp://host:8786"``: on the workers of a running ``dask scheduler``. The
+  scheduler and every worker must run the same voodoo (:func:`voodoo_identity`); one that does
+  not is refused before any task is submitted, and a worker that joins later refuses its tasks.
 
 Faults. A task whose function raises is tried once more (Dask ``retries=1``; locally it is not,
 since a local exception would only repeat). A task whose worker dies under it (killed, out of
