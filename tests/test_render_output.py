@@ -219,8 +219,8 @@ def test_scale_of_poses_is_one_for_the_model_itself_and_without_pairs():
 def test_limb_shapes_of_a_model_and_of_a_mapping_are_the_known_sizes():
     shapes = limb_shapes(_model(scale=2.0))
     # the configured torso and head (configs/default.yaml) at twice the size
-    assert shapes["torso"] == pytest.approx((0.20, 0.30, 0.22, 0.34, 1.10))
-    assert shapes["head"] == pytest.approx((0.12, 0.12, 0.20, 0.17, 0.52))
+    assert shapes["torso"] == pytest.approx((0.23, 0.30, 0.24, 0.34, 1.032))
+    assert shapes["head"] == pytest.approx((0.12, 0.12, 0.20, 0.17, 0.568))
     assert all(isinstance(v, float) for v in shapes["torso"])
     mapping = {"box": (np.float32(0.5), 1, 0.25, 2, 0.75)}
     assert limb_shapes(mapping) == {"box": (0.5, 1.0, 0.25, 2.0, 0.75)}

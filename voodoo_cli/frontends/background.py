@@ -40,7 +40,6 @@ from voodoo_cli.frontends.tof import TofView, depth_to_camera_points, ray_grid, 
 from voodoo_cli.recording import messages
 from voodoo_cli.recording.config import RecordingConfig
 from voodoo_cli.recording.frames import CameraModel, DepthImage, Transform
-from voodoo_cli.recording.reader import read_messages
 from voodoo_cli.recording.session import Session, world_poses
 
 _ROW_BLOCK = 32  # rows sorted at a time: the sort's temporaries stay a fraction of the stack
@@ -326,7 +325,7 @@ def sensor_motion(session: Session, config: BackgroundConfig) -> str:
     edges: dict[str, tuple[str, Transform]] = {}
     first: dict[str, Transform] = {}
     moved: set[str] = set()
-    for raw in read_messages(session.files, [topic]):
+    for raw in session.messages([topic]):
         for parent, child, transform in messages.transforms(raw.message):
             edges[child] = (parent, transform)
         for frame_id, pose in world_poses(edges).items():

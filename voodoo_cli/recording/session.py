@@ -16,7 +16,7 @@ import dataclasses
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Iterable, Iterator
 
 import numpy as np
 
@@ -25,7 +25,7 @@ from voodoo_cli.recording import images, messages
 from voodoo_cli.recording.config import RecordingConfig
 from voodoo_cli.recording.frames import CameraModel, ColorImage, DepthImage, Frame, Transform
 from voodoo_cli.recording.bags import open_storage
-from voodoo_cli.recording.reader import FileContents
+from voodoo_cli.recording.reader import FileContents, RawMessage
 from voodoo_cli.skeleton import JOINT_INDEX, JOINT_NAMES
 
 IMAGE_ROLES = ("depth", "left", "right")
@@ -364,6 +364,10 @@ class Session:
             metres = images.depth_metres(pixels, message.encoding, topic)
             return DepthImage(stamp, message.header.frame_id, metres, camera)
         return ColorImage(stamp, message.header.frame_id, images.rgb(pixels, message.encoding, topic), camera)
+
+    def messages(self, topics: Iterable[str]) -> Iterator[RawMessage]:
+        """The decoded messages of ``topics`` in file order, whatever the storage."""
+        return self._storage.messages(topics)
 
     def frames(self) -> Iterator[Frame]:
         """The frames of the session in order, streaming (memory independent of its length).
