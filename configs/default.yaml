@@ -333,7 +333,6 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   init_max_height: 2.3  # initialisation auto: points above this are ignored (no person is taller), m
   init_max_width: 2.0  # initialisation auto: a candidate's horizontal extent is at most this (arms out), m
   init_min_points: 150  # initialisation auto: a candidate cluster has at least this many points
-  init_seed_points: 10  # initialisation auto, with a background model: where the body points hold no start, a cluster of all points is a candidate only if it holds a moved blob of this many body points (isolated noise pixels start nothing)
   init_max_candidates: 5  # initialisation auto: at most this many of the largest clusters are tried
   init_plane_distance: 0.03  # initialisation auto, free points only: a point this near a room plane lies on it, m
   init_plane_min_extent: 2.5  # initialisation auto, free points only: a plane wider than this is room (wall, floor), not a person, m

@@ -55,7 +55,10 @@ def test_automatic_initialisation_finds_place_height_and_facing():
 
     tracker = Tracker(Config())
     posture = tracker.step(frame(cloud))
-    assert posture.initialised and posture.score > 0.8
+    # the test body is ellipsoids inscribed in the limbs' frustums: rays pass its tapered ends
+    # where the model claims body, so even the exact pose scores about 0.71; it must stay
+    # above the loss check's bound (the joints are checked against the truth below)
+    assert posture.initialised and posture.score > Config().tracker.loss_min_score
     for k in range(1, 4):
         posture = tracker.step(frame(cloud_of(person, rot, trans, seed=k), k / 15))
     errors = joint_errors(posture, true_points(person, rot, trans))

@@ -220,7 +220,6 @@ class TrackerConfig:
     init_max_height: float = 2.3
     init_max_width: float = 2.0
     init_min_points: int = 150
-    init_seed_points: int = 10
     init_max_candidates: int = 5
     init_plane_distance: float = 0.03
     init_plane_min_extent: float = 2.5

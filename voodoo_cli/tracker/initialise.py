@@ -238,56 +238,21 @@ def find_start(measurements: Measurements, config: TrackerConfig,
     body = [m.points for m in measurements.body]
     free = [m.points for m in measurements.free]
     # A front-end with a background model gives body points: what moved in front of the room
-    # is searched first. A person who stood still through the whole recording is part of the
-    # background too, so where the body points hold no start, the free points (room planes
-    # removed) and the body points together are searched as without a background model.
-    # A cluster is a candidate there only where part of it moved: a blob of body points, not
-    # the scattered pixels that sensor noise puts off the background (nobody: no track).
-    seeds = None
+    # is searched first. A person who stood still is part of the background too (a short
+    # recording, a person who only talks), so where the body points hold no start, all points
+    # (room planes removed) are searched as without a background model.
     if body:
-        body_points = np.concatenate(body)
-        start = _search(body_points, False, measurements, config, model)
+        start = _search(np.concatenate(body), False, measurements, config, model)
         if start is not None:
             return start
-        seeds = moved_blobs(body_points, config)
-        if not len(seeds):
-            return None
     cloud = np.concatenate(body + free) if body or free else np.zeros((0, 3))
-    return _search(cloud, True, measurements, config, model, seeds)
-
-
-def moved_blobs(body_points: np.ndarray, config: TrackerConfig) -> np.ndarray:
-    """The (M, 3) body points in 26-connected blobs of ``init_voxel`` voxels holding at least
-    ``init_seed_points`` points: something that moved, not isolated noise pixels."""
-    p = np.asarray(body_points, dtype=np.float64).reshape(-1, 3)
-    p = p[np.all(np.isfinite(p), axis=1)]
-    if len(p) < config.init_seed_points:
-        return np.zeros((0, 3))
-    cell = np.floor((p - p.min(axis=0)) / config.init_voxel).astype(np.int64)
-    grid = np.zeros(cell.max(axis=0) + 1, dtype=bool)
-    grid[cell[:, 0], cell[:, 1], cell[:, 2]] = True
-    labels, _ = ndimage.label(grid, structure=np.ones((3, 3, 3), dtype=bool))
-    point_label = labels[cell[:, 0], cell[:, 1], cell[:, 2]]
-    counts = np.bincount(point_label)
-    return p[counts[point_label] >= config.init_seed_points]
-
-
-def _voxel_keys(points: np.ndarray, voxel: float) -> np.ndarray:
-    """(N,) int64 key of each point's voxel on the world-aligned grid of ``voxel`` metres."""
-    c = np.floor(points / voxel).astype(np.int64) + (1 << 20)
-    return (c[:, 0] << 42) | (c[:, 1] << 21) | c[:, 2]
+    return _search(cloud, True, measurements, config, model)
 
 
 def _search(cloud: np.ndarray, remove_planes: bool, measurements: Measurements,
-            config: TrackerConfig, model: BodyModel,
-            seeds: np.ndarray | None = None) -> Start | None:
-    """The best start on the candidate clusters of ``cloud`` (N, 3), None below the score;
-    with ``seeds`` (M, 3) only on the clusters that share a voxel with a seed."""
+            config: TrackerConfig, model: BodyModel) -> Start | None:
+    """The best start on the candidate clusters of ``cloud`` (N, 3), None below the score."""
     clusters = candidate_clusters(cloud, config, remove_planes=remove_planes)
-    if seeds is not None:
-        seed_keys = _voxel_keys(seeds, config.init_voxel)
-        clusters = [c for c in clusters
-                    if np.isin(_voxel_keys(c, config.init_voxel), seed_keys).any()]
     if not clusters:
         return None
     views = range_images(measurements, config.view_bin)
