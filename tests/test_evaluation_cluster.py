@@ -6,9 +6,7 @@ The sessions are tiny (1 s, 20 frames) so that the whole file stays well under a
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-import io
 import os
 import signal
 import threading
@@ -36,25 +34,6 @@ cloudpickle.register_pickle_by_value(__import__(__name__))
 SEQUENCES = (("wave", 0, 0), ("bow", 1, 2), ("clap", 2, 4))
 INPUTS = ["3d"]
 
-
-
-def same_table(ours: str, theirs: str) -> bool:
-    """Two evaluation tables (CSV text) agree: every field equal, but MPJPE within 1 mm and
-    PCK within 0.02. Two independent tracks of one session can differ by a few tenths of a
-    millimetre (a nondeterminism of the tracker not yet found, see the closing note of the
-    work that added this); the tables of one set of tracks are equal to the letter."""
-    a = list(csv.DictReader(io.StringIO(ours)))
-    b = list(csv.DictReader(io.StringIO(theirs)))
-    if len(a) != len(b):
-        return False
-    for x, y in zip(a, b):
-        for key in x:
-            if key in ("mpjpe_mm", "pck") and x[key] and y[key]:
-                if abs(float(x[key]) - float(y[key])) > (1.0 if key == "mpjpe_mm" else 0.02):
-                    return False
-            elif x[key] != y[key]:
-                return False
-    return True
 
 @pytest.fixture(scope="module")
 def sequences(tmp_path_factory) -> Path:
@@ -126,15 +105,14 @@ def test_cluster_gives_the_local_table_and_counts_every_task(sequences, local_ta
     address = client.scheduler.address
     done = []
     scores = evaluate_folder(sequences, Config(), INPUTS, tmp_path, scheduler=address, advance=done.append)
-    assert same_table(csv_text(scores), local_table)
+    assert csv_text(scores) == local_table
     assert len(done) == len(SEQUENCES)
     assert all(s.klass is not None for s in scores), [s.error for s in scores]
 
     # resumed: nothing tracked again, same table
     before = _tracks(tmp_path)
     assert len(before) == 2 * len(SEQUENCES)
-    assert same_table(csv_text(evaluate_folder(sequences, Config(), INPUTS, tmp_path, scheduler=address)),
-                      local_table)
+    assert csv_text(evaluate_folder(sequences, Config(), INPUTS, tmp_path, scheduler=address)) == local_table
     assert _tracks(tmp_path) == before
 
     # a track cut by a killed worker (its CSV never renamed into place, a temporary left):
@@ -143,8 +121,7 @@ def test_cluster_gives_the_local_table_and_counts_every_task(sequences, local_ta
     (cut / "tracks.csv").unlink()
     stale = cut / ".tracks.csv.123-abcd.part"
     stale.write_text("half")
-    assert same_table(csv_text(evaluate_folder(sequences, Config(), INPUTS, tmp_path, scheduler=address)),
-                      local_table)
+    assert csv_text(evaluate_folder(sequences, Config(), INPUTS, tmp_path, scheduler=address)) == local_table
     after = _tracks(tmp_path)
     changed = {name for name in after if after[name] != before.get(name)}
     assert changed == {"tracks/3d/bow_s01/tracks.mcap", "tracks/3d/bow_s01/tracks.csv"}
@@ -163,8 +140,7 @@ def test_other_settings_refuse_to_resume_and_fresh_starts_over(sequences, tmp_pa
     scored.evaluation = dataclasses.replace(scored.evaluation, lost_m=0.3)
     evaluate_folder(sequences, scored, INPUTS, tmp_path, workers=1)
     assert _tracks(tmp_path) == before
-    assert same_table(csv_text(evaluate_folder(sequences, Config(), INPUTS, tmp_path, workers=1, fresh=True)),
-                      table)
+    assert csv_text(evaluate_folder(sequences, Config(), INPUTS, tmp_path, workers=1, fresh=True)) == table
     after = _tracks(tmp_path)
     assert all(after[name][1] > before[name][1] for name in before)
     assert (tmp_path / "tracks" / TRACKS_RECORD).is_file()
@@ -178,7 +154,7 @@ def test_a_worker_killed_mid_session_costs_one_retry(sequences, local_table, cli
     assert key.startswith("voodoo-3d/")
     with pytest.raises(ProcessLookupError):
         os.kill(int(pid), 0)  # that worker is gone
-    assert same_table(csv_text(scores), local_table)
+    assert csv_text(scores) == local_table
 
 
 def test_a_session_that_kills_every_worker_is_a_failed_row(sequences, local_table, client, tmp_path):
@@ -192,9 +168,7 @@ def test_a_session_that_kills_every_worker_is_a_failed_row(sequences, local_tabl
     assert rows["clap_s02"].movement == "clap"
     local = {line.split(",")[0]: line for line in local_table.splitlines()}
     ours = {line.split(",")[0]: line for line in csv_text(scores).splitlines()}
-    header = csv_text(scores).splitlines()[0]
-    for name in ("wave_s00", "bow_s01"):
-        assert same_table(f"{header}\n{ours[name]}\n", f"{header}\n{local[name]}\n")
+    assert ours["wave_s00"] == local["wave_s00"] and ours["bow_s01"] == local["bow_s01"]
 
 
 def _pretend(identity: str | None) -> None:

@@ -383,3 +383,22 @@ def test_closest_points_on_lines_are_feet_of_perpendiculars():
     samples = origins[:, None, :] + t[None, :, None] * directions[:, None, :]
     brute = np.linalg.norm(samples - points[:, None, :], axis=2).min(1)
     assert (np.linalg.norm(points - foot, axis=1) - brute).max() < 1e-12
+
+
+def test_segment_plane_finds_a_known_plane_and_gives_it_every_time():
+    """RANSAC with one seeded generator: the noisy plane z = 0.5 among outliers, found to the
+    millimetre, the same plane and inliers on every call (Open3D's threaded RANSAC was not)."""
+    from voodoo_cli.tracker.geometry import segment_plane
+
+    rng = np.random.default_rng(3)
+    plane = np.c_[rng.uniform(-2, 2, (5000, 2)), 0.5 + rng.normal(0, 0.003, 5000)]
+    clutter = rng.uniform(-2, 2, (2000, 3))
+    points = np.concatenate([plane, clutter])
+    model, inliers = segment_plane(points, 0.01, 200)
+    normal, d = model[:3] * np.sign(model[2]), model[3] * np.sign(model[2])
+    assert abs(normal[2]) > 0.999 and abs(-d - 0.5) < 0.003
+    assert np.isin(np.arange(5000), inliers).mean() > 0.99
+    assert (inliers >= 5000).sum() < 0.05 * 2000  # few of the clutter points lie that near it
+    again_model, again_inliers = segment_plane(points, 0.01, 200)
+    np.testing.assert_array_equal(again_model, model)
+    np.testing.assert_array_equal(again_inliers, inliers)

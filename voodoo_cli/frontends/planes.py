@@ -1,4 +1,6 @@
-"""Planes of the room found in the data (the floor among them): RANSAC with Open3D's ``segment_plane``.
+"""Planes of the room found in the data (the floor among them): RANSAC
+(``tracker.geometry.segment_plane``: seeded and single-threaded, so the same session always
+gives the same floor).
 
 A plane is ``{p : normal . p = offset}`` with a unit ``normal``; ``height(p) = normal . p -
 offset`` is a point's signed distance from it. Planes are found largest first, each on the
@@ -12,11 +14,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import open3d as o3d
 
 from voodoo_cli.frontends.config import BackgroundConfig
+from voodoo_cli.tracker.geometry import segment_plane
 
-_SEED = 0  # RANSAC draws from Open3D's global generator: seeded, the same data give the same planes
 
 
 @dataclass(frozen=True)
@@ -44,12 +45,10 @@ def find_planes(points: np.ndarray, config: BackgroundConfig) -> list[Plane]:
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     if len(points) > config.max_plane_points:
         points = points[:: int(np.ceil(len(points) / config.max_plane_points))]
-    o3d.utility.random.seed(_SEED)
     planes = []
     remaining = points
     while len(planes) < config.max_planes and len(remaining) >= max(config.min_plane_points, 3):
-        cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(remaining))
-        model, inliers = cloud.segment_plane(config.plane_distance_m, 3, config.plane_iterations)
+        _, inliers = segment_plane(remaining, config.plane_distance_m, config.plane_iterations)
         if len(inliers) < config.min_plane_points:
             break
         inside = np.zeros(len(remaining), dtype=bool)

@@ -471,3 +471,33 @@ def closest_points_on_lines(points, origins, directions) -> np.ndarray:
     o = np.asarray(origins, dtype=np.float64)
     d = np.asarray(directions, dtype=np.float64)
     return o + np.einsum("ij,ij->i", p - o, d)[:, None] * d
+
+
+def segment_plane(points: np.ndarray, distance: float, iterations: int,
+                  seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """RANSAC: the plane ``(a, b, c, d)`` (unit normal, ``a x + b y + c z + d = 0``) through
+    three of the (N, 3) ``points`` that has the most points within ``distance`` metres, and
+    the indices of those inliers (M,).
+
+    Open3D's ``segment_plane`` draws its samples in parallel threads, so the same cloud and
+    seed gave different planes from run to run (and so different floors and tracks); this one
+    draws all ``iterations`` samples from one seeded generator and counts inliers in numpy.
+    """
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    rng = np.random.default_rng(seed)
+    pick = rng.integers(0, len(p), size=(iterations, 3))
+    a = p[pick[:, 0]]
+    normal = np.cross(p[pick[:, 1]] - a, p[pick[:, 2]] - a)
+    norm = np.linalg.norm(normal, axis=1)
+    good = norm > 1e-12
+    normal = normal[good] / norm[good, None]
+    offset = -np.einsum("ij,ij->i", normal, a[good])
+    best, best_count = np.array([0.0, 0.0, 1.0, 0.0]), -1
+    for start in range(0, len(normal), 32):  # (N, 32) distances at a time: bounded memory
+        n, d = normal[start:start + 32], offset[start:start + 32]
+        counts = np.count_nonzero(np.abs(p @ n.T + d) <= distance, axis=0)
+        k = int(np.argmax(counts))
+        if counts[k] > best_count:  # the first of equal counts: deterministic
+            best_count, best = int(counts[k]), np.append(n[k], d[k])
+    inliers = np.nonzero(np.abs(p @ best[:3] + best[3]) <= distance)[0]
+    return best, inliers

@@ -39,10 +39,10 @@ import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
-import open3d as o3d
 from scipy import ndimage
 
 from voodoo_cli.tracker.config import TrackerConfig
+from voodoo_cli.tracker.geometry import segment_plane
 from voodoo_cli.tracker.evidence import (Evidence, RangeImage, gather_evidence, range_images,
                                          thinned)
 from voodoo_cli.tracker.joints import Bands
@@ -73,9 +73,7 @@ def without_room_planes(points: np.ndarray, config: TrackerConfig) -> np.ndarray
     for _ in range(config.init_max_planes):
         if len(p) < 3 * config.init_min_points:
             break
-        cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(thinned(p, 20000)))
-        o3d.utility.random.seed(0)  # RANSAC: the same frame gives the same planes
-        plane, _ = cloud.segment_plane(config.init_plane_distance, 3, 200)
+        plane, _ = segment_plane(thinned(p, 20000), config.init_plane_distance, 200)
         normal, d = np.asarray(plane[:3]), float(plane[3])
         inlier = np.abs(p @ normal + d) <= config.init_plane_distance
         if inlier.sum() < config.init_min_points:
