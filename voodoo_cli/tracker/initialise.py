@@ -235,25 +235,33 @@ def find_start(measurements: Measurements, config: TrackerConfig,
     ``init_min_score`` (nobody in view)."""
     body = [m.points for m in measurements.body]
     free = [m.points for m in measurements.free]
-    # A front-end with a background model gives body points: what moved in front of the room
-    # is searched first. A person who stood still is part of the background too (a short
-    # recording, a person who only talks), so where the body points hold no start, all points
-    # (room planes removed) are searched as without a background model.
-    if body:
-        start = _search(np.concatenate(body), False, measurements, config, model)
+
+    def clouds():
+        """(points, remove room planes) in the order they are searched."""
+        # A front-end with a background model gives body points: what moved in front of the
+        # room is searched first. A person who stood still is part of the background too (a
+        # short recording, a person who only talks), so where the body points hold no start,
+        # all points (room planes removed) are searched as without a background model.
+        if body:
+            yield np.concatenate(body), False
+        yield (np.concatenate(body + free) if body or free else np.zeros((0, 3))), True
+
+    views = None  # the frame's range images, built once for both searches
+    for cloud, remove_planes in clouds():
+        clusters = candidate_clusters(cloud, config, remove_planes=remove_planes)
+        if not clusters:
+            continue
+        if views is None:
+            views = range_images(measurements, config.view_bin)
+        start = _best_start(clusters, views, measurements, config, model)
         if start is not None:
             return start
-    cloud = np.concatenate(body + free) if body or free else np.zeros((0, 3))
-    return _search(cloud, True, measurements, config, model)
+    return None
 
 
-def _search(cloud: np.ndarray, remove_planes: bool, measurements: Measurements,
-            config: TrackerConfig, model: BodyModel) -> Start | None:
-    """The best start on the candidate clusters of ``cloud`` (N, 3), None below the score."""
-    clusters = candidate_clusters(cloud, config, remove_planes=remove_planes)
-    if not clusters:
-        return None
-    views = range_images(measurements, config.view_bin)
+def _best_start(clusters: list[np.ndarray], views: list[RangeImage], measurements: Measurements,
+                config: TrackerConfig, model: BodyModel) -> Start | None:
+    """The best start on the candidate ``clusters`` (K, 3) each, None below the score."""
     face_ray = heaviest_face_ray(measurements.line_relations)
     if face_ray is not None and FACE_POINT not in model.point_locations:
         face_ray = None
