@@ -90,12 +90,11 @@ def track_subject(subject: Subject, movement: str, seconds: float, enabled: bool
     return tracker
 
 
-def test_a_person_15_percent_off_the_model_is_measured_closer_after_2_s():
-    """The issue's aim is every dimension within 2 cm after 2 s of movement; what holds now:
-    the dimensions the movement shows are found, the others move part of the way."""
+def test_a_person_15_percent_off_the_model_is_measured_within_2_cm_after_2_s():
+    """The issue's known answer: after 2 s of waving, every dimension within 2 cm."""
     truth = true_dimensions(ODD)
     prior = estimated_dimensions(track_subject(ODD, "wave", 0.1, enabled=False).model)
-    tracker = track_subject(ODD, "wave", 2.5)
+    tracker = track_subject(ODD, "wave", 2.0)
     got = estimated_dimensions(tracker.model)
     print("dimension        truth   prior  estimate (m)")
     for k in truth:
@@ -103,12 +102,6 @@ def test_a_person_15_percent_off_the_model_is_measured_closer_after_2_s():
     before = {k: abs(prior[k] - truth[k]) for k in truth}
     after = {k: abs(got[k] - truth[k]) for k in truth}
     assert max(before.values()) > 0.07  # the prior is well off
-    # a standing person's surface does not show where the torso ends and the legs begin (no
-    # hip flexion in a wave): those lengths move towards the truth, not onto it
-    for k in ("torso_length", "leg_length", "head_length", "shoulder_height"):
-        assert after[k] < 0.8 * before[k], k
-    # what a wave shows: the shoulders' spacing, the reach, the bent arm's elbow
-    assert after["shoulder_width"] < 0.02
-    assert after["arm_length"] < 0.5 * before["arm_length"]
-    assert after["upper_arm"] < 0.5 * before["upper_arm"]
-    assert np.mean(list(after.values())) < 0.6 * np.mean(list(before.values()))
+    assert sum(v > 0.02 for v in before.values()) >= 6
+    for k in truth:
+        assert after[k] < 0.02, k

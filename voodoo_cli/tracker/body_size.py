@@ -2,8 +2,11 @@
 
 The tracker's model starts as the default proportions scaled to the person's height (the prior).
 After each fit, :meth:`BodySizeEstimator.observe` reads what the frame's correspondences say
-about each dimension, in the limb frames, with every held limb first moved by one least-squares
-step on its data alone (the bands hold a limb part of the way, which hides the gap):
+about each dimension, in the limb frames, with every held limb first settled on its data alone
+by a trimmed ICP (:func:`data_poses`): the bands hold a limb part of the way to the model's joint,
+and one least-squares step from there still measures mostly the model's own joint (the estimate
+then crept towards the person by a fraction of the gap per frame); data of a neighbour that a
+misplaced joint let into the limb's box are left out:
 
 - where a joint's elastic bands pull: the mean gap between a band's child end and its parent end,
   in the parent's frame, is where the data put the child's joint point against where the model
@@ -99,7 +102,8 @@ class BodySizeEstimator:
         with np.errstate(invalid="ignore"):
             held = ((result.n_points >= self.config.min_points)
                     & (result.residual <= self.config.max_residual))
-        rot, trans, data, limb = data_poses(result, held)
+        rot, trans, data, limb = data_poses(result, held, model, self.config.data_iterations,
+                                             self.config.data_trim)
         local = np.einsum("mji,mj->mi", rot[limb], data - trans[limb]) / s
         samples = self._samples(model, bands, rot, trans, local, limb, held)
         for name, value in samples.items():
@@ -240,22 +244,52 @@ class BodySizeEstimator:
         return samples
 
 
-def data_poses(result: LoopResult, held: np.ndarray):
-    """Where the frame's data alone put each limb: the fit's poses moved by one more least-squares
-    step on the last iteration's point correspondences without the bands (the bands hold a limb
-    part of the way to its joint, which hides the gap the data would leave). Limbs not ``held``
+def data_poses(result: LoopResult, held: np.ndarray, model: BodyModel | None = None,
+               iterations: int = 1, trim: float = np.inf):
+    """Where the frame's data alone put each limb: the fit's poses moved by least-squares steps
+    on the last iteration's point correspondences without the bands (the bands hold a limb
+    part of the way to its joint, which hides where the data would put it). With ``model``,
+    ``iterations`` steps of a trimmed ICP of each limb alone on its own data: closest points on
+    its frustum found anew each step, data further than ``trim`` metres from it left out (a
+    misplaced joint lets the limb's box take in its neighbour's surface; data beyond an end cap
+    within the limb's outline are kept, see :func:`_beyond_end`), so that the limb
+    settles where its data are rather than near where its bands held it. Limbs not ``held``
     keep the fitted pose. Returns rot (L, 3, 3), trans (L, 3), and the data points (M, 3) world
-    with their limbs (M,)."""
+    with their limbs (M,) (those within ``trim`` of their limb at the end)."""
     rot, trans = result.rotation, result.translation
     corr = result.correspondences
     points = np.isin(corr.kind, _POINT_KINDS)
-    data, limb = corr.data[points], corr.limb[points]
+    data, limb, weight = corr.data[points], corr.limb[points], corr.weight[points]
     local = np.einsum("mji,mj->mi", rot[limb], corr.model[points] - trans[limb])
-    new_rot, new_trans, valid = geometry.horn_batch(local, data, corr.weight[points], limb,
-                                                    len(rot))
-    use = valid & held
-    return (np.where(use[:, None, None], new_rot, rot), np.where(use[:, None], new_trans, trans),
-            data, limb)
+    keep = np.ones(len(data), dtype=bool)
+    steps = max(1, iterations) if model is not None else 1
+    for step in range(steps + (model is not None)):
+        if model is not None:  # the closest points on the limb's surface at its current pose
+            seen = np.einsum("mji,mj->mi", rot[limb], data - trans[limb])
+            local, distance = geometry.closest_points_on_frustum(
+                seen, model.a0[limb], model.b0[limb], model.a1[limb], model.b1[limb],
+                model.length[limb], newton_steps=4)
+            keep = (distance <= trim) | _beyond_end(seen, model, limb, trim)
+        if step == steps:
+            break
+        new_rot, new_trans, valid = geometry.horn_batch(local, data, np.where(keep, weight, 0.0),
+                                                        limb, len(rot))
+        use = valid & held
+        rot = np.where(use[:, None, None], new_rot, rot)
+        trans = np.where(use[:, None], new_trans, trans)
+    return rot, trans, data[keep], limb[keep]
+
+
+def _beyond_end(local: np.ndarray, model: BodyModel, limb: np.ndarray, trim: float) -> np.ndarray:
+    """(M,) True for points (M, 3) in their limb's frame beyond one of its end caps but within
+    its end's ellipse enlarged by ``trim``: a limb longer than the model goes on there (the
+    finger tips, the top of the head, an upper arm's data past the model's elbow), so the data
+    the fit gave the limb there are kept however far beyond the cap they lie."""
+    top = local[:, 2] > model.length[limb]
+    a = np.where(top, model.a1[limb], model.a0[limb]) + trim
+    b = np.where(top, model.b1[limb], model.b0[limb]) + trim
+    inside = (local[:, 0] / a) ** 2 + (local[:, 1] / b) ** 2 <= 1.0
+    return inside & (top | (local[:, 2] < 0.0))
 
 
 def _across(gap: np.ndarray, axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
