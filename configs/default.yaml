@@ -365,8 +365,8 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
     window_frames: 8  # a dimension's value is the median of its last this many supporting frames
     min_points: 15  # a limb supports a dimension with at least this many data correspondences ...
     max_residual: 0.03  # ... and a weighted RMS residual at most this, m
-    data_iterations: 12  # ICP steps of each limb alone on its own data before it is measured (its bands would hold it where the model has the joint)
-    data_trim: 0.025  # ... leaving out data further than this from the limb (a misplaced joint lets a limb's box take in its neighbour's surface), m
+    data_iterations: 1  # least-squares steps of each limb alone on its own data before it is measured (1: Horn on the fit's last correspondences; more: an ICP that settles the limb where its data are, see body_size.data_poses)
+    data_trim: .inf  # ... leaving out data further than this from the limb in those steps (a misplaced joint lets a limb's box take in its neighbour's surface), m; .inf: none
     facing_spread: 0.7  # widths only while the torso's data span this fraction of its width (facing the sensor)
     min_bend: 0.5  # the upper arm's/leg's share of the limb only with the elbow/knee bent at least this much, rad
     max_standing_tilt: 0.25  # the leg's length from the floor only with the lower leg this near vertical and straight, rad

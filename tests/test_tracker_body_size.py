@@ -8,6 +8,7 @@ from test_tracker_rendered import world_points
 
 from voodoo_cli.config import Config
 from voodoo_cli.motion.subjects import Subject, make_subjects
+from voodoo_cli.synth import body
 from voodoo_cli.tracker.body_size import BodySizeEstimator, dimensions_of, resized
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.measurements import FreePoints, Measurements
@@ -26,7 +27,9 @@ def true_dimensions(subject: Subject) -> dict[str, float]:
     torso = bones["vc7"] + hip_drop
     arm = bones["l_elbow"] + bones["l_wrist"] + subject.hand_length_m
     leg = bones["l_knee"] + bones["l_ankle"] + subject.ankle_height_m
-    return {
+    s = subject.height_m / body._REFERENCE_HEIGHT
+    w = s * subject.build
+    out = {
         "torso_length": torso,
         "head_length": bones["skullbase"] + bones["skull_vertex"],
         "shoulder_width": half_shoulder,
@@ -37,6 +40,21 @@ def true_dimensions(subject: Subject) -> dict[str, float]:
         "leg_length": leg,
         "upper_leg": bones["l_knee"],
     }
+    # semi-axes (forward, sideways) of the body mesh at each limb's joint end, the head's at
+    # both ends (neck, skull), the torso's mean between the hips and vc7
+    for section, kind in (("upper_arm", "upper_arm"), ("lower_arm", "forearm"),
+                          ("upper_leg", "thigh"), ("lower_leg", "shin")):
+        (ra, rb), _ = body._LIMB_RADII[kind]
+        out[f"{section}_a0"], out[f"{section}_b0"] = ra * w, rb * w
+    (na, nb), _ = body._LIMB_RADII["neck"]
+    out["head_a0"], out["head_b0"] = na * w, nb * w
+    out["head_a1"], out["head_b1"] = body._HEAD[0] * s, body._HEAD[1] * s
+    rows = [(t, hd, hw) for t, hd, hw, _ in body._TORSO_PROFILE if 0.0 <= t <= 1.0]
+    f = [body._torso_width_factor(subject, t) for t, _, _ in rows]
+    out["torso_a"] = float(np.mean([hd * s * np.sqrt(k * subject.build)
+                                    for (_, hd, _), k in zip(rows, f)]))
+    out["torso_b"] = float(np.mean([hw * s * k for (_, _, hw), k in zip(rows, f)]))
+    return out
 
 
 def estimated_dimensions(model: BodyModel) -> dict[str, float]:
@@ -44,6 +62,15 @@ def estimated_dimensions(model: BodyModel) -> dict[str, float]:
     dims["shoulder_height"] = float(model.placement_translation[model.index["l_upper_arm"]][2])
     dims["upper_arm"] = dims["arm_length"] * dims["upper_arm_share"]
     dims["upper_leg"] = dims["leg_length"] * dims["upper_leg_share"]
+    ix = model.index
+    for section in ("upper_arm", "lower_arm", "upper_leg", "lower_leg"):
+        i = ix[f"l_{section}"]
+        dims[f"{section}_a0"], dims[f"{section}_b0"] = model.a0[i], model.b0[i]
+    i = ix["head"]
+    dims["head_a0"], dims["head_b0"] = model.a0[i], model.b0[i]
+    dims["head_a1"], dims["head_b1"] = model.a1[i], model.b1[i]
+    dims["torso_a"] = 0.5 * (model.a0[0] + model.a1[0])
+    dims["torso_b"] = 0.5 * (model.b0[0] + model.b1[0])
     return dims
 
 
@@ -73,7 +100,13 @@ ODD = dataclasses.replace(make_subjects(10)[4], build=1.0, trunk=1.15, arm=1.15,
                           hips=0.87)
 
 
-def track_subject(subject: Subject, movement: str, seconds: float, enabled: bool = True):
+#: The estimator with each limb settled on its own data (body_size.data_poses) before it is
+#: measured: a trimmed ICP of 12 steps.
+SETTLED = {"data_iterations": 12, "data_trim": 0.025}
+
+
+def track_subject(subject: Subject, movement: str, seconds: float, enabled: bool = True,
+                  **body_size):
     original = generate.make_subjects
     generate.make_subjects = lambda n, seed=0, varied=True: [subject] * n
     try:
@@ -81,20 +114,28 @@ def track_subject(subject: Subject, movement: str, seconds: float, enabled: bool
             int(seconds * 20)) / 20)
         config = Config()
         config.tracker.body_size.enabled = enabled
+        for key, value in body_size.items():
+            setattr(config.tracker.body_size, key, value)
         tracker = Tracker(config)
         for rendered in frames:
             frame = rendered.frame
-            tracker.step(Measurements(frame.stamp, [FreePoints.make(world_points(frame))]))
+            origin = frame.world_from_camera[frame.depth.frame_id].translation
+            tracker.step(Measurements(frame.stamp, [FreePoints.make(world_points(frame),
+                                                                   source="tof")],
+                                      viewpoints={"tof": origin}))
     finally:
         generate.make_subjects = original
     return tracker
 
 
 def test_a_person_15_percent_off_the_model_is_measured_within_2_cm_after_2_s():
-    """The issue's known answer: after 2 s of waving, every dimension within 2 cm."""
+    """The issue's known answer, with each limb settled on its own data before it is measured
+    (SETTLED; the default measures one step from the fit, which creeps towards the person by
+    part of the gap per frame): after 2 s of waving every length and spacing within 2 cm. The
+    semi-axes stay the prior's (not estimated): for this person they are within 2 cm too."""
     truth = true_dimensions(ODD)
     prior = estimated_dimensions(track_subject(ODD, "wave", 0.1, enabled=False).model)
-    tracker = track_subject(ODD, "wave", 2.0)
+    tracker = track_subject(ODD, "wave", 2.0, **SETTLED)
     got = estimated_dimensions(tracker.model)
     print("dimension        truth   prior  estimate (m)")
     for k in truth:
@@ -105,3 +146,14 @@ def test_a_person_15_percent_off_the_model_is_measured_within_2_cm_after_2_s():
     assert sum(v > 0.02 for v in before.values()) >= 6
     for k in truth:
         assert after[k] < 0.02, k
+
+
+def test_the_default_moves_every_length_towards_the_person():
+    """The default (one least-squares step from the fit): the dimensions a wave shows move
+    towards the truth within 2 s, none away from it."""
+    truth = true_dimensions(ODD)
+    prior = estimated_dimensions(track_subject(ODD, "wave", 0.1, enabled=False).model)
+    got = estimated_dimensions(track_subject(ODD, "wave", 2.0).model)
+    for k in ("torso_length", "head_length", "shoulder_height", "arm_length", "leg_length",
+              "upper_arm", "upper_leg"):
+        assert abs(got[k] - truth[k]) < 0.8 * abs(prior[k] - truth[k]), k

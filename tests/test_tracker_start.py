@@ -199,12 +199,7 @@ def test_a_walk_in_from_the_side_is_found_and_filled_backwards():
     """No joints while the person is wholly out of view; found while half in view; the
     backward pass reaches at least as early; the root on the person from then on."""
     frames = walk_in()
-    # the start and the backward pass on the model's own proportions: the ellipsoid body's
-    # ellipsoids reach beyond the joints, and a model resized to them while walking sideways
-    # half in view lags the walk further (a known limit, named in the closing note of issue 9)
-    config = Config()
-    config.tracker.body_size.enabled = False
-    tracker = Tracker(config)
+    tracker = Tracker(Config())
     forward = [Step(m, tracker.step(m), tracker.model) for m, _, _ in frames]
     half_view = 3.0 * 80 / 181  # the view's half width 3 m away
     for step, (_, _, x) in zip(forward, frames):
@@ -213,7 +208,7 @@ def test_a_walk_in_from_the_side_is_found_and_filled_backwards():
     first_forward = next(i for i, s in enumerate(forward) if s.posture.initialised)
     assert frames[first_forward][2] < -half_view + 0.2  # found while still half out of view
 
-    filled = list(backward_filled(iter(forward), lambda: Tracker(config), config.tracker))
+    filled = list(backward_filled(iter(forward), lambda: Tracker(Config()), Config().tracker))
     assert [s.measurements.stamp for s in filled] == [m.stamp for m, _, _ in frames]
     first_filled = next(i for i, s in enumerate(filled) if s.posture.initialised)
     print("first frame tracked forward", first_forward, "with the backward pass", first_filled)

@@ -248,30 +248,33 @@ def data_poses(result: LoopResult, held: np.ndarray, model: BodyModel | None = N
                iterations: int = 1, trim: float = np.inf):
     """Where the frame's data alone put each limb: the fit's poses moved by least-squares steps
     on the last iteration's point correspondences without the bands (the bands hold a limb
-    part of the way to its joint, which hides where the data would put it). With ``model``,
-    ``iterations`` steps of a trimmed ICP of each limb alone on its own data: closest points on
-    its frustum found anew each step, data further than ``trim`` metres from it left out (a
-    misplaced joint lets the limb's box take in its neighbour's surface; data beyond an end cap
-    within the limb's outline are kept, see :func:`_beyond_end`), so that the limb
-    settles where its data are rather than near where its bands held it. Limbs not ``held``
-    keep the fitted pose. Returns rot (L, 3, 3), trans (L, 3), and the data points (M, 3) world
-    with their limbs (M,) (those within ``trim`` of their limb at the end)."""
+    part of the way to its joint, which hides the gap the data would leave).
+
+    One step (the default) is Horn's solution on those correspondences as the loop left them.
+    More ``iterations`` (with ``model``) make it an ICP of each limb alone on its own data,
+    closest points on its frustum found anew each step, so that the limb settles where its data
+    are rather than one step from where its bands held it; data further than ``trim`` metres
+    from the limb are left out (a misplaced joint lets the limb's box take in its neighbour's
+    surface), except beyond a free end (:func:`_beyond_end`). Limbs not ``held`` keep the fitted
+    pose. Returns rot (L, 3, 3), trans (L, 3), and the data points (M, 3) world with their
+    limbs (M,) (those kept in the last step)."""
     rot, trans = result.rotation, result.translation
     corr = result.correspondences
     points = np.isin(corr.kind, _POINT_KINDS)
     data, limb, weight = corr.data[points], corr.limb[points], corr.weight[points]
     local = np.einsum("mji,mj->mi", rot[limb], corr.model[points] - trans[limb])
+    distance = np.linalg.norm(corr.data[points] - corr.model[points], axis=1)
     keep = np.ones(len(data), dtype=bool)
     steps = max(1, iterations) if model is not None else 1
-    for step in range(steps + (model is not None)):
-        if model is not None:  # the closest points on the limb's surface at its current pose
+    for step in range(steps):
+        if step > 0:  # the closest points on the limb's surface at its new pose
             seen = np.einsum("mji,mj->mi", rot[limb], data - trans[limb])
             local, distance = geometry.closest_points_on_frustum(
                 seen, model.a0[limb], model.b0[limb], model.a1[limb], model.b1[limb],
                 model.length[limb], newton_steps=4)
+        if np.isfinite(trim) and model is not None:
+            seen = np.einsum("mji,mj->mi", rot[limb], data - trans[limb])
             keep = (distance <= trim) | _beyond_end(seen, model, limb, trim)
-        if step == steps:
-            break
         new_rot, new_trans, valid = geometry.horn_batch(local, data, np.where(keep, weight, 0.0),
                                                         limb, len(rot))
         use = valid & held

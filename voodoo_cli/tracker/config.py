@@ -178,8 +178,8 @@ class BodySizeConfig:
     window_frames: int = 8
     min_points: int = 15
     max_residual: float = 0.03
-    data_iterations: int = 12
-    data_trim: float = 0.025
+    data_iterations: int = 1
+    data_trim: float = math.inf
     facing_spread: float = 0.7
     min_bend: float = 0.5
     max_standing_tilt: float = 0.25
