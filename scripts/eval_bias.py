@@ -11,6 +11,9 @@ Usage, on the tracks ``voodoo evaluate SET --inputs tof -o OUT`` wrote:
 
     python scripts/eval_bias.py SET --before OUT_BEFORE/tracks/tof --after OUT_AFTER/tracks/tof
 
+(``--common``: both runs on the sequences tracked in both, so that a sequence one of them loses
+does not change the other's figures)
+
 prints, per joint, the bias (forward, left, up) and the mean error in mm for each set of tracks,
 then the mean joint error and the largest bias.
 """
@@ -60,7 +63,9 @@ def sequence_errors(session_path: Path, tracks_dir: Path, config: Config, tracke
 
 
 def summarise(label: str, sessions: list[Path], tracks_dir: Path, config: Config,
-              tracked_m: float) -> dict[str, np.ndarray]:
+              tracked_m: float, only: set[str] | None = None) -> dict[str, np.ndarray]:
+    """Bias (16, 3), mean error (16,) over the tracked frames of the sequences tracked in most
+    of their scored frames (of those in ``only``, where given)."""
     errors, tracked_sequences = [], []
     for session_path in sessions:
         result = sequence_errors(session_path, tracks_dir, config, tracked_m)
@@ -73,7 +78,7 @@ def summarise(label: str, sessions: list[Path], tracks_dir: Path, config: Config
               + (f", mean joint error {np.linalg.norm(own, axis=2).mean() * 1000:5.1f} mm"
                  if len(own) else ""))
         # a sequence counts as tracked where most of its scored frames are
-        if share >= 0.5:
+        if share >= 0.5 and (only is None or sequence_name(session_path) in only):
             errors.append(own)
             tracked_sequences.append(sequence_name(session_path))
     own = np.concatenate(errors) if errors else np.zeros((0, len(JOINT_NAMES), 3))
@@ -87,6 +92,8 @@ def main() -> None:
     parser.add_argument("sessions", type=Path, help="folder of the generated sessions")
     parser.add_argument("--before", type=Path, help="tracks folder <sequence>/tracks.mcap")
     parser.add_argument("--after", type=Path, required=True, help="tracks folder, the same layout")
+    parser.add_argument("--common", action="store_true",
+                        help="compare both runs on the sequences tracked in both")
     parser.add_argument("--tracked-m", type=float, default=None,
                         help="a frame is tracked when every joint is this near (default: lost_m)")
     args = parser.parse_args()
@@ -97,6 +104,11 @@ def main() -> None:
     for label, folder in (("before", args.before), ("after", args.after)):
         if folder is not None:
             runs[label] = summarise(label, sessions, folder, config, tracked_m)
+    if args.common and len(runs) == 2:
+        common = set(runs["before"]["sequences"]) & set(runs["after"]["sequences"])
+        print(f"\non the {len(common)} sequences tracked in both: {', '.join(sorted(common))}")
+        runs = {label: summarise(label, sessions, folder, config, tracked_m, common)
+                for label, folder in (("before", args.before), ("after", args.after))}
     print()
     header = "joint           " + "".join(
         f"| {label:>6s} bias fwd  left    up  err " for label in runs)
