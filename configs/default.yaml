@@ -133,7 +133,7 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     length: 0.284
     offset: [0.0, 0.0, 0.516]
     rotation: [0.0, 0.0, 0.0]
-    points: {vc7: [0.0, 0.0, 0.0], skullbase: [0.0, 0.0, 0.117], skull_vertex: [0.0, 0.0, 0.284], sellion: [0.09, 0.0, 0.17]}
+    points: {vc7: [0.0, 0.0, 0.0], skullbase: [-0.0074, 0.0, 0.117], skull_vertex: [-0.018, 0.0, 0.284], sellion: [0.09, 0.0, 0.17]}
   - name: l_upper_arm
     parent: torso
     bottom: [0.05, 0.05]

@@ -76,6 +76,12 @@ _SHOULDER_Y, _SHOULDER_Z, _VC7_Z = 0.186, 0.479, 0.516
 _UPPER_ARM, _WRIST, _KNUCKLE, _LOWER_ARM = 0.32, 0.251, 0.344, 0.437
 _THIGH, _ANKLE, _LOWER_LEG = 0.421, 0.423, 0.49
 _HEAD, _SKULLBASE, _SELLION = 0.284, 0.117, (0.09, 0.0, 0.17)
+# The skull's base and its vertex lie above the neck, behind the middle of the head (the face is
+# in front of them): the head cylinder, fitted to the head's surface, runs from vc7 up through
+# that middle, so both sit behind its axis, the vertex by 0.0105 H, the skull base by its share
+# of that up the axis.
+_VERTEX_BACK = 0.018
+_SKULLBASE_BACK = round(_VERTEX_BACK * _SKULLBASE / _HEAD, 4)
 # The torso's depth from the body-depth tables (NASA RP-1024, 1978: chest depth about 24 cm,
 # buttock depth about 23 cm for adults of this stature): a depth sensor sees the front, and the
 # joints sit this far behind it.
@@ -115,8 +121,8 @@ def default_limbs() -> list[LimbConfig]:
                         "l_hip": (0.0, _HIP_Y, 0.0), "r_hip": (0.0, -_HIP_Y, 0.0)})
     head = LimbConfig("head", "torso", (0.06, 0.06), (0.10, 0.085), _HEAD, (0.0, 0.0, _VC7_Z),
                       (0.0, 0.0, 0.0),
-                      {"vc7": (0.0, 0.0, 0.0), "skullbase": (0.0, 0.0, _SKULLBASE),
-                       "skull_vertex": (0.0, 0.0, _HEAD), "sellion": _SELLION})
+                      {"vc7": (0.0, 0.0, 0.0), "skullbase": (-_SKULLBASE_BACK, 0.0, _SKULLBASE),
+                       "skull_vertex": (-_VERTEX_BACK, 0.0, _HEAD), "sellion": _SELLION})
     return [torso, head, *_arm("l", 1.0), *_arm("r", -1.0), *_leg("l", 1.0), *_leg("r", -1.0)]
 
 
