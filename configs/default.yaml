@@ -79,6 +79,8 @@ frontends:
     min_blob_area_px: 20        # smaller skin blobs are ignored
     ray_support_m: 0.3          # a ray whose 3D data lie further than this from the point it pulls its model point to weighs (this / distance)^2
     max_blobs: 24               # only the largest blobs are labelled (furniture may break into many)
+    root_weight: 0.25           # hand labels: weight of the blob's distance from the elbow (ties after a clap)
+    max_background_share: 0.5   # a face guessed on the static background ranks below one that moved
     gate_m: 0.45                # a blob further than this from its predicted point is not that label
     depth_gate_m: 0.5           # a blob whose stereo depth is further than this off the prediction is not it
     face_area_m2: 0.025         # expected skin area of a face (for the size check and depth guess)

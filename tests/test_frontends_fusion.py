@@ -7,11 +7,11 @@ import numpy as np
 from test_frontends_scenes import camera_model, look_at
 
 from voodoo_cli.frontends.config import FrontendConfig, StereoConfig, TofConfig
-from voodoo_cli.frontends.fusion import stereo_measurements, supported_rays
+from voodoo_cli.frontends.fusion import stereo_measurements, supported_rays, tof_in_rectified
 from voodoo_cli.frontends.sensor_model import point_weights, stereo_sigma, tof_sigma
 from voodoo_cli.frontends.stereo import StereoView
 from voodoo_cli.frontends.tof import TofView
-from voodoo_cli.recording.frames import DepthImage
+from voodoo_cli.recording.frames import DepthImage, Transform
 from voodoo_cli.tracker.measurements import LineRelations
 
 TOF_CAMERA = camera_model("tof", 160, 124, 150.0)
@@ -154,3 +154,28 @@ def test_the_projection_kernel_agrees_with_opencv_on_a_distorted_camera():
     assert 100 < inside.sum() < 500
     assert np.allclose(depth, cam[:, 2])
     assert np.array_equal(index[inside], (v * 160 + u)[inside].astype(int)) and np.all(index[~inside] == -1)
+
+
+def test_the_tof_surface_drawn_into_the_rectified_image_keeps_the_nearest_and_the_background():
+    # the rectified camera sits where the ToF camera is, at twice its focal length and size
+    tof = wall_view(3.0)
+    tof.image.depth[60:64, 100:104] = 2.0  # a box 1 m in front of the wall
+    foreground = np.zeros(tof.valid.shape, dtype=bool)
+    foreground[60:64, 100:104] = True  # the box moved during the session: not background
+    view = TofView(tof.image, TOF_POSE, np.isfinite(tof.image.depth), foreground)
+    k_rect = np.array([[300.0, 0, 159.0], [0, 300.0, 123.0], [0, 0, 1]])
+    seen = tof_in_rectified(view, TOF_POSE.inverse(), k_rect, (248, 320))
+    # a ToF pixel (u, v) is rectified pixel (2u, 2v) and its neighbour: depth and label carried
+    assert np.isclose(seen.depth[2 * 30, 2 * 60], 3.0) and np.isclose(seen.depth[2 * 30 + 1, 2 * 60 + 1], 3.0)
+    assert np.isclose(seen.depth[2 * 61, 2 * 101], 2.0) and not seen.background[2 * 61, 2 * 101]
+    assert seen.background[2 * 30, 2 * 60]
+    # the ToF's no-return quarter stays unknown, neither depth nor background
+    assert np.all(np.isnan(seen.depth[:, :70])) and not seen.background[:, :70].any()
+    # where the nearer box and the wall behind it fall on one pixel, the box is what is seen
+    shifted = Transform(TOF_POSE.rotation, TOF_POSE.translation + TOF_POSE.rotation @ [0.05, 0, 0])
+    seen = tof_in_rectified(view, shifted.inverse(), k_rect, (248, 320))
+    box = np.isclose(seen.depth, 2.0)
+    assert box.sum() >= 4 * 4 * 4 and not seen.background[box].any()
+    # without a session background nothing is background
+    plain = tof_in_rectified(tof, TOF_POSE.inverse(), k_rect, (248, 320))
+    assert not plain.background.any() and np.isclose(plain.depth[2 * 61, 2 * 101], 2.0)

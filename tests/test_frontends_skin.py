@@ -299,3 +299,60 @@ def test_stereo_depth_cuts_a_hand_free_of_the_skin_coloured_box_behind_it():
     assert len(near) == 1 and len(far) == 1
     # the hand keeps what lies clear of the step: 10 x 14 pixels less the cut column and its rim
     assert 0.6 * 140 <= near[0].area <= 140 and np.allclose(near[0].centre, [26, 24.5], atol=1.5)
+
+
+def test_hands_that_met_part_each_on_its_own_forearms_side():
+    # after a clap both hands' own predictions coincide; the elbows are apart: each blob goes to
+    # the hand whose elbow it is next to, whichever way the elbows lie
+    a, b = _blob(90.0, 120.0, 150, 1), _blob(130.0, 120.0, 150, 2)
+    here = np.array([110.0, 118.0])
+    for left_elbow, right_elbow, left_blob in (((150.0, 140.0), (70.0, 140.0), b),
+                                               ((70.0, 140.0), (150.0, 140.0), a)):
+        predictions = {"l_hand": Prediction(here, 40.0, 150.0, root=np.array(left_elbow)),
+                       "r_hand": Prediction(here + [0.5, 0.0], 40.0, 150.0, root=np.array(right_elbow))}
+        labelled = assign_labels([a, b], predictions, SkinConfig())
+        assert labelled["l_hand"].blob is left_blob
+        assert {labelled["l_hand"].blob.component, labelled["r_hand"].blob.component} == {1, 2}
+    # the elbows do not outweigh the hands' own predictions where those tell the hands apart
+    predictions = {"l_hand": Prediction(np.array([90.0, 120.0]), 40.0, 150.0, root=np.array([150.0, 140.0])),
+                   "r_hand": Prediction(np.array([130.0, 120.0]), 40.0, 150.0, root=np.array([70.0, 140.0]))}
+    labelled = assign_labels([a, b], predictions, SkinConfig())
+    assert labelled["l_hand"].blob is a and labelled["r_hand"].blob is b
+
+
+def test_a_guessed_face_is_one_the_3d_data_can_check_and_that_moved():
+    k = np.diag([300.0, 300.0, 1.0])
+    config = SkinConfig()
+
+    def blob(u, v, area, component, depth=float("nan"), share=float("nan")):
+        side = int(np.sqrt(area))
+        z2 = depth * depth
+        return Blob(np.array([u, v]), area, component, (int(u) - side // 2, int(v) - side // 2, side, side),
+                    depth, area * z2 / (300.0 * 300.0), share)
+
+    # a skin-coloured patch at the image border, out of every 3D sensor's view, with skin-coloured
+    # furniture below it (hand-like), against the person's face at 2.5 m
+    border = blob(10.0, 100.0, 400, 1)
+    furniture = [blob(40.0, 160.0, 60, 2), blob(60.0, 170.0, 60, 3)]
+    face = blob(160.0, 60.0, 360, 4, depth=2.5, share=0.0)
+    labelled = layout_labels([border, *furniture, face], k, config)
+    assert labelled["face"].blob is face
+    # two faces the data can check: the one on the static background (a poster) ranks below
+    poster = blob(60.0, 60.0, 360, 5, depth=2.5, share=1.0)
+    assert layout_labels([poster, face], k, config)["face"].blob is face
+    # but a person who stood still all session is background too: still a face
+    assert layout_labels([poster], k, config)["face"].blob is poster
+    # with no depth anywhere (2D only), the image layout alone decides, as before
+    assert layout_labels([border, *furniture], k, config)["face"].blob is border
+
+
+def test_where_3d_data_find_the_person_guessed_labels_are_no_measurement():
+    # the same frame with stereo: before any posture (the tracker has not started) no skin
+    # relation is given, the start comes from the 3D data; with a posture the labels follow it
+    frame, _ = make_frame(room(), tof=False)
+    fe = FrontEnds(FrontendConfig(), parse_inputs("fused"))
+    first = fe.measure(frame)
+    assert not first.line_relations and not first.limb and first.free
+    followed = fe.measure(frame, person_points())
+    (lines,) = followed.line_relations
+    assert set(lines.model_points) == {FACE_POINT, *HAND_POINTS.values()} and followed.limb

@@ -86,6 +86,8 @@ class SkinConfig:
     # approach to that point in the last posture) weighs (ray_support_m / distance)^2 of its weight.
     ray_support_m: float = 0.3
     max_blobs: int = 24  # the largest blobs considered (skin-coloured furniture breaks into many)
+    root_weight: float = 0.25  # weight of a hand blob's distance from its elbow in the label cost (gates^2)
+    max_background_share: float = 0.5  # a guessed face more of which lies on the static background ranks lower
     gate_m: float = 0.45  # a blob centre further than this from the predicted point is not it
     depth_gate_m: float = 0.5  # a blob whose stereo depth is further off the predicted one is not it
     face_area_m2: float = 0.025  # expected skin area of a face seen from the front

@@ -14,9 +14,16 @@
   blob's stereo depth). Where the two lie further apart than ``skin.ray_support_m``, the ray
   would pull the limb off the data (a wrong label, a hand hidden behind something, the model
   far off), and it weighs ``(ray_support_m / distance)^2`` of its weight.
+- Skin blobs are checked against the ToF image before they are labelled: the ToF surface is
+  drawn into the rectified left image (:func:`tof_in_rectified`), which gives the blobs a depth
+  where stereo has none (the image border, textureless skin) and says which pixels are the
+  session's static background. A skin-coloured blob on static background is part of the room,
+  not a face or a hand, whatever its colour and place in the image.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numba
 import numpy as np
@@ -25,7 +32,7 @@ from voodoo_cli.frontends.background import BackgroundModel
 from voodoo_cli.frontends.config import FrontendConfig
 from voodoo_cli.frontends.sensor_model import point_weights, stereo_sigma
 from voodoo_cli.frontends.stereo import StereoView, rectified_intrinsics
-from voodoo_cli.frontends.tof import TofView, ray_grid
+from voodoo_cli.frontends.tof import TofView, _world_points, ray_grid
 from voodoo_cli.recording.frames import CameraModel, Transform
 from voodoo_cli.tracker.measurements import BodyPoints, FreePoints, LimbPoints, LineRelations
 
@@ -101,6 +108,56 @@ def _camera_args(tof: TofView) -> tuple:
     height, width = tof.image.depth.shape
     return (np.ascontiguousarray(inverse.rotation), np.ascontiguousarray(inverse.translation),
             np.ascontiguousarray(camera.k, dtype=np.float64), d, width, height)
+
+
+@dataclass(frozen=True)
+class RectifiedTof:
+    """The ToF surface as the rectified left camera sees it: ``depth`` (H, W) its camera z in
+    metres (NaN: no ToF return drawn there) and ``background`` (H, W) bool, pixels where the
+    nearest ToF surface is the session's static background (all False without a background)."""
+
+    depth: np.ndarray
+    background: np.ndarray
+
+
+def tof_in_rectified(tof: TofView, rect_from_world: Transform, k_rect: np.ndarray,
+                     shape: tuple[int, int]) -> RectifiedTof:
+    """Draw the ToF view's valid pixels into the rectified left image of ``shape`` (H, W).
+
+    Each ToF pixel covers a square of about the ratio of the focal lengths in the rectified
+    image (the cameras sit centimetres apart, so depths barely change the footprint); where
+    several ToF points fall on one pixel the nearest is kept, as a camera would see it.
+    """
+    height, width = shape
+    depth = np.full(shape, np.nan, dtype=np.float32)
+    background = np.zeros(shape, dtype=bool)
+    points, _ = _world_points(tof.image, tof.world_from_camera, tof.valid)
+    if len(points) == 0:
+        return RectifiedTof(depth, background)
+    cam = points @ rect_from_world.rotation.T + rect_from_world.translation
+    ahead = cam[:, 2] > 1e-3
+    cam = cam[ahead]
+    on_body = (tof.foreground[tof.valid][ahead] if tof.foreground is not None
+               else np.ones(len(cam), dtype=bool))
+    u = k_rect[0, 0] * cam[:, 0] / cam[:, 2] + k_rect[0, 2]
+    v = k_rect[1, 1] * cam[:, 1] / cam[:, 2] + k_rect[1, 2]
+    ratio = k_rect[0, 0] / float(np.asarray(tof.image.camera.k)[0, 0])
+    reach = max(0, int(np.ceil(ratio / 2.0 - 0.5)))
+    offsets = np.arange(-reach, reach + 1)
+    du, dv = (a.ravel() for a in np.meshgrid(offsets, offsets))
+    col = (np.round(u)[:, None] + du[None, :]).ravel().astype(np.int64)
+    row = (np.round(v)[:, None] + dv[None, :]).ravel().astype(np.int64)
+    z = np.repeat(cam[:, 2], len(du))
+    body = np.repeat(on_body, len(du))
+    inside = (col >= 0) & (col < width) & (row >= 0) & (row < height)
+    flat, z, body = row[inside] * width + col[inside], z[inside], body[inside]
+    order = np.lexsort((z, flat))  # by pixel, nearest first
+    first = np.unique(flat[order], return_index=True)[1]
+    nearest = order[first]
+    depth.ravel()[flat[nearest]] = z[nearest]
+    if tof.foreground is not None:
+        background.ravel()[flat[nearest]] = ~body[nearest]
+    return RectifiedTof(depth, background)
 
 
 def stereo_sigmas(points: np.ndarray, world_from_rect: Transform, left: CameraModel, right: CameraModel,

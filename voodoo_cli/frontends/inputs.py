@@ -28,7 +28,7 @@ from voodoo_cli.frontends.external import (
     parse_external,
 )
 from voodoo_cli.frontends.background import BackgroundModel, tof_view
-from voodoo_cli.frontends.fusion import stereo_limb_points, stereo_measurements, supported_rays
+from voodoo_cli.frontends.fusion import stereo_limb_points, stereo_measurements, supported_rays, tof_in_rectified
 from voodoo_cli.frontends.skin import LABELS, SkinObservation, SkinTracker, limb_points, line_relations
 from voodoo_cli.frontends.stereo import (
     DisparityMatcher,
@@ -166,8 +166,17 @@ class FrontEnds:
         rgb = view.left_rgb if view is not None else rectify(left)
         depth = view.depth if view is not None else None
         rect_from_world = world_from_rect.inverse()
-        observation = self.skin_tracker.observe(rgb, k_rect, rect_from_world, previous_points, depth)
+        background = None
+        if tof is not None:  # the ToF surface: the more accurate depth, and the static room
+            seen = tof_in_rectified(tof, rect_from_world, k_rect, rgb.shape[:2])
+            depth = seen.depth if depth is None else np.where(np.isfinite(seen.depth), seen.depth, depth)
+            background = seen.background if tof.foreground is not None else None
+        observation = self.skin_tracker.observe(rgb, k_rect, rect_from_world, previous_points, depth, background)
         self.last_skin = observation
+        if not previous_points and (tof is not None or view is not None):
+            # Labels guessed from the image layout alone are no measurement where 3D data can
+            # find the person: the tracker starts on the 3D data, and the labels follow it.
+            return
         if "skin2d" in self.inputs:
             relations = line_relations(observation.features, k_rect, world_from_rect, self.config.skin)
             if relations is not None:

@@ -32,6 +32,8 @@ from voodoo_cli.tracker.measurements import FACE_POINT, HAND_POINTS, LimbPoints,
 LABELS: tuple[str, ...] = ("face", "l_hand", "r_hand")
 MODEL_POINT: dict[str, str] = {"face": FACE_POINT, "l_hand": HAND_POINTS["l"], "r_hand": HAND_POINTS["r"]}
 LIMB: dict[str, str] = {"face": "head", "l_hand": "l_lower_arm", "r_hand": "r_lower_arm"}
+#: The model point at the root of each hand's forearm (see :class:`Prediction`).
+ROOT_POINT: dict[str, str] = {"l_hand": "l_elbow", "r_hand": "r_elbow"}
 
 _INFEASIBLE = 1e6  # Hungarian cost of a pair outside the gate
 
@@ -122,7 +124,8 @@ class Blob:
     """A connected skin region: ``centre`` (2,) (u, v) pixels, ``area`` pixels, its ``component``.
 
     ``depth_m`` is the median camera depth of its stereo points and ``area_m2`` its area in
-    square metres at that depth (both NaN where no depth is known).
+    square metres at that depth (both NaN where no depth is known). ``background_share`` is the
+    share of its pixels on the session's static background (NaN: no background known).
     """
 
     centre: np.ndarray
@@ -131,6 +134,7 @@ class Blob:
     box: tuple[int, int, int, int]  #: bounding box x, y, width, height in pixels
     depth_m: float = float("nan")
     area_m2: float = float("nan")
+    background_share: float = float("nan")
 
 
 def _depth_edges(depth: np.ndarray, step_m: float) -> np.ndarray:
@@ -147,13 +151,16 @@ def _depth_edges(depth: np.ndarray, step_m: float) -> np.ndarray:
 
 
 def find_blobs(
-    mask: np.ndarray, config: SkinConfig, depth: np.ndarray | None = None, k_rect: np.ndarray | None = None
+    mask: np.ndarray, config: SkinConfig, depth: np.ndarray | None = None, k_rect: np.ndarray | None = None,
+    background: np.ndarray | None = None,
 ) -> tuple[np.ndarray, list[Blob]]:
     """Component image (H, W) int32 and the ``max_blobs`` largest blobs, largest first.
 
     ``depth`` (H, W) rectified camera z in metres (NaN: none) and ``k_rect`` (3, 3) give each
     blob its depth and metric area. Where depth jumps by more than ``depth_gate_m`` between
     neighbours the mask is cut, so that a hand in front of a skin-coloured box is a blob of its own.
+    ``background`` (H, W) bool marks pixels of the session's static background: each blob gets
+    the share of its pixels that lie there.
     """
     if depth is not None:
         mask = mask & ~_depth_edges(depth, config.depth_gate_m)
@@ -163,28 +170,34 @@ def find_blobs(
     order = [i for i in largest if areas[i] >= config.min_blob_area_px]
     blobs = []
     for i in order:
+        x, y, w, h = stats[1 + i, :4]
+        window = (slice(y, y + h), slice(x, x + w))
+        share = float("nan")
+        if background is not None:
+            share = np.count_nonzero(background[window][components[window] == 1 + i]) / areas[i]
         z = float("nan")
         if depth is not None:
-            x, y, w, h = stats[1 + i, :4]
-            window = (slice(y, y + h), slice(x, x + w))
             inside = depth[window][components[window] == 1 + i]
             inside = inside[np.isfinite(inside)]
             z = float(np.median(inside)) if len(inside) >= max(3, areas[i] // 4) else z
         area_m2 = areas[i] * z * z / (k_rect[0, 0] * k_rect[1, 1]) if k_rect is not None else float("nan")
         box = tuple(int(v) for v in stats[1 + i, :4])
-        blobs.append(Blob(centroids[1 + i].copy(), int(areas[i]), 1 + int(i), box, z, float(area_m2)))
+        blobs.append(Blob(centroids[1 + i].copy(), int(areas[i]), 1 + int(i), box, z, float(area_m2), share))
     return components, blobs
 
 
 @dataclass(frozen=True)
 class Prediction:
     """Where a label is expected: ``centre`` (2,) pixels, ``gate_px``, ``expected_area_px``, and
-    its camera depth ``depth_m`` (NaN where unknown)."""
+    its camera depth ``depth_m`` (NaN where unknown). ``root`` (2,) pixels, for a hand, is where
+    its elbow is (None: unknown): hands that met in a clap part again each on its own
+    forearm's side, which their own last positions, one place for both, cannot tell."""
 
     centre: np.ndarray
     gate_px: float
     expected_area_px: float
     depth_m: float = float("nan")
+    root: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -215,14 +228,19 @@ def project_predictions(
     if not labels:
         return {}
     world = np.array([np.asarray(previous_points[MODEL_POINT[label]], dtype=np.float64) for label in labels])
-    cam = rect_from_world.apply(world)
+    roots = [ROOT_POINT.get(label) for label in labels]
+    known_root = [r is not None and r in previous_points for r in roots]
+    root_world = np.array([np.asarray(previous_points[r], dtype=np.float64) if k else w
+                           for r, k, w in zip(roots, known_root, world)]).reshape(-1, 3)
+    cam = rect_from_world.apply(np.concatenate([world, root_world]))
     z = cam[:, 2]
     fx, fy = k_rect[0, 0], k_rect[1, 1]
     with np.errstate(divide="ignore", invalid="ignore"):
         pixels = (cam @ k_rect.T)[:, :2] / z[:, None]
+    n = len(labels)
     return {
         label: Prediction(pixels[i], config.gate_m * fx / z[i], _area_m2(label, config) * fx * fy / z[i] ** 2,
-                          float(z[i]))
+                          float(z[i]), pixels[n + i] if known_root[i] and z[n + i] > 0.1 else None)
         for i, label in enumerate(labels)
         if z[i] > 0.1
     }
@@ -265,8 +283,18 @@ def assign_labels(
     normalised = np.linalg.norm(predicted[:, None, :] - centres[None, :, :], axis=-1) / gates[:, None]
     sizes_fit = np.array([[_plausible(b, lb, config, predictions[lb]) for b in blobs] for lb in labels])
     feasible = (normalised <= 1.0) & sizes_fit
-    cost = np.where(feasible, normalised**2, _INFEASIBLE)
-    unassigned = np.ones((len(labels), len(labels)))
+    extra = np.zeros_like(normalised)
+    if config.root_weight > 0 and all(predictions[lb].root is not None for lb in labels if lb != "face"):
+        # On the side of the own forearm: decides between hands whose own predictions coincide
+        # (counted from the nearest blob, so that it only ranks the pairs of a row).
+        hand = np.array([lb != "face" for lb in labels])
+        roots = np.array([predictions[lb].root if lb != "face" else predictions[lb].centre for lb in labels])
+        to_root = (np.linalg.norm(roots[:, None, :] - centres[None, :, :], axis=-1) / gates[:, None]) ** 2
+        to_root = to_root - np.min(np.where(feasible, to_root, np.inf), axis=1, initial=np.inf, keepdims=True)
+        extra = np.where(hand[:, None] & feasible, config.root_weight * to_root, 0.0)
+    cost = np.where(feasible, normalised**2 + extra, _INFEASIBLE)
+    # leaving a label out costs as much as its worst feasible pair's own-forearm term more
+    unassigned = np.ones((len(labels), len(labels))) + np.max(extra, axis=1, keepdims=True)
     rows, cols = linear_sum_assignment(np.hstack([cost, unassigned]))
     result: dict[str, LabelledBlob] = {}
     column: dict[str, int] = {}
@@ -329,7 +357,10 @@ def layout_labels(blobs: list[Blob], k_rect: np.ndarray, config: SkinConfig) -> 
 
     The face is the blob of a face's size (in metres, where stereo gives blob depths), within
     ``person_range_m`` of the camera, with the most hand-like blobs around it
-    (:func:`_hands_of`), the larger on a tie: a skin-coloured box has no hands. Of its two
+    (:func:`_hands_of`), the larger on a tie: a skin-coloured box has no hands. Where the 3D
+    data reach the image, a face they can check (a blob with a depth) is preferred to one they
+    cannot, and one off the static background (it moved in the session) to one on it: both
+    stay candidates, since a person who stood still all session is background too. Of its two
     largest hands, the leftmost in the image is the person's right hand (a person facing the
     camera). Every guess has ``unpredicted_confidence``: the tracker's first postures correct it.
     """
@@ -338,13 +369,16 @@ def layout_labels(blobs: list[Blob], k_rect: np.ndarray, config: SkinConfig) -> 
     faces = (
         b for b in blobs if _plausible(b, "face", config) and near <= _face_depth(b, k_rect, config) <= far
     )
+    checked = any(np.isfinite(b.depth_m) for b in blobs)
     for face in faces:
         hands = _hands_of(face, blobs, k_rect, config)[:2]
-        if best is None or len(hands) > len(best[1]):
-            best = (face, hands)
+        rank = (checked and bool(np.isfinite(face.depth_m)),
+                not face.background_share > config.max_background_share, len(hands))
+        if best is None or rank > best[0]:
+            best = (rank, face, hands)
     if best is None:
         return {}
-    face, hands = best
+    _, face, hands = best
     conf = config.unpredicted_confidence
     result = {"face": LabelledBlob("face", face, conf)}
     below = sorted(hands, key=lambda b: b.centre[0])
@@ -474,6 +508,7 @@ class SkinTracker:
         rect_from_world: Transform,
         previous_points: dict[str, np.ndarray] | None,
         depth_rect: np.ndarray | None = None,
+        background_rect: np.ndarray | None = None,
     ) -> SkinObservation:
         """Segment, label and adapt on one rectified left image (H, W, 3) uint8.
 
@@ -483,10 +518,11 @@ class SkinTracker:
         ``own_track_frames`` frames after the posture last confirmed it.
         ``depth_rect`` (H, W) camera z of the same pixels (NaN: none), where stereo runs, rules
         out blobs at the wrong depth or of the wrong size in metres (skin-coloured boxes or doors
-        behind the person).
+        behind the person); ``background_rect`` (H, W) bool, the pixels of the session's static
+        background, rules out skin-coloured parts of the room.
         """
         mask = skin_mask(rgb_rect, self.model, self.config)
-        components, blobs = find_blobs(mask, self.config, depth_rect, k_rect)
+        components, blobs = find_blobs(mask, self.config, depth_rect, k_rect, background_rect)
         predictions = (
             project_predictions(previous_points, k_rect, rect_from_world, self.config)
             if previous_points
