@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from test_frontends_scenes import camera_model, look_at
 
@@ -52,6 +54,7 @@ class _Camera:
 
 def test_stereo_points_contradicting_the_tof_surface_are_dropped():
     config = FrontendConfig()
+    config = dataclasses.replace(config, stereo=dataclasses.replace(config.stereo, tof_fill_only=False))
     # stereo points straight ahead (world y = depth) at x = 0.2 (seen by ToF) and x = -1.5 (in
     # the ToF's no-return quarter): on the wall, 40 cm in front, 40 cm behind
     ys = np.array([3.0, 2.6, 3.4, 3.0, 2.6])
@@ -77,6 +80,12 @@ def test_stereo_points_contradicting_the_tof_surface_are_dropped():
     wide = _Camera(300.0, 0.9)
     free, _ = stereo_measurements(view_of(points), TOF_POSE, wide, wide, wall_view(), None, config)
     assert not np.any(np.isclose(free.points[:, 1], 2.9) & np.isclose(free.points[:, 0], 0.2))
+    # by default stereo only fills in where the ToF has no return: its no-return quarter
+    free, _ = stereo_measurements(view_of(points), TOF_POSE, left, right, wall_view(), None, FrontendConfig())
+    assert {tuple(np.round(p, 2)) for p in free.points} == {(-1.5, 3.0, 1.3), (-1.5, 2.6, 1.3)}
+    # without a ToF image there is nothing to fill: every stereo point stays
+    free, _ = stereo_measurements(view_of(points), TOF_POSE, left, right, None, None, FrontendConfig())
+    assert len(free.points) == 5
 
 
 def test_a_ray_pulling_its_model_point_into_free_space_weighs_less():

@@ -40,6 +40,8 @@ class StereoConfig:
     # A stereo point whose depth seen from the ToF camera lies further than this many combined
     # sigmas in front of or behind the ToF surface at its pixel contradicts the ToF: dropped.
     tof_conflict_sigmas: float = 3.0
+    # Stereo points only where the ToF has no return (outside its view, no-return pixels).
+    tof_fill_only: bool = True
     min_disparity: int = 0
     num_disparities: int = 64  # a multiple of 16; covers 0.5 m at 320 x 240 with a ~9 cm baseline
     block_size: int = 5  # odd; small blocks keep the arms' edges at 320 x 240

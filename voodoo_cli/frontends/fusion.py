@@ -2,7 +2,11 @@
 
 - Stereo points are weighed by the stereo error model (``sensor_model``) and checked against
   the ToF image of the same frame: a stereo point seen from the ToF camera lies on the ray of
-  one ToF pixel; where that pixel has a return and the stereo point lies in front of or behind
+  one ToF pixel. With ``tof_fill_only`` (the default) stereo fills in only where the ToF has no
+  return (outside its view, dark or glancing surfaces): where both see, the ToF point measures
+  the same surface several times better, and the stereo point adds its matching errors (the
+  fattened silhouettes of hands in front of the chest) more than it adds information.
+  Otherwise, where that pixel has a return and the stereo point lies in front of or behind
   it by more than ``tof_conflict_sigmas`` combined sigmas of both sensors, the two contradict
   each other and the stereo point (the less accurate) is dropped. In front of the ToF surface
   is free space the ToF saw through; behind it is a surface the ToF camera, a few centimetres
@@ -74,10 +78,12 @@ def _project(points, rotation, translation, k, d, width, height):
 
 @numba.njit(cache=True)
 def _classify_stereo(points, variance, rotation, translation, k, d, width, height, tof_depth, tof_valid,
-                     tof_accuracy, tof_noise_per_m, conflict_sigmas, back_depth, back_noise, body_sigmas):
+                     tof_accuracy, tof_noise_per_m, conflict_sigmas, back_depth, back_noise, body_sigmas,
+                     fill_only):
     """(N,) int8 per stereo point: 0 free, 1 on the body (in front of the ToF background), 2 in
-    conflict with the ToF surface at its pixel (see the module's docstring). ``variance`` (N,)
-    the stereo depth variances; ``back_depth`` empty: no background."""
+    conflict with the ToF surface at its pixel (see the module's docstring), 3 on a ToF pixel
+    with a return where ``fill_only``. ``variance`` (N,) the stereo depth variances;
+    ``back_depth`` empty: no background."""
     n = points.shape[0]
     codes = np.zeros(n, dtype=np.int8)
     background = back_depth.shape[0] > 0
@@ -86,6 +92,9 @@ def _classify_stereo(points, variance, rotation, translation, k, d, width, heigh
         if j < 0:
             continue
         if tof_valid[j]:
+            if fill_only:
+                codes[i] = 3
+                continue
             noise = tof_noise_per_m * tof_depth[j]
             off = z - tof_depth[j]
             if off * off > conflict_sigmas**2 * (variance[i] + tof_accuracy**2 + noise * noise):
@@ -192,7 +201,8 @@ def stereo_measurements(view: StereoView, world_from_rect: Transform, left: Came
         np.ascontiguousarray(points), sigma * sigma, *_camera_args(tof),
         tof.image.depth.ravel(), tof.valid.ravel(), config.tof.accuracy_m, config.tof.noise_at_2m_m / 2.0,
         config.stereo.tof_conflict_sigmas, background.depth.ravel() if use_background else empty,
-        background.noise.ravel() if use_background else empty, config.background.sigmas)
+        background.noise.ravel() if use_background else empty, config.background.sigmas,
+        config.stereo.tof_fill_only)
     free = np.flatnonzero(codes == 0)
     free_points = FreePoints.make(points.take(free, axis=0), weights[free], source="stereo")
     if not use_background:
