@@ -326,6 +326,8 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   lost_min_weight: 8.0  # a limb whose data correspondences weigh less than this in all has a bad frame (a ToF point weighs 1)
   lost_frames: 10  # a limb is lost after this many bad frames in a row
   lost_residual: 0.06  # a limb with a weighted RMS residual above this has a bad frame, m
+  limb_free_share: 0.6  # a limb more of whose sensor-facing surface (with evidence) the sensors see through has a bad frame
+  limb_free_min_samples: 10  # ... judged only with at least this many surface samples with evidence
   reseat_lost: true  # put a limb back on its parent in the rest posture when it and all below it are lost (all lost: search again)
   initialisation: auto  # auto (find the person in the free points) | config (standing at start_position)
   start_position: [0.0, 2.0]  # initialisation config: (x, y) on the floor, m

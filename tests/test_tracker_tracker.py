@@ -4,7 +4,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from test_tracker_scene import (CAMERA, background, clutter, ellipsoid_body, joint_errors,
+from test_tracker_scene import (CAMERA, background, clutter, ellipsoid_body, joint_errors, posed,
                                 tof_cloud, true_points)
 
 from voodoo_cli.config import Config
@@ -261,3 +261,30 @@ def test_a_limb_without_data_starts_carried_by_its_turning_parent(carry):
                                now_rot[p].T @ (now_trans[i] - now_trans[p]))
         else:
             assert np.allclose(rot[i], now_rot[i]) and np.allclose(trans[i], now_trans[i])
+
+
+@pytest.mark.parametrize("free_share, recovers", [(0.6, True), (1.0, False)])
+def test_an_arm_left_in_free_space_is_lost_and_put_back(free_share, recovers):
+    # the arm is raised sideways and tracked, then dropped faster than the closest points
+    # reach: the model arm stays up, held by the shoulder's points, where the sensor sees the
+    # wall through it; judged by free space it is lost, re-seated and finds the arm below
+    config = Config()
+    config.tracker.initialisation = "config"
+    config.tracker.start_position = (0.0, 3.0)
+    config.tracker.start_yaw = -np.pi / 2
+    config.tracker.lost_frames = 3
+    config.tracker.limb_free_share = free_share
+    tracker = Tracker(config)
+    model = tracker.model
+    rng = np.random.default_rng(3)
+    for k in range(1, 31):
+        raise_by = min(1.0, k / 8) if k <= 12 else 0.0
+        rot, trans = posed(model, (0.0, 3.0), -np.pi / 2, {"l_upper_arm": (1.5 * raise_by, 0.0, 0.0)})
+        cloud = tof_cloud(ellipsoid_body(model, rot, trans) + background(), rng, outliers=0.02)
+        posture = tracker.step(Measurements(stamp=k / 15, free=[FreePoints.make(cloud, source="tof")],
+                                            viewpoints={"tof": CAMERA}))
+        if k == 12:
+            raised = joint_errors(posture, true_points(model, rot, trans))["l_wrist"]
+    assert raised < 0.08  # the raised arm was followed
+    error = joint_errors(posture, true_points(model, rot, trans))["l_wrist"]
+    assert (error < 0.08) if recovers else (error > 0.3), error

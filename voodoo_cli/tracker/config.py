@@ -210,6 +210,8 @@ class TrackerConfig:
     lost_min_weight: float = 8.0
     lost_frames: int = 10
     lost_residual: float = 0.06
+    limb_free_share: float = 0.6
+    limb_free_min_samples: int = 10
     reseat_lost: bool = True
     initialisation: str = "auto"
     start_position: tuple[float, float] = (0.0, 2.0)

@@ -110,6 +110,17 @@ class Evidence:
     supported: int
     contradicted: int
     views: int = 0
+    #: (L,) the counts per limb (None: not gathered)
+    limb_supported: np.ndarray | None = None
+    limb_contradicted: np.ndarray | None = None
+
+    def in_free_space(self, max_share: float, min_samples: int) -> np.ndarray:
+        """(L,) bool: limbs more than ``max_share`` of whose surface with evidence (at least
+        ``min_samples`` samples) is contradicted: the sensor sees through where they are."""
+        if self.limb_supported is None:
+            return np.zeros(0, dtype=bool)
+        total = self.limb_supported + self.limb_contradicted
+        return (total >= min_samples) & (self.limb_contradicted > max_share * total)
 
     @property
     def support(self) -> float:
@@ -172,7 +183,9 @@ def gather_evidence(model: BodyModel, rot: np.ndarray, trans: np.ndarray,
         explained = float(np.mean(near_model_surface(person, world, fit_distance)))
     else:
         explained = float("nan")
-    supported = contradicted = 0
+    n_limbs = len(model.names)
+    limb_supported = np.zeros(n_limbs, dtype=np.int64)
+    limb_contradicted = np.zeros(n_limbs, dtype=np.int64)
     for view in views:
         to_view = view.origin - world
         # only samples facing the sensor squarely: at grazing angles (a limb's silhouette) a
@@ -181,9 +194,10 @@ def gather_evidence(model: BodyModel, rot: np.ndarray, trans: np.ndarray,
                   > FACING_COS * np.linalg.norm(to_view, axis=1))
         data, own = view.lookup(world[facing])
         with np.errstate(invalid="ignore"):
-            supported += int(np.sum(np.abs(data - own) <= fit_distance))
-            contradicted += int(np.sum(data > own + free_space_margin))
-    return Evidence(explained, supported, contradicted, len(views))
+            limb_supported += np.bincount(limb[facing][np.abs(data - own) <= fit_distance], minlength=n_limbs)
+            limb_contradicted += np.bincount(limb[facing][data > own + free_space_margin], minlength=n_limbs)
+    return Evidence(explained, int(limb_supported.sum()), int(limb_contradicted.sum()), len(views),
+                    limb_supported, limb_contradicted)
 
 
 def _around(world: np.ndarray, world_normal: np.ndarray, points: np.ndarray,

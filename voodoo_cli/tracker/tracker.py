@@ -7,8 +7,9 @@ the model may be replaced (``tracker.model = ...``: a new scale, a resized, adde
 limb); limbs kept keep their orientation and are re-seated on their parents.
 
 A limb is lost after ``lost_frames`` consecutive frames in which its data correspondences
-weigh less than ``lost_min_weight`` in all (a ToF point weighs 1, a face ray 30) or their
-residual exceeds ``lost_residual``. Where a limb and everything below it are lost
+weigh less than ``lost_min_weight`` in all (a ToF point weighs 1, a face ray 30), their
+residual exceeds ``lost_residual``, or more than ``limb_free_share`` of its sensor-facing
+surface is free space the sensors saw through (``evidence``). Where a limb and everything below it are lost
 (``reseat_lost``), the limb is put back on its parent in the rest posture, where its data will
 reappear when the person lowers the limb; a limb still held by data further down (a forearm
 followed by a hand tracker in 2D) is left where the bands put it. When the whole body is lost,
@@ -181,8 +182,8 @@ class Tracker:
         self._previous = (self.rotation, self.translation)
         self.rotation, self.translation = result.rotation, result.translation
         self.last_seconds = result.seconds
-        lost = self._update_lost(result.data_weight, result.residual)
         evidence = self._check(measurements)
+        lost = self._update_lost(result.data_weight, result.residual, evidence)
         score = evidence.score(self.config.init_min_supported)
         self._bad_body_frames = self._bad_body_frames + 1 if score < self.config.loss_min_score else 0
         if self._bad_body_frames >= self.config.loss_frames and self.config.initialisation == "auto":
@@ -254,8 +255,13 @@ class Tracker:
                                self.config.kdtree_spacing, self.config.init_fit_distance,
                                self.config.free_space_margin, nearby)
 
-    def _update_lost(self, data_weight: np.ndarray, residual: np.ndarray) -> np.ndarray:
+    def _update_lost(self, data_weight: np.ndarray, residual: np.ndarray, evidence: Evidence) -> np.ndarray:
         bad = (data_weight < self.config.lost_min_weight) | (residual > self.config.lost_residual)
+        # a limb the sensors see through is no longer on the person, however many points hold
+        # it (an arm left raised sideways keeps the torso's shoulder points)
+        free = evidence.in_free_space(self.config.limb_free_share, self.config.limb_free_min_samples)
+        if len(free) == len(bad):
+            bad |= free & (self._model.parent_index >= 0)
         self._bad_frames = np.where(bad, self._bad_frames + 1, 0)
         return self._bad_frames >= self.config.lost_frames
 
