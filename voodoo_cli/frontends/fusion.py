@@ -36,7 +36,7 @@ from voodoo_cli.frontends.background import BackgroundModel
 from voodoo_cli.frontends.config import FrontendConfig
 from voodoo_cli.frontends.sensor_model import point_weights, stereo_sigma
 from voodoo_cli.frontends.stereo import StereoView, rectified_intrinsics
-from voodoo_cli.frontends.tof import TofView, _world_points, ray_grid
+from voodoo_cli.frontends.tof import TofView, ray_grid
 from voodoo_cli.recording.frames import CameraModel, Transform
 from voodoo_cli.tracker.measurements import BodyPoints, FreePoints, LimbPoints, LineRelations
 
@@ -137,36 +137,54 @@ def tof_in_rectified(tof: TofView, rect_from_world: Transform, k_rect: np.ndarra
     image (the cameras sit centimetres apart, so depths barely change the footprint); where
     several ToF points fall on one pixel the nearest is kept, as a camera would see it.
     """
-    height, width = shape
-    depth = np.full(shape, np.nan, dtype=np.float32)
-    background = np.zeros(shape, dtype=bool)
-    points, _ = _world_points(tof.image, tof.world_from_camera, tof.valid)
-    if len(points) == 0:
-        return RectifiedTof(depth, background)
-    cam = points @ rect_from_world.rotation.T + rect_from_world.translation
-    ahead = cam[:, 2] > 1e-3
-    cam = cam[ahead]
-    on_body = (tof.foreground[tof.valid][ahead] if tof.foreground is not None
-               else np.ones(len(cam), dtype=bool))
-    u = k_rect[0, 0] * cam[:, 0] / cam[:, 2] + k_rect[0, 2]
-    v = k_rect[1, 1] * cam[:, 1] / cam[:, 2] + k_rect[1, 2]
+    world_from_tof = tof.world_from_camera
+    rect_from_tof = Transform(rect_from_world.rotation @ world_from_tof.rotation,
+                              rect_from_world.apply(world_from_tof.translation))
     ratio = k_rect[0, 0] / float(np.asarray(tof.image.camera.k)[0, 0])
     reach = max(0, int(np.ceil(ratio / 2.0 - 0.5)))
-    offsets = np.arange(-reach, reach + 1)
-    du, dv = (a.ravel() for a in np.meshgrid(offsets, offsets))
-    col = (np.round(u)[:, None] + du[None, :]).ravel().astype(np.int64)
-    row = (np.round(v)[:, None] + dv[None, :]).ravel().astype(np.int64)
-    z = np.repeat(cam[:, 2], len(du))
-    body = np.repeat(on_body, len(du))
-    inside = (col >= 0) & (col < width) & (row >= 0) & (row < height)
-    flat, z, body = row[inside] * width + col[inside], z[inside], body[inside]
-    order = np.lexsort((z, flat))  # by pixel, nearest first
-    first = np.unique(flat[order], return_index=True)[1]
-    nearest = order[first]
-    depth.ravel()[flat[nearest]] = z[nearest]
-    if tof.foreground is not None:
-        background.ravel()[flat[nearest]] = ~body[nearest]
+    rays = ray_grid(tof.image.camera, tof.image.depth.shape)
+    foreground = tof.foreground if tof.foreground is not None else np.zeros((0, 0), dtype=bool)
+    depth, background = _splat(rays, tof.image.depth, tof.valid, foreground,
+                               np.ascontiguousarray(rect_from_tof.rotation),
+                               np.ascontiguousarray(rect_from_tof.translation),
+                               np.ascontiguousarray(k_rect, dtype=np.float64), shape[0], shape[1], reach)
     return RectifiedTof(depth, background)
+
+
+@numba.njit(cache=True)
+def _splat(rays, depth, valid, foreground, rotation, translation, k, height, width, reach):
+    """The z-buffer of :func:`tof_in_rectified`: (height, width) float32 depth (NaN: none) and
+    bool background of the ToF pixels (``rays`` (h, w, 2) normalised, ``depth`` (h, w),
+    ``valid`` (h, w)); ``foreground`` (h, w), or (0, 0) without a background; ``rotation``,
+    ``translation``: rectified <- ToF camera; ``reach``: the footprint's half width in pixels."""
+    out = np.full((height, width), np.inf)
+    label = np.zeros((height, width), dtype=np.bool_)
+    known = foreground.shape[0] > 0
+    for v in range(depth.shape[0]):
+        for u in range(depth.shape[1]):
+            if not valid[v, u]:
+                continue
+            z = depth[v, u]
+            x, y = rays[v, u, 0] * z, rays[v, u, 1] * z
+            cx = rotation[0, 0] * x + rotation[0, 1] * y + rotation[0, 2] * z + translation[0]
+            cy = rotation[1, 0] * x + rotation[1, 1] * y + rotation[1, 2] * z + translation[1]
+            cz = rotation[2, 0] * x + rotation[2, 1] * y + rotation[2, 2] * z + translation[2]
+            if cz <= 1e-3:
+                continue
+            col = int(np.rint(k[0, 0] * cx / cz + k[0, 2]))
+            row = int(np.rint(k[1, 1] * cy / cz + k[1, 2]))
+            room = known and not foreground[v, u]
+            for r in range(max(row - reach, 0), min(row + reach + 1, height)):
+                for c in range(max(col - reach, 0), min(col + reach + 1, width)):
+                    if cz < out[r, c]:
+                        out[r, c] = cz
+                        label[r, c] = room
+    result = np.full((height, width), np.nan, dtype=np.float32)
+    for r in range(height):
+        for c in range(width):
+            if out[r, c] < np.inf:
+                result[r, c] = out[r, c]
+    return result, label
 
 
 def stereo_sigmas(points: np.ndarray, world_from_rect: Transform, left: CameraModel, right: CameraModel,
