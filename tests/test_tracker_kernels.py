@@ -127,11 +127,8 @@ def test_downsampling_equals_the_reference_with_empty_and_small_limbs(factor, lo
     rng = np.random.default_rng(2)
     sizes = [0, 3, 29, 31, 200, 1000, 0, 61]  # limbs without points, below and above the bounds
     limb = rng.permutation(np.repeat(np.arange(len(sizes)), sizes))
-    for weight in (np.ones(len(limb)), rng.uniform(0.01, 3.0, len(limb))):  # equal, and sensors mixed
-        keep, drawn = loop.downsample(limb, weight, len(sizes), factor, low, high)
-        got_keep, got_drawn = kernels.downsample(limb, weight, len(sizes), factor, low, high)
-        np.testing.assert_array_equal(got_keep, keep)
-        np.testing.assert_array_equal(got_drawn, drawn)
+    expected = loop.downsample(limb, len(sizes), factor, low, high)
+    np.testing.assert_array_equal(kernels.downsample(limb, len(sizes), factor, low, high), expected)
 
 
 def test_horn_equals_the_reference_and_flags_the_same_degenerate_groups():

@@ -131,36 +131,13 @@ def test_limb_frames_match_the_inverse_poses():
 
 def test_downsampling_keeps_within_the_bounds_evenly():
     limb = np.repeat([0, 1, 2, 3], [5, 30, 100, 1000])
-    weight = np.full(len(limb), 0.7)
-    keep, drawn = loop.downsample(limb, weight, 5, factor=0.5, min_points=20, max_points=200)
+    keep = loop.downsample(limb, 5, factor=0.5, min_points=20, max_points=200)
     assert np.bincount(limb[keep], minlength=5).tolist() == [5, 20, 50, 200, 0]
     kept = np.nonzero(keep & (limb == 3))[0] - 135  # ranks within limb 3: evenly spread
     assert np.all(np.diff(kept) == 5)
-    np.testing.assert_allclose(drawn[keep], 0.7, rtol=1e-12)  # equal weights: kept as they were
-    assert np.all(drawn[~keep] == 0)
     shuffled = np.random.default_rng(0).permutation(limb)
-    keep, _ = loop.downsample(shuffled, weight, 5, 0.5, 20, 200)
+    keep = loop.downsample(shuffled, 5, 0.5, 20, 200)
     assert np.bincount(shuffled[keep], minlength=5).tolist() == [5, 20, 50, 200, 0]
-
-
-def test_downsampling_draws_in_proportion_to_weight():
-    # one limb seen by ToF (300 points of weight 1) and stereo (900 points of weight 0.1,
-    # interleaved as two clouds would be after assignment): 150 draws
-    rng = np.random.default_rng(1)
-    weight = rng.permutation(np.r_[np.ones(300), np.full(900, 0.1)])
-    limb = np.zeros(len(weight), dtype=int)
-    keep, drawn = loop.downsample(limb, weight, 1, factor=0.5, min_points=30, max_points=150)
-    tof = weight == 1.0
-    # the ToF holds 300 / 390 of the weight, so about that share of the draws (evenly counted:
-    # 150 * 300 / 1200 = 38 only), each draw weighing the mean weight
-    assert abs(np.count_nonzero(keep & tof) - 150 * 300 / 390) <= 2
-    np.testing.assert_allclose(drawn[keep], weight.mean(), rtol=1e-12)
-    # the kept weight is the share of draws of the whole, as with equal weights
-    assert np.isclose(drawn.sum(), 150 / 1200 * weight.sum())
-    # and the kept points' weighted mean of any quantity estimates the full weighted mean
-    value = rng.normal(size=len(weight)) + 3.0 * tof
-    full = np.average(value, weights=weight)
-    assert abs(np.average(value[keep], weights=drawn[keep]) - full) < 0.15
 
 
 def test_body_box_and_kdtree_pruning_keep_only_points_near_the_model():

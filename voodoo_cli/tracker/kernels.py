@@ -360,36 +360,23 @@ def near_surface(points, surface, radius):
     return near
 
 
-#: Slack of a draw count against round-off (loop.downsample): a cumulative weight that reaches a
-#: multiple of the draw step only up to its last bits still counts as having reached it.
-DRAW_SLACK = 1e-9
-
-
 @njit(**_JIT)
-def downsample(limb, weight, n_limbs, factor, min_points, max_points):
-    """loop.downsample: (M,) bool, which assigned points to keep, and (M,) their new weights."""
+def downsample(limb, n_limbs, factor, min_points, max_points):
+    """loop.downsample: (M,) bool, which assigned points to keep."""
     counts = np.zeros(n_limbs, dtype=np.int64)
-    totals = np.zeros(n_limbs)
-    for i in range(len(limb)):  # the running sums of loop.downsample, in the same order
-        counts[limb[i]] += 1
-        totals[limb[i]] += weight[i]
+    for j in limb:
+        counts[j] += 1
     target = np.empty(n_limbs, dtype=np.int64)
     for j in range(n_limbs):
         target[j] = min(min(max(np.rint(counts[j] * factor), min_points), max_points), counts[j])
-    running = np.zeros(n_limbs)
-    passed = np.zeros(n_limbs)
-    keep = np.zeros(len(limb), dtype=np.bool_)
-    drawn = np.zeros(len(limb))
+    rank = np.zeros(n_limbs, dtype=np.int64)
+    keep = np.empty(len(limb), dtype=np.bool_)
     for i in range(len(limb)):
         j = limb[i]
-        if not totals[j] > 0:
-            continue
-        running[j] += weight[i]
-        now = np.floor(running[j] * (target[j] / totals[j]) + DRAW_SLACK)
-        drawn[i] = (now - passed[j]) * (totals[j] / counts[j])
-        keep[i] = drawn[i] > 0
-        passed[j] = now
-    return keep, drawn
+        n, k, r = max(counts[j], 1), target[j], rank[j]
+        keep[i] = (r + 1) * k // n > r * k // n
+        rank[j] += 1
+    return keep
 
 
 @njit(**_JIT)
@@ -422,8 +409,7 @@ def correspond(cloud, cloud_w, cloud_kind, alive, refilter, rot, trans, a0, b0, 
                                          adjacent, limb_margin, policy)
     n_free, n_given = len(point), len(limb_limb)
     all_limb = np.concatenate((limb, limb_limb))
-    keep, drawn = downsample(all_limb, np.concatenate((cloud_w[index[point]], limb_w)), len(rot), factor,
-                             min_points, max_points)
+    keep = downsample(all_limb, len(rot), factor, min_points, max_points)
     m = n_free + n_given
     data = np.empty((m, 3))
     model = np.empty((m, 3))
@@ -439,7 +425,7 @@ def correspond(cloud, cloud_w, cloud_kind, alive, refilter, rot, trans, a0, b0, 
             src = index[point[i]]
             px, py, pz = cloud[src, 0], cloud[src, 1], cloud[src, 2]
             x, y, z = local[i, 0], local[i, 1], local[i, 2]
-            w, kd = drawn[i], cloud_kind[src]
+            w, kd = cloud_w[src], cloud_kind[src]
         else:  # a limb point: R^T (p - t)
             g = i - n_free
             px, py, pz = limb_points[g, 0], limb_points[g, 1], limb_points[g, 2]
@@ -447,7 +433,7 @@ def correspond(cloud, cloud_w, cloud_kind, alive, refilter, rot, trans, a0, b0, 
             x = rot[j, 0, 0] * e0 + rot[j, 1, 0] * e1 + rot[j, 2, 0] * e2
             y = rot[j, 0, 1] * e0 + rot[j, 1, 1] * e1 + rot[j, 2, 1] * e2
             z = rot[j, 0, 2] * e0 + rot[j, 1, 2] * e1 + rot[j, 2, 2] * e2
-            w, kd = drawn[i], 2  # loop.LIMB
+            w, kd = limb_w[g], 2  # loop.LIMB
         cx, cy, cz, d = closest_point(x, y, z, a0[j], b0[j], a1[j], b1[j], length[j])
         if not d <= max_distance:
             continue

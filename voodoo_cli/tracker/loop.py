@@ -273,33 +273,24 @@ def assign_to_limbs(local: np.ndarray, model: BodyModel, margin: float, policy: 
 
 
 # --- step 3 ---------------------------------------------------------------------------------
-def downsample(limb: np.ndarray, weight: np.ndarray, n_limbs: int, factor: float, min_points: int,
-               max_points: int) -> tuple[np.ndarray, np.ndarray]:
-    """Step 3: (M,) bool, which of the assigned points to keep, and (M,) their new weights.
+def downsample(limb: np.ndarray, n_limbs: int, factor: float, min_points: int,
+               max_points: int) -> np.ndarray:
+    """Step 3: (M,) bool, which of the assigned points to keep.
 
-    A limb with n points keeps clip(round(factor * n), min_points, max_points) draws, never
-    more than n (so a limb with fewer than ``min_points`` keeps all). The draws are systematic
-    in proportion to weight, in the input order (for a depth image: evenly over the limb): a
-    point is drawn as often as a multiple of (total weight / draws) its cumulative weight passes,
-    and weighs its draws times the limb's mean weight. The sum the fit minimises stays an
-    unbiased estimate of the sum over all the points, and accurate points are drawn more often,
-    so a sensor that gives many points of low accuracy (stereo beside ToF) does not crowd out
-    the accurate ones. Points of equal weight are kept evenly spaced, with their weights.
+    A limb with n points keeps clip(round(factor * n), min_points, max_points) of them, never
+    more than n (so a limb with fewer than ``min_points`` keeps all): evenly spaced in the input
+    order, which for a depth image is evenly spaced over the limb.
     """
     counts = np.bincount(limb, minlength=n_limbs)
     target = np.minimum(np.clip(np.rint(counts * factor), min_points, max_points), counts)
     order = np.argsort(limb, kind="stable")
+    grouped = limb[order]
     start = np.cumsum(counts) - counts
-    draws = np.zeros(len(limb))
-    for j in np.flatnonzero(counts):  # a loop over limbs; each limb's running sum in input order
-        rows = order[start[j]:start[j] + counts[j]]
-        running = np.cumsum(weight[rows])
-        total = running[-1]
-        if not total > 0:
-            continue
-        passed = np.floor(running * (target[j] / total) + kernels.DRAW_SLACK)
-        draws[rows] = np.diff(passed, prepend=0.0) * (total / counts[j])
-    return draws > 0, draws
+    rank = np.arange(len(limb)) - start[grouped]
+    n, k = counts[grouped], target[grouped]
+    keep = np.empty(len(limb), dtype=bool)
+    keep[order] = (rank + 1) * k // np.maximum(n, 1) > rank * k // np.maximum(n, 1)
+    return keep
 
 
 def prior_anchors(model: BodyModel) -> tuple[np.ndarray, np.ndarray]:
@@ -499,9 +490,9 @@ def _iterate_reference(model, bands, rot, trans, frame, config, cloud, cloud_w, 
         t2 = clock()
         seconds["assign"] += t2 - t1
 
-        keep, drawn = downsample(limb, weight, n_limbs, config.sampling_factor, config.min_points_per_limb,
-                                 config.max_points_per_limb)
-        data, weight, kind = data[keep], drawn[keep], kind[keep]
+        keep = downsample(limb, n_limbs, config.sampling_factor, config.min_points_per_limb,
+                          config.max_points_per_limb)
+        data, weight, kind = data[keep], weight[keep], kind[keep]
         local, limb = local[keep], limb[keep]
         t3 = clock()
         seconds["downsample"] += t3 - t2
