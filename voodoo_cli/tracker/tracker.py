@@ -115,6 +115,9 @@ class Tracker:
         self.rotation: np.ndarray | None = None  #: (L, 3, 3) world <- limb, None before start
         self.translation: np.ndarray | None = None  #: (L, 3)
         self._bad_frames = np.zeros(len(self._model.names), dtype=int)
+        #: frames in a row each limb was in free space (apart: such a limb is still held by data,
+        #: so its motion still predicts; a limb lagging a swinging leg is briefly in free space)
+        self._free_frames = np.zeros(len(self._model.names), dtype=int)
         self._bad_body_frames = 0  #: frames in a row in which the model did not explain the person
         self._search_wait = 0  #: frames to skip before the next search for the person
         #: the poses of the frame before the last (None: no motion known yet)
@@ -151,6 +154,8 @@ class Tracker:
             self.rotation, self.translation = rot, trans
         bad = {n: self._bad_frames[i] for i, n in enumerate(old.names)}
         self._bad_frames = np.array([bad.get(n, 0) for n in model.names], dtype=int)
+        free = {n: self._free_frames[i] for i, n in enumerate(old.names)}
+        self._free_frames = np.array([free.get(n, 0) for n in model.names], dtype=int)
         self._model = model
         self._bands = Bands.of(model)
         self._previous = None
@@ -160,6 +165,7 @@ class Tracker:
         self.rotation = self.translation = None
         self._previous = None
         self._bad_frames[:] = 0
+        self._free_frames[:] = 0
         self._bad_body_frames = 0
 
     def start(self, start: Start) -> None:
@@ -169,6 +175,7 @@ class Tracker:
         self.rotation, self.translation = start.rotation.copy(), start.translation.copy()
         self._previous = None
         self._bad_frames[:] = 0
+        self._free_frames[:] = 0
         self._bad_body_frames = 0
 
     # --- one frame ----------------------------------------------------------------------------
@@ -257,13 +264,14 @@ class Tracker:
 
     def _update_lost(self, data_weight: np.ndarray, residual: np.ndarray, evidence: Evidence) -> np.ndarray:
         bad = (data_weight < self.config.lost_min_weight) | (residual > self.config.lost_residual)
+        self._bad_frames = np.where(bad, self._bad_frames + 1, 0)
         # a limb the sensors see through is no longer on the person, however many points hold
         # it (an arm left raised sideways keeps the torso's shoulder points)
         free = evidence.in_free_space(self.config.limb_free_share, self.config.limb_free_min_samples)
-        if len(free) == len(bad):
-            bad |= free & (self._model.parent_index >= 0)
-        self._bad_frames = np.where(bad, self._bad_frames + 1, 0)
-        return self._bad_frames >= self.config.lost_frames
+        if len(free) != len(bad):
+            free = np.zeros(len(bad), dtype=bool)
+        self._free_frames = np.where(free & (self._model.parent_index >= 0), self._free_frames + 1, 0)
+        return (self._bad_frames >= self.config.lost_frames) | (self._free_frames >= self.config.lost_frames)
 
     def _reseat(self, lost: np.ndarray) -> None:
         model = self._model
@@ -273,6 +281,7 @@ class Tracker:
         if subtree_lost[0] and self.config.initialisation == "auto":
             self.reset()
             return
+        self._free_frames[subtree_lost] = 0  # re-seated: judged afresh where it is now
         for i in np.nonzero(subtree_lost)[0]:  # tree order: a lost parent is re-seated first
             p = model.parent_index[i]
             if p < 0:
