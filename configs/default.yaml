@@ -48,6 +48,7 @@ frontends:
     accuracy_m: 0.01            # systematic error (1 sigma) added to it
     tof_conflict_sigmas: 3.0    # stereo points further than this many combined sigmas off the ToF surface are dropped
     tof_fill_only: true         # stereo points only where the ToF has no return (where both see, the ToF is the measurement)
+    tof_cover_px: 2             # ... nor within this many ToF pixels of one (silhouette gaps of the ToF's edge filter)
     min_disparity: 0            # pixels
     num_disparities: 64         # search range, a multiple of 16 (0.5 m at 320x240, ~9 cm baseline)
     block_size: 5               # odd matching block size, pixels

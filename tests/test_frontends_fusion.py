@@ -83,6 +83,15 @@ def test_stereo_points_contradicting_the_tof_surface_are_dropped():
     # by default stereo only fills in where the ToF has no return: its no-return quarter
     free, _ = stereo_measurements(view_of(points), TOF_POSE, left, right, wall_view(), None, FrontendConfig())
     assert {tuple(np.round(p, 2)) for p in free.points} == {(-1.5, 3.0, 1.3), (-1.5, 2.6, 1.3)}
+    # nor next to a return: one ToF pixel into the no-return quarter is the edge filter's gap
+    edge = np.array([[(38.6 - 79.5) * 3.0 / 150.0, 3.0, 1.3]])
+    edge_view = StereoView(np.zeros((124, 160, 3), np.uint8), np.zeros((124, 160)), depth, edge, np.arange(1))
+    free, _ = stereo_measurements(edge_view, TOF_POSE, left, right, wall_view(), None, FrontendConfig())
+    assert len(free.points) == 0
+    uncovered = FrontendConfig()
+    uncovered = dataclasses.replace(uncovered, stereo=dataclasses.replace(uncovered.stereo, tof_cover_px=0))
+    free, _ = stereo_measurements(edge_view, TOF_POSE, left, right, wall_view(), None, uncovered)
+    assert len(free.points) == 1
     # without a ToF image there is nothing to fill: every stereo point stays
     free, _ = stereo_measurements(view_of(points), TOF_POSE, left, right, None, None, FrontendConfig())
     assert len(free.points) == 5

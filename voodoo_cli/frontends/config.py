@@ -42,6 +42,7 @@ class StereoConfig:
     tof_conflict_sigmas: float = 3.0
     # Stereo points only where the ToF has no return (outside its view, no-return pixels).
     tof_fill_only: bool = True
+    tof_cover_px: int = 2  # ... and not within this many ToF pixels of a return (the edge filter's gaps)
     min_disparity: int = 0
     num_disparities: int = 64  # a multiple of 16; covers 0.5 m at 320 x 240 with a ~9 cm baseline
     block_size: int = 5  # odd; small blocks keep the arms' edges at 320 x 240

@@ -3,7 +3,8 @@
 - Stereo points are weighed by the stereo error model (``sensor_model``) and checked against
   the ToF image of the same frame: a stereo point seen from the ToF camera lies on the ray of
   one ToF pixel. With ``tof_fill_only`` (the default) stereo fills in only where the ToF has no
-  return (outside its view, dark or glancing surfaces): where both see, the ToF point measures
+  return within ``tof_cover_px`` pixels (outside its view, dark or glancing surfaces; not the gaps
+  its edge filter leaves along silhouettes): where both see, the ToF point measures
   the same surface several times better, and the stereo point adds its matching errors (the
   fattened silhouettes of hands in front of the chest) more than it adds information.
   Otherwise, where that pixel has a return and the stereo point lies in front of or behind
@@ -29,6 +30,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numba
 import numpy as np
 
@@ -79,11 +81,11 @@ def _project(points, rotation, translation, k, d, width, height):
 @numba.njit(cache=True)
 def _classify_stereo(points, variance, rotation, translation, k, d, width, height, tof_depth, tof_valid,
                      tof_accuracy, tof_noise_per_m, conflict_sigmas, back_depth, back_noise, body_sigmas,
-                     fill_only):
+                     tof_covered):
     """(N,) int8 per stereo point: 0 free, 1 on the body (in front of the ToF background), 2 in
     conflict with the ToF surface at its pixel (see the module's docstring), 3 on a ToF pixel
-    with a return where ``fill_only``. ``variance`` (N,) the stereo depth variances;
-    ``back_depth`` empty: no background."""
+    that ``tof_covered`` (flat, or empty: none) marks. ``variance`` (N,) the stereo depth
+    variances; ``back_depth`` empty: no background."""
     n = points.shape[0]
     codes = np.zeros(n, dtype=np.int8)
     background = back_depth.shape[0] > 0
@@ -91,10 +93,10 @@ def _classify_stereo(points, variance, rotation, translation, k, d, width, heigh
         z, j = _pixel(points[i, 0], points[i, 1], points[i, 2], rotation, translation, k, d, width, height)
         if j < 0:
             continue
+        if tof_covered.shape[0] > 0 and tof_covered[j]:
+            codes[i] = 3
+            continue
         if tof_valid[j]:
-            if fill_only:
-                codes[i] = 3
-                continue
             noise = tof_noise_per_m * tof_depth[j]
             off = z - tof_depth[j]
             if off * off > conflict_sigmas**2 * (variance[i] + tof_accuracy**2 + noise * noise):
@@ -187,6 +189,16 @@ def _splat(rays, depth, valid, foreground, rotation, translation, k, height, wid
     return result, label
 
 
+def tof_coverage(valid: np.ndarray, cover_px: int) -> np.ndarray:
+    """(H, W) bool: the ToF pixels with a return within ``cover_px`` pixels. The gaps the ToF's
+    edge filter leaves along silhouettes are covered: there stereo is at its worst (matching
+    windows straddle the edge and fatten the nearer surface), and the ToF saw both sides."""
+    if cover_px <= 0:
+        return valid
+    size = 2 * cover_px + 1
+    return cv2.dilate(valid.astype(np.uint8), np.ones((size, size), np.uint8)).astype(bool)
+
+
 def stereo_sigmas(points: np.ndarray, world_from_rect: Transform, left: CameraModel, right: CameraModel,
                   config: FrontendConfig) -> np.ndarray:
     """(N,) stereo depth errors (metres) of (N, 3) world points of the rectified left camera."""
@@ -220,7 +232,8 @@ def stereo_measurements(view: StereoView, world_from_rect: Transform, left: Came
         tof.image.depth.ravel(), tof.valid.ravel(), config.tof.accuracy_m, config.tof.noise_at_2m_m / 2.0,
         config.stereo.tof_conflict_sigmas, background.depth.ravel() if use_background else empty,
         background.noise.ravel() if use_background else empty, config.background.sigmas,
-        config.stereo.tof_fill_only)
+        tof_coverage(tof.valid, config.stereo.tof_cover_px).ravel() if config.stereo.tof_fill_only else
+        np.zeros(0, dtype=np.bool_))
     free = np.flatnonzero(codes == 0)
     free_points = FreePoints.make(points.take(free, axis=0), weights[free], source="stereo")
     if not use_background:
