@@ -1,5 +1,7 @@
 """Input selection (--inputs) and the FrontEnds pipeline, external keypoints and markers."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from test_frontends_scenes import make_frame, person_points, room
@@ -70,7 +72,9 @@ def test_each_selection_yields_exactly_its_sources():
 
 def test_tof_and_stereo_clouds_agree_where_both_see_the_person():
     frame, truth = make_frame(room())
-    m = FrontEnds(FrontendConfig(), parse_inputs("3d")).measure(frame)
+    both = FrontendConfig()
+    both = dataclasses.replace(both, stereo=dataclasses.replace(both.stereo, tof_fill_only=False))
+    m = FrontEnds(both, parse_inputs("3d")).measure(frame)
     clouds = {f.source: f for f in m.free}
     # inverse-variance weights, 1.0 for a ToF point at 2 m (sigma = hypot(1 cm, 0.5 % of z))
     def depth(points, frame_id):
@@ -90,6 +94,10 @@ def test_tof_and_stereo_clouds_agree_where_both_see_the_person():
     distance, _ = cKDTree(tof).query(near)
     # the person at 2.3 - 2.6 m: stereo lies within a few centimetres of the ToF surface
     assert len(near) > 1000 and np.median(distance) < 0.03 and np.quantile(distance, 0.9) < 0.08
+    # by default the ToF is the measurement where both see: stereo fills in only beyond it
+    m = FrontEnds(FrontendConfig(), parse_inputs("3d")).measure(frame)
+    stereo = next(f.points for f in m.free if f.source == "stereo")
+    assert np.sum(np.linalg.norm(stereo - [0, 2.45, 1.3], axis=1) < 0.5) < 0.05 * len(near)
 
 
 def test_a_frame_without_sensors_gives_empty_measurements():
