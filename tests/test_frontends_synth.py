@@ -97,8 +97,11 @@ def test_first_frame_guess_is_the_person_not_the_furniture():
         m = fe.measure(rendered.frame)  # no posture yet
         face = fe.last_skin.features["face"]
         assert region_is_right(face, rendered.left_labels, CODES["face"])
-        (lines,) = m.line_relations
-        assert lines.weights.max() <= 0.3 * 30.0 + 1e-9
+        if inputs == "2d":  # the guess is the 2D tracker's start, at a low weight
+            (lines,) = m.line_relations
+            assert lines.weights.max() <= 0.3 * 30.0 + 1e-9
+        else:  # with 3D data the tracker starts on those: a guess is no measurement yet
+            assert not m.line_relations and not m.limb
 
 
 def test_tof_and_stereo_clouds_against_the_truth():
