@@ -47,6 +47,8 @@ frontends:
     disparity_noise_px: 0.2     # matching noise (1 sigma): depth error z^2 * this / (f * baseline), weight by it
     accuracy_m: 0.01            # systematic error (1 sigma) added to it
     tof_conflict_sigmas: 3.0    # stereo points further than this many combined sigmas off the ToF surface are dropped
+    tof_fill_only: true         # stereo points only where the ToF has no return (where both see, the ToF is the measurement)
+    tof_cover_px: 2             # ... nor within this many ToF pixels of one (silhouette gaps of the ToF's edge filter)
     min_disparity: 0            # pixels
     num_disparities: 64         # search range, a multiple of 16 (0.5 m at 320x240, ~9 cm baseline)
     block_size: 5               # odd matching block size, pixels
@@ -79,6 +81,8 @@ frontends:
     min_blob_area_px: 20        # smaller skin blobs are ignored
     ray_support_m: 0.3          # a ray whose 3D data lie further than this from the point it pulls its model point to weighs (this / distance)^2
     max_blobs: 24               # only the largest blobs are labelled (furniture may break into many)
+    root_weight: 0.25           # hand labels: weight of the blob's distance from the elbow (ties after a clap)
+    max_background_share: 0.5   # a face guessed on the static background ranks below one that moved
     gate_m: 0.45                # a blob further than this from its predicted point is not that label
     depth_gate_m: 0.5           # a blob whose stereo depth is further than this off the prediction is not it
     face_area_m2: 0.025         # expected skin area of a face (for the size check and depth guess)
@@ -323,6 +327,8 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   lost_min_weight: 8.0  # a limb whose data correspondences weigh less than this in all has a bad frame (a ToF point weighs 1)
   lost_frames: 10  # a limb is lost after this many bad frames in a row
   lost_residual: 0.06  # a limb with a weighted RMS residual above this has a bad frame, m
+  limb_free_share: 0.6  # a limb more of whose sensor-facing surface (with evidence) the sensors see through has a bad frame
+  limb_free_min_samples: 10  # ... judged only with at least this many surface samples with evidence
   reseat_lost: true  # put a limb back on its parent in the rest posture when it and all below it are lost (all lost: search again)
   initialisation: auto  # auto (find the person in the free points) | config (standing at start_position)
   start_position: [0.0, 2.0]  # initialisation config: (x, y) on the floor, m

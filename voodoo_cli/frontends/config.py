@@ -40,6 +40,9 @@ class StereoConfig:
     # A stereo point whose depth seen from the ToF camera lies further than this many combined
     # sigmas in front of or behind the ToF surface at its pixel contradicts the ToF: dropped.
     tof_conflict_sigmas: float = 3.0
+    # Stereo points only where the ToF has no return (outside its view, no-return pixels).
+    tof_fill_only: bool = True
+    tof_cover_px: int = 2  # ... and not within this many ToF pixels of a return (the edge filter's gaps)
     min_disparity: int = 0
     num_disparities: int = 64  # a multiple of 16; covers 0.5 m at 320 x 240 with a ~9 cm baseline
     block_size: int = 5  # odd; small blocks keep the arms' edges at 320 x 240
@@ -86,6 +89,8 @@ class SkinConfig:
     # approach to that point in the last posture) weighs (ray_support_m / distance)^2 of its weight.
     ray_support_m: float = 0.3
     max_blobs: int = 24  # the largest blobs considered (skin-coloured furniture breaks into many)
+    root_weight: float = 0.25  # weight of a hand blob's distance from its elbow in the label cost (gates^2)
+    max_background_share: float = 0.5  # a guessed face more of which lies on the static background ranks lower
     gate_m: float = 0.45  # a blob centre further than this from the predicted point is not it
     depth_gate_m: float = 0.5  # a blob whose stereo depth is further off the predicted one is not it
     face_area_m2: float = 0.025  # expected skin area of a face seen from the front

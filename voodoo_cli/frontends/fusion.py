@@ -2,7 +2,12 @@
 
 - Stereo points are weighed by the stereo error model (``sensor_model``) and checked against
   the ToF image of the same frame: a stereo point seen from the ToF camera lies on the ray of
-  one ToF pixel; where that pixel has a return and the stereo point lies in front of or behind
+  one ToF pixel. With ``tof_fill_only`` (the default) stereo fills in only where the ToF has no
+  return within ``tof_cover_px`` pixels (outside its view, dark or glancing surfaces; not the gaps
+  its edge filter leaves along silhouettes): where both see, the ToF point measures
+  the same surface several times better, and the stereo point adds its matching errors (the
+  fattened silhouettes of hands in front of the chest) more than it adds information.
+  Otherwise, where that pixel has a return and the stereo point lies in front of or behind
   it by more than ``tof_conflict_sigmas`` combined sigmas of both sensors, the two contradict
   each other and the stereo point (the less accurate) is dropped. In front of the ToF surface
   is free space the ToF saw through; behind it is a surface the ToF camera, a few centimetres
@@ -14,10 +19,18 @@
   blob's stereo depth). Where the two lie further apart than ``skin.ray_support_m``, the ray
   would pull the limb off the data (a wrong label, a hand hidden behind something, the model
   far off), and it weighs ``(ray_support_m / distance)^2`` of its weight.
+- Skin blobs are checked against the ToF image before they are labelled: the ToF surface is
+  drawn into the rectified left image (:func:`tof_in_rectified`), which gives the blobs a depth
+  where stereo has none (the image border, textureless skin) and says which pixels are the
+  session's static background. A skin-coloured blob on static background is part of the room,
+  not a face or a hand, whatever its colour and place in the image.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
+import cv2
 import numba
 import numpy as np
 
@@ -67,16 +80,21 @@ def _project(points, rotation, translation, k, d, width, height):
 
 @numba.njit(cache=True)
 def _classify_stereo(points, variance, rotation, translation, k, d, width, height, tof_depth, tof_valid,
-                     tof_accuracy, tof_noise_per_m, conflict_sigmas, back_depth, back_noise, body_sigmas):
+                     tof_accuracy, tof_noise_per_m, conflict_sigmas, back_depth, back_noise, body_sigmas,
+                     tof_covered):
     """(N,) int8 per stereo point: 0 free, 1 on the body (in front of the ToF background), 2 in
-    conflict with the ToF surface at its pixel (see the module's docstring). ``variance`` (N,)
-    the stereo depth variances; ``back_depth`` empty: no background."""
+    conflict with the ToF surface at its pixel (see the module's docstring), 3 on a ToF pixel
+    that ``tof_covered`` (flat, or empty: none) marks. ``variance`` (N,) the stereo depth
+    variances; ``back_depth`` empty: no background."""
     n = points.shape[0]
     codes = np.zeros(n, dtype=np.int8)
     background = back_depth.shape[0] > 0
     for i in range(n):
         z, j = _pixel(points[i, 0], points[i, 1], points[i, 2], rotation, translation, k, d, width, height)
         if j < 0:
+            continue
+        if tof_covered.shape[0] > 0 and tof_covered[j]:
+            codes[i] = 3
             continue
         if tof_valid[j]:
             noise = tof_noise_per_m * tof_depth[j]
@@ -101,6 +119,84 @@ def _camera_args(tof: TofView) -> tuple:
     height, width = tof.image.depth.shape
     return (np.ascontiguousarray(inverse.rotation), np.ascontiguousarray(inverse.translation),
             np.ascontiguousarray(camera.k, dtype=np.float64), d, width, height)
+
+
+@dataclass(frozen=True)
+class RectifiedTof:
+    """The ToF surface as the rectified left camera sees it: ``depth`` (H, W) its camera z in
+    metres (NaN: no ToF return drawn there) and ``background`` (H, W) bool, pixels where the
+    nearest ToF surface is the session's static background (all False without a background)."""
+
+    depth: np.ndarray
+    background: np.ndarray
+
+
+def tof_in_rectified(tof: TofView, rect_from_world: Transform, k_rect: np.ndarray,
+                     shape: tuple[int, int]) -> RectifiedTof:
+    """Draw the ToF view's valid pixels into the rectified left image of ``shape`` (H, W).
+
+    Each ToF pixel covers a square of about the ratio of the focal lengths in the rectified
+    image (the cameras sit centimetres apart, so depths barely change the footprint); where
+    several ToF points fall on one pixel the nearest is kept, as a camera would see it.
+    """
+    world_from_tof = tof.world_from_camera
+    rect_from_tof = Transform(rect_from_world.rotation @ world_from_tof.rotation,
+                              rect_from_world.apply(world_from_tof.translation))
+    ratio = k_rect[0, 0] / float(np.asarray(tof.image.camera.k)[0, 0])
+    reach = max(0, int(np.ceil(ratio / 2.0 - 0.5)))
+    rays = ray_grid(tof.image.camera, tof.image.depth.shape)
+    foreground = tof.foreground if tof.foreground is not None else np.zeros((0, 0), dtype=bool)
+    depth, background = _splat(rays, tof.image.depth, tof.valid, foreground,
+                               np.ascontiguousarray(rect_from_tof.rotation),
+                               np.ascontiguousarray(rect_from_tof.translation),
+                               np.ascontiguousarray(k_rect, dtype=np.float64), shape[0], shape[1], reach)
+    return RectifiedTof(depth, background)
+
+
+@numba.njit(cache=True)
+def _splat(rays, depth, valid, foreground, rotation, translation, k, height, width, reach):
+    """The z-buffer of :func:`tof_in_rectified`: (height, width) float32 depth (NaN: none) and
+    bool background of the ToF pixels (``rays`` (h, w, 2) normalised, ``depth`` (h, w),
+    ``valid`` (h, w)); ``foreground`` (h, w), or (0, 0) without a background; ``rotation``,
+    ``translation``: rectified <- ToF camera; ``reach``: the footprint's half width in pixels."""
+    out = np.full((height, width), np.inf)
+    label = np.zeros((height, width), dtype=np.bool_)
+    known = foreground.shape[0] > 0
+    for v in range(depth.shape[0]):
+        for u in range(depth.shape[1]):
+            if not valid[v, u]:
+                continue
+            z = depth[v, u]
+            x, y = rays[v, u, 0] * z, rays[v, u, 1] * z
+            cx = rotation[0, 0] * x + rotation[0, 1] * y + rotation[0, 2] * z + translation[0]
+            cy = rotation[1, 0] * x + rotation[1, 1] * y + rotation[1, 2] * z + translation[1]
+            cz = rotation[2, 0] * x + rotation[2, 1] * y + rotation[2, 2] * z + translation[2]
+            if cz <= 1e-3:
+                continue
+            col = int(np.rint(k[0, 0] * cx / cz + k[0, 2]))
+            row = int(np.rint(k[1, 1] * cy / cz + k[1, 2]))
+            room = known and not foreground[v, u]
+            for r in range(max(row - reach, 0), min(row + reach + 1, height)):
+                for c in range(max(col - reach, 0), min(col + reach + 1, width)):
+                    if cz < out[r, c]:
+                        out[r, c] = cz
+                        label[r, c] = room
+    result = np.full((height, width), np.nan, dtype=np.float32)
+    for r in range(height):
+        for c in range(width):
+            if out[r, c] < np.inf:
+                result[r, c] = out[r, c]
+    return result, label
+
+
+def tof_coverage(valid: np.ndarray, cover_px: int) -> np.ndarray:
+    """(H, W) bool: the ToF pixels with a return within ``cover_px`` pixels. The gaps the ToF's
+    edge filter leaves along silhouettes are covered: there stereo is at its worst (matching
+    windows straddle the edge and fatten the nearer surface), and the ToF saw both sides."""
+    if cover_px <= 0:
+        return valid
+    size = 2 * cover_px + 1
+    return cv2.dilate(valid.astype(np.uint8), np.ones((size, size), np.uint8)).astype(bool)
 
 
 def stereo_sigmas(points: np.ndarray, world_from_rect: Transform, left: CameraModel, right: CameraModel,
@@ -135,7 +231,9 @@ def stereo_measurements(view: StereoView, world_from_rect: Transform, left: Came
         np.ascontiguousarray(points), sigma * sigma, *_camera_args(tof),
         tof.image.depth.ravel(), tof.valid.ravel(), config.tof.accuracy_m, config.tof.noise_at_2m_m / 2.0,
         config.stereo.tof_conflict_sigmas, background.depth.ravel() if use_background else empty,
-        background.noise.ravel() if use_background else empty, config.background.sigmas)
+        background.noise.ravel() if use_background else empty, config.background.sigmas,
+        tof_coverage(tof.valid, config.stereo.tof_cover_px).ravel() if config.stereo.tof_fill_only else
+        np.zeros(0, dtype=np.bool_))
     free = np.flatnonzero(codes == 0)
     free_points = FreePoints.make(points.take(free, axis=0), weights[free], source="stereo")
     if not use_background:
