@@ -1,13 +1,15 @@
 """Where each millisecond of a ``voodoo track`` frame goes: read, front-ends per source, tracker
-per stage, writer; and the start-up (imports, the kernels' loading or compilation) apart.
+per stage, writer; the session's set-up (background pre-pass) and the start-up (imports, the
+kernels' loading or compilation) apart.
 
-Run: ``.venv/bin/python scripts/profile_track.py SESSION [--inputs fused] [--frames N]``. The
-frames run one after another in this thread (no prefetching), as ``pipeline.track_session``
-does them, each stage timed around its call: wall-clock milliseconds per frame (mean) and
-CPU milliseconds of the whole process in the same stage (OpenCV may use more than one thread;
-on a shared machine CPU time is the steadier figure). The tracker's stages come from
-``Tracker.last_seconds`` (CPU time); its ``other`` is gathering the measurements, the
-prediction and the Posture.
+Run: ``.venv/bin/python scripts/profile_track.py SESSION [--inputs fused]``. The session is
+tracked by ``pipeline.track_session`` itself, as ``voodoo track`` does it, but with
+``frontends.prefetch`` off (every stage in this thread, one after another) and each stage timed
+around its call: wall-clock milliseconds per frame (mean) and CPU milliseconds of the whole
+process in the same stage (OpenCV may use more than one thread; on a shared machine CPU time is
+the steadier figure). The tracker's stages come from ``Tracker.last_seconds`` (CPU time); its
+``other`` is gathering the measurements, the prediction, the Posture and initialisation. The
+backward pass's tracker steps are counted in the tracker.
 """
 
 from __future__ import annotations
@@ -16,18 +18,17 @@ import argparse
 import time
 
 _T0 = time.perf_counter()
+import dataclasses  # noqa: E402
 import tempfile  # noqa: E402
 from collections import defaultdict  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-import numpy as np  # noqa: E402
-
+from voodoo_cli import pipeline  # noqa: E402
 from voodoo_cli.config import load_config  # noqa: E402
 from voodoo_cli.frontends import inputs as frontend_inputs  # noqa: E402
 from voodoo_cli.frontends.inputs import FrontEnds, parse_inputs  # noqa: E402
 from voodoo_cli.recording.session import Session  # noqa: E402
 from voodoo_cli.tracker import kernels  # noqa: E402
-from voodoo_cli.tracker.model import limb_shapes  # noqa: E402
 from voodoo_cli.tracker.tracker import Tracker  # noqa: E402
 from voodoo_cli.tracks.writer import TrackWriter  # noqa: E402
 
@@ -52,69 +53,75 @@ class Stages:
         return wrapper
 
 
+def instrument(stages: Stages, tracker_stages: dict[str, float]) -> None:
+    """Wrap every stage where the pipeline calls it (module attributes and class methods)."""
+    for module, attribute, name in (
+        (frontend_inputs, "tof_view", "front-end tof"),
+        (frontend_inputs, "tof_measurements", "front-end tof"),
+        (frontend_inputs, "stereo_view", "front-end stereo"),
+        (frontend_inputs, "stereo_measurements", "front-end stereo fusion"),
+        (pipeline, "session_background", "background pre-pass"),
+    ):
+        setattr(module, attribute, stages.timed(name, getattr(module, attribute)))
+    FrontEnds.measure = stages.timed("front-ends (all)", FrontEnds.measure)
+    FrontEnds._measure_skin = stages.timed("front-end skin", FrontEnds._measure_skin)
+    FrontEnds._measure_external = stages.timed("front-end external", FrontEnds._measure_external)
+    TrackWriter.write = stages.timed("writer", TrackWriter.write)
+    step = stages.timed("tracker (all)", Tracker.step)
+
+    def tracker_step(self, *args, **kwargs):
+        posture = step(self, *args, **kwargs)
+        for stage, seconds in self.last_seconds.items():
+            tracker_stages[stage] += seconds
+        self.last_seconds = {}
+        return posture
+    Tracker.step = tracker_step
+
+    frames = Session.frames
+
+    def timed_frames(self):
+        stream = frames(self)
+        read = stages.timed("read", next)
+        while True:
+            try:
+                yield read(stream)
+            except StopIteration:
+                return
+    Session.frames = timed_frames
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("session", type=Path)
     parser.add_argument("--inputs", default="fused")
-    parser.add_argument("--frames", type=int, default=None, help="at most this many frames")
     parser.add_argument("--config", type=Path, default=None)
     args = parser.parse_args()
 
     config = load_config(args.config)
+    config = dataclasses.replace(config, frontends=dataclasses.replace(config.frontends, prefetch=False))
     inputs = parse_inputs(args.inputs)
-    compiled = config.tracker.kernels == "numba"
-    warm_s = kernels.warm_up() if compiled else 0.0
+    warm_s = kernels.warm_up() if config.tracker.kernels == "numba" else 0.0
     stages = Stages()
-    # the front-ends' sources, timed where FrontEnds.measure calls them
-    for name, attribute in (("tof", "tof_points"), ("stereo", "stereo_view")):
-        setattr(frontend_inputs, attribute, stages.timed(f"front-end {name}",
-                                                         getattr(frontend_inputs, attribute)))
-    FrontEnds._measure_skin = stages.timed("front-end skin", FrontEnds._measure_skin)
-    FrontEnds._measure_external = stages.timed("front-end external", FrontEnds._measure_external)
-
-    session = Session.open(args.session, config.recording)
-    frontends = FrontEnds(config.frontends, inputs)
-    tracker = Tracker(config)
     tracker_stages: dict[str, float] = defaultdict(float)
-    frames = 0
-    previous = person = None
-    read = stages.timed("read", next)
-    measure = stages.timed("front-ends (all)", frontends.measure)
-    step = stages.timed("tracker (all)", tracker.step)
+    instrument(stages, tracker_stages)
+    session = Session.open(args.session, config.recording)
     with tempfile.TemporaryDirectory() as out:
-        with TrackWriter(Path(out), max_lines=config.tracks.max_lines,
-                         mesh_segments=config.tracks.mesh_segments) as writer:
-            write = stages.timed("writer", writer.write)
-            model = None
-            stream = session.frames()
-            start = time.perf_counter()
-            while args.frames is None or frames < args.frames:
-                try:
-                    frame = read(stream)
-                except StopIteration:
-                    break
-                measurements = measure(frame, previous, person)
-                posture = step(measurements)
-                for name, seconds in tracker.last_seconds.items():
-                    tracker_stages[name] += seconds
-                tracker.last_seconds = {}
-                write(posture, None if tracker.model is model else limb_shapes(tracker.model))
-                model = tracker.model
-                failed = not posture.initialised or any(f.lost for f in posture.fits.values())
-                previous = posture.points or None
-                person = None if failed else np.array(list(posture.points.values()))
-                frames += 1
-            loop_s = time.perf_counter() - start
+        summary = pipeline.track_session(args.session, config, Path(out), inputs, session=session)
+    frames = summary.frames
     if not frames:
         raise SystemExit("no frames")
+    setup = stages.wall.get("background pre-pass", 0.0)
+    loop_s = summary.wall_s - setup
     ms = 1e3 / frames
     print(f"{args.session.name}: {frames} frames, inputs {inputs.name}, "
           f"kernels {config.tracker.kernels}")
-    print(f"start-up: imports {IMPORT_S:.2f} s, kernels loaded/compiled {warm_s:.2f} s")
+    print(f"start-up: imports {IMPORT_S:.2f} s, kernels loaded/compiled {warm_s:.2f} s; "
+          f"session set-up (background pre-pass) {setup:.2f} s wall, "
+          f"{stages.cpu.get('background pre-pass', 0.0):.2f} s cpu")
     print(f"frames: {frames / loop_s:.1f} frames/s in one thread ({loop_s * ms:.2f} ms a frame)")
     print(f"\n  {'stage':28s} {'wall ms':>8s} {'cpu ms':>8s}   (per frame, mean)")
-    order = ["read", "front-ends (all)", "front-end tof", "front-end stereo", "front-end skin",
-             "front-end external", "tracker (all)", "writer"]
+    order = ["read", "front-ends (all)", "front-end tof", "front-end stereo", "front-end stereo fusion",
+             "front-end skin", "front-end external", "tracker (all)", "writer"]
     for name in order:
         if name in stages.wall:
             indent = "    " if name.startswith("front-end ") else "  "
@@ -126,9 +133,8 @@ def main() -> None:
             other = stages.cpu[name] - sum(tracker_stages.values())
             print(f"    tracker {'other':18s} {'':8s} {other * ms:8.2f}  (gathering, prediction, "
                   "Posture, initialisation)")
-    rest = loop_s - sum(stages.wall[n] for n in ("read", "front-ends (all)", "tracker (all)",
-                                                 "writer"))
-    print(f"  {'rest of the loop':28s} {rest * ms:8.2f}")
+    rest = loop_s - sum(stages.wall[n] for n in ("read", "front-ends (all)", "tracker (all)", "writer"))
+    print(f"  {'rest of the loop':28s} {rest * ms:8.2f}  (backward pass bookkeeping, summaries)")
 
 
 if __name__ == "__main__":

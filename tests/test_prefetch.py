@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import os
 import threading
 
 import pytest
 
 from voodoo_cli.errors import VoodooError
-from voodoo_cli.prefetch import MeasuredFrames
+from voodoo_cli.prefetch import MeasuredFrames, can_fork, without_images
+from voodoo_cli.recording.frames import Frame
 
 
 def _run(n: int, prefetch: bool):
@@ -24,6 +26,20 @@ def _run(n: int, prefetch: bool):
             out.append((frame, measurements))
             measured.tell({"p": frame}, frame)
     return out, seen
+
+
+def _run_in_process(n: int):
+    """As _run, with the measuring in a child process: its measurements carry what it saw."""
+
+    def measure(frame, previous, person):
+        return (previous, person, os.getpid())
+
+    out = []
+    with MeasuredFrames(iter(range(n)), measure, True, in_process=True) as measured:
+        for frame, measurements in measured:
+            out.append((frame, measurements))
+            measured.tell({"p": frame}, frame)
+    return out
 
 
 @pytest.mark.parametrize("prefetch", [False, True])
@@ -75,3 +91,63 @@ def test_a_consumer_that_stops_early_stops_the_second_thread():
                 break
     assert not any(t.name == "voodoo-prefetch" for t in threading.enumerate())
     assert len(read) <= 8  # at most two frames ahead of the consumer
+
+
+needs_fork = pytest.mark.skipif(not can_fork(), reason="no fork here")
+
+
+@needs_fork
+def test_a_child_process_measures_in_order_with_the_hints_of_the_frame_before_the_last():
+    for _ in range(5):  # whatever the processes' timing
+        out = _run_in_process(40)
+        assert [frame for frame, _ in out] == list(range(40))
+        assert [m[1] for _, m in out] == [None, None] + list(range(38))
+        assert [m[0] for _, m in out][2:] == [{"p": k} for k in range(38)]
+        assert {m[2] for _, m in out} != {os.getpid()}  # measured elsewhere
+
+
+@needs_fork
+def test_an_error_in_the_child_process_reaches_the_consumer_at_its_frame():
+    def measure(frame, previous, person):
+        if frame == 3:
+            raise VoodooError("bad frame 3")
+        return frame
+
+    got = []
+    with pytest.raises(VoodooError, match="bad frame 3"):
+        with MeasuredFrames(iter(range(10)), measure, True, in_process=True) as measured:
+            for frame, _ in measured:
+                got.append(frame)
+                measured.tell(None, None)
+    assert got == [0, 1, 2]
+
+
+@needs_fork
+def test_a_consumer_that_stops_early_ends_the_child_process():
+    import multiprocessing
+
+    with MeasuredFrames(iter(range(10_000)), lambda f, a, b: f, True, in_process=True) as measured:
+        for frame, _ in measured:
+            measured.tell(None, None)
+            if frame == 4:
+                break
+    assert not multiprocessing.active_children()
+
+
+@needs_fork
+def test_frames_from_the_child_process_come_without_images_where_asked():
+    import numpy as np
+
+    from voodoo_cli.recording.frames import CameraModel, DepthImage
+
+    camera = CameraModel("tof", 2, 2, np.eye(3), np.zeros(5), np.eye(3), np.zeros((3, 4)))
+    frames = [Frame(k, 0.05 * k, depth=DepthImage(0.05 * k, "tof", np.ones((2, 2), np.float32), camera),
+                    stamp_ns=50_000_000 * k) for k in range(3)]
+    with MeasuredFrames(iter(frames), lambda f, a, b: f.depth.depth.sum(), True, in_process=True,
+                        keep_images=False) as measured:
+        out = []
+        for frame, m in measured:
+            out.append((frame, m))
+            measured.tell(None, None)
+    assert [(f.index, f.stamp_ns, f.depth, m) for f, m in out] == [(k, 50_000_000 * k, None, 4.0) for k in range(3)]
+    assert without_images(frames[0]).depth is None and frames[0].depth is not None

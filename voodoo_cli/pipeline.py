@@ -75,23 +75,28 @@ def expected_frames(session: Session) -> int | None:
     return next((t.count for t in session.topics if t.name == topic), None)
 
 
-def track_steps(session: Session, config: Config, inputs: InputSelection) -> Iterator[TrackStep]:
+def track_steps(session: Session, config: Config, inputs: InputSelection,
+                keep_images: bool = True) -> Iterator[TrackStep]:
     """Track every frame of ``session`` in order; frames before the person is found (or after
-    a loss) are tracked backwards too from the next confident frame (``tracker.batch``)."""
-    steps = forward_steps(session, config, inputs)
+    a loss) are tracked backwards too from the next confident frame (``tracker.batch``).
+    ``keep_images`` False: the steps' frames may come without their images (cheaper to pass
+    from the front-end process)."""
+    steps = forward_steps(session, config, inputs, keep_images)
     if config.tracker.backward_pass:
         steps = backward_filled(steps, lambda: Tracker(config), config.tracker)
     return steps
 
 
-def forward_steps(session: Session, config: Config, inputs: InputSelection) -> Iterator[TrackStep]:
+def forward_steps(session: Session, config: Config, inputs: InputSelection,
+                  keep_images: bool = True) -> Iterator[TrackStep]:
     """Track every frame of ``session`` in order; the previous posture steers the skin labels
     (with ``frontends.prefetch`` the one before it: the next frame is measured meanwhile)."""
     background = (session_background(session.path, config.recording, config.frontends)
                   if config.frontends.background.enabled and "tof" in inputs else None)
     frontends = FrontEnds(config.frontends, inputs, background)
     tracker = Tracker(config)
-    with MeasuredFrames(session.frames(), frontends.measure, config.frontends.prefetch) as measured:
+    with MeasuredFrames(session.frames(), frontends.measure, config.frontends.prefetch,
+                        config.frontends.prefetch_process, keep_images) as measured:
         for frame, measurements in measured:
             posture = tracker.step(measurements)
             step = TrackStep(frame, measurements, posture, tracker.model)
@@ -129,7 +134,7 @@ def track_session(
             writer.add_metadata("voodoo.sequence", session.sequence)
         writer.add_metadata("voodoo.track", {"session": str(session_path), "inputs": inputs.name})
         model = None
-        for step in track_steps(session, config, inputs):
+        for step in track_steps(session, config, inputs, keep_images=False):
             # the model changes between frames (scale at initialisation, limbs added or removed)
             writer.write(step.posture, None if step.model is model else limb_shapes(step.model),
                          stamp_ns=step.frame.stamp_ns)

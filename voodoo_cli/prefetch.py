@@ -8,18 +8,29 @@ k-1's posture is known, so the order of work, and therefore every result, is the
 run. Without prefetching (``frontends.prefetch: false``) frame k+1 gets frame k's hints, as
 before.
 
-The second thread pays off because the heavy calls release the GIL: OpenCV's matcher and
-colour conversions, numpy on whole images, the tracker's compiled kernels (``nogil``).
+A thread overlaps only what releases the GIL (OpenCV's matcher and colour conversions, numpy on
+whole images, the tracker's compiled kernels); most of a frame's front-end work and of the
+tracker's step is Python that holds it, so the two threads took turns (measured: the same
+frames/s as one thread). With ``in_process`` (``frontends.prefetch_process``) the reading and
+measuring run in a forked child process instead: a core of their own. The child sends each
+frame (its images left out where the consumer does not need them) with its measurements; the
+parent sends the hints back. The order of work, and so every result, is that of the thread.
+Where no child process can be forked (a platform without ``fork``, a daemonic worker process),
+the thread is used.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import multiprocessing
 import queue
+import sys
 import threading
 from typing import Callable, Iterator
 
 import numpy as np
 
+from voodoo_cli.errors import VoodooError
 from voodoo_cli.recording.frames import Frame
 from voodoo_cli.tracker.measurements import Measurements
 
@@ -38,10 +49,15 @@ class MeasuredFrames:
     reading or measuring reaches the consumer at the frame where it happened.
     """
 
-    def __init__(self, frames: Iterator[Frame], measure: Measure, prefetch: bool = True):
+    def __init__(self, frames: Iterator[Frame], measure: Measure, prefetch: bool = True,
+                 in_process: bool = False, keep_images: bool = True):
         self._frames = frames
         self._measure = measure
         self._prefetch = prefetch
+        self._in_process = prefetch and in_process and can_fork()
+        self._keep_images = keep_images
+        self._child: "multiprocessing.process.BaseProcess | None" = None
+        self._conn = None  # the parent's end of the pipe to the child
         self._hints: Hints = (None, None)  # of the last frame told
         self._told: list[Hints] = []  # the hints of every frame told, older ones dropped (None)
         self._ready: queue.Queue = queue.Queue()  # (frame, measurements) or an exception, or None
@@ -56,7 +72,14 @@ class MeasuredFrames:
         self.close()
 
     def close(self) -> None:
-        """Stop the second thread (it finishes the frame it is measuring)."""
+        """Stop the second thread (it finishes the frame it is measuring) or the child process."""
+        if self._child is not None:
+            self._conn.close()  # the child's next send or receive fails: it ends
+            self._child.join(timeout=5.0)
+            if self._child.is_alive():
+                self._child.terminate()
+                self._child.join()
+            self._child = None
         with self._hinted:
             self._stop = True
             self._hinted.notify_all()
@@ -66,6 +89,12 @@ class MeasuredFrames:
 
     def tell(self, previous_points, person_points) -> None:
         """The hints of the frame just fitted, for the frames still to be measured."""
+        if self._child is not None:
+            try:
+                self._conn.send((previous_points, person_points))
+            except (BrokenPipeError, ConnectionResetError):
+                pass  # the child has measured every frame and ended: no frame needs them
+            return
         with self._hinted:
             self._hints = (previous_points, person_points)
             self._told.append(self._hints)
@@ -77,6 +106,9 @@ class MeasuredFrames:
         if not self._prefetch:
             for frame in self._frames:
                 yield frame, self._measure(frame, *self._hints)
+            return
+        if self._in_process:
+            yield from self._from_child()
             return
         self._thread = threading.Thread(target=self._work, name="voodoo-prefetch", daemon=True)
         self._thread.start()
@@ -103,3 +135,60 @@ class MeasuredFrames:
             self._ready.put(error)
             return
         self._ready.put(None)
+
+    def _from_child(self) -> Iterator[tuple[Frame, Measurements]]:
+        context = multiprocessing.get_context("fork")
+        self._conn, child_end = context.Pipe(duplex=True)
+        self._child = context.Process(target=_child_work, name="voodoo-frontends", daemon=True,
+                                      args=(child_end, self._frames, self._measure, self._keep_images))
+        self._child.start()
+        child_end.close()
+        while True:
+            try:
+                item = self._conn.recv()
+            except EOFError:
+                self._child.join(timeout=5.0)
+                raise VoodooError(f"the front-end process ended unexpectedly (exit code "
+                                  f"{self._child.exitcode})") from None
+            if item is None:
+                return
+            if isinstance(item, BaseException):
+                raise item
+            yield item
+
+
+def can_fork() -> bool:
+    """Whether a child process can be forked here: Linux (fork is the safe default there) and
+    not a daemonic process (which may have no children)."""
+    return (sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods()
+            and not multiprocessing.current_process().daemon)
+
+
+def without_images(frame: Frame) -> Frame:
+    """The frame without its images and external messages (what tracking needs of it after
+    the front-ends: index, stamps, camera poses, ground truth)."""
+    return dataclasses.replace(frame, depth=None, left=None, right=None, external=[])
+
+
+def _child_work(conn, frames: Iterator[Frame], measure: Measure, keep_images: bool) -> None:
+    """The child process: frame k is measured once the hints of frame k - 2 have come."""
+    if "cv2" in sys.modules:  # one OpenCV thread: this process is one of two on two cores
+        sys.modules["cv2"].setNumThreads(1)
+    told: list[Hints] = []
+    try:
+        for k, frame in enumerate(frames):
+            while len(told) < k - 1:
+                told.append(conn.recv())
+                if len(told) > 3:
+                    told[-4] = None
+            hints = told[k - 2] if k >= 2 else (None, None)
+            measurements = measure(frame, *hints)
+            conn.send((frame if keep_images else without_images(frame), measurements))
+        conn.send(None)
+    except (EOFError, BrokenPipeError, OSError):
+        return  # the parent closed the pipe: it stopped early
+    except BaseException as error:  # noqa: BLE001 - handed to the parent, raised there
+        try:
+            conn.send(error)
+        except Exception:  # noqa: BLE001 - an error that does not pickle: its message
+            conn.send(VoodooError(f"{type(error).__name__}: {error}"))
