@@ -61,6 +61,7 @@ frontends:
     min_range_m: 0.5            # depths outside [min, max] are dropped as far-off matches
     max_range_m: 7.5
     person_margin_m: 0.5        # match only around the tracked person: posture points widened by this (0: whole image)
+    match_scale: 1.0            # match the pair downscaled by this (0.5: an eighth of the work, a point per 2x2 pixels); 1: full resolution
   skin:                         # skin-colour face and hands on the rectified left image
     face_weight: 30.0           # weight of the face ray (paper: 30), times its confidence
     hand_weight: 20.0           # weight of a hand ray (paper: 20), times its confidence

@@ -103,7 +103,7 @@ def _scene():
     ]
 
 
-def _stereo_errors(**rig):
+def _stereo_errors(match_scale: float = 1.0, **rig):
     """Stereo point errors: (N,) distances to the scene in metres and as disparity pixels.
 
     Also the fraction of pixels with a point and the view. A depth error e at depth z is a
@@ -117,7 +117,7 @@ def _stereo_errors(**rig):
         ColorImage(0.0, "stereo_left", rgb_l, left),
         ColorImage(0.0, "stereo_right", rgb_r, right),
         pose_l,
-        DisparityMatcher(StereoConfig()),
+        DisparityMatcher(StereoConfig(match_scale=match_scale)),
     )
     points = view.points
     to_wall = np.abs((points - [0, 4.0, 0]) @ WALL_NORMAL)
@@ -179,3 +179,26 @@ def test_points_come_out_in_world_through_the_left_pose():
     # the same scene seen by a head moved and turned gives points on the same world surfaces
     errors, _ = _stereo_errors(position=(0.5, 0.2, 1.5), target=(0.0, 3.0, 1.0))
     _assert_accurate(errors)
+
+
+def test_a_pair_matched_at_half_size_gives_a_point_per_two_by_two_pixels_on_the_scene():
+    errors, view = _stereo_errors(match_scale=0.5)
+    # a quarter of the points; a disparity step of the matched image is two pixels of the full
+    # one, so the error bound in full-size pixels doubles
+    assert 0.6 / 4 < errors["found"] <= 0.25
+    assert np.median(errors["px"]) < 0.4 and np.quantile(errors["px"], 0.9) < 0.8
+    assert len(errors["ball_m"]) > 2000 / 4 and np.median(errors["ball_m"]) < 0.03
+    # full-size images aligned with the left image; each point's index a pixel of its depth
+    assert view.disparity.shape == view.depth.shape == (240, 320)
+    assert np.all(np.diff(view.index) > 0)
+    assert np.all(np.isfinite(view.depth.ravel()[view.index]))
+    # every full-size pixel of a kept matched pixel has its depth: four per point
+    assert np.isfinite(view.depth).sum() == 4 * len(view.points)
+
+
+def test_matcher_at_half_size_searches_half_the_disparities():
+    matcher = DisparityMatcher(StereoConfig(num_disparities=64, min_disparity=2, match_scale=0.5))
+    assert (matcher.num_disparities, matcher.min_disparity) == (32, 1)
+    assert matcher.matched_shape((240, 320)) == (120, 160)
+    with pytest.raises(VoodooError, match="match_scale"):
+        DisparityMatcher(StereoConfig(match_scale=0.0))

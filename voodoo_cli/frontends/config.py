@@ -57,6 +57,10 @@ class StereoConfig:
     # by this margin at its depth (at least the tracker's body box margin plus a limb's radius and
     # a frame's motion, and the skin gate). 0: always the whole image.
     person_margin_m: float = 0.5
+    # The pair is matched downscaled by this factor (area resampling) and the disparities scaled
+    # back: 0.5 matches a quarter of the pixels over half the disparity levels, an eighth of the
+    # matcher's work, and gives a point per 2 x 2 pixels. 1: full resolution.
+    match_scale: float = 1.0
 
 
 @dataclass

@@ -98,7 +98,12 @@ def grey(rgb: np.ndarray) -> np.ndarray:
 
 
 class DisparityMatcher:
-    """OpenCV's semi-global block matcher with the settings of :class:`StereoConfig`."""
+    """OpenCV's semi-global block matcher with the settings of :class:`StereoConfig`.
+
+    With ``match_scale`` s < 1 the pair is matched downscaled by s: the search range shrinks
+    with it (``num_disparities * s`` rounded up to a multiple of 16, ``min_disparity * s``), and
+    the disparities come back in pixels of the full-size images.
+    """
 
     def __init__(self, config: StereoConfig):
         if config.mode not in _MODES:
@@ -109,11 +114,17 @@ class DisparityMatcher:
             raise VoodooError("frontends.stereo.num_disparities must be a positive multiple of 16")
         if config.block_size < 1 or config.block_size % 2 == 0:
             raise VoodooError("frontends.stereo.block_size must be an odd number >= 1")
+        if not 0.1 <= config.match_scale <= 1.0:
+            raise VoodooError("frontends.stereo.match_scale must lie in [0.1, 1]")
         area = config.block_size**2  # one channel: the matcher runs on grey images
         self.config = config
+        self.scale = float(config.match_scale)
+        #: the search range of the matched (downscaled) images, pixels
+        self.min_disparity = int(np.floor(config.min_disparity * self.scale))
+        self.num_disparities = int(16 * np.ceil(config.num_disparities * self.scale / 16))
         self._sgbm = cv2.StereoSGBM_create(
-            minDisparity=config.min_disparity,
-            numDisparities=config.num_disparities,
+            minDisparity=self.min_disparity,
+            numDisparities=self.num_disparities,
             blockSize=config.block_size,
             P1=config.p1_factor * area,
             P2=config.p2_factor * area,
@@ -125,6 +136,12 @@ class DisparityMatcher:
             mode=_MODES[config.mode],
         )
 
+    def matched_shape(self, shape: tuple[int, int]) -> tuple[int, int]:
+        """(h, w) of the matched images for full-size images of ``shape`` (H, W)."""
+        if self.scale == 1.0:
+            return shape
+        return max(1, int(round(shape[0] * self.scale))), max(1, int(round(shape[1] * self.scale)))
+
     def disparity(
         self, left_grey: np.ndarray, right_grey: np.ndarray, window: tuple[int, int, int, int] | None = None
     ) -> np.ndarray:
@@ -134,12 +151,32 @@ class DisparityMatcher:
         the matcher sees the window widened to the left by the search range, so every pixel in
         it has all its candidates. The semi-global paths start at the window's edges, so a few
         per cent of the disparities inside differ slightly from the whole image's, mostly within
-        a few tens of pixels of the edges.
+        a few tens of pixels of the edges. Downscaled matching (``match_scale`` < 1) gives the
+        disparity of each full-size pixel's matched pixel (nearest).
         """
+        matched = self.matched(left_grey, right_grey, window)
+        if self.scale == 1.0:
+            return matched
+        height, width = left_grey.shape
+        return cv2.resize(matched, (width, height), interpolation=cv2.INTER_NEAREST)
+
+    def matched(
+        self, left_grey: np.ndarray, right_grey: np.ndarray, window: tuple[int, int, int, int] | None = None
+    ) -> np.ndarray:
+        """(h, w) float32 disparity of the matched (downscaled) images, in pixels of the
+        full-size images, NaN where none was found; ``window`` in full-size pixels."""
+        if self.scale != 1.0:
+            h, w = self.matched_shape(left_grey.shape)
+            left_grey = cv2.resize(left_grey, (w, h), interpolation=cv2.INTER_AREA)
+            right_grey = cv2.resize(right_grey, (w, h), interpolation=cv2.INTER_AREA)
+            if window is not None:
+                row0, row1, col0, col1 = window
+                window = (int(np.floor(row0 * self.scale)), min(h, int(np.ceil(row1 * self.scale))),
+                          int(np.floor(col0 * self.scale)), min(w, int(np.ceil(col1 * self.scale))))
         if window is None:
             return self._disparity(left_grey, right_grey)
         row0, row1, col0, col1 = window
-        start = max(0, col0 - self.config.min_disparity - self.config.num_disparities)
+        start = max(0, col0 - self.min_disparity - self.num_disparities)
         rows, cols = slice(row0, row1), slice(start, col1)
         inside = self._disparity(np.ascontiguousarray(left_grey[rows, cols]),
                                  np.ascontiguousarray(right_grey[rows, cols]))
@@ -149,8 +186,8 @@ class DisparityMatcher:
 
     def _disparity(self, left_grey: np.ndarray, right_grey: np.ndarray) -> np.ndarray:
         fixed = self._sgbm.compute(left_grey, right_grey)  # int16, 4 fractional bits
-        disparity = fixed.astype(np.float32) / 16.0
-        disparity[fixed < (self.config.min_disparity * 16)] = np.nan
+        disparity = fixed.astype(np.float32) * np.float32(1.0 / (16.0 * self.scale))
+        disparity[fixed < (self.min_disparity * 16)] = np.nan
         return disparity
 
 
@@ -209,14 +246,21 @@ def _reproject(disparity: np.ndarray, index: np.ndarray, q: np.ndarray, to_world
     """World points (N, 3) and rectified depths z (N,), metres, of the flat pixel ``index`` (N,).
 
     ``to_world`` (3, 4) is ``[R | t]`` of world <- rectified left camera. Only the kept pixels are
-    touched: ``Q @ (u, v, d, 1)`` row by row on flat arrays, the rotation folded into ``Q``.
+    touched.
     """
     u = (index % disparity.shape[1]).astype(np.float64)
     v = (index // disparity.shape[1]).astype(np.float64)
-    d = disparity.ravel()[index].astype(np.float64)
+    return _reproject_pixels(u, v, disparity.ravel()[index].astype(np.float64), q, to_world)
+
+
+def _reproject_pixels(u: np.ndarray, v: np.ndarray, d: np.ndarray, q: np.ndarray, to_world: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """World points (N, 3) and rectified depths z (N,) of the full-size pixel positions ``u``,
+    ``v`` (N,) with disparities ``d`` (N,): ``Q @ (u, v, d, 1)`` row by row on flat arrays, the
+    rotation folded into ``Q``."""
     inverse_w = 1.0 / (q[3, 0] * u + q[3, 1] * v + q[3, 2] * d + q[3, 3])
     m = to_world[:, :3] @ q[:3]  # (3, 4): world direction of Q's first three rows
-    points = np.empty((len(index), 3))
+    points = np.empty((len(u), 3))
     for i in range(3):
         points[:, i] = (m[i, 0] * u + m[i, 1] * v + m[i, 2] * d + m[i, 3]) * inverse_w + to_world[i, 3]
     z = (q[2, 0] * u + q[2, 1] * v + q[2, 2] * d + q[2, 3]) * inverse_w
@@ -294,11 +338,37 @@ def stereo_view(
     if person_points is not None:
         window = person_window(person_points, left.camera, world_from_left, left_rect.shape[:2],
                                matcher.config)
-    disparity = matcher.disparity(grey(left_rect), grey(right_rect), window)
     q = reprojection_matrix(left.camera, right.camera)
-    index = _kept_disparities(disparity, q, matcher.config)
     pose = world_from_rectified(left.camera, world_from_left)
-    points, z = _reproject(disparity, index, q, np.column_stack([pose.rotation, pose.translation]))
+    to_world = np.column_stack([pose.rotation, pose.translation])
+    if matcher.scale != 1.0:
+        return _downscaled_view(left_rect, right_rect, window, matcher, q, to_world)
+    disparity = matcher.disparity(grey(left_rect), grey(right_rect), window)
+    index = _kept_disparities(disparity, q, matcher.config)
+    points, z = _reproject(disparity, index, q, to_world)
     depth = np.full(disparity.size, np.nan)
     depth[index] = z
     return StereoView(left_rect, disparity, depth.reshape(disparity.shape), points, index)
+
+
+def _downscaled_view(left_rect: np.ndarray, right_rect: np.ndarray, window, matcher: DisparityMatcher,
+                     q: np.ndarray, to_world: np.ndarray) -> StereoView:
+    """The view of a pair matched downscaled: a point per matched pixel, reprojected from the
+    full-size position of its centre (``(u + 1/2) W / w - 1/2``); the disparity and depth
+    images full size (each pixel that of its matched pixel, nearest), the points' ``index``
+    the full-size pixel their centre falls on."""
+    matched = matcher.matched(grey(left_rect), grey(right_rect), window)
+    height, width = left_rect.shape[:2]
+    h, w = matched.shape
+    kept = _kept_disparities(matched, q, matcher.config)
+    u = ((kept % w) + 0.5) * (width / w) - 0.5
+    v = ((kept // w) + 0.5) * (height / h) - 0.5
+    points, z = _reproject_pixels(u, v, matched.ravel()[kept].astype(np.float64), q, to_world)
+    depth_matched = np.full(matched.size, np.nan, dtype=np.float32)
+    depth_matched[kept] = z
+    size = (width, height)
+    disparity = cv2.resize(matched, size, interpolation=cv2.INTER_NEAREST)
+    depth = cv2.resize(depth_matched.reshape(h, w), size, interpolation=cv2.INTER_NEAREST).astype(np.float64)
+    index = (np.clip(np.floor(v + 0.5), 0, height - 1).astype(np.int64) * width
+             + np.clip(np.floor(u + 0.5), 0, width - 1).astype(np.int64))
+    return StereoView(left_rect, disparity, depth, points, index)
