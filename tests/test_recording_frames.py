@@ -53,6 +53,30 @@ def test_fastest_stream_drives_and_others_join_within_half_a_period(tmp_path, to
     assert all((f.left is None) == (f.right is None) for f in frames)
 
 
+@pytest.mark.parametrize("tof_period, stereo_period", [(0.05, 0.1), (0.1, 0.05)])
+def test_frames_of_some_images_only_are_the_same_frames_without_the_others(tmp_path, tof_period, stereo_period):
+    path = tmp_path / "s.mcap"
+    write_session(path, frames=10, tof_period=tof_period, stereo_period=stereo_period, stereo_offset=0.004)
+    session = Session.open(path)
+    every = list(session.frames())
+    for images_wanted in ({"depth"}, {"left", "right"}, {"left"}, set()):
+        some = list(session.frames(images=images_wanted, ground_truth=False))
+        assert [(f.index, f.stamp_ns) for f in some] == [(f.index, f.stamp_ns) for f in every]
+        for a, b in zip(every, some):
+            assert b.ground_truth is None
+            assert set(b.world_from_camera) == set(a.world_from_camera)
+            for role in ("depth", "left", "right"):
+                mine, theirs = getattr(b, role), getattr(a, role)
+                if role not in images_wanted:
+                    assert mine is None
+                elif theirs is None:
+                    assert mine is None
+                else:
+                    pixels = "depth" if role == "depth" else "rgb"
+                    assert mine.stamp == theirs.stamp
+                    np.testing.assert_array_equal(getattr(mine, pixels), getattr(theirs, pixels))
+
+
 def test_stream_late_in_file_order_still_joins_its_frames(tmp_path):
     """A recorder may write a stream's messages well after others of the same stamp."""
     path = tmp_path / "late.mcap"

@@ -95,7 +95,10 @@ def forward_steps(session: Session, config: Config, inputs: InputSelection,
                   if config.frontends.background.enabled and "tof" in inputs else None)
     frontends = FrontEnds(config.frontends, inputs, background)
     tracker = Tracker(config)
-    with MeasuredFrames(session.frames(), frontends.measure, config.frontends.prefetch,
+    # without the images kept, only what the front-ends read is read (tof alone: no stereo pair)
+    frames = (session.frames() if keep_images else
+              session.frames(images=image_roles(inputs), ground_truth=False, external="external" in inputs))
+    with MeasuredFrames(frames, frontends.measure, config.frontends.prefetch,
                         config.frontends.prefetch_process, keep_images) as measured:
         for frame, measurements in measured:
             posture = tracker.step(measurements)
@@ -104,6 +107,16 @@ def forward_steps(session: Session, config: Config, inputs: InputSelection,
             measured.tell(posture.points or None,
                           None if step.failed else np.array(list(posture.points.values())))
             yield step
+
+
+def image_roles(inputs: InputSelection) -> set[str]:
+    """The images of a frame that the selected front-ends read (``Session.frames(images=...)``)."""
+    roles = {"depth"} if "tof" in inputs else set()
+    if "stereo" in inputs or "skin3d" in inputs:
+        roles |= {"left", "right"}
+    if "skin2d" in inputs:
+        roles.add("left")
+    return roles
 
 
 def _mean_residual(posture: Posture) -> float:

@@ -369,23 +369,33 @@ class Session:
         """The decoded messages of ``topics`` in file order, whatever the storage."""
         return self._storage.messages(topics)
 
-    def frames(self) -> Iterator[Frame]:
+    def frames(self, images: Iterable[str] | None = None, ground_truth: bool = True,
+               external: bool = True) -> Iterator[Frame]:
         """The frames of the session in order, streaming (memory independent of its length).
+
+        ``images``: the image roles (``depth``, ``left``, ``right``) the frames carry (None: all);
+        the messages of the others are not read, except the driving stream's, whose stamps make
+        the frames (its pixels are then not decoded). ``ground_truth`` / ``external`` False: the
+        frames come without them (their messages are not read). The frames, their stamps and
+        what joins them are the same whatever is left out.
 
         Raises VoodooError where there is no depth or stereo image topic (naming the topics the
         session has), an image topic without camera info, a calibration whose size differs from
         its images', or an unknown encoding. The first two are raised by this call itself, before
         any frame is read.
         """
-        return self._frames(self._image_topics_or_fail())
+        wanted = set(IMAGE_ROLES if images is None else images)
+        extra = [r for r, keep in (("ground_truth", ground_truth), ("external", external)) if keep]
+        return self._frames(self._image_topics_or_fail(), wanted, extra)
 
-    def _frames(self, present: list[str]) -> Iterator[Frame]:
+    def _frames(self, present: list[str], wanted: set[str], extra_roles: list[str]) -> Iterator[Frame]:
         driver = self.driver
-        extra = [r for r in ("ground_truth", "external") if r in self.roles]
-        others = [r for r in present if r != driver] + extra
+        extra = [r for r in extra_roles if r in self.roles]
+        others = [r for r in present if r != driver and r in wanted] + extra
+        decode_driver = driver in wanted
         half_ns = int(round(self.frame_period * 1e9 / 2))
         limit = max(1, self._config.max_pending_frames)
-        role_of = {self.roles[r]: r for r in present + extra}
+        role_of = {self.roles[r]: r for r in [driver] + others}
         static_topic = self.roles.get("tf_static")
         static_edges: dict[str, tuple[str, Transform]] = dict(self._static_edges.get(static_topic or "", {}))
         poses = dict(self.static_transforms)
@@ -412,7 +422,8 @@ class Session:
                     _, s, m = min(near, key=lambda x: x[0])
                     joined[role] = (s, m)
             frame = Frame(index=index, stamp=stamp * 1e-9, world_from_camera=dict(poses), stamp_ns=stamp)
-            setattr(frame, driver, self._image(driver, message, stamp))
+            if decode_driver:
+                setattr(frame, driver, self._image(driver, message, stamp))
             for role, (s, m) in joined.items():
                 if role == "ground_truth":
                     frame.ground_truth = m
