@@ -24,6 +24,7 @@ from voodoo_cli.frontends.skin import (
     find_blobs,
     layout_labels,
     skin_mask,
+    skin_pixels,
 )
 from voodoo_cli.tracker.measurements import FACE_POINT, HAND_POINTS
 
@@ -299,3 +300,24 @@ def test_stereo_depth_cuts_a_hand_free_of_the_skin_coloured_box_behind_it():
     assert len(near) == 1 and len(far) == 1
     # the hand keeps what lies clear of the step: 10 x 14 pixels less the cut column and its rim
     assert 0.6 * 140 <= near[0].area <= 140 and np.allclose(near[0].centre, [26, 24.5], atol=1.5)
+
+
+def test_skin_pixels_are_the_chromaticity_test_to_the_bit():
+    # the one-pass kernel against the whole-image numpy reference, on any colours and models
+    config = SkinConfig()
+    rng = np.random.default_rng(5)
+    for trial in range(8):
+        model = SkinModel.prior(config)
+        model.mean = model.mean + rng.normal(0.0, 0.02, 2)
+        model.cov = model.cov * rng.uniform(0.5, 3.0)
+        rgb = rng.integers(0, 256, (60, 80, 3), dtype=np.uint8)
+        r, g = model.mean
+        tones = rng.uniform(60.0, 240.0, (10, 80, 1)) * [r, g, 1.0 - r - g] * 3  # the model's own colour
+        rgb[:10] = np.clip(tones + rng.normal(0.0, 2.0, tones.shape), 0, 255).astype(np.uint8)
+        rgb[10:15] = rng.integers(0, 20, (5, 80, 3))  # near the intensity limit
+        rg, intensity = chromaticity(rgb)
+        expected = (model.mahalanobis_sq(rg) <= config.threshold_sigma**2) & (intensity >= config.min_intensity)
+        got = skin_pixels(rgb, model, config)
+        assert got.dtype == bool and got.shape == (60, 80)
+        np.testing.assert_array_equal(got, expected)
+        assert expected[:10].any()

@@ -20,8 +20,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import cv2
+import numba
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from voodoo_cli.frontends.config import SkinConfig
 from voodoo_cli.frontends.stereo import StereoView
@@ -89,6 +89,36 @@ class SkinModel:
         return SkinModel(mean, cov)
 
 
+@numba.njit(cache=True, nogil=True)
+def _skin_pixels(rgb, mean_r, mean_g, a, b2, c, threshold_sq, min_intensity):
+    """(H, W) uint8: 1 where an (H, W, 3) uint8 pixel's chromaticity lies within the model's
+    threshold and it is bright enough. One pass in float32, every operation in the order of
+    :func:`chromaticity` and :meth:`SkinModel.mahalanobis_sq` (the same result to the bit)."""
+    height, width = rgb.shape[0], rgb.shape[1]
+    flat = rgb.reshape(height * width, 3)
+    out = np.empty(height * width, dtype=np.uint8)
+    one, three = np.float32(1.0), np.float32(3.0)
+    for i in range(height * width):  # no branches: the loop runs on vector registers
+        red = np.float32(flat[i, 0])
+        green = np.float32(flat[i, 1])
+        total = red + green + np.float32(flat[i, 2])
+        scale = max(total, one)
+        dr = red / scale - mean_r
+        dg = green / scale - mean_g
+        out[i] = (a * dr * dr + b2 * dr * dg + c * dg * dg <= threshold_sq) & (total / three >= min_intensity)
+    return out.reshape(height, width)
+
+
+def skin_pixels(rgb: np.ndarray, model: SkinModel, config: SkinConfig) -> np.ndarray:
+    """(H, W) bool: the pixels of an (H, W, 3) uint8 RGB image within ``threshold_sigma`` of the
+    model and not darker than ``min_intensity`` (before any morphology)."""
+    (a, b), (_, c) = np.linalg.inv(model.cov)
+    f32 = np.float32
+    return _skin_pixels(np.ascontiguousarray(rgb, dtype=np.uint8), f32(model.mean[0]), f32(model.mean[1]),
+                        f32(a), f32(2 * b), f32(c), f32(config.threshold_sigma**2),
+                        f32(config.min_intensity)).view(bool)
+
+
 def skin_mask(rgb: np.ndarray, model: SkinModel, config: SkinConfig) -> np.ndarray:
     """(H, W) bool skin pixels of an (H, W, 3) uint8 RGB image, opened and closed against noise.
 
@@ -97,9 +127,7 @@ def skin_mask(rgb: np.ndarray, model: SkinModel, config: SkinConfig) -> np.ndarr
 
     Pixels darker than ``min_intensity`` are never skin: their chromaticity is noise.
     """
-    rg, intensity = chromaticity(rgb)
-    mask = (model.mahalanobis_sq(rg) <= config.threshold_sigma**2) & (intensity >= config.min_intensity)
-    raw = mask.astype(np.uint8)
+    raw = skin_pixels(rgb, model, config).view(np.uint8)
     if config.open_px <= 1:
         return raw.astype(bool)
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (config.open_px, config.open_px))
@@ -267,6 +295,8 @@ def assign_labels(
     feasible = (normalised <= 1.0) & sizes_fit
     cost = np.where(feasible, normalised**2, _INFEASIBLE)
     unassigned = np.ones((len(labels), len(labels)))
+    from scipy.optimize import linear_sum_assignment  # here: scipy.optimize costs tof-only runs 0.15 s to import
+
     rows, cols = linear_sum_assignment(np.hstack([cost, unassigned]))
     result: dict[str, LabelledBlob] = {}
     column: dict[str, int] = {}

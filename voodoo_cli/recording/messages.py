@@ -43,8 +43,11 @@ def schema_text(type_name: str) -> str:
     return TYPESTORE.generate_msgdef(type_name, ros_version=2)[0]
 
 
-#: ROS 1 definitions for the types a ROS 1 bag leaves undefined (it rarely does).
-_ROS1_TYPESTORE = get_typestore(Stores.ROS1_NOETIC)
+@lru_cache(maxsize=1)
+def _ros1_typestore():
+    """ROS 1 definitions for the types a ROS 1 bag leaves undefined (it rarely does); loaded
+    on first use, which only a ROS 1 bag makes."""
+    return get_typestore(Stores.ROS1_NOETIC)
 
 
 _IDL_SECTION = "=" * 80 + "\nIDL: "
@@ -108,7 +111,7 @@ def make_decoder(type_name: str, encoding: str, text: str) -> Decoder:
 def make_ros1_decoder(type_name: str, text: str) -> Decoder:
     """The decoder of a ROS 1 message (ROS 1 serialisation) by its ``.msg`` definition ``text``
     as a ROS 1 bag stores it; ``type_name`` in the ROS 2 spelling ``pkg/msg/Type``."""
-    store = _store_of(type_name, text, _ROS1_TYPESTORE)
+    store = _store_of(type_name, text, _ros1_typestore())
     return lambda data: store.deserialize_ros1(data, type_name)
 
 
