@@ -8,8 +8,13 @@ the best run is printed:
 
 - ``frames/s``: frames over the wall time of the frames alone (the session's set-up, the
   background pre-pass over its depth frames, excluded); ``with set-up``: over the whole call;
-- ``cpu ms/frame``: CPU time of this process and its children (the front-end process) per
-  frame, set-up excluded where it can be told apart.
+- ``cpu ms/frame``: CPU time per frame (set-up excluded) of this process (``main``: the
+  tracker, the writers; with the front-ends in a thread, those too) and of its children
+  (``child``: the front-end process, where there is one);
+- ``2-core bound``: the frames/s that two free cores would give, the busier process's CPU time
+  per frame (``1000 / max(main, child)``): on a shared machine the wall time says more about
+  the other jobs than about voodoo (Linux's autogroup scheduling gives all processes of one
+  session one share of the CPUs, so a second process gains nothing while the machine is full).
 
 Start-up is measured apart, in fresh interpreters (``--startup`` runs, median): the imports of
 the ``track`` command's modules, and the loading (or compiling) of the numba kernels.
@@ -54,10 +59,11 @@ def startup(runs: int) -> tuple[float, float]:
     return statistics.median(imports), statistics.median(kernel)
 
 
-def _cpu() -> float:
+def _cpu() -> tuple[float, float]:
+    """CPU seconds of this process and of its finished children."""
     own = resource.getrusage(resource.RUSAGE_SELF)
     children = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+    return own.ru_utime + own.ru_stime, children.ru_utime + children.ru_stime
 
 
 def main() -> None:
@@ -82,37 +88,42 @@ def main() -> None:
     kernels.warm_up()
     config = load_config(args.config)
     setup_s: list[float] = []
+    setup_cpu: list[float] = []
     real = pipeline.session_background
 
     def timed_background(*a, **k):  # the set-up, told apart from the frames
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         try:
             return real(*a, **k)
         finally:
             setup_s.append(time.perf_counter() - start)
+            setup_cpu.append(time.process_time() - cpu)
     pipeline.session_background = timed_background
 
     selections = [parse_inputs(name) for name in args.inputs.split(",")]
     print(f"{'session':24s} {'inputs':7s} {'frames':>6s} {'frames/s':>9s} {'with set-up':>12s} "
-          f"{'set-up s':>9s} {'cpu ms/frame':>13s}")
+          f"{'set-up s':>9s} {'cpu ms/frame main':>18s} {'child':>6s} {'2-core bound':>13s}")
     for path in args.sessions:
         best: dict[str, tuple] = {}
         for _ in range(args.repeat):
             for inputs in selections:
                 session = Session.open(path, config.recording)
                 setup_s.clear()
+                setup_cpu.clear()
                 with tempfile.TemporaryDirectory() as out:
-                    cpu = _cpu()
+                    main0, child0 = _cpu()
                     summary = pipeline.track_session(path, config, Path(out), inputs, session=session)
-                    cpu = _cpu() - cpu
+                    main1, child1 = _cpu()
                 setup = sum(setup_s)
                 frames_s = summary.frames / (summary.wall_s - setup)
-                row = (frames_s, summary.frames_per_second, setup, 1e3 * cpu / summary.frames, summary.frames)
+                main_ms, child_ms = (1e3 * (main1 - main0 - sum(setup_cpu)) / summary.frames,
+                                     1e3 * (child1 - child0) / summary.frames)
+                row = (frames_s, summary.frames_per_second, setup, main_ms, child_ms, summary.frames)
                 if inputs.name not in best or row[0] > best[inputs.name][0]:
                     best[inputs.name] = row
-        for name, (frames_s, whole, setup, cpu_ms, frames) in best.items():
+        for name, (frames_s, whole, setup, main_ms, child_ms, frames) in best.items():
             print(f"{path.name[:24]:24s} {name:7s} {frames:6d} {frames_s:9.1f} {whole:12.1f} {setup:9.2f} "
-                  f"{cpu_ms:13.1f}")
+                  f"{main_ms:18.1f} {child_ms:6.1f} {1e3 / max(main_ms, child_ms):13.1f}")
 
 
 if __name__ == "__main__":
