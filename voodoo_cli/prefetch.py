@@ -57,7 +57,8 @@ class MeasuredFrames:
         self._in_process = prefetch and in_process and can_fork()
         self._keep_images = keep_images
         self._child: "multiprocessing.process.BaseProcess | None" = None
-        self._conn = None  # the parent's end of the pipe to the child
+        self._results = None  # the parent's ends of the pipes from and to the child
+        self._hints_out = None
         self._hints: Hints = (None, None)  # of the last frame told
         self._told: list[Hints] = []  # the hints of every frame told, older ones dropped (None)
         self._ready: queue.Queue = queue.Queue()  # (frame, measurements) or an exception, or None
@@ -74,7 +75,8 @@ class MeasuredFrames:
     def close(self) -> None:
         """Stop the second thread (it finishes the frame it is measuring) or the child process."""
         if self._child is not None:
-            self._conn.close()  # the child's next send or receive fails: it ends
+            self._results.close()  # the child's next send or receive fails: it ends
+            self._hints_out.close()
             self._child.join(timeout=5.0)
             if self._child.is_alive():
                 self._child.terminate()
@@ -91,7 +93,7 @@ class MeasuredFrames:
         """The hints of the frame just fitted, for the frames still to be measured."""
         if self._child is not None:
             try:
-                self._conn.send((previous_points, person_points))
+                self._hints_out.send((previous_points, person_points))
             except (BrokenPipeError, ConnectionResetError):
                 pass  # the child has measured every frame and ended: no frame needs them
             return
@@ -138,14 +140,21 @@ class MeasuredFrames:
 
     def _from_child(self) -> Iterator[tuple[Frame, Measurements]]:
         context = multiprocessing.get_context("fork")
-        self._conn, child_end = context.Pipe(duplex=True)
+        # one-way pipes: a frame's measurements (megabytes of points) pass in a few writes
+        # through a pipe widened to the system's limit, not in 64 KiB steps of a socket
+        self._results, results_in = context.Pipe(duplex=False)
+        hints_in, self._hints_out = context.Pipe(duplex=False)
+        _widen(results_in)
+        parent_ends = (self._results, self._hints_out)
         self._child = context.Process(target=_child_work, name="voodoo-frontends", daemon=True,
-                                      args=(child_end, self._frames, self._measure, self._keep_images))
+                                      args=(hints_in, results_in, parent_ends, self._frames, self._measure,
+                                            self._keep_images))
         self._child.start()
-        child_end.close()
+        results_in.close()
+        hints_in.close()
         while True:
             try:
-                item = self._conn.recv()
+                item = self._results.recv()
             except EOFError:
                 self._child.join(timeout=5.0)
                 raise VoodooError(f"the front-end process ended unexpectedly (exit code "
@@ -155,6 +164,18 @@ class MeasuredFrames:
             if isinstance(item, BaseException):
                 raise item
             yield item
+
+
+def _widen(connection) -> None:
+    """Make the pipe under ``connection`` as large as the system allows (Linux)."""
+    try:
+        import fcntl
+
+        with open("/proc/sys/fs/pipe-max-size") as limit:
+            size = int(limit.read())
+        fcntl.fcntl(connection.fileno(), fcntl.F_SETPIPE_SZ, min(size, 1 << 24))
+    except (ImportError, AttributeError, OSError, ValueError):
+        pass  # the default size: slower, not wrong
 
 
 def can_fork() -> bool:
@@ -170,25 +191,28 @@ def without_images(frame: Frame) -> Frame:
     return dataclasses.replace(frame, depth=None, left=None, right=None, external=[])
 
 
-def _child_work(conn, frames: Iterator[Frame], measure: Measure, keep_images: bool) -> None:
+def _child_work(hints_in, results_out, parent_ends, frames: Iterator[Frame], measure: Measure,
+                keep_images: bool) -> None:
     """The child process: frame k is measured once the hints of frame k - 2 have come."""
+    for end in parent_ends:  # the parent's ends, copied by the fork: closed, so that EOF comes
+        end.close()
     if "cv2" in sys.modules:  # one OpenCV thread: this process is one of two on two cores
         sys.modules["cv2"].setNumThreads(1)
     told: list[Hints] = []
     try:
         for k, frame in enumerate(frames):
             while len(told) < k - 1:
-                told.append(conn.recv())
+                told.append(hints_in.recv())
                 if len(told) > 3:
                     told[-4] = None
             hints = told[k - 2] if k >= 2 else (None, None)
             measurements = measure(frame, *hints)
-            conn.send((frame if keep_images else without_images(frame), measurements))
-        conn.send(None)
+            results_out.send((frame if keep_images else without_images(frame), measurements))
+        results_out.send(None)
     except (EOFError, BrokenPipeError, OSError):
-        return  # the parent closed the pipe: it stopped early
+        return  # the parent closed the pipes: it stopped early
     except BaseException as error:  # noqa: BLE001 - handed to the parent, raised there
         try:
-            conn.send(error)
+            results_out.send(error)
         except Exception:  # noqa: BLE001 - an error that does not pickle: its message
-            conn.send(VoodooError(f"{type(error).__name__}: {error}"))
+            results_out.send(VoodooError(f"{type(error).__name__}: {error}"))
