@@ -79,8 +79,8 @@ def instrument(stages: Stages, tracker_stages: dict[str, float]) -> None:
 
     frames = Session.frames
 
-    def timed_frames(self):
-        stream = frames(self)
+    def timed_frames(self, *args, **kwargs):
+        stream = frames(self, *args, **kwargs)
         read = stages.timed("read", next)
         while True:
             try:
@@ -94,7 +94,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("session", type=Path)
     parser.add_argument("--inputs", default="fused")
-    parser.add_argument("--config", type=Path, default=None)
+    parser.add_argument("--config", "-c", type=Path, default=None)
     args = parser.parse_args()
 
     config = load_config(args.config)
