@@ -114,7 +114,7 @@ frontends:
       right_knee: r_knee
       right_ankle: r_ankle
   prefetch: true                # read and measure the next frame in a second thread while the tracker fits this one (the skin labels and the stereo window then follow the frame before the last)
-  prefetch_process: true        # ... in a forked child process instead of a thread: a core of its own (the GIL lets a thread overlap little); Linux only, else the thread
+  prefetch_process: false       # ... in a forked child process instead of a thread: a core of its own (the GIL lets a thread overlap little); Linux only; pays off only where a core is free
 
 model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the person's left, z along the limb
   # joints where H-Anim puts them, at the Drillis-Contini segment lengths (Winter's tables) of a 1.71 m person (table in README)

@@ -151,3 +151,32 @@ def test_frames_from_the_child_process_come_without_images_where_asked():
             measured.tell(None, None)
     assert [(f.index, f.stamp_ns, f.depth, m) for f, m in out] == [(k, 50_000_000 * k, None, 4.0) for k in range(3)]
     assert without_images(frames[0]).depth is None and frames[0].depth is not None
+
+
+_AFTER_OPENCV_POOL = """
+import time
+import cv2, numpy as np
+from voodoo_cli.prefetch import MeasuredFrames
+cv2.setNumThreads(2)
+image = np.random.default_rng(0).integers(0, 255, (1200, 1600), dtype=np.uint8)
+cv2.GaussianBlur(image, (31, 31), 5)  # the parent's OpenCV thread pool has run ...
+time.sleep(1.0)  # ... and its threads sleep on their condition: a forked child touching it hung
+def measure(frame, previous, person):
+    return float(cv2.GaussianBlur(image, (31, 31), 5).mean())
+with MeasuredFrames(iter(range(3)), measure, True, in_process=True) as measured:
+    for frame, m in measured:
+        measured.tell(None, None)
+assert cv2.getNumThreads() == 2  # given back
+print("done")
+"""
+
+
+@needs_fork
+def test_a_child_process_after_opencvs_thread_pool_ran_does_not_hang():
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", _AFTER_OPENCV_POOL], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "done"

@@ -57,6 +57,7 @@ class MeasuredFrames:
         self._in_process = prefetch and in_process and can_fork()
         self._keep_images = keep_images
         self._child: "multiprocessing.process.BaseProcess | None" = None
+        self._cv_threads: int | None = None
         self._results = None  # the parent's ends of the pipes from and to the child
         self._hints_out = None
         self._hints: Hints = (None, None)  # of the last frame told
@@ -82,6 +83,7 @@ class MeasuredFrames:
                 self._child.terminate()
                 self._child.join()
             self._child = None
+            _opencv_threads(self._cv_threads)
         with self._hinted:
             self._stop = True
             self._hinted.notify_all()
@@ -146,6 +148,10 @@ class MeasuredFrames:
         hints_in, self._hints_out = context.Pipe(duplex=False)
         _widen(results_in)
         parent_ends = (self._results, self._hints_out)
+        # OpenCV's thread pool does not survive a fork: a child that touches it (even to set
+        # its size) waits for pool threads that do not exist. One OpenCV thread from here on,
+        # set in the parent, where the pool is whole; given back when the child is done.
+        self._cv_threads = _opencv_threads(1)
         self._child = context.Process(target=_child_work, name="voodoo-frontends", daemon=True,
                                       args=(hints_in, results_in, parent_ends, self._frames, self._measure,
                                             self._keep_images))
@@ -164,6 +170,16 @@ class MeasuredFrames:
             if isinstance(item, BaseException):
                 raise item
             yield item
+
+
+def _opencv_threads(count: int | None) -> int | None:
+    """Set OpenCV's thread count where OpenCV is loaded (None: leave it); the count before."""
+    cv2 = sys.modules.get("cv2")
+    if cv2 is None or count is None:
+        return None
+    before = cv2.getNumThreads()
+    cv2.setNumThreads(count)
+    return before
 
 
 def _widen(connection) -> None:
@@ -196,8 +212,6 @@ def _child_work(hints_in, results_out, parent_ends, frames: Iterator[Frame], mea
     """The child process: frame k is measured once the hints of frame k - 2 have come."""
     for end in parent_ends:  # the parent's ends, copied by the fork: closed, so that EOF comes
         end.close()
-    if "cv2" in sys.modules:  # one OpenCV thread: this process is one of two on two cores
-        sys.modules["cv2"].setNumThreads(1)
     told: list[Hints] = []
     try:
         for k, frame in enumerate(frames):

@@ -167,4 +167,4 @@ class FrontendConfig:
     skin: SkinConfig = field(default_factory=SkinConfig)
     external: ExternalConfig = field(default_factory=ExternalConfig)
     prefetch: bool = True  # measure the next frame in a second thread (voodoo_cli/prefetch.py)
-    prefetch_process: bool = True  # ... in a forked child process instead (a core of its own; Linux)
+    prefetch_process: bool = False  # ... in a forked child process instead (a core of its own; Linux)
