@@ -63,6 +63,7 @@ frontends:
     min_range_m: 0.5            # depths outside [min, max] are dropped as far-off matches
     max_range_m: 7.5
     person_margin_m: 0.5        # match only around the tracked person: posture points widened by this (0: whole image)
+    match_scale: 1.0            # match the pair downscaled by this (0.5: an eighth of the work, a point per 2x2 pixels); 1: full resolution
   skin:                         # skin-colour face and hands on the rectified left image
     face_weight: 30.0           # weight of the face ray (paper: 30), times its confidence
     hand_weight: 20.0           # weight of a hand ray (paper: 20), times its confidence
@@ -117,6 +118,7 @@ frontends:
       right_knee: r_knee
       right_ankle: r_ankle
   prefetch: true                # read and measure the next frame in a second thread while the tracker fits this one (the skin labels and the stereo window then follow the frame before the last)
+  prefetch_process: false       # ... in a forked child process instead of a thread: a core of its own (the GIL lets a thread overlap little); Linux only; pays off only where a core is free
 
 model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the person's left, z along the limb
   # joints where H-Anim puts them, at the Drillis-Contini segment lengths (Winter's tables) of a 1.71 m person (table in README)
