@@ -28,6 +28,9 @@ def test_error_models_and_weights():
     assert np.isclose(point_weights(tof_sigma(2.0, tof), tof), 1.0)
     # stereo: z^2 * 0.2 px / (f B) grows with the square: at 3 m, f 300, B 0.09: 6.67 cm
     assert np.isclose(stereo_sigma(3.0, 300.0, 0.09, stereo), np.hypot(0.01, 9 * 0.2 / 27))
+    # matched at half size, a disparity is known to half the full-size pixels: twice the noise
+    half = dataclasses.replace(stereo, match_scale=0.5)
+    assert np.isclose(stereo_sigma(3.0, 300.0, 0.09, half), np.hypot(0.01, 9 * 0.4 / 27))
     far = point_weights(stereo_sigma(np.array([1.0, 2.0, 4.0]), 300.0, 0.09, stereo), tof)
     assert far[0] > far[1] > 8 * far[2]
 

@@ -33,10 +33,11 @@ def tof_sigma(z: np.ndarray, config: TofConfig) -> np.ndarray:
 
 def stereo_sigma(z: np.ndarray, focal_px: float, baseline_m: float, config: StereoConfig) -> np.ndarray:
     """Total depth error (1 sigma, metres) of a stereo point at depth ``z`` of a rectified pair
-    with focal length ``focal_px`` and baseline ``baseline_m``."""
+    with focal length ``focal_px`` and baseline ``baseline_m`` (full-size pixels). Matched at
+    ``match_scale``, a disparity's noise in full-size pixels grows by 1 / ``match_scale``."""
     z = np.asarray(z, dtype=np.float64)
     error = z * z
-    error *= config.disparity_noise_px / (focal_px * baseline_m)
+    error *= config.disparity_noise_px / (config.match_scale * focal_px * baseline_m)
     return np.sqrt(config.accuracy_m**2 + error * error)
 
 
