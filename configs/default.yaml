@@ -339,7 +339,7 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   init_max_planes: 3  # initialisation auto, free points only: at most this many room planes are removed
   init_floor_contact: 0.25  # initialisation auto: a candidate reaching this low stands in view on the floor (scale from its extent if its top is in view too), m
   init_arm_raises: [0.0, 1.47, 2.8]  # initialisation auto: arm postures tried, raised sideways from hanging (0: down, 1.47: out, 2.8: up), rad
-  init_facings_deg: [0.0, 90.0, -90.0, 180.0]  # initialisation auto: facings tried, turned from facing the sensor, degrees
+  init_facings_deg: [0.0, 90.0, -90.0]  # initialisation auto: facings tried, turned from facing the sensor, degrees (depth alone does not tell front from back: 180 is only told from 0 by noise; the walking direction turns the model round)
   init_refine_best: 4  # initialisation auto: this many best-scoring hypotheses are refined by the loop
   init_away_penalty: 0.05  # initialisation auto: facing away must score this much better than facing the sensor to win (depth hardly tells front from back)
   init_unusual_penalty: 0.01  # initialisation auto: ... and each step of arm raise, turn or shift this much (a tie-break where the data cannot tell)
@@ -374,6 +374,10 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
     share_range: [0.9, 1.1]  # the upper arm's/leg's share of the arm's/leg's length
   backward_pass: true  # batch: track backwards from a confident frame over the frames before it (not found, lost) and keep the better explained
   backward_max_frames: 100  # batch: at most this many frames are held for the backward pass (memory bound)
+  heading_min_speed: 0.5  # a person whose torso moves this fast over heading_window_s walks forward: the model is turned toward the motion, m/s
+  heading_window_s: 0.5  # the torso's motion is measured over this span, s
+  heading_tolerance_deg: 30.0  # facing this near the walking direction is left alone (the torso twists while walking), degrees
+  heading_gain: 0.0  # each frame the model turns this fraction of the excess toward the walking direction (0: never; it overrides the data, and a person may step sideways); facing against it (120 deg off): turned round at once
 
 evaluation:
   grace_s: 0.5     # first seconds of a sequence not scored (the tracker initialises there)

@@ -13,12 +13,15 @@ import dataclasses
 import numpy as np
 import open3d as o3d
 import pytest
+from scipy.spatial import cKDTree
 from test_tracker_scene import CAMERA, POSTURES, ellipsoid_body, posed, tof_cloud, true_points
 
 from voodoo_cli.config import Config
 from voodoo_cli.tracker.batch import backward_filled
+from voodoo_cli.tracker.evidence import surface_with_normals
+from voodoo_cli.tracker.initialise import Start
 from voodoo_cli.tracker.measurements import BodyPoints, FreePoints, Measurements
-from voodoo_cli.tracker.model import BodyModel
+from voodoo_cli.tracker.model import BodyModel, rotation_from_vector
 from voodoo_cli.tracker.tracker import Tracker
 
 UPPER_BODY = ("vc7", "l_shoulder", "r_shoulder", "l_elbow", "r_elbow")
@@ -252,3 +255,54 @@ def test_a_sideways_start(facing_deg):
     assert abs(np.sin(np.arctan2(forward[1], forward[0]) - yaw)) < np.sin(np.radians(20))
     root = postures[-1].joints["humanoid_root"]
     assert np.linalg.norm(root[:2] - truth["humanoid_root"][:2]) < 0.1
+
+
+def test_turning_the_model_round_keeps_the_space_it_covers_and_swaps_left_and_right():
+    """A leaning model with bent limbs turned round covers the same space to the sampling
+    (the cylinders are symmetric), faces the other way, and its left arm is where the right
+    one was."""
+    model, rot, trans = person(bends={"l_upper_arm": (0.6, 0.3, 0.0), "r_lower_leg": (0.0, -0.8, 0.0)})
+    lean = rotation_from_vector((0.3, 0.1, 0.0))
+    pivot = trans[0].copy()
+    rot, trans = lean @ rot, (trans - pivot) @ lean.T + pivot
+    tracker = Tracker(Config())
+    tracker.start(Start(model, rot, trans))
+    before = true_points(model, tracker.rotation, tracker.translation)
+    local, limb, _ = surface_with_normals(model, 0.02)
+
+    def surface():
+        return np.einsum("mij,mj->mi", tracker.rotation[limb], local) + tracker.translation[limb]
+
+    covered = surface()
+    tracker._turn_round()
+    after = true_points(model, tracker.rotation, tracker.translation)
+    assert np.max(cKDTree(covered).query(surface())[0]) < 0.02
+    assert np.dot(tracker.rotation[0][:, 0], rot[0][:, 0]) < -0.99  # faces the other way
+    for left, right in (("l_wrist", "r_wrist"), ("l_knee", "r_knee"), ("l_shoulder", "r_shoulder")):
+        assert np.linalg.norm(after[left] - before[right]) < 1e-9
+        assert np.linalg.norm(after[right] - before[left]) < 1e-9
+
+
+def test_a_model_facing_away_from_a_walk_toward_the_robot_is_turned_round():
+    """Depth does not tell front from back: a model started facing away from a person who
+    walks toward the robot at 1 m/s is turned round by the walking direction within a second,
+    and its left and right joints are then on the person's left and right."""
+    config = Config()
+    model = BodyModel.from_config(config.model)
+    rng = np.random.default_rng(0)
+    tracker = Tracker(config)
+    facing = -np.pi / 2  # toward the robot at the origin
+    for k in range(24):
+        y = 4.0 - k / 15
+        rot, trans = posed(model, (0.0, y), facing, {})
+        truth = true_points(model, rot, trans)
+        if k == 0:
+            away_rot, away_trans = posed(model, (0.0, y), facing + np.pi, {})
+            tracker.start(Start(model, away_rot, away_trans))
+        posture = tracker.step(measured(tof_cloud(ellipsoid_body(model, rot, trans) + floor(),
+                                                  rng, outliers=0.01), k / 15))
+    forward = tracker.rotation[0][:, 0]
+    assert np.cos(np.arctan2(forward[1], forward[0]) - facing) > np.cos(np.radians(30))
+    for name in ("l_shoulder", "r_shoulder", "l_hip", "r_hip"):
+        assert np.linalg.norm(posture.joints[name] - truth[name]) < 0.1, name
+

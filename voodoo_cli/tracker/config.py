@@ -226,7 +226,7 @@ class TrackerConfig:
     init_max_planes: int = 3
     init_floor_contact: float = 0.25
     init_arm_raises: tuple[float, ...] = (0.0, 1.47, 2.8)
-    init_facings_deg: tuple[float, ...] = (0.0, 90.0, -90.0, 180.0)
+    init_facings_deg: tuple[float, ...] = (0.0, 90.0, -90.0)
     init_refine_best: int = 4
     init_away_penalty: float = 0.05
     init_unusual_penalty: float = 0.01
@@ -247,3 +247,7 @@ class TrackerConfig:
     body_size: BodySizeConfig = field(default_factory=BodySizeConfig)
     backward_pass: bool = True
     backward_max_frames: int = 100
+    heading_min_speed: float = 0.5
+    heading_window_s: float = 0.5
+    heading_tolerance_deg: float = 30.0
+    heading_gain: float = 0.0

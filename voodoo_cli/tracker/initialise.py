@@ -10,11 +10,13 @@ Automatic, from the 3D points of one frame:
    than ``init_max_width``. There is no height rule: a person cut by the image border (head
    above the view, legs below, upper body at close range, half out at the side) is a person.
 2. *Hypotheses* per candidate: arms down, out and up (``init_arm_raises``) times facing the
-   robot, sideways and away (``init_facings_deg``), set back from the visible surface by the
+   robot and sideways (``init_facings_deg``; facing away is the mirror image of facing the
+   robot, which depth alone does not tell apart: the walking direction does, in the tracker), set back from the visible surface by the
    torso's depth, standing on the floor (or hanging from the visible top of the head where the
    feet are out of view), and, where there is colour, with the face point on the face ray. The
-   model's scale comes from the visible extent only where the top of the head (data above it)
-   and the floor contact are both in view; otherwise the model keeps its scale.
+   model's scale comes from the visible extent only where the top of the head (data above it),
+   the floor contact and both sides (data beyond them) are in view; otherwise the model keeps
+   its scale.
 3. *Scoring* (``evidence``): the fraction of the candidate's points the model explains times
    the fraction of its sensor-facing surface that has data rather than free space. The best
    ``init_refine_best`` hypotheses are refined by ``init_refine_iterations`` loop iterations on
@@ -183,10 +185,13 @@ def hypotheses(cluster: np.ndarray, model: BodyModel, config: TrackerConfig,
     for sign, edge in ((1.0, np.argmax(across)), (-1.0, np.argmin(across))):
         if not seen_past(cluster[edge], sign * 0.05 * side, views, config):
             centres.append(centre + sign * model.b0[0] * side[:2])
+    # the extent tells the height only of a person wholly in view: cut at the side, the top
+    # seen may be a shoulder with the wall above it
+    whole = feet_in_view and head_in_view and len(centres) == 1
     out = []
     for arm_rank, arm_raise in enumerate(config.init_arm_raises):
         placed = model
-        if feet_in_view and head_in_view:
+        if whole:
             placed = model.scaled(model.scale * top / posture_top(model, arm_raise))
         z = top if (head_in_view and not feet_in_view) else None
         for facing_rank, facing in enumerate(np.radians(config.init_facings_deg)):

@@ -19,10 +19,20 @@ model explains times the fraction of its sensor-facing surface that has data rat
 space. A model scoring below ``loss_min_score`` for ``loss_frames`` frames in a row has lost
 the person: the frame gives no joints and the search starts again, so that a track never
 settles on the room.
+
+Depth alone hardly tells a person's front from their back (the model is symmetric front to
+back), nor does it hold the torso's turn about the vertical well while the legs swing. People
+walk forward, so the walking direction does: where the torso moves at least
+``heading_min_speed`` over ``heading_window_s`` (its path's stamps in either time direction, so
+a tracker stepping backwards through the batch reads the same walk), a model facing more than
+``heading_tolerance_deg`` off the motion is turned toward it about the vertical through the
+torso by ``heading_gain`` of the excess for the next frame, and a model facing against the
+motion (more than 120 degrees off) is turned round at once: that only swaps its left and right.
 """
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -37,9 +47,12 @@ from voodoo_cli.tracker.initialise import Start, find_start, start_from_config, 
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.loop import KINDS, FrameInput, check_config, fit_frame
 from voodoo_cli.tracker.measurements import Measurements
-from voodoo_cli.tracker.model import BodyModel, rotation_vectors, rotations_from_vectors
+from voodoo_cli.tracker.model import (BodyModel, rotation_vectors, rotation_z,
+                                      rotations_from_vectors)
 
 INITIALISATIONS = ("auto", "config")
+#: A model facing further than this from the walking direction faces against it: turned round.
+_AGAINST_MOTION_DEG = 120.0
 _KIND_NAMES = np.array(KINDS)
 
 
@@ -92,6 +105,14 @@ class Posture:
         return bool(self.limb_poses)
 
 
+def _partner(name: str) -> str:
+    """The limb on the other side (``l_upper_arm`` <-> ``r_upper_arm``); the name itself if none."""
+    for a, b in (("l_", "r_"), ("r_", "l_")):
+        if name.startswith(a):
+            return b + name[len(a):]
+    return name
+
+
 class Tracker:
     """VooDoo: fits the body model to each frame's measurements (section IV)."""
 
@@ -108,6 +129,8 @@ class Tracker:
             raise VoodooError("tracker.init_arm_raises and init_facings_deg need at least one value each")
         if t.backward_max_frames < 0:
             raise VoodooError("tracker.backward_max_frames must not be negative")
+        if t.heading_window_s <= 0 or not 0.0 <= t.heading_gain <= 1.0:
+            raise VoodooError("tracker.heading_window_s must be positive and heading_gain in [0, 1]")
         self.config = config.tracker
         self._model = BodyModel.from_config(config.model)
         self._bands = Bands.of(self._model)
@@ -118,6 +141,8 @@ class Tracker:
         self._search_wait = 0  #: frames to skip before the next search for the person
         #: the poses of the frame before the last (None: no motion known yet)
         self._previous: tuple[np.ndarray, np.ndarray] | None = None
+        #: (stamp, torso origin x, y) of the last frames, for the walking direction
+        self._path: deque[tuple[float, float, float]] = deque()
         #: CPU seconds per loop stage of the last frame (for the benchmark)
         self.last_seconds: dict[str, float] = {}
         #: the person's own proportions, learnt from the fitted frames
@@ -158,6 +183,7 @@ class Tracker:
         """Forget the poses: the next frame initialises again."""
         self.rotation = self.translation = None
         self._previous = None
+        self._path.clear()
         self._bad_frames[:] = 0
         self._bad_body_frames = 0
 
@@ -167,6 +193,7 @@ class Tracker:
             self.model = start.model
         self.rotation, self.translation = start.rotation.copy(), start.translation.copy()
         self._previous = None
+        self._path.clear()
         self._bad_frames[:] = 0
         self._bad_body_frames = 0
 
@@ -196,7 +223,64 @@ class Tracker:
         if resized is not None:  # the same limbs resized: their last motion still predicts
             previous, self.model = self._previous, resized
             self._previous = previous
+        if self.rotation is not None:
+            self._turn_to_heading(measurements.stamp)
         return posture
+
+    def _turn_to_heading(self, stamp: float) -> None:
+        """Turn the model toward the walking direction for the next frame (module docstring)."""
+        t = self.config
+        self._path.append((float(stamp), *self.translation[0, :2]))
+        while len(self._path) > 2 and abs(stamp - self._path[1][0]) >= t.heading_window_s:
+            self._path.popleft()  # keep the newest span reaching at least the window
+        then, x0, y0 = self._path[0]
+        span = stamp - then
+        if abs(span) < t.heading_window_s:
+            return
+        velocity = (self.translation[0, :2] - np.array([x0, y0])) / span
+        if float(np.linalg.norm(velocity)) < t.heading_min_speed:
+            return
+        forward = self.rotation[0][:2, 0]
+        off = float(np.arctan2(forward[0] * velocity[1] - forward[1] * velocity[0],
+                               forward @ velocity))
+        excess = abs(off) - np.radians(t.heading_tolerance_deg)
+        if excess <= 0.0:
+            return
+        if abs(off) > np.radians(_AGAINST_MOTION_DEG):
+            self._turn_round()
+        elif t.heading_gain > 0.0:
+            self._turn_about_torso(float(np.sign(off)) * t.heading_gain * excess)
+
+    def _turn_about_torso(self, angle: float) -> None:
+        """Turn every limb (and the last frame's poses, so the prediction turns along) by
+        ``angle`` rad about the vertical through the torso's origin."""
+        turn = rotation_z(angle)
+        pivot = self.translation[0].copy()
+
+        def turned(rot, trans):
+            return turn @ rot, (trans - pivot) @ turn.T + pivot
+
+        self.rotation, self.translation = turned(self.rotation, self.translation)
+        if self._previous is not None:
+            self._previous = turned(*self._previous)
+
+    def _turn_round(self) -> None:
+        """Swap the model's front and back where it stands: each limb takes its left-right
+        partner's place turned half round about its own axis (the torso about its own). The
+        cylinders are symmetric, so the model covers the same space, however it leans; only
+        which limb is left and which is right changes."""
+        names = self._model.names
+        index = {n: i for i, n in enumerate(names)}
+        partner = np.array([index.get(_partner(n), i) for i, n in enumerate(names)])
+        half = rotation_z(np.pi)
+
+        def round_(rot, trans):
+            return rot[partner] @ half, trans[partner].copy()
+
+        self.rotation, self.translation = round_(self.rotation, self.translation)
+        if self._previous is not None:
+            self._previous = round_(*self._previous)
+        self._bad_frames = self._bad_frames[partner]
 
     def _predicted(self) -> tuple[np.ndarray, np.ndarray]:
         """The start poses of the next fit: the last poses moved on by ``prediction`` times
