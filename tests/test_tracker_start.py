@@ -306,3 +306,37 @@ def test_a_model_facing_away_from_a_walk_toward_the_robot_is_turned_round():
     for name in ("l_shoulder", "r_shoulder", "l_hip", "r_hip"):
         assert np.linalg.norm(posture.joints[name] - truth[name]) < 0.1, name
 
+
+
+@pytest.mark.parametrize("scale", [1.0, 1.1])
+def test_legs_below_the_view_stay_on_the_floor_under_the_person(scale):
+    """Upper body only at 1.2 m for 20 frames, the person as tall as the model or 10 % taller
+    (the model, not rescaled from a cut view, rises to their shoulders): the unseen legs are
+    held on the floor below the hips, not left hanging or drifting, so the ankles stay within
+    12 cm of the truth."""
+    camera = np.array([0.0, 0.0, 1.4])
+    model, rot, trans = person(xy=(0.0, 1.2), scale=scale)
+    postures, truth, _ = track(floor(), model, rot, trans, frames=20, camera=camera,
+                               pitch=np.radians(10))
+    e = errors(postures[-1], truth, ["l_ankle", "r_ankle", "l_knee", "r_knee"])
+    print({k: round(v, 3) for k, v in e.items()})
+    assert e["l_ankle"] < 0.12 and e["r_ankle"] < 0.12
+
+
+def test_a_second_person_elsewhere_does_not_lose_the_first():
+    """Both people are in front of the background (body points), the second one nearer the
+    sensor and larger in the image: the whole-body check judges the model by the body points
+    where it is, so the track of the first person holds for more than loss_frames."""
+    config = Config()
+    model, rot, trans = person(xy=(-0.5, 3.0))
+    other, other_rot, other_trans = person(xy=(0.6, 2.0))
+    rng = np.random.default_rng(0)
+    tracker = Tracker(config)
+    tracker.start(Start(model, rot, trans))
+    scene = ellipsoid_body(model, rot, trans) + ellipsoid_body(other, other_rot, other_trans)
+    truth = true_points(model, rot, trans)
+    for k in range(config.tracker.loss_frames + 4):
+        body = tof_cloud(scene, rng)
+        posture = tracker.step(measured(tof_cloud(scene + floor(), rng), k / 15, body=body))
+        assert posture.initialised, k
+    assert np.linalg.norm(posture.joints["humanoid_root"][:2] - truth["humanoid_root"][:2]) < 0.1

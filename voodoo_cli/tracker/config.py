@@ -251,3 +251,4 @@ class TrackerConfig:
     heading_window_s: float = 0.5
     heading_tolerance_deg: float = 30.0
     heading_gain: float = 0.0
+    floor_contact_weight: float = 10.0

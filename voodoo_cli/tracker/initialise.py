@@ -14,9 +14,9 @@ Automatic, from the 3D points of one frame:
    robot, which depth alone does not tell apart: the walking direction does, in the tracker), set back from the visible surface by the
    torso's depth, standing on the floor (or hanging from the visible top of the head where the
    feet are out of view), and, where there is colour, with the face point on the face ray. The
-   model's scale comes from the visible extent only where the top of the head (data above it),
-   the floor contact and both sides (data beyond them) are in view; otherwise the model keeps
-   its scale.
+   model's scale comes from the height of the top of the head above the floor where that top
+   (data above it) and both sides (data beyond them) are in view, the feet in view or not (a
+   standing person), within ``body_size.length_range``; otherwise the model keeps its scale.
 3. *Scoring* (``evidence``): the fraction of the candidate's points the model explains times
    the fraction of its sensor-facing surface that has data rather than free space. The best
    ``init_refine_best`` hypotheses are refined by ``init_refine_iterations`` loop iterations on
@@ -185,15 +185,19 @@ def hypotheses(cluster: np.ndarray, model: BodyModel, config: TrackerConfig,
     for sign, edge in ((1.0, np.argmax(across)), (-1.0, np.argmin(across))):
         if not seen_past(cluster[edge], sign * 0.05 * side, views, config):
             centres.append(centre + sign * model.b0[0] * side[:2])
-    # the extent tells the height only of a person wholly in view: cut at the side, the top
-    # seen may be a shoulder with the wall above it
-    whole = feet_in_view and head_in_view and len(centres) == 1
+    # A standing person's height is the top of their head above the floor, feet in view or
+    # not (a person at close range has their legs below the view). Only where the top is
+    # seen: cut at the side, the top seen may be a shoulder with the wall above it. Within
+    # the adult range of lengths (body_size.length_range) about the model's own.
+    height_seen = head_in_view and len(centres) == 1
+    low, high = config.body_size.length_range
     out = []
     for arm_rank, arm_raise in enumerate(config.init_arm_raises):
         placed = model
-        if whole:
-            placed = model.scaled(model.scale * top / posture_top(model, arm_raise))
-        z = top if (head_in_view and not feet_in_view) else None
+        if height_seen:
+            factor = float(np.clip(top / posture_top(model, arm_raise), low, high))
+            placed = model.scaled(model.scale * factor)
+        z = top if (head_in_view and not feet_in_view and not height_seen) else None
         for facing_rank, facing in enumerate(np.radians(config.init_facings_deg)):
             yaw = to_robot + facing
             # the torso's radius along the line of sight: its visible front is that far ahead

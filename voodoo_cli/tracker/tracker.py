@@ -14,11 +14,17 @@ reappear when the person lowers the limb; a limb still held by data further down
 followed by a hand tracker in 2D) is left where the bands put it. When the whole body is lost,
 automatic initialisation restarts the search.
 
-The whole body is checked too, each frame (``evidence``): the fraction of the body points the
-model explains times the fraction of its sensor-facing surface that has data rather than free
+The whole body is checked too, each frame (``evidence``): the fraction of the body points in
+the model's whole-body box that it explains times the fraction of its sensor-facing surface that has data rather than free
 space. A model scoring below ``loss_min_score`` for ``loss_frames`` frames in a row has lost
 the person: the frame gives no joints and the search starts again, so that a track never
 settles on the room.
+
+A limb is seen or it is not; a leg below the view (a person close to the robot) or hidden has
+no data to say where it is. A standing, walking or sitting person's feet are on the floor, so
+each ankle whose leg data did not hold in the last frame is held, with
+``floor_contact_weight``, where a standing person's is: on the floor (``Measurements.floor``,
+else z = 0) below its hip, rather than left where the last fit put it to drift.
 
 Depth alone hardly tells a person's front from their back (the model is symmetric front to
 back), nor does it hold the torso's turn about the vertical well while the legs swing. People
@@ -32,6 +38,7 @@ motion (more than 120 degrees off) is turned round at once: that only swaps its 
 
 from __future__ import annotations
 
+import dataclasses
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -46,11 +53,13 @@ from voodoo_cli.tracker.evidence import Evidence, gather_evidence, range_images,
 from voodoo_cli.tracker.initialise import Start, find_start, start_from_config, start_from_face_ray
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.loop import KINDS, FrameInput, check_config, fit_frame
-from voodoo_cli.tracker.measurements import Measurements
+from voodoo_cli.tracker.measurements import Measurements, PointRelations
 from voodoo_cli.tracker.model import (BodyModel, rotation_vectors, rotation_z,
                                       rotations_from_vectors)
 
 INITIALISATIONS = ("auto", "config")
+#: The model points a person stands on, and the hip above each.
+_HIP_OF = {"l_ankle": "l_hip", "r_ankle": "r_hip"}
 #: A model facing further than this from the walking direction faces against it: turned round.
 _AGAINST_MOTION_DEG = 120.0
 _KIND_NAMES = np.array(KINDS)
@@ -129,6 +138,8 @@ class Tracker:
             raise VoodooError("tracker.init_arm_raises and init_facings_deg need at least one value each")
         if t.backward_max_frames < 0:
             raise VoodooError("tracker.backward_max_frames must not be negative")
+        if t.floor_contact_weight < 0:
+            raise VoodooError("tracker.floor_contact_weight must not be negative")
         if t.heading_window_s <= 0 or not 0.0 <= t.heading_gain <= 1.0:
             raise VoodooError("tracker.heading_window_s must be positive and heading_gain in [0, 1]")
         self.config = config.tracker
@@ -202,13 +213,22 @@ class Tracker:
         """Fit the model to one frame; the Posture of that frame (empty before the start)."""
         if self.rotation is None and not self._try_start(measurements):
             return Posture(stamp=measurements.stamp)
-        frame = FrameInput.gather(measurements, self._model)
         start_rot, start_trans = self._predicted()
+        contact = self._floor_contact(measurements, start_rot, start_trans)
+        if contact is not None:
+            measurements = dataclasses.replace(
+                measurements, point_relations=[*measurements.point_relations, contact])
+        frame = FrameInput.gather(measurements, self._model)
         result = fit_frame(self._model, self._bands, start_rot, start_trans, frame, self.config)
         self._previous = (self.rotation, self.translation)
         self.rotation, self.translation = result.rotation, result.translation
         self.last_seconds = result.seconds
-        lost = self._update_lost(result.data_weight, result.residual)
+        data_weight = result.data_weight
+        if contact is not None:  # the floor holds an unseen leg; it is no data of it
+            data_weight = data_weight.copy()
+            for name, weight in zip(contact.model_points, contact.weights):
+                data_weight[self._model.point_locations[name][0][0]] -= weight
+        lost = self._update_lost(data_weight, result.residual)
         evidence = self._check(measurements)
         score = evidence.score(self.config.init_min_supported)
         self._bad_body_frames = self._bad_body_frames + 1 if score < self.config.loss_min_score else 0
@@ -282,6 +302,35 @@ class Tracker:
             self._previous = round_(*self._previous)
         self._bad_frames = self._bad_frames[partner]
 
+    def _floor_contact(self, measurements: Measurements, rot: np.ndarray,
+                       trans: np.ndarray) -> PointRelations | None:
+        """Relations holding each ankle whose limb data did not hold in the last frame where
+        a standing person's is: on the floor (at the model's standing ankle height) below its
+        hip (None: all held, or ``floor_contact_weight`` 0). The data cannot say where an
+        unseen leg is; the floor and the rest posture the start assumes can."""
+        weight = self.config.floor_contact_weight
+        if weight <= 0.0:
+            return None
+        model = self._model
+        names, points = [], []
+        normal, offset = (measurements.floor if measurements.floor is not None
+                          else (np.array([0.0, 0.0, 1.0]), 0.0))
+        standing = model.standing_poses((0.0, 0.0), 0.0)
+        for name in _HIP_OF:
+            if name not in model.point_locations or _HIP_OF[name] not in model.point_locations:
+                continue
+            limb, local = model.point_locations[name][0]
+            if self._bad_frames[limb] == 0:
+                continue
+            height = float((standing[0][limb] @ local + standing[1][limb])[2])
+            hip_limb, hip_local = model.point_locations[_HIP_OF[name]][0]
+            hip = rot[hip_limb] @ hip_local + trans[hip_limb]
+            names.append(name)
+            points.append(hip - (float(hip @ normal) - offset - height) * normal)
+        if not names:
+            return None
+        return PointRelations.make(names, np.array(points), weight, source="floor")
+
     def _predicted(self) -> tuple[np.ndarray, np.ndarray]:
         """The start poses of the next fit: the last poses moved on by ``prediction`` times
         each limb's motion between the last two frames (its origin's shift, its rotation).
@@ -331,6 +380,13 @@ class Tracker:
         cap = self.config.loss_check_points
         body = [m.points for m in measurements.body]
         person = thinned(np.concatenate(body), cap) if body else None
+        if person is not None:
+            # only the body points where the model is (its whole-body box, step 1's): a second
+            # person elsewhere in the room is no evidence against the model on the first
+            corners = self._model.box_corners_world(self.rotation, self.translation,
+                                                    self.config.body_box_margin)
+            lo, hi = corners.reshape(-1, 3).min(axis=0), corners.reshape(-1, 3).max(axis=0)
+            person = person[np.all((person >= lo) & (person <= hi), axis=1)]
         free = [thinned(m.points, cap) for m in measurements.free]
         nearby = np.concatenate(free) if free else None
         return gather_evidence(self._model, self.rotation, self.translation, person,
