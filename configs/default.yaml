@@ -350,6 +350,8 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   init_retry_frames: 2  # initialisation auto: after a search that found nobody, search again in this many frames (1: every frame; the backward pass fills the frames between)
   view_bin: 0.01  # direction bins of the range images that tell supported, occluded and free space, rad
   free_space_margin: 0.15  # a model sample with data this far beyond it is in free space (the sensor saw through it), m
+  point_sigma_m: 0.014  # depth error (1 sigma) of a 3D point of weight 1 (frontends: a ToF point at tof.reference_range_m); a point of weight w: this / sqrt(w), m
+  evidence_sigmas: 3.0  # this many of a point's depth errors widen init_fit_distance and free_space_margin (in quadrature) for the start and the whole-body check
   loss_min_score: 0.5  # each frame: a model scoring below this (explained body points x surface support) has a bad frame
   loss_frames: 10  # the whole person is lost after this many bad frames in a row (as a limb after lost_frames): no joints, search again
   loss_check_points: 6000  # the per-frame check thins each depth cloud to at most this many points

@@ -19,7 +19,7 @@ from test_tracker_scene import CAMERA, POSTURES, ellipsoid_body, posed, tof_clou
 from voodoo_cli.config import Config
 from voodoo_cli.tracker.batch import backward_filled
 from voodoo_cli.tracker.evidence import surface_with_normals
-from voodoo_cli.tracker.initialise import Start
+from voodoo_cli.tracker.initialise import Start, find_start
 from voodoo_cli.tracker.measurements import BodyPoints, FreePoints, Measurements
 from voodoo_cli.tracker.model import BodyModel, rotation_from_vector
 from voodoo_cli.tracker.tracker import Tracker
@@ -340,3 +340,36 @@ def test_a_second_person_elsewhere_does_not_lose_the_first():
         posture = tracker.step(measured(tof_cloud(scene + floor(), rng), k / 15, body=body))
         assert posture.initialised, k
     assert np.linalg.norm(posture.joints["humanoid_root"][:2] - truth["humanoid_root"][:2]) < 0.1
+
+
+def test_noisy_stereo_points_do_not_hide_a_far_person():
+    """A person 4.5 m away: ToF points (2.5 cm noise) and as many stereo points 20 cm off
+    along their rays (stereo depth error grows with the square of the distance), both on the
+    body, each weighted by its sensor's error model. Judged by each point's error, the start is
+    found on the person; with the stereo points weighing as much as the ToF ones (no error
+    model), the model on the person explains a fifth of them less."""
+    model, rot, trans = person(xy=(0.0, 4.5))
+    rng = np.random.default_rng(0)
+    mesh = ellipsoid_body(model, rot, trans)
+    tof = tof_cloud(mesh, rng, noise=0.025)
+    rays = tof_cloud(mesh, rng, noise=0.0) - CAMERA
+    stereo = CAMERA + rays * (1.0 + rng.normal(0.0, 0.3, (len(rays), 1))
+                              / np.linalg.norm(rays, axis=1, keepdims=True))
+    sigma = Config().tracker.point_sigma_m
+    free = tof_cloud(mesh + floor(), rng, noise=0.025)
+
+    def measure(stereo_sigma):
+        return Measurements(
+            free=[FreePoints.make(free, (sigma / 0.025) ** 2, source="tof")],
+            body=[BodyPoints.make(tof, (sigma / 0.025) ** 2, source="tof"),
+                  BodyPoints.make(stereo, (sigma / stereo_sigma) ** 2, source="stereo")],
+            viewpoints={"tof": CAMERA.copy(), "stereo": CAMERA.copy()})
+
+    truth = true_points(model, rot, trans)
+    start = find_start(measure(0.3), Config().tracker, model)
+    unweighted = find_start(measure(0.025), Config().tracker, model)
+    print("explained", start.evidence.explained, "without the error model",
+          unweighted and unweighted.evidence.explained)
+    assert np.linalg.norm(start.translation[0][:2] - truth["humanoid_root"][:2]) < 0.15
+    assert start.evidence.explained > 0.95
+    assert unweighted is None or unweighted.evidence.explained < 0.85

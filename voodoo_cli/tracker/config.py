@@ -237,6 +237,8 @@ class TrackerConfig:
     init_retry_frames: int = 2
     view_bin: float = 0.01
     free_space_margin: float = 0.15
+    point_sigma_m: float = 0.014
+    evidence_sigmas: float = 3.0
     loss_min_score: float = 0.5
     loss_frames: int = 10
     loss_check_points: int = 6000

@@ -9,6 +9,14 @@ bin. A surface sample of the model that faces the sensor is then
 - *supported* where the range image has data within ``fit_distance`` of the sample's range,
 - *contradicted* where the data lies more than ``free_space_margin`` beyond it: the sensor
   saw through the place where the model claims a body, which is free space,
+
+both widened by each sensor's error model (``ErrorModel``): a point of weight ``w`` (the
+front-ends weigh points by the inverse variance of their depth, a ToF point at its reference
+range weighing 1) has a depth error ``point_sigma_m / sqrt(w)``, and ``evidence_sigmas`` of it
+add to both (in quadrature: the model's shape and the sensor's noise are independent). Stereo
+depth at 4.5 m is decimetres off; held to the ToF's few centimetres it would contradict a
+model on the person and explain none of it. The explained fraction weighs each point by its
+weight, so a cloud of noisy points does not outvote the accurate ones.
 - *occluded* where the data lies in front of it (something, or another limb, hides it),
 - *unknown* where the bin has no data (outside the field of view, no return).
 
@@ -24,6 +32,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from voodoo_cli.tracker.config import TrackerConfig
 from voodoo_cli.tracker.loop import near_model_surface
 from voodoo_cli.tracker.measurements import Measurements
 from voodoo_cli.tracker.model import BodyModel
@@ -34,41 +43,90 @@ FACING_COS = 0.5
 
 
 @dataclass(frozen=True)
+class ErrorModel:
+    """How near data must be to a model sample (module docstring): ``fit_distance`` and
+    ``free_space_margin`` metres for exact data, widened by ``sigmas`` times the depth error of
+    a point of weight ``w``, ``unit_sigma / sqrt(w)`` metres."""
+
+    fit_distance: float
+    free_space_margin: float
+    unit_sigma: float = 0.0
+    sigmas: float = 0.0
+
+    @classmethod
+    def of(cls, config: TrackerConfig) -> "ErrorModel":
+        return cls(config.init_fit_distance, config.free_space_margin, config.point_sigma_m,
+                   config.evidence_sigmas)
+
+    def sigma(self, weights: np.ndarray) -> np.ndarray:
+        """Depth errors (1 sigma, metres) of points of ``weights`` (any shape)."""
+        w = np.asarray(weights, dtype=np.float64)
+        return self.unit_sigma / np.sqrt(np.maximum(w, 1e-12))
+
+    def fit(self, sigma) -> np.ndarray:
+        """The fit distance for data of depth error ``sigma`` (any shape), metres."""
+        return np.sqrt(self.fit_distance ** 2 + (self.sigmas * np.asarray(sigma)) ** 2)
+
+    def margin(self, sigma) -> np.ndarray:
+        """The free-space margin for data of depth error ``sigma`` (any shape), metres."""
+        return np.sqrt(self.free_space_margin ** 2 + (self.sigmas * np.asarray(sigma)) ** 2)
+
+
+@dataclass(frozen=True)
 class RangeImage:
     """Nearest range per direction bin of a point cloud seen from ``origin`` (3,) world metres.
 
     Bins of ``bin_rad`` radians in azimuth (about world z) and elevation; ``grid`` (A, E) the
     nearest range in metres per bin (inf: no data), ``offset`` (2,) the bin index of its first
-    cell.
+    cell; ``sigma`` (A, E) the mean depth error of the bin's points, metres (None: exact).
     """
 
     origin: np.ndarray
     bin_rad: float
     offset: np.ndarray
     grid: np.ndarray
+    sigma: np.ndarray | None = None
 
     @classmethod
-    def of(cls, points: np.ndarray, origin: np.ndarray, bin_rad: float) -> "RangeImage":
-        """The range image of (N, 3) world points seen from ``origin``."""
+    def of(cls, points: np.ndarray, origin: np.ndarray, bin_rad: float,
+           sigma: np.ndarray | None = None) -> "RangeImage":
+        """The range image of (N, 3) world points seen from ``origin``, their depth errors
+        ``sigma`` (N,) metres where given."""
         origin = np.asarray(origin, dtype=np.float64)
         cell, rng = _bins(points, origin, bin_rad)
         if len(rng) == 0:
             return cls(origin, float(bin_rad), np.zeros(2, dtype=np.int64), np.full((1, 1), np.inf))
         offset = cell.min(axis=0)
         cell -= offset
-        grid = np.full(cell.max(axis=0) + 1, np.inf)
+        shape = cell.max(axis=0) + 1
+        grid = np.full(shape, np.inf)
         np.minimum.at(grid, (cell[:, 0], cell[:, 1]), rng)
-        return cls(origin, float(bin_rad), offset, grid)
+        mean_sigma = None
+        if sigma is not None:
+            flat = cell[:, 0] * shape[1] + cell[:, 1]
+            size = int(shape[0] * shape[1])
+            total = np.bincount(flat, weights=np.asarray(sigma, dtype=np.float64), minlength=size)
+            count = np.bincount(flat, minlength=size)
+            mean_sigma = (total / np.maximum(count, 1)).reshape(shape)
+        return cls(origin, float(bin_rad), offset, grid, mean_sigma)
 
     def lookup(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(data range (N,), NaN where the bin is empty; the points' own range (N,))."""
+        data, rng, _ = self.lookup_with_sigma(points)
+        return data, rng
+
+    def lookup_with_sigma(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """As ``lookup``, and the data's depth error (N,) metres (0 where exact or empty)."""
         cell, rng = _bins(points, self.origin, self.bin_rad)
         cell -= self.offset
         inside = np.all((cell >= 0) & (cell < self.grid.shape), axis=1)
         data = np.full(len(rng), np.nan)
         data[inside] = self.grid[cell[inside, 0], cell[inside, 1]]
         data[np.isinf(data)] = np.nan
-        return data, rng
+        sigma = np.zeros(len(rng))
+        if self.sigma is not None:
+            sigma[inside] = self.sigma[cell[inside, 0], cell[inside, 1]]
+        return data, rng, sigma
 
 
 def _bins(points: np.ndarray, origin: np.ndarray, bin_rad: float) -> tuple[np.ndarray, np.ndarray]:
@@ -81,21 +139,25 @@ def _bins(points: np.ndarray, origin: np.ndarray, bin_rad: float) -> tuple[np.nd
     return cell, rng
 
 
-def range_images(measurements: Measurements, bin_rad: float,
-                 at_most: int | None = None) -> list[RangeImage]:
+def range_images(measurements: Measurements, bin_rad: float, at_most: int | None = None,
+                 errors: ErrorModel | None = None) -> list[RangeImage]:
     """One range image per depth source whose sensor origin the measurements carry (of at
-    most ``at_most`` of each source's points, evenly thinned, where given)."""
-    by_source: dict[str, list[np.ndarray]] = {}
+    most ``at_most`` of each source's points, evenly thinned, where given), with the points'
+    depth errors by ``errors`` where given."""
+    by_source: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
     for m in [*measurements.free, *measurements.body]:
         if m.source in measurements.viewpoints and len(m.points):
-            points = m.points if at_most is None else thinned(m.points, at_most)
-            by_source.setdefault(m.source, []).append(points)
-    return [RangeImage.of(np.concatenate(p), measurements.viewpoints[s], bin_rad)
-            for s, p in by_source.items()]
+            points, weights = ((m.points, m.weights) if at_most is None
+                               else (thinned(m.points, at_most), thinned(m.weights, at_most)))
+            by_source.setdefault(m.source, []).append((points, weights))
+    return [RangeImage.of(np.concatenate([p for p, _ in parts]), measurements.viewpoints[s],
+                          bin_rad, None if errors is None
+                          else errors.sigma(np.concatenate([w for _, w in parts])))
+            for s, parts in by_source.items()]
 
 
 def thinned(points: np.ndarray, at_most: int) -> np.ndarray:
-    """Every k-th of the (N, 3) points, at most ``at_most`` of them."""
+    """Every k-th of the (N, ...) points (or their (N,) weights), at most ``at_most`` of them."""
     step = max(1, int(np.ceil(len(points) / at_most)))
     return points[::step]
 
@@ -151,27 +213,38 @@ def surface_with_normals(model: BodyModel, spacing: float) -> tuple[np.ndarray, 
 
 def gather_evidence(model: BodyModel, rot: np.ndarray, trans: np.ndarray,
                     person: np.ndarray | None, views: list[RangeImage], spacing: float,
-                    fit_distance: float, free_space_margin: float,
-                    nearby: np.ndarray | None = None) -> Evidence:
+                    errors: ErrorModel, nearby: np.ndarray | None = None,
+                    person_weights: np.ndarray | None = None,
+                    nearby_weights: np.ndarray | None = None) -> Evidence:
     """The evidence for the model at poses ``rot`` (L, 3, 3), ``trans`` (L, 3).
 
-    ``person`` (K, 3) the points the model should explain. ``nearby`` (N, 3) free points add
-    those within ``fit_distance`` of the model's bounding box and not behind the model (seen
-    past its surface by more than ``free_space_margin``), which is where the person's points
-    are if the model sits on the person: a person who stood still is part of the background,
-    so the body points alone may hold only the limbs that moved. Neither: not measured.
-    ``views`` the range images of the frame's depth sensors.
+    ``person`` (K, 3) the points the model should explain, of ``person_weights`` (K,) (None:
+    all 1). ``nearby`` (N, 3) free points (of ``nearby_weights``) add those within
+    ``fit_distance`` of the model's bounding box and not behind the model (seen past its
+    surface by more than the free-space margin), which is where the person's points are if the
+    model sits on the person: a person who stood still is part of the background, so the body
+    points alone may hold only the limbs that moved. Neither: not measured. ``views`` the range
+    images of the frame's depth sensors.
     """
     local, limb, normal = surface_with_normals(model, spacing)
     world = np.einsum("mij,mj->mi", rot[limb], local) + trans[limb]
     world_normal = np.einsum("mij,mj->mi", rot[limb], normal)
+    if person is not None and person_weights is None:
+        person_weights = np.ones(len(person))
     if nearby is not None:
-        around = _around(world, world_normal, nearby, views, fit_distance, free_space_margin)
-        person = around if person is None else np.concatenate([person, around])
-    if person is not None and len(person):
-        explained = float(np.mean(near_model_surface(person, world, fit_distance)))
-    else:
-        explained = float("nan")
+        if nearby_weights is None:
+            nearby_weights = np.ones(len(nearby))
+        around, around_weights = _around(world, world_normal, nearby, nearby_weights, views,
+                                         errors)
+        if person is None:
+            person, person_weights = around, around_weights
+        else:
+            person = np.concatenate([person, around])
+            person_weights = np.concatenate([person_weights, around_weights])
+    explained = float("nan")
+    if person is not None and len(person) and float(np.sum(person_weights)) > 0.0:
+        near = near_model_surface(person, world, errors.fit(errors.sigma(person_weights)))
+        explained = float(np.sum(person_weights * near) / np.sum(person_weights))
     supported = contradicted = 0
     for view in views:
         to_view = view.origin - world
@@ -179,23 +252,26 @@ def gather_evidence(model: BodyModel, rot: np.ndarray, trans: np.ndarray,
         # centimetre of pose error decides whether the ray hits the limb or the wall behind
         facing = (np.einsum("mi,mi->m", world_normal, to_view)
                   > FACING_COS * np.linalg.norm(to_view, axis=1))
-        data, own = view.lookup(world[facing])
+        data, own, sigma = view.lookup_with_sigma(world[facing])
         with np.errstate(invalid="ignore"):
-            supported += int(np.sum(np.abs(data - own) <= fit_distance))
-            contradicted += int(np.sum(data > own + free_space_margin))
+            supported += int(np.sum(np.abs(data - own) <= errors.fit(sigma)))
+            contradicted += int(np.sum(data > own + errors.margin(sigma)))
     return Evidence(explained, supported, contradicted, len(views))
 
 
-def _around(world: np.ndarray, world_normal: np.ndarray, points: np.ndarray,
-            views: list[RangeImage], fit_distance: float, free_space_margin: float) -> np.ndarray:
-    """The (N, 3) points in the model's box, less those the sensor saw behind the model."""
-    lo, hi = world.min(axis=0) - fit_distance, world.max(axis=0) + fit_distance
-    p = points[np.all((points >= lo) & (points <= hi), axis=1)]
+def _around(world: np.ndarray, world_normal: np.ndarray, points: np.ndarray, weights: np.ndarray,
+            views: list[RangeImage], errors: ErrorModel) -> tuple[np.ndarray, np.ndarray]:
+    """The (N, 3) points (and their (N,) weights) in the model's box, less those the sensor
+    saw behind the model."""
+    lo, hi = world.min(axis=0) - errors.fit_distance, world.max(axis=0) + errors.fit_distance
+    inside = np.all((points >= lo) & (points <= hi), axis=1)
+    p, w = points[inside], weights[inside]
     for view in views:
         front = np.einsum("mi,mi->m", world_normal, view.origin - world) > 0
         # the model's own range image, coarser than its sample spacing so it has no holes
         silhouette = RangeImage.of(world[front], view.origin, 3 * view.bin_rad)
         model_range, own = silhouette.lookup(p)
         with np.errstate(invalid="ignore"):
-            p = p[~(own > model_range + free_space_margin)]
-    return p
+            behind = own > model_range + errors.margin(errors.sigma(w))
+        p, w = p[~behind], w[~behind]
+    return p, w

@@ -17,8 +17,9 @@ Automatic, from the 3D points of one frame:
    model's scale comes from the height of the top of the head above the floor where that top
    (data above it) and both sides (data beyond them) are in view, the feet in view or not (a
    standing person), within ``body_size.length_range``; otherwise the model keeps its scale.
-3. *Scoring* (``evidence``): the fraction of the candidate's points the model explains times
-   the fraction of its sensor-facing surface that has data rather than free space. The best
+3. *Scoring* (``evidence``): the fraction of the candidate's points the model explains (each
+   by its weight, within its sensor's error) times the fraction of its sensor-facing surface
+   that has data rather than free space. The best
    ``init_refine_best`` hypotheses are refined by ``init_refine_iterations`` loop iterations on
    their candidate (fit_frame) and scored again; the best wins if its score reaches
    ``init_min_score``. A model in free space has no support; a model on a wall or a cabinet
@@ -45,8 +46,8 @@ from scipy import ndimage
 
 from voodoo_cli.tracker.config import TrackerConfig
 from voodoo_cli.tracker.geometry import segment_plane
-from voodoo_cli.tracker.evidence import (Evidence, RangeImage, gather_evidence, range_images,
-                                         thinned)
+from voodoo_cli.tracker.evidence import (ErrorModel, Evidence, RangeImage, gather_evidence,
+                                         range_images, thinned)
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.loop import FrameInput, fit_frame
 from voodoo_cli.tracker.measurements import FACE_POINT, BodyPoints, LineRelations, Measurements
@@ -71,8 +72,14 @@ class Start:
 # --- candidates -----------------------------------------------------------------------------
 def without_room_planes(points: np.ndarray, config: TrackerConfig) -> np.ndarray:
     """The (N, 3) points without the planes larger than a person (walls, floor, ceiling)."""
-    p = points
+    return points[off_room_planes(points, config)]
+
+
+def off_room_planes(points: np.ndarray, config: TrackerConfig) -> np.ndarray:
+    """(N,) bool: the (N, 3) points on none of the planes larger than a person."""
+    keep = np.ones(len(points), dtype=bool)
     for _ in range(config.init_max_planes):
+        p = points[keep]
         if len(p) < 3 * config.init_min_points:
             break
         plane, _ = segment_plane(thinned(p, 20000), config.init_plane_distance, 200)
@@ -86,8 +93,8 @@ def without_room_planes(points: np.ndarray, config: TrackerConfig) -> np.ndarray
         extent = np.ptp(centred @ u.T, axis=0)
         if extent.max() < config.init_plane_min_extent:
             break  # the largest plane left is no room structure (a cabinet's face, a torso)
-        p = p[~inlier]
-    return p
+        keep[np.flatnonzero(keep)[inlier]] = False
+    return keep
 
 
 def candidate_clusters(points: np.ndarray, config: TrackerConfig,
@@ -96,13 +103,22 @@ def candidate_clusters(points: np.ndarray, config: TrackerConfig,
 
     ``points`` (N, 3) metres in world; at most ``init_max_candidates`` are returned.
     """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    return [c for c, _ in weighted_clusters(points, np.ones(len(points)), config, remove_planes)]
+
+
+def weighted_clusters(points: np.ndarray, weights: np.ndarray, config: TrackerConfig,
+                      remove_planes: bool) -> list[tuple[np.ndarray, np.ndarray]]:
+    """As ``candidate_clusters``, each cluster's points (K, 3) with their weights (K,)."""
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    w = np.asarray(weights, dtype=np.float64)
     keep = (np.all(np.isfinite(p), axis=1) & (p[:, 2] > config.init_floor_height)
             & (p[:, 2] < config.init_max_height)
             & (np.hypot(p[:, 0], p[:, 1]) < config.init_max_range))
-    p = p[keep]
+    p, w = p[keep], w[keep]
     if remove_planes:
-        p = without_room_planes(p, config)
+        off = off_room_planes(p, config)
+        p, w = p[off], w[off]
     if len(p) < config.init_min_points:
         return []
     cell = np.floor((p - p.min(axis=0)) / config.init_voxel).astype(np.int64)
@@ -118,7 +134,7 @@ def candidate_clusters(points: np.ndarray, config: TrackerConfig,
     fits[0] = False  # label 0 is the empty background of the grid
     order = np.argsort(-np.where(fits, counts, -1))[: min(int(fits.sum()),
                                                           config.init_max_candidates)]
-    return [p[point_label == label] for label in order]
+    return [(p[point_label == label], w[point_label == label]) for label in order]
 
 
 # --- hypotheses -----------------------------------------------------------------------------
@@ -242,44 +258,53 @@ def find_start(measurements: Measurements, config: TrackerConfig,
                model: BodyModel) -> Start | None:
     """The best-explained start among all candidates and hypotheses, None where none reaches
     ``init_min_score`` (nobody in view)."""
-    body = [m.points for m in measurements.body]
-    free = [m.points for m in measurements.free]
+    body = [(m.points, m.weights) for m in measurements.body]
+    free = [(m.points, m.weights) for m in measurements.free]
+
+    def joined(parts):
+        if not parts:
+            return np.zeros((0, 3)), np.zeros(0)
+        return np.concatenate([p for p, _ in parts]), np.concatenate([w for _, w in parts])
 
     def clouds():
-        """(points, remove room planes) in the order they are searched."""
+        """(points, weights, remove room planes) in the order they are searched."""
         # A front-end with a background model gives body points: what moved in front of the
         # room is searched first. A person who stood still is part of the background too (a
         # short recording, a person who only talks), so where the body points hold no start,
         # all points (room planes removed) are searched as without a background model.
         if body:
-            yield np.concatenate(body), False
-        yield (np.concatenate(body + free) if body or free else np.zeros((0, 3))), True
+            yield *joined(body), False
+        yield *joined(body + free), True
 
+    errors = ErrorModel.of(config)
     views = None  # the frame's range images, built once for both searches
-    for cloud, remove_planes in clouds():
-        clusters = candidate_clusters(cloud, config, remove_planes=remove_planes)
+    for cloud, weights, remove_planes in clouds():
+        clusters = weighted_clusters(cloud, weights, config, remove_planes=remove_planes)
         if not clusters:
             continue
         if views is None:
-            views = range_images(measurements, config.view_bin)
-        start = _best_start(clusters, views, measurements, config, model)
+            views = range_images(measurements, config.view_bin, errors=errors)
+        start = _best_start(clusters, views, measurements, config, model, errors)
         if start is not None:
             return start
     return None
 
 
-def _best_start(clusters: list[np.ndarray], views: list[RangeImage], measurements: Measurements,
-                config: TrackerConfig, model: BodyModel) -> Start | None:
-    """The best start on the candidate ``clusters`` (K, 3) each, None below the score."""
+def _best_start(clusters: list[tuple[np.ndarray, np.ndarray]], views: list[RangeImage],
+                measurements: Measurements, config: TrackerConfig, model: BodyModel,
+                errors: ErrorModel) -> Start | None:
+    """The best start on the candidate ``clusters`` ((K, 3) points, (K,) weights each), None
+    below the score."""
     face_ray = heaviest_face_ray(measurements.line_relations)
     if face_ray is not None and FACE_POINT not in model.point_locations:
         face_ray = None
     scored = []
-    for c, cluster in enumerate(clusters):
+    for c, (cluster, weights) in enumerate(clusters):
         cluster = thinned(cluster, MAX_CANDIDATE_POINTS)
-        clusters[c] = cluster
+        weights = thinned(weights, MAX_CANDIDATE_POINTS)
+        clusters[c] = (cluster, weights)
         for placed, rot, trans, penalty in hypotheses(cluster, model, config, views, face_ray):
-            evidence = _evidence(placed, rot, trans, cluster, views, config)
+            evidence = _evidence(placed, rot, trans, clusters[c], views, config, errors)
             scored.append((evidence.score(config.init_min_supported), c, placed, rot, trans,
                            penalty))
     scored.sort(key=lambda item: -item[0])
@@ -288,10 +313,10 @@ def _best_start(clusters: list[np.ndarray], views: list[RangeImage], measurement
     refined = []
     for _, c, placed, rot, trans, penalty in scored[: config.init_refine_best]:
         frame = FrameInput.gather(dataclasses.replace(
-            measurements, free=[], body=[BodyPoints.make(clusters[c])]), placed)
+            measurements, free=[], body=[BodyPoints.make(*clusters[c])]), placed)
         result = fit_frame(placed, Bands.of(placed), rot, trans, frame, refine)
         evidence = _evidence(placed, result.rotation, result.translation, clusters[c], views,
-                             config)
+                             config, errors)
         refined.append((Start(placed, result.rotation, result.translation, evidence,
                               evidence.score(config.init_min_supported)), c, penalty))
     if not refined:
@@ -300,9 +325,11 @@ def _best_start(clusters: list[np.ndarray], views: list[RangeImage], measurement
     return best if best.score >= config.init_min_score else None
 
 
-def _evidence(model, rot, trans, person, views, config: TrackerConfig) -> Evidence:
-    return gather_evidence(model, rot, trans, person, views, config.kdtree_spacing,
-                           config.init_fit_distance, config.free_space_margin)
+def _evidence(model, rot, trans, person, views, config: TrackerConfig,
+              errors: ErrorModel) -> Evidence:
+    points, weights = person
+    return gather_evidence(model, rot, trans, points, views, config.kdtree_spacing, errors,
+                           person_weights=weights)
 
 
 def start_from_config(config: TrackerConfig, model: BodyModel) -> Start:

@@ -49,7 +49,8 @@ from voodoo_cli.errors import VoodooError
 from voodoo_cli.recording.frames import Transform
 from voodoo_cli.skeleton import JOINT_NAMES
 from voodoo_cli.tracker.body_size import BodySizeEstimator
-from voodoo_cli.tracker.evidence import Evidence, gather_evidence, range_images, thinned
+from voodoo_cli.tracker.evidence import (ErrorModel, Evidence, gather_evidence, range_images,
+                                         thinned)
 from voodoo_cli.tracker.initialise import Start, find_start, start_from_config, start_from_face_ray
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.loop import KINDS, FrameInput, check_config, fit_frame
@@ -378,21 +379,26 @@ class Tracker:
     def _check(self, measurements: Measurements) -> Evidence:
         """The whole-body evidence for the current poses (thinned clouds: a cheap check)."""
         cap = self.config.loss_check_points
-        body = [m.points for m in measurements.body]
-        person = thinned(np.concatenate(body), cap) if body else None
-        if person is not None:
+        errors = ErrorModel.of(self.config)
+        person = weights = None
+        if measurements.body:
+            person = thinned(np.concatenate([m.points for m in measurements.body]), cap)
+            weights = thinned(np.concatenate([m.weights for m in measurements.body]), cap)
             # only the body points where the model is (its whole-body box, step 1's): a second
             # person elsewhere in the room is no evidence against the model on the first
             corners = self._model.box_corners_world(self.rotation, self.translation,
                                                     self.config.body_box_margin)
             lo, hi = corners.reshape(-1, 3).min(axis=0), corners.reshape(-1, 3).max(axis=0)
-            person = person[np.all((person >= lo) & (person <= hi), axis=1)]
-        free = [thinned(m.points, cap) for m in measurements.free]
-        nearby = np.concatenate(free) if free else None
+            inside = np.all((person >= lo) & (person <= hi), axis=1)
+            person, weights = person[inside], weights[inside]
+        nearby = nearby_weights = None
+        if measurements.free:
+            nearby = np.concatenate([thinned(m.points, cap) for m in measurements.free])
+            nearby_weights = np.concatenate([thinned(m.weights, cap) for m in measurements.free])
         return gather_evidence(self._model, self.rotation, self.translation, person,
-                               range_images(measurements, self.config.view_bin, cap),
-                               self.config.kdtree_spacing, self.config.init_fit_distance,
-                               self.config.free_space_margin, nearby)
+                               range_images(measurements, self.config.view_bin, cap, errors),
+                               self.config.kdtree_spacing, errors, nearby, weights,
+                               nearby_weights)
 
     def _update_lost(self, data_weight: np.ndarray, residual: np.ndarray) -> np.ndarray:
         bad = (data_weight < self.config.lost_min_weight) | (residual > self.config.lost_residual)
