@@ -373,3 +373,28 @@ def test_noisy_stereo_points_do_not_hide_a_far_person():
     assert np.linalg.norm(start.translation[0][:2] - truth["humanoid_root"][:2]) < 0.15
     assert start.evidence.explained > 0.95
     assert unweighted is None or unweighted.evidence.explained < 0.85
+
+
+def test_arms_raised_above_the_view_stay_raised():
+    """Arms straight up, 1.2 m from a sensor 1.2 m high pitched 20 degrees down: the view ends
+    at the sensor's height there, shoulders and arms are above it. Lost (no data), the arms are
+    not put back down in the rest posture, where the sensor sees the wall through them: the
+    wrists stay within 15 cm of the truth."""
+    up = {"l_upper_arm": (2.9, 0.0, 0.0), "r_upper_arm": (-2.9, 0.0, 0.0)}
+    model, rot, trans = person(up, xy=(0.0, 1.2))
+    wall = box((6.0, 0.05, 2.6), (-3.0, 2.5, 0.0))
+    truth = true_points(model, rot, trans)
+    config = Config()
+    tracker = Tracker(config)
+    tracker.start(Start(model, rot, trans))
+    rng = np.random.default_rng(0)
+    mesh = ellipsoid_body(model, rot, trans) + floor() + wall
+    for k in range(config.tracker.lost_frames + 5):
+        cloud = tof_cloud(mesh, rng, pitch=np.radians(20))
+        assert cloud[:, 2].max() < truth["l_shoulder"][2]  # the arms are out of view
+        posture = tracker.step(measured(cloud, k / 15))
+    lost = [n for n, f in posture.fits.items() if f.lost]
+    e = errors(posture, truth, ["l_wrist", "r_wrist", "l_elbow", "r_elbow"])
+    print({k: round(v, 3) for k, v in e.items()}, lost)
+    assert "l_upper_arm" in lost and "r_upper_arm" in lost
+    assert max(e.values()) < 0.15

@@ -259,6 +259,29 @@ def gather_evidence(model: BodyModel, rot: np.ndarray, trans: np.ndarray,
     return Evidence(explained, supported, contradicted, len(views))
 
 
+def limb_free_space(model: BodyModel, rot: np.ndarray, trans: np.ndarray,
+                    views: list[RangeImage], spacing: float,
+                    errors: ErrorModel) -> tuple[np.ndarray, np.ndarray]:
+    """(supported (L,), contradicted (L,)) sensor-facing surface samples per limb at poses
+    ``rot`` (L, 3, 3), ``trans`` (L, 3) (module docstring)."""
+    local, limb, normal = surface_with_normals(model, spacing)
+    world = np.einsum("mij,mj->mi", rot[limb], local) + trans[limb]
+    world_normal = np.einsum("mij,mj->mi", rot[limb], normal)
+    n = len(model.names)
+    supported, contradicted = np.zeros(n, dtype=int), np.zeros(n, dtype=int)
+    for view in views:
+        to_view = view.origin - world
+        facing = (np.einsum("mi,mi->m", world_normal, to_view)
+                  > FACING_COS * np.linalg.norm(to_view, axis=1))
+        data, own, sigma = view.lookup_with_sigma(world[facing])
+        with np.errstate(invalid="ignore"):
+            supported += np.bincount(limb[facing], np.abs(data - own) <= errors.fit(sigma),
+                                     minlength=n).astype(int)
+            contradicted += np.bincount(limb[facing], data > own + errors.margin(sigma),
+                                        minlength=n).astype(int)
+    return supported, contradicted
+
+
 def _around(world: np.ndarray, world_normal: np.ndarray, points: np.ndarray, weights: np.ndarray,
             views: list[RangeImage], errors: ErrorModel) -> tuple[np.ndarray, np.ndarray]:
     """The (N, 3) points (and their (N,) weights) in the model's box, less those the sensor

@@ -11,7 +11,9 @@ weigh less than ``lost_min_weight`` in all (a ToF point weighs 1, a face ray 30)
 residual exceeds ``lost_residual``. Where a limb and everything below it are lost
 (``reseat_lost``), the limb is put back on its parent in the rest posture, where its data will
 reappear when the person lowers the limb; a limb still held by data further down (a forearm
-followed by a hand tracker in 2D) is left where the bands put it. When the whole body is lost,
+followed by a hand tracker in 2D) is left where the bands put it. Nor is a limb re-seated where
+the sensor sees through its rest posture (more of its surface there in free space than on data)
+while it is out of sight where it is: arms raised above the view stay raised. When the whole body is lost,
 automatic initialisation restarts the search.
 
 The whole body is checked too, each frame (``evidence``): the fraction of the body points in
@@ -49,8 +51,8 @@ from voodoo_cli.errors import VoodooError
 from voodoo_cli.recording.frames import Transform
 from voodoo_cli.skeleton import JOINT_NAMES
 from voodoo_cli.tracker.body_size import BodySizeEstimator
-from voodoo_cli.tracker.evidence import (ErrorModel, Evidence, gather_evidence, range_images,
-                                         thinned)
+from voodoo_cli.tracker.evidence import (ErrorModel, Evidence, gather_evidence, limb_free_space,
+                                         range_images, thinned)
 from voodoo_cli.tracker.initialise import Start, find_start, start_from_config, start_from_face_ray
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.loop import KINDS, FrameInput, check_config, fit_frame
@@ -150,6 +152,7 @@ class Tracker:
         self.translation: np.ndarray | None = None  #: (L, 3)
         self._bad_frames = np.zeros(len(self._model.names), dtype=int)
         self._bad_body_frames = 0  #: frames in a row in which the model did not explain the person
+        self._views: list = []  #: the last frame's range images (the whole-body check's)
         self._search_wait = 0  #: frames to skip before the next search for the person
         #: the poses of the frame before the last (None: no motion known yet)
         self._previous: tuple[np.ndarray, np.ndarray] | None = None
@@ -395,9 +398,9 @@ class Tracker:
         if measurements.free:
             nearby = np.concatenate([thinned(m.points, cap) for m in measurements.free])
             nearby_weights = np.concatenate([thinned(m.weights, cap) for m in measurements.free])
+        self._views = range_images(measurements, self.config.view_bin, cap, errors)
         return gather_evidence(self._model, self.rotation, self.translation, person,
-                               range_images(measurements, self.config.view_bin, cap, errors),
-                               self.config.kdtree_spacing, errors, nearby, weights,
+                               self._views, self.config.kdtree_spacing, errors, nearby, weights,
                                nearby_weights)
 
     def _update_lost(self, data_weight: np.ndarray, residual: np.ndarray) -> np.ndarray:
@@ -406,6 +409,10 @@ class Tracker:
         return self._bad_frames >= self.config.lost_frames
 
     def _reseat(self, lost: np.ndarray) -> None:
+        """Put each lost subtree back on its parent in the rest posture, unless the sensor
+        sees through where the rest posture would put it (more of its surface there in free
+        space than on data: arms raised above the view are not down, where the wall shows)
+        while it is out of sight where it is."""
         model = self._model
         subtree_lost = lost.copy()
         for i in range(len(lost) - 1, 0, -1):  # children come after their parents
@@ -413,15 +420,40 @@ class Tracker:
         if subtree_lost[0] and self.config.initialisation == "auto":
             self.reset()
             return
+        rot, trans = self.rotation.copy(), self.translation.copy()
         for i in np.nonzero(subtree_lost)[0]:  # tree order: a lost parent is re-seated first
             p = model.parent_index[i]
             if p < 0:
                 continue
-            self.rotation[i] = self.rotation[p] @ model.placement_rotation[i]
-            self.translation[i] = (self.rotation[p] @ model.placement_translation[i]
-                                   + self.translation[p])
-            if self._previous is not None:  # a re-seated limb has no motion to predict
-                self._previous[0][i], self._previous[1][i] = self.rotation[i], self.translation[i]
+            rot[i] = rot[p] @ model.placement_rotation[i]
+            trans[i] = rot[p] @ model.placement_translation[i] + trans[p]
+        roots = [i for i in np.nonzero(subtree_lost)[0] if model.parent_index[i] >= 0
+                 and not subtree_lost[model.parent_index[i]]]
+        if roots and self._views:
+            errors = ErrorModel.of(self.config)
+            seen, through = limb_free_space(model, rot, trans, self._views,
+                                            self.config.kdtree_spacing, errors)
+            _, through_now = limb_free_space(model, self.rotation, self.translation,
+                                             self._views, self.config.kdtree_spacing, errors)
+            for root in roots:
+                subtree = self._subtree(root)
+                if (through[subtree].sum() > seen[subtree].sum()
+                        and through[subtree].sum() > through_now[subtree].sum()):
+                    subtree_lost[subtree] = False
+                    rot[subtree], trans[subtree] = self.rotation[subtree], self.translation[subtree]
+        self.rotation, self.translation = rot, trans
+        if self._previous is not None:  # a re-seated limb has no motion to predict
+            for i in np.nonzero(subtree_lost)[0]:
+                self._previous[0][i], self._previous[1][i] = rot[i], trans[i]
+
+    def _subtree(self, root: int) -> np.ndarray:
+        """(L,) bool: the limb ``root`` and every limb below it."""
+        below = np.zeros(len(self._model.names), dtype=bool)
+        below[root] = True
+        for i in range(root + 1, len(below)):  # children come after their parents
+            p = self._model.parent_index[i]
+            below[i] = p >= 0 and below[p]
+        return below
 
     def _posture(self, stamp: float, result, lost: np.ndarray) -> Posture:
         model, rot, trans = self._model, result.rotation, result.translation
