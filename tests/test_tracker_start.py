@@ -398,3 +398,17 @@ def test_arms_raised_above_the_view_stay_raised():
     print({k: round(v, 3) for k, v in e.items()}, lost)
     assert "l_upper_arm" in lost and "r_upper_arm" in lost
     assert max(e.values()) < 0.15
+
+
+def test_of_two_people_the_start_is_on_the_one_nearer_the_robot():
+    """A person 2.5 m away in mid-step and a second one standing at rest 4.5 m away to the
+    side, both in front of the background: the second explains the rest-posture hypotheses
+    better, but the person meeting the robot is the nearer one."""
+    model, rot, trans = person(POSTURES["step"], xy=(0.4, 2.5))
+    other, other_rot, other_trans = person(xy=(-1.2, 4.5))
+    rng = np.random.default_rng(0)
+    scene = ellipsoid_body(model, rot, trans) + ellipsoid_body(other, other_rot, other_trans)
+    m = measured(tof_cloud(scene + floor(), rng), body=tof_cloud(scene, rng))
+    start = find_start(m, Config().tracker, model)
+    truth = true_points(model, rot, trans)
+    assert np.linalg.norm(start.translation[0][:2] - truth["humanoid_root"][:2]) < 0.15

@@ -21,8 +21,9 @@ Automatic, from the 3D points of one frame:
    by its weight, within its sensor's error) times the fraction of its sensor-facing surface
    that has data rather than free space. The best
    ``init_refine_best`` hypotheses are refined by ``init_refine_iterations`` loop iterations on
-   their candidate (fit_frame) and scored again; the best wins if its score reaches
-   ``init_min_score``. A model in free space has no support; a model on a wall or a cabinet
+   their candidate (fit_frame), with each candidate's best, and scored again. Of the candidates
+   with a posture reaching ``init_min_score``, the one nearest the sensor is the person
+   meeting the robot (another passes behind); its best explained posture wins. A model in free space has no support; a model on a wall or a cabinet
    explains few of its points (they fill the gaps between the limbs); a model on the static
    background explains no body points.
 
@@ -310,8 +311,13 @@ def _best_start(clusters: list[tuple[np.ndarray, np.ndarray]], views: list[Range
     scored.sort(key=lambda item: -item[0])
     refine = dataclasses.replace(config, max_iterations=config.init_refine_iterations,
                                  kdtree_prune=False)
+    # the best few overall, and each cluster's best (another person must not crowd them out)
+    chosen = scored[: config.init_refine_best]
+    for c in range(len(clusters)):
+        if not any(item[1] == c for item in chosen):
+            chosen += [item for item in scored if item[1] == c][:1]
     refined = []
-    for _, c, placed, rot, trans, penalty in scored[: config.init_refine_best]:
+    for _, c, placed, rot, trans, penalty in chosen:
         frame = FrameInput.gather(dataclasses.replace(
             measurements, free=[], body=[BodyPoints.make(*clusters[c])]), placed)
         result = fit_frame(placed, Bands.of(placed), rot, trans, frame, refine)
@@ -319,10 +325,16 @@ def _best_start(clusters: list[tuple[np.ndarray, np.ndarray]], views: list[Range
                              config, errors)
         refined.append((Start(placed, result.rotation, result.translation, evidence,
                               evidence.score(config.init_min_supported)), c, penalty))
-    if not refined:
+    passing = [item for item in refined if item[0].score >= config.init_min_score]
+    if not passing:
         return None
-    best = max(refined, key=lambda item: item[0].score - item[2])[0]
-    return best if best.score >= config.init_min_score else None
+    # several people: the one nearest the sensor is the one meeting the robot (a second
+    # person passes behind); of that person, the best explained posture
+    origin = views[0].origin if views else np.zeros(3)
+    nearest = min(passing, key=lambda item: float(np.linalg.norm(
+        np.median(clusters[item[1]][0][:, :2], axis=0) - origin[:2])))[1]
+    return max((item for item in passing if item[1] == nearest),
+               key=lambda item: item[0].score - item[2])[0]
 
 
 def _evidence(model, rot, trans, person, views, config: TrackerConfig,
