@@ -21,9 +21,10 @@ Automatic, from the 3D points of one frame:
    by its weight, within its sensor's error) times the fraction of its sensor-facing surface
    that has data rather than free space. The best
    ``init_refine_best`` hypotheses are refined by ``init_refine_iterations`` loop iterations on
-   their candidate (fit_frame), with each candidate's best, and scored again. Of the candidates
-   with a posture reaching ``init_min_score``, the one nearest the sensor is the person
-   meeting the robot (another passes behind); its best explained posture wins. A model in free space has no support; a model on a wall or a cabinet
+   their candidate (fit_frame), with each candidate's best, and scored again. Of the body-point
+   candidates (what moved: people) with a posture reaching ``init_min_score``, the one nearest
+   the sensor is the person meeting the robot (another passes behind) and its best explained
+   posture wins; of static candidates (a cabinet may pass), the best explained of all. A model in free space has no support; a model on a wall or a cabinet
    explains few of its points (they fill the gaps between the limbs); a model on the static
    background explains no body points.
 
@@ -285,7 +286,8 @@ def find_start(measurements: Measurements, config: TrackerConfig,
             continue
         if views is None:
             views = range_images(measurements, config.view_bin, errors=errors)
-        start = _best_start(clusters, views, measurements, config, model, errors)
+        start = _best_start(clusters, views, measurements, config, model, errors,
+                            moved=not remove_planes)
         if start is not None:
             return start
     return None
@@ -293,9 +295,10 @@ def find_start(measurements: Measurements, config: TrackerConfig,
 
 def _best_start(clusters: list[tuple[np.ndarray, np.ndarray]], views: list[RangeImage],
                 measurements: Measurements, config: TrackerConfig, model: BodyModel,
-                errors: ErrorModel) -> Start | None:
+                errors: ErrorModel, moved: bool) -> Start | None:
     """The best start on the candidate ``clusters`` ((K, 3) points, (K,) weights each), None
-    below the score."""
+    below the score; on the nearest passing candidate where they are things that ``moved``
+    (body points: people), on the best explained of all otherwise (a cabinet may pass)."""
     face_ray = heaviest_face_ray(measurements.line_relations)
     if face_ray is not None and FACE_POINT not in model.point_locations:
         face_ray = None
@@ -328,13 +331,14 @@ def _best_start(clusters: list[tuple[np.ndarray, np.ndarray]], views: list[Range
     passing = [item for item in refined if item[0].score >= config.init_min_score]
     if not passing:
         return None
-    # several people: the one nearest the sensor is the one meeting the robot (a second
-    # person passes behind); of that person, the best explained posture
-    origin = views[0].origin if views else np.zeros(3)
-    nearest = min(passing, key=lambda item: float(np.linalg.norm(
-        np.median(clusters[item[1]][0][:, :2], axis=0) - origin[:2])))[1]
-    return max((item for item in passing if item[1] == nearest),
-               key=lambda item: item[0].score - item[2])[0]
+    if moved:
+        # several people: the one nearest the sensor is the one meeting the robot (a second
+        # person passes behind); of that person, the best explained posture
+        origin = views[0].origin if views else np.zeros(3)
+        nearest = min(passing, key=lambda item: float(np.linalg.norm(
+            np.median(clusters[item[1]][0][:, :2], axis=0) - origin[:2])))[1]
+        passing = [item for item in passing if item[1] == nearest]
+    return max(passing, key=lambda item: item[0].score - item[2])[0]
 
 
 def _evidence(model, rot, trans, person, views, config: TrackerConfig,
