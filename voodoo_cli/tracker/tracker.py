@@ -310,11 +310,11 @@ class Tracker:
                        trans: np.ndarray) -> PointRelations | None:
         """Relations holding each ankle whose limb data did not hold in the last frame where
         a standing person's is: on the floor (at the model's standing ankle height) below its
-        hip (None: all held, or ``floor_contact_weight`` 0). The data cannot say where an
+        hip (None: all held, ``floor_contact_weight`` 0, or no 3D points in the frame). The data cannot say where an
         unseen leg is; the floor and the rest posture the start assumes can."""
         weight = self.config.floor_contact_weight
-        if weight <= 0.0:
-            return None
+        if weight <= 0.0 or not (measurements.free or measurements.body):
+            return None  # without 3D points (2D input alone) no limb is seen in depth
         model = self._model
         names, points = [], []
         normal, offset = (measurements.floor if measurements.floor is not None
