@@ -166,11 +166,12 @@ def thinned(points: np.ndarray, at_most: int) -> np.ndarray:
 class Evidence:
     """``explained``: fraction of the person's points near the model (NaN without points);
     ``supported``, ``contradicted``: counts of sensor-facing model surface samples (see the
-    module docstring); ``views``: range images they were looked up in."""
+    module docstring), each sample counting (fit_distance / its tolerance)^2, 1 for exact
+    data; ``views``: range images they were looked up in."""
 
     explained: float
-    supported: int
-    contradicted: int
+    supported: float
+    contradicted: float
     views: int = 0
 
     @property
@@ -245,7 +246,7 @@ def gather_evidence(model: BodyModel, rot: np.ndarray, trans: np.ndarray,
     if person is not None and len(person) and float(np.sum(person_weights)) > 0.0:
         near = near_model_surface(person, world, errors.fit(errors.sigma(person_weights)))
         explained = float(np.sum(person_weights * near) / np.sum(person_weights))
-    supported = contradicted = 0
+    supported = contradicted = 0.0
     for view in views:
         to_view = view.origin - world
         # only samples facing the sensor squarely: at grazing angles (a limb's silhouette) a
@@ -253,9 +254,13 @@ def gather_evidence(model: BodyModel, rot: np.ndarray, trans: np.ndarray,
         facing = (np.einsum("mi,mi->m", world_normal, to_view)
                   > FACING_COS * np.linalg.norm(to_view, axis=1))
         data, own, sigma = view.lookup_with_sigma(world[facing])
+        tolerance = errors.fit(sigma)
+        # a sample judged by noisy data tells less: it counts as the share of its tolerance
+        # that is the model's own (1 for exact data), so noise alone never adds up to support
+        worth = (errors.fit_distance / tolerance) ** 2
         with np.errstate(invalid="ignore"):
-            supported += int(np.sum(np.abs(data - own) <= errors.fit(sigma)))
-            contradicted += int(np.sum(data > own + errors.margin(sigma)))
+            supported += float(np.sum(worth * (np.abs(data - own) <= tolerance)))
+            contradicted += float(np.sum(worth * (data > own + errors.margin(sigma))))
     return Evidence(explained, supported, contradicted, len(views))
 
 
