@@ -13,12 +13,15 @@ import dataclasses
 import numpy as np
 import open3d as o3d
 import pytest
+from scipy.spatial import cKDTree
 from test_tracker_scene import CAMERA, POSTURES, ellipsoid_body, posed, tof_cloud, true_points
 
 from voodoo_cli.config import Config
 from voodoo_cli.tracker.batch import backward_filled
+from voodoo_cli.tracker.evidence import surface_with_normals
+from voodoo_cli.tracker.initialise import Start, find_start
 from voodoo_cli.tracker.measurements import BodyPoints, FreePoints, Measurements
-from voodoo_cli.tracker.model import BodyModel
+from voodoo_cli.tracker.model import BodyModel, rotation_from_vector
 from voodoo_cli.tracker.tracker import Tracker
 
 UPPER_BODY = ("vc7", "l_shoulder", "r_shoulder", "l_elbow", "r_elbow")
@@ -252,3 +255,160 @@ def test_a_sideways_start(facing_deg):
     assert abs(np.sin(np.arctan2(forward[1], forward[0]) - yaw)) < np.sin(np.radians(20))
     root = postures[-1].joints["humanoid_root"]
     assert np.linalg.norm(root[:2] - truth["humanoid_root"][:2]) < 0.1
+
+
+def test_turning_the_model_round_keeps_the_space_it_covers_and_swaps_left_and_right():
+    """A leaning model with bent limbs turned round covers the same space to the sampling
+    (the cylinders are symmetric), faces the other way, and its left arm is where the right
+    one was."""
+    model, rot, trans = person(bends={"l_upper_arm": (0.6, 0.3, 0.0), "r_lower_leg": (0.0, -0.8, 0.0)})
+    lean = rotation_from_vector((0.3, 0.1, 0.0))
+    pivot = trans[0].copy()
+    rot, trans = lean @ rot, (trans - pivot) @ lean.T + pivot
+    tracker = Tracker(Config())
+    tracker.start(Start(model, rot, trans))
+    before = true_points(model, tracker.rotation, tracker.translation)
+    local, limb, _ = surface_with_normals(model, 0.02)
+
+    def surface():
+        return np.einsum("mij,mj->mi", tracker.rotation[limb], local) + tracker.translation[limb]
+
+    covered = surface()
+    tracker._turn_round()
+    after = true_points(model, tracker.rotation, tracker.translation)
+    assert np.max(cKDTree(covered).query(surface())[0]) < 0.02
+    assert np.dot(tracker.rotation[0][:, 0], rot[0][:, 0]) < -0.99  # faces the other way
+    for left, right in (("l_wrist", "r_wrist"), ("l_knee", "r_knee"), ("l_shoulder", "r_shoulder")):
+        assert np.linalg.norm(after[left] - before[right]) < 1e-9
+        assert np.linalg.norm(after[right] - before[left]) < 1e-9
+
+
+def test_a_model_facing_away_from_a_walk_toward_the_robot_is_turned_round():
+    """Depth does not tell front from back: a model started facing away from a person who
+    walks toward the robot at 1 m/s is turned round by the walking direction within a second,
+    and its left and right joints are then on the person's left and right."""
+    config = Config()
+    model = BodyModel.from_config(config.model)
+    rng = np.random.default_rng(0)
+    tracker = Tracker(config)
+    facing = -np.pi / 2  # toward the robot at the origin
+    for k in range(24):
+        y = 4.0 - k / 15
+        rot, trans = posed(model, (0.0, y), facing, {})
+        truth = true_points(model, rot, trans)
+        if k == 0:
+            away_rot, away_trans = posed(model, (0.0, y), facing + np.pi, {})
+            tracker.start(Start(model, away_rot, away_trans))
+        posture = tracker.step(measured(tof_cloud(ellipsoid_body(model, rot, trans) + floor(),
+                                                  rng, outliers=0.01), k / 15))
+    forward = tracker.rotation[0][:, 0]
+    assert np.cos(np.arctan2(forward[1], forward[0]) - facing) > np.cos(np.radians(30))
+    for name in ("l_shoulder", "r_shoulder", "l_hip", "r_hip"):
+        assert np.linalg.norm(posture.joints[name] - truth[name]) < 0.1, name
+
+
+
+@pytest.mark.parametrize("scale", [1.0, 1.1])
+def test_legs_below_the_view_stay_on_the_floor_under_the_person(scale):
+    """Upper body only at 1.2 m for 20 frames, the person as tall as the model or 10 % taller
+    (the model, not rescaled from a cut view, rises to their shoulders): the unseen legs are
+    held on the floor below the hips, not left hanging or drifting, so the ankles stay within
+    12 cm of the truth."""
+    camera = np.array([0.0, 0.0, 1.4])
+    model, rot, trans = person(xy=(0.0, 1.2), scale=scale)
+    postures, truth, _ = track(floor(), model, rot, trans, frames=20, camera=camera,
+                               pitch=np.radians(10))
+    e = errors(postures[-1], truth, ["l_ankle", "r_ankle", "l_knee", "r_knee"])
+    print({k: round(v, 3) for k, v in e.items()})
+    assert e["l_ankle"] < 0.12 and e["r_ankle"] < 0.12
+
+
+def test_a_second_person_elsewhere_does_not_lose_the_first():
+    """Both people are in front of the background (body points), the second one nearer the
+    sensor and larger in the image: the whole-body check judges the model by the body points
+    where it is, so the track of the first person holds for more than loss_frames."""
+    config = Config()
+    model, rot, trans = person(xy=(-0.5, 3.0))
+    other, other_rot, other_trans = person(xy=(0.6, 2.0))
+    rng = np.random.default_rng(0)
+    tracker = Tracker(config)
+    tracker.start(Start(model, rot, trans))
+    scene = ellipsoid_body(model, rot, trans) + ellipsoid_body(other, other_rot, other_trans)
+    truth = true_points(model, rot, trans)
+    for k in range(config.tracker.loss_frames + 4):
+        body = tof_cloud(scene, rng)
+        posture = tracker.step(measured(tof_cloud(scene + floor(), rng), k / 15, body=body))
+        assert posture.initialised, k
+    assert np.linalg.norm(posture.joints["humanoid_root"][:2] - truth["humanoid_root"][:2]) < 0.1
+
+
+def test_noisy_stereo_points_do_not_hide_a_far_person():
+    """A person 4.5 m away: ToF points (2.5 cm noise) and as many stereo points 20 cm off
+    along their rays (stereo depth error grows with the square of the distance), both on the
+    body, each weighted by its sensor's error model. Judged by each point's error, the start is
+    found on the person; with the stereo points weighing as much as the ToF ones (no error
+    model), the model on the person explains a fifth of them less."""
+    model, rot, trans = person(xy=(0.0, 4.5))
+    rng = np.random.default_rng(0)
+    mesh = ellipsoid_body(model, rot, trans)
+    tof = tof_cloud(mesh, rng, noise=0.025)
+    rays = tof_cloud(mesh, rng, noise=0.0) - CAMERA
+    stereo = CAMERA + rays * (1.0 + rng.normal(0.0, 0.3, (len(rays), 1))
+                              / np.linalg.norm(rays, axis=1, keepdims=True))
+    sigma = Config().tracker.point_sigma_m
+    free = tof_cloud(mesh + floor(), rng, noise=0.025)
+
+    def measure(stereo_sigma):
+        return Measurements(
+            free=[FreePoints.make(free, (sigma / 0.025) ** 2, source="tof")],
+            body=[BodyPoints.make(tof, (sigma / 0.025) ** 2, source="tof"),
+                  BodyPoints.make(stereo, (sigma / stereo_sigma) ** 2, source="stereo")],
+            viewpoints={"tof": CAMERA.copy(), "stereo": CAMERA.copy()})
+
+    truth = true_points(model, rot, trans)
+    start = find_start(measure(0.3), Config().tracker, model)
+    unweighted = find_start(measure(0.025), Config().tracker, model)
+    print("explained", start.evidence.explained, "without the error model",
+          unweighted and unweighted.evidence.explained)
+    assert np.linalg.norm(start.translation[0][:2] - truth["humanoid_root"][:2]) < 0.15
+    assert start.evidence.explained > 0.95
+    assert unweighted is None or unweighted.evidence.explained < 0.85
+
+
+def test_arms_raised_above_the_view_stay_raised():
+    """Arms straight up, 1.2 m from a sensor 1.2 m high pitched 20 degrees down: the view ends
+    at the sensor's height there, shoulders and arms are above it. Lost (no data), the arms are
+    not put back down in the rest posture, where the sensor sees the wall through them: the
+    wrists stay within 15 cm of the truth."""
+    up = {"l_upper_arm": (2.9, 0.0, 0.0), "r_upper_arm": (-2.9, 0.0, 0.0)}
+    model, rot, trans = person(up, xy=(0.0, 1.2))
+    wall = box((6.0, 0.05, 2.6), (-3.0, 2.5, 0.0))
+    truth = true_points(model, rot, trans)
+    config = Config()
+    tracker = Tracker(config)
+    tracker.start(Start(model, rot, trans))
+    rng = np.random.default_rng(0)
+    mesh = ellipsoid_body(model, rot, trans) + floor() + wall
+    for k in range(config.tracker.lost_frames + 5):
+        cloud = tof_cloud(mesh, rng, pitch=np.radians(20))
+        assert cloud[:, 2].max() < truth["l_shoulder"][2]  # the arms are out of view
+        posture = tracker.step(measured(cloud, k / 15))
+    lost = [n for n, f in posture.fits.items() if f.lost]
+    e = errors(posture, truth, ["l_wrist", "r_wrist", "l_elbow", "r_elbow"])
+    print({k: round(v, 3) for k, v in e.items()}, lost)
+    assert "l_upper_arm" in lost and "r_upper_arm" in lost
+    assert max(e.values()) < 0.15
+
+
+def test_of_two_people_the_start_is_on_the_one_nearer_the_robot():
+    """A person 2.5 m away in mid-step and a second one standing at rest 4.5 m away to the
+    side, both in front of the background: the second explains the rest-posture hypotheses
+    better, but the person meeting the robot is the nearer one."""
+    model, rot, trans = person(POSTURES["step"], xy=(0.4, 2.5))
+    other, other_rot, other_trans = person(xy=(-1.2, 4.5))
+    rng = np.random.default_rng(0)
+    scene = ellipsoid_body(model, rot, trans) + ellipsoid_body(other, other_rot, other_trans)
+    m = measured(tof_cloud(scene + floor(), rng), body=tof_cloud(scene, rng))
+    start = find_start(m, Config().tracker, model)
+    truth = true_points(model, rot, trans)
+    assert np.linalg.norm(start.translation[0][:2] - truth["humanoid_root"][:2]) < 0.15

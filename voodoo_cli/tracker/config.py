@@ -236,7 +236,7 @@ class TrackerConfig:
     init_max_planes: int = 3
     init_floor_contact: float = 0.25
     init_arm_raises: tuple[float, ...] = (0.0, 1.47, 2.8)
-    init_facings_deg: tuple[float, ...] = (0.0, 90.0, -90.0, 180.0)
+    init_facings_deg: tuple[float, ...] = (0.0, 90.0, -90.0)
     init_refine_best: int = 4
     init_away_penalty: float = 0.05
     init_unusual_penalty: float = 0.01
@@ -247,6 +247,8 @@ class TrackerConfig:
     init_retry_frames: int = 2
     view_bin: float = 0.01
     free_space_margin: float = 0.15
+    point_sigma_m: float = 0.014
+    evidence_sigmas: float = 3.0
     loss_min_score: float = 0.5
     loss_frames: int = 10
     loss_check_points: int = 6000
@@ -257,3 +259,8 @@ class TrackerConfig:
     body_size: BodySizeConfig = field(default_factory=BodySizeConfig)
     backward_pass: bool = True
     backward_max_frames: int = 100
+    heading_min_speed: float = 0.5
+    heading_window_s: float = 0.5
+    heading_tolerance_deg: float = 30.0
+    heading_gain: float = 0.0
+    floor_contact_weight: float = 10.0

@@ -10,16 +10,21 @@ Automatic, from the 3D points of one frame:
    than ``init_max_width``. There is no height rule: a person cut by the image border (head
    above the view, legs below, upper body at close range, half out at the side) is a person.
 2. *Hypotheses* per candidate: arms down, out and up (``init_arm_raises``) times facing the
-   robot, sideways and away (``init_facings_deg``), set back from the visible surface by the
+   robot and sideways (``init_facings_deg``; facing away is the mirror image of facing the
+   robot, which depth alone does not tell apart: the walking direction does, in the tracker), set back from the visible surface by the
    torso's depth, standing on the floor (or hanging from the visible top of the head where the
    feet are out of view), and, where there is colour, with the face point on the face ray. The
-   model's scale comes from the visible extent only where the top of the head (data above it)
-   and the floor contact are both in view; otherwise the model keeps its scale.
-3. *Scoring* (``evidence``): the fraction of the candidate's points the model explains times
-   the fraction of its sensor-facing surface that has data rather than free space. The best
+   model's scale comes from the height of the top of the head above the floor where that top
+   (data above it) and both sides (data beyond them) are in view, the feet in view or not (a
+   standing person), within ``body_size.length_range``; otherwise the model keeps its scale.
+3. *Scoring* (``evidence``): the fraction of the candidate's points the model explains (each
+   by its weight, within its sensor's error) times the fraction of its sensor-facing surface
+   that has data rather than free space. The best
    ``init_refine_best`` hypotheses are refined by ``init_refine_iterations`` loop iterations on
-   their candidate (fit_frame) and scored again; the best wins if its score reaches
-   ``init_min_score``. A model in free space has no support; a model on a wall or a cabinet
+   their candidate (fit_frame), with each candidate's best, and scored again. Of the body-point
+   candidates (what moved: people) with a posture reaching ``init_min_score``, the one nearest
+   the sensor is the person meeting the robot (another passes behind) and its best explained
+   posture wins; of static candidates (a cabinet may pass), the best explained of all. A model in free space has no support; a model on a wall or a cabinet
    explains few of its points (they fill the gaps between the limbs); a model on the static
    background explains no body points.
 
@@ -43,8 +48,8 @@ from scipy import ndimage
 
 from voodoo_cli.tracker.config import TrackerConfig
 from voodoo_cli.tracker.geometry import segment_plane
-from voodoo_cli.tracker.evidence import (Evidence, RangeImage, gather_evidence, range_images,
-                                         thinned)
+from voodoo_cli.tracker.evidence import (ErrorModel, Evidence, RangeImage, gather_evidence,
+                                         range_images, thinned)
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.loop import FrameInput, fit_frame
 from voodoo_cli.tracker.measurements import FACE_POINT, BodyPoints, LineRelations, Measurements
@@ -69,8 +74,14 @@ class Start:
 # --- candidates -----------------------------------------------------------------------------
 def without_room_planes(points: np.ndarray, config: TrackerConfig) -> np.ndarray:
     """The (N, 3) points without the planes larger than a person (walls, floor, ceiling)."""
-    p = points
+    return points[off_room_planes(points, config)]
+
+
+def off_room_planes(points: np.ndarray, config: TrackerConfig) -> np.ndarray:
+    """(N,) bool: the (N, 3) points on none of the planes larger than a person."""
+    keep = np.ones(len(points), dtype=bool)
     for _ in range(config.init_max_planes):
+        p = points[keep]
         if len(p) < 3 * config.init_min_points:
             break
         plane, _ = segment_plane(thinned(p, 20000), config.init_plane_distance, 200)
@@ -84,8 +95,8 @@ def without_room_planes(points: np.ndarray, config: TrackerConfig) -> np.ndarray
         extent = np.ptp(centred @ u.T, axis=0)
         if extent.max() < config.init_plane_min_extent:
             break  # the largest plane left is no room structure (a cabinet's face, a torso)
-        p = p[~inlier]
-    return p
+        keep[np.flatnonzero(keep)[inlier]] = False
+    return keep
 
 
 def candidate_clusters(points: np.ndarray, config: TrackerConfig,
@@ -94,13 +105,22 @@ def candidate_clusters(points: np.ndarray, config: TrackerConfig,
 
     ``points`` (N, 3) metres in world; at most ``init_max_candidates`` are returned.
     """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    return [c for c, _ in weighted_clusters(points, np.ones(len(points)), config, remove_planes)]
+
+
+def weighted_clusters(points: np.ndarray, weights: np.ndarray, config: TrackerConfig,
+                      remove_planes: bool) -> list[tuple[np.ndarray, np.ndarray]]:
+    """As ``candidate_clusters``, each cluster's points (K, 3) with their weights (K,)."""
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    w = np.asarray(weights, dtype=np.float64)
     keep = (np.all(np.isfinite(p), axis=1) & (p[:, 2] > config.init_floor_height)
             & (p[:, 2] < config.init_max_height)
             & (np.hypot(p[:, 0], p[:, 1]) < config.init_max_range))
-    p = p[keep]
+    p, w = p[keep], w[keep]
     if remove_planes:
-        p = without_room_planes(p, config)
+        off = off_room_planes(p, config)
+        p, w = p[off], w[off]
     if len(p) < config.init_min_points:
         return []
     cell = np.floor((p - p.min(axis=0)) / config.init_voxel).astype(np.int64)
@@ -116,7 +136,7 @@ def candidate_clusters(points: np.ndarray, config: TrackerConfig,
     fits[0] = False  # label 0 is the empty background of the grid
     order = np.argsort(-np.where(fits, counts, -1))[: min(int(fits.sum()),
                                                           config.init_max_candidates)]
-    return [p[point_label == label] for label in order]
+    return [(p[point_label == label], w[point_label == label]) for label in order]
 
 
 # --- hypotheses -----------------------------------------------------------------------------
@@ -183,12 +203,19 @@ def hypotheses(cluster: np.ndarray, model: BodyModel, config: TrackerConfig,
     for sign, edge in ((1.0, np.argmax(across)), (-1.0, np.argmin(across))):
         if not seen_past(cluster[edge], sign * 0.05 * side, views, config):
             centres.append(centre + sign * model.b0[0] * side[:2])
+    # A standing person's height is the top of their head above the floor, feet in view or
+    # not (a person at close range has their legs below the view). Only where the top is
+    # seen: cut at the side, the top seen may be a shoulder with the wall above it. Within
+    # the adult range of lengths (body_size.length_range) about the model's own.
+    height_seen = head_in_view and len(centres) == 1
+    low, high = config.body_size.length_range
     out = []
     for arm_rank, arm_raise in enumerate(config.init_arm_raises):
         placed = model
-        if feet_in_view and head_in_view:
-            placed = model.scaled(model.scale * top / posture_top(model, arm_raise))
-        z = top if (head_in_view and not feet_in_view) else None
+        if height_seen:
+            factor = float(np.clip(top / posture_top(model, arm_raise), low, high))
+            placed = model.scaled(model.scale * factor)
+        z = top if (head_in_view and not feet_in_view and not height_seen) else None
         for facing_rank, facing in enumerate(np.radians(config.init_facings_deg)):
             yaw = to_robot + facing
             # the torso's radius along the line of sight: its visible front is that far ahead
@@ -233,67 +260,92 @@ def find_start(measurements: Measurements, config: TrackerConfig,
                model: BodyModel) -> Start | None:
     """The best-explained start among all candidates and hypotheses, None where none reaches
     ``init_min_score`` (nobody in view)."""
-    body = [m.points for m in measurements.body]
-    free = [m.points for m in measurements.free]
+    body = [(m.points, m.weights) for m in measurements.body]
+    free = [(m.points, m.weights) for m in measurements.free]
+
+    def joined(parts):
+        if not parts:
+            return np.zeros((0, 3)), np.zeros(0)
+        return np.concatenate([p for p, _ in parts]), np.concatenate([w for _, w in parts])
 
     def clouds():
-        """(points, remove room planes) in the order they are searched."""
+        """(points, weights, remove room planes) in the order they are searched."""
         # A front-end with a background model gives body points: what moved in front of the
         # room is searched first. A person who stood still is part of the background too (a
         # short recording, a person who only talks), so where the body points hold no start,
         # all points (room planes removed) are searched as without a background model.
         if body:
-            yield np.concatenate(body), False
-        yield (np.concatenate(body + free) if body or free else np.zeros((0, 3))), True
+            yield *joined(body), False
+        yield *joined(body + free), True
 
+    errors = ErrorModel.of(config)
     views = None  # the frame's range images, built once for both searches
-    for cloud, remove_planes in clouds():
-        clusters = candidate_clusters(cloud, config, remove_planes=remove_planes)
+    for cloud, weights, remove_planes in clouds():
+        clusters = weighted_clusters(cloud, weights, config, remove_planes=remove_planes)
         if not clusters:
             continue
         if views is None:
-            views = range_images(measurements, config.view_bin)
-        start = _best_start(clusters, views, measurements, config, model)
+            views = range_images(measurements, config.view_bin, errors=errors)
+        start = _best_start(clusters, views, measurements, config, model, errors,
+                            moved=not remove_planes)
         if start is not None:
             return start
     return None
 
 
-def _best_start(clusters: list[np.ndarray], views: list[RangeImage], measurements: Measurements,
-                config: TrackerConfig, model: BodyModel) -> Start | None:
-    """The best start on the candidate ``clusters`` (K, 3) each, None below the score."""
+def _best_start(clusters: list[tuple[np.ndarray, np.ndarray]], views: list[RangeImage],
+                measurements: Measurements, config: TrackerConfig, model: BodyModel,
+                errors: ErrorModel, moved: bool) -> Start | None:
+    """The best start on the candidate ``clusters`` ((K, 3) points, (K,) weights each), None
+    below the score; on the nearest passing candidate where they are things that ``moved``
+    (body points: people), on the best explained of all otherwise (a cabinet may pass)."""
     face_ray = heaviest_face_ray(measurements.line_relations)
     if face_ray is not None and FACE_POINT not in model.point_locations:
         face_ray = None
     scored = []
-    for c, cluster in enumerate(clusters):
+    for c, (cluster, weights) in enumerate(clusters):
         cluster = thinned(cluster, MAX_CANDIDATE_POINTS)
-        clusters[c] = cluster
+        weights = thinned(weights, MAX_CANDIDATE_POINTS)
+        clusters[c] = (cluster, weights)
         for placed, rot, trans, penalty in hypotheses(cluster, model, config, views, face_ray):
-            evidence = _evidence(placed, rot, trans, cluster, views, config)
+            evidence = _evidence(placed, rot, trans, clusters[c], views, config, errors)
             scored.append((evidence.score(config.init_min_supported), c, placed, rot, trans,
                            penalty))
     scored.sort(key=lambda item: -item[0])
     refine = dataclasses.replace(config, max_iterations=config.init_refine_iterations,
                                  kdtree_prune=False)
+    # the best few overall, and each cluster's best (another person must not crowd them out)
+    chosen = scored[: config.init_refine_best]
+    for c in range(len(clusters)):
+        if not any(item[1] == c for item in chosen):
+            chosen += [item for item in scored if item[1] == c][:1]
     refined = []
-    for _, c, placed, rot, trans, penalty in scored[: config.init_refine_best]:
+    for _, c, placed, rot, trans, penalty in chosen:
         frame = FrameInput.gather(dataclasses.replace(
-            measurements, free=[], body=[BodyPoints.make(clusters[c])]), placed)
+            measurements, free=[], body=[BodyPoints.make(*clusters[c])]), placed)
         result = fit_frame(placed, Bands.of(placed), rot, trans, frame, refine)
         evidence = _evidence(placed, result.rotation, result.translation, clusters[c], views,
-                             config)
+                             config, errors)
         refined.append((Start(placed, result.rotation, result.translation, evidence,
                               evidence.score(config.init_min_supported)), c, penalty))
-    if not refined:
+    passing = [item for item in refined if item[0].score >= config.init_min_score]
+    if not passing:
         return None
-    best = max(refined, key=lambda item: item[0].score - item[2])[0]
-    return best if best.score >= config.init_min_score else None
+    if moved:
+        # several people: the one nearest the sensor is the one meeting the robot (a second
+        # person passes behind); of that person, the best explained posture
+        origin = views[0].origin if views else np.zeros(3)
+        nearest = min(passing, key=lambda item: float(np.linalg.norm(
+            np.median(clusters[item[1]][0][:, :2], axis=0) - origin[:2])))[1]
+        passing = [item for item in passing if item[1] == nearest]
+    return max(passing, key=lambda item: item[0].score - item[2])[0]
 
 
-def _evidence(model, rot, trans, person, views, config: TrackerConfig) -> Evidence:
-    return gather_evidence(model, rot, trans, person, views, config.kdtree_spacing,
-                           config.init_fit_distance, config.free_space_margin)
+def _evidence(model, rot, trans, person, views, config: TrackerConfig,
+              errors: ErrorModel) -> Evidence:
+    points, weights = person
+    return gather_evidence(model, rot, trans, points, views, config.kdtree_spacing, errors,
+                           person_weights=weights)
 
 
 def start_from_config(config: TrackerConfig, model: BodyModel) -> Start:

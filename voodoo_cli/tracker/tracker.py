@@ -12,18 +12,37 @@ residual exceeds ``lost_residual``, or more than ``limb_free_share`` of its sens
 surface is free space the sensors saw through (``evidence``). Where a limb and everything below it are lost
 (``reseat_lost``), the limb is put back on its parent in the rest posture, where its data will
 reappear when the person lowers the limb; a limb still held by data further down (a forearm
-followed by a hand tracker in 2D) is left where the bands put it. When the whole body is lost,
+followed by a hand tracker in 2D) is left where the bands put it. Nor is a limb re-seated where
+the sensor sees through its rest posture (more of its surface there in free space than on data)
+while it is out of sight where it is: arms raised above the view stay raised. When the whole body is lost,
 automatic initialisation restarts the search.
 
-The whole body is checked too, each frame (``evidence``): the fraction of the body points the
-model explains times the fraction of its sensor-facing surface that has data rather than free
+The whole body is checked too, each frame (``evidence``): the fraction of the body points in
+the model's whole-body box that it explains times the fraction of its sensor-facing surface that has data rather than free
 space. A model scoring below ``loss_min_score`` for ``loss_frames`` frames in a row has lost
 the person: the frame gives no joints and the search starts again, so that a track never
 settles on the room.
+
+A limb is seen or it is not; a leg below the view (a person close to the robot) or hidden has
+no data to say where it is. A standing, walking or sitting person's feet are on the floor, so
+each ankle whose leg data did not hold in the last frame is held, with
+``floor_contact_weight``, where a standing person's is: on the floor (``Measurements.floor``,
+else z = 0) below its hip, rather than left where the last fit put it to drift.
+
+Depth alone hardly tells a person's front from their back (the model is symmetric front to
+back), nor does it hold the torso's turn about the vertical well while the legs swing. People
+walk forward, so the walking direction does: where the torso moves at least
+``heading_min_speed`` over ``heading_window_s`` (its path's stamps in either time direction, so
+a tracker stepping backwards through the batch reads the same walk), a model facing more than
+``heading_tolerance_deg`` off the motion is turned toward it about the vertical through the
+torso by ``heading_gain`` of the excess for the next frame, and a model facing against the
+motion (more than 120 degrees off) is turned round at once: that only swaps its left and right.
 """
 
 from __future__ import annotations
 
+import dataclasses
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -33,14 +52,20 @@ from voodoo_cli.errors import VoodooError
 from voodoo_cli.recording.frames import Transform
 from voodoo_cli.skeleton import JOINT_NAMES
 from voodoo_cli.tracker.body_size import BodySizeEstimator
-from voodoo_cli.tracker.evidence import Evidence, gather_evidence, range_images, thinned
+from voodoo_cli.tracker.evidence import (ErrorModel, Evidence, gather_evidence, limb_free_space,
+                                         range_images, thinned)
 from voodoo_cli.tracker.initialise import Start, find_start, start_from_config, start_from_face_ray
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.loop import KINDS, FrameInput, check_config, fit_frame
-from voodoo_cli.tracker.measurements import Measurements
-from voodoo_cli.tracker.model import BodyModel, rotation_vectors, rotations_from_vectors
+from voodoo_cli.tracker.measurements import Measurements, PointRelations
+from voodoo_cli.tracker.model import (BodyModel, rotation_vectors, rotation_z,
+                                      rotations_from_vectors)
 
 INITIALISATIONS = ("auto", "config")
+#: The model points a person stands on, and the hip above each.
+_HIP_OF = {"l_ankle": "l_hip", "r_ankle": "r_hip"}
+#: A model facing further than this from the walking direction faces against it: turned round.
+_AGAINST_MOTION_DEG = 120.0
 _KIND_NAMES = np.array(KINDS)
 
 
@@ -93,6 +118,14 @@ class Posture:
         return bool(self.limb_poses)
 
 
+def _partner(name: str) -> str:
+    """The limb on the other side (``l_upper_arm`` <-> ``r_upper_arm``); the name itself if none."""
+    for a, b in (("l_", "r_"), ("r_", "l_")):
+        if name.startswith(a):
+            return b + name[len(a):]
+    return name
+
+
 class Tracker:
     """VooDoo: fits the body model to each frame's measurements (section IV)."""
 
@@ -109,6 +142,10 @@ class Tracker:
             raise VoodooError("tracker.init_arm_raises and init_facings_deg need at least one value each")
         if t.backward_max_frames < 0:
             raise VoodooError("tracker.backward_max_frames must not be negative")
+        if t.floor_contact_weight < 0:
+            raise VoodooError("tracker.floor_contact_weight must not be negative")
+        if t.heading_window_s <= 0 or not 0.0 <= t.heading_gain <= 1.0:
+            raise VoodooError("tracker.heading_window_s must be positive and heading_gain in [0, 1]")
         self.config = config.tracker
         self._model = BodyModel.from_config(config.model)
         self._bands = Bands.of(self._model)
@@ -119,9 +156,12 @@ class Tracker:
         #: so its motion still predicts; a limb lagging a swinging leg is briefly in free space)
         self._free_frames = np.zeros(len(self._model.names), dtype=int)
         self._bad_body_frames = 0  #: frames in a row in which the model did not explain the person
+        self._views: list = []  #: the last frame's range images (the whole-body check's)
         self._search_wait = 0  #: frames to skip before the next search for the person
         #: the poses of the frame before the last (None: no motion known yet)
         self._previous: tuple[np.ndarray, np.ndarray] | None = None
+        #: (stamp, torso origin x, y) of the last frames, for the walking direction
+        self._path: deque[tuple[float, float, float]] = deque()
         #: CPU seconds per loop stage of the last frame (for the benchmark)
         self.last_seconds: dict[str, float] = {}
         #: the person's own proportions, learnt from the fitted frames
@@ -164,6 +204,7 @@ class Tracker:
         """Forget the poses: the next frame initialises again."""
         self.rotation = self.translation = None
         self._previous = None
+        self._path.clear()
         self._bad_frames[:] = 0
         self._free_frames[:] = 0
         self._bad_body_frames = 0
@@ -174,6 +215,7 @@ class Tracker:
             self.model = start.model
         self.rotation, self.translation = start.rotation.copy(), start.translation.copy()
         self._previous = None
+        self._path.clear()
         self._bad_frames[:] = 0
         self._free_frames[:] = 0
         self._bad_body_frames = 0
@@ -183,14 +225,23 @@ class Tracker:
         """Fit the model to one frame; the Posture of that frame (empty before the start)."""
         if self.rotation is None and not self._try_start(measurements):
             return Posture(stamp=measurements.stamp)
-        frame = FrameInput.gather(measurements, self._model)
         start_rot, start_trans = self._predicted()
+        contact = self._floor_contact(measurements, start_rot, start_trans)
+        if contact is not None:
+            measurements = dataclasses.replace(
+                measurements, point_relations=[*measurements.point_relations, contact])
+        frame = FrameInput.gather(measurements, self._model)
         result = fit_frame(self._model, self._bands, start_rot, start_trans, frame, self.config)
         self._previous = (self.rotation, self.translation)
         self.rotation, self.translation = result.rotation, result.translation
         self.last_seconds = result.seconds
+        data_weight = result.data_weight
+        if contact is not None:  # the floor holds an unseen leg; it is no data of it
+            data_weight = data_weight.copy()
+            for name, weight in zip(contact.model_points, contact.weights):
+                data_weight[self._model.point_locations[name][0][0]] -= weight
         evidence = self._check(measurements)
-        lost = self._update_lost(result.data_weight, result.residual, evidence)
+        lost = self._update_lost(data_weight, result.residual, evidence)
         score = evidence.score(self.config.init_min_supported)
         self._bad_body_frames = self._bad_body_frames + 1 if score < self.config.loss_min_score else 0
         if self._bad_body_frames >= self.config.loss_frames and self.config.initialisation == "auto":
@@ -204,7 +255,93 @@ class Tracker:
         if resized is not None:  # the same limbs resized: their last motion still predicts
             previous, self.model = self._previous, resized
             self._previous = previous
+        if self.rotation is not None:
+            self._turn_to_heading(measurements.stamp)
         return posture
+
+    def _turn_to_heading(self, stamp: float) -> None:
+        """Turn the model toward the walking direction for the next frame (module docstring)."""
+        t = self.config
+        self._path.append((float(stamp), *self.translation[0, :2]))
+        while len(self._path) > 2 and abs(stamp - self._path[1][0]) >= t.heading_window_s:
+            self._path.popleft()  # keep the newest span reaching at least the window
+        then, x0, y0 = self._path[0]
+        span = stamp - then
+        if abs(span) < t.heading_window_s:
+            return
+        velocity = (self.translation[0, :2] - np.array([x0, y0])) / span
+        if float(np.linalg.norm(velocity)) < t.heading_min_speed:
+            return
+        forward = self.rotation[0][:2, 0]
+        off = float(np.arctan2(forward[0] * velocity[1] - forward[1] * velocity[0],
+                               forward @ velocity))
+        excess = abs(off) - np.radians(t.heading_tolerance_deg)
+        if excess <= 0.0:
+            return
+        if abs(off) > np.radians(_AGAINST_MOTION_DEG):
+            self._turn_round()
+        elif t.heading_gain > 0.0:
+            self._turn_about_torso(float(np.sign(off)) * t.heading_gain * excess)
+
+    def _turn_about_torso(self, angle: float) -> None:
+        """Turn every limb (and the last frame's poses, so the prediction turns along) by
+        ``angle`` rad about the vertical through the torso's origin."""
+        turn = rotation_z(angle)
+        pivot = self.translation[0].copy()
+
+        def turned(rot, trans):
+            return turn @ rot, (trans - pivot) @ turn.T + pivot
+
+        self.rotation, self.translation = turned(self.rotation, self.translation)
+        if self._previous is not None:
+            self._previous = turned(*self._previous)
+
+    def _turn_round(self) -> None:
+        """Swap the model's front and back where it stands: each limb takes its left-right
+        partner's place turned half round about its own axis (the torso about its own). The
+        cylinders are symmetric, so the model covers the same space, however it leans; only
+        which limb is left and which is right changes."""
+        names = self._model.names
+        index = {n: i for i, n in enumerate(names)}
+        partner = np.array([index.get(_partner(n), i) for i, n in enumerate(names)])
+        half = rotation_z(np.pi)
+
+        def round_(rot, trans):
+            return rot[partner] @ half, trans[partner].copy()
+
+        self.rotation, self.translation = round_(self.rotation, self.translation)
+        if self._previous is not None:
+            self._previous = round_(*self._previous)
+        self._bad_frames = self._bad_frames[partner]
+
+    def _floor_contact(self, measurements: Measurements, rot: np.ndarray,
+                       trans: np.ndarray) -> PointRelations | None:
+        """Relations holding each ankle whose limb data did not hold in the last frame where
+        a standing person's is: on the floor (at the model's standing ankle height) below its
+        hip (None: all held, ``floor_contact_weight`` 0, or no 3D points in the frame). The data cannot say where an
+        unseen leg is; the floor and the rest posture the start assumes can."""
+        weight = self.config.floor_contact_weight
+        if weight <= 0.0 or not (measurements.free or measurements.body):
+            return None  # without 3D points (2D input alone) no limb is seen in depth
+        model = self._model
+        names, points = [], []
+        normal, offset = (measurements.floor if measurements.floor is not None
+                          else (np.array([0.0, 0.0, 1.0]), 0.0))
+        standing = model.standing_poses((0.0, 0.0), 0.0)
+        for name in _HIP_OF:
+            if name not in model.point_locations or _HIP_OF[name] not in model.point_locations:
+                continue
+            limb, local = model.point_locations[name][0]
+            if self._bad_frames[limb] == 0:
+                continue
+            height = float((standing[0][limb] @ local + standing[1][limb])[2])
+            hip_limb, hip_local = model.point_locations[_HIP_OF[name]][0]
+            hip = rot[hip_limb] @ hip_local + trans[hip_limb]
+            names.append(name)
+            points.append(hip - (float(hip @ normal) - offset - height) * normal)
+        if not names:
+            return None
+        return PointRelations.make(names, np.array(points), weight, source="floor")
 
     def _predicted(self) -> tuple[np.ndarray, np.ndarray]:
         """The start poses of the next fit: the last poses moved on by ``prediction`` times
@@ -253,14 +390,26 @@ class Tracker:
     def _check(self, measurements: Measurements) -> Evidence:
         """The whole-body evidence for the current poses (thinned clouds: a cheap check)."""
         cap = self.config.loss_check_points
-        body = [m.points for m in measurements.body]
-        person = thinned(np.concatenate(body), cap) if body else None
-        free = [thinned(m.points, cap) for m in measurements.free]
-        nearby = np.concatenate(free) if free else None
+        errors = ErrorModel.of(self.config)
+        person = weights = None
+        if measurements.body:
+            person = thinned(np.concatenate([m.points for m in measurements.body]), cap)
+            weights = thinned(np.concatenate([m.weights for m in measurements.body]), cap)
+            # only the body points where the model is (its whole-body box, step 1's): a second
+            # person elsewhere in the room is no evidence against the model on the first
+            corners = self._model.box_corners_world(self.rotation, self.translation,
+                                                    self.config.body_box_margin)
+            lo, hi = corners.reshape(-1, 3).min(axis=0), corners.reshape(-1, 3).max(axis=0)
+            inside = np.all((person >= lo) & (person <= hi), axis=1)
+            person, weights = person[inside], weights[inside]
+        nearby = nearby_weights = None
+        if measurements.free:
+            nearby = np.concatenate([thinned(m.points, cap) for m in measurements.free])
+            nearby_weights = np.concatenate([thinned(m.weights, cap) for m in measurements.free])
+        self._views = range_images(measurements, self.config.view_bin, cap, errors)
         return gather_evidence(self._model, self.rotation, self.translation, person,
-                               range_images(measurements, self.config.view_bin, cap),
-                               self.config.kdtree_spacing, self.config.init_fit_distance,
-                               self.config.free_space_margin, nearby)
+                               self._views, self.config.kdtree_spacing, errors, nearby, weights,
+                               nearby_weights)
 
     def _update_lost(self, data_weight: np.ndarray, residual: np.ndarray, evidence: Evidence) -> np.ndarray:
         bad = (data_weight < self.config.lost_min_weight) | (residual > self.config.lost_residual)
@@ -274,6 +423,10 @@ class Tracker:
         return (self._bad_frames >= self.config.lost_frames) | (self._free_frames >= self.config.lost_frames)
 
     def _reseat(self, lost: np.ndarray) -> None:
+        """Put each lost subtree back on its parent in the rest posture, unless the sensor
+        sees through where the rest posture would put it (more of its surface there in free
+        space than on data: arms raised above the view are not down, where the wall shows)
+        while it is out of sight where it is."""
         model = self._model
         subtree_lost = lost.copy()
         for i in range(len(lost) - 1, 0, -1):  # children come after their parents
@@ -281,16 +434,41 @@ class Tracker:
         if subtree_lost[0] and self.config.initialisation == "auto":
             self.reset()
             return
-        self._free_frames[subtree_lost] = 0  # re-seated: judged afresh where it is now
+        rot, trans = self.rotation.copy(), self.translation.copy()
         for i in np.nonzero(subtree_lost)[0]:  # tree order: a lost parent is re-seated first
             p = model.parent_index[i]
             if p < 0:
                 continue
-            self.rotation[i] = self.rotation[p] @ model.placement_rotation[i]
-            self.translation[i] = (self.rotation[p] @ model.placement_translation[i]
-                                   + self.translation[p])
-            if self._previous is not None:  # a re-seated limb has no motion to predict
-                self._previous[0][i], self._previous[1][i] = self.rotation[i], self.translation[i]
+            rot[i] = rot[p] @ model.placement_rotation[i]
+            trans[i] = rot[p] @ model.placement_translation[i] + trans[p]
+        roots = [i for i in np.nonzero(subtree_lost)[0] if model.parent_index[i] >= 0
+                 and not subtree_lost[model.parent_index[i]]]
+        if roots and self._views:
+            errors = ErrorModel.of(self.config)
+            seen, through = limb_free_space(model, rot, trans, self._views,
+                                            self.config.kdtree_spacing, errors)
+            _, through_now = limb_free_space(model, self.rotation, self.translation,
+                                             self._views, self.config.kdtree_spacing, errors)
+            for root in roots:
+                subtree = self._subtree(root)
+                if (through[subtree].sum() > seen[subtree].sum()
+                        and through[subtree].sum() > through_now[subtree].sum()):
+                    subtree_lost[subtree] = False
+                    rot[subtree], trans[subtree] = self.rotation[subtree], self.translation[subtree]
+        self.rotation, self.translation = rot, trans
+        self._free_frames[subtree_lost] = 0  # re-seated: judged afresh where it is now
+        if self._previous is not None:  # a re-seated limb has no motion to predict
+            for i in np.nonzero(subtree_lost)[0]:
+                self._previous[0][i], self._previous[1][i] = rot[i], trans[i]
+
+    def _subtree(self, root: int) -> np.ndarray:
+        """(L,) bool: the limb ``root`` and every limb below it."""
+        below = np.zeros(len(self._model.names), dtype=bool)
+        below[root] = True
+        for i in range(root + 1, len(below)):  # children come after their parents
+            p = self._model.parent_index[i]
+            below[i] = p >= 0 and below[p]
+        return below
 
     def _posture(self, stamp: float, result, lost: np.ndarray) -> Posture:
         model, rot, trans = self._model, result.rotation, result.translation
