@@ -42,6 +42,9 @@ def _run_in_process(n: int):
     return out
 
 
+needs_fork = pytest.mark.skipif(not can_fork(), reason="no fork here")
+
+
 @pytest.mark.parametrize("prefetch", [False, True])
 def test_every_frame_comes_once_in_order_with_its_own_measurements(prefetch):
     out, _ = _run(50, prefetch)
@@ -61,7 +64,8 @@ def test_prefetched_frames_get_the_hints_of_the_frame_before_the_last_on_every_r
         assert {s[3] for s in seen} == {"voodoo-prefetch"}
 
 
-def test_an_error_while_measuring_reaches_the_consumer_at_its_frame():
+@pytest.mark.parametrize("in_process", [False, pytest.param(True, marks=needs_fork)])
+def test_an_error_while_measuring_reaches_the_consumer_at_its_frame(in_process):
     def measure(frame, previous, person):
         if frame == 3:
             raise VoodooError("bad frame 3")
@@ -69,7 +73,7 @@ def test_an_error_while_measuring_reaches_the_consumer_at_its_frame():
 
     got = []
     with pytest.raises(VoodooError, match="bad frame 3"):
-        with MeasuredFrames(iter(range(10)), measure, True) as measured:
+        with MeasuredFrames(iter(range(10)), measure, True, in_process=in_process) as measured:
             for frame, _ in measured:
                 got.append(frame)
                 measured.tell(None, None)
@@ -93,9 +97,6 @@ def test_a_consumer_that_stops_early_stops_the_second_thread():
     assert len(read) <= 8  # at most two frames ahead of the consumer
 
 
-needs_fork = pytest.mark.skipif(not can_fork(), reason="no fork here")
-
-
 @needs_fork
 def test_a_child_process_measures_in_order_with_the_hints_of_the_frame_before_the_last():
     for _ in range(5):  # whatever the processes' timing
@@ -104,22 +105,6 @@ def test_a_child_process_measures_in_order_with_the_hints_of_the_frame_before_th
         assert [m[1] for _, m in out] == [None, None] + list(range(38))
         assert [m[0] for _, m in out][2:] == [{"p": k} for k in range(38)]
         assert {m[2] for _, m in out} != {os.getpid()}  # measured elsewhere
-
-
-@needs_fork
-def test_an_error_in_the_child_process_reaches_the_consumer_at_its_frame():
-    def measure(frame, previous, person):
-        if frame == 3:
-            raise VoodooError("bad frame 3")
-        return frame
-
-    got = []
-    with pytest.raises(VoodooError, match="bad frame 3"):
-        with MeasuredFrames(iter(range(10)), measure, True, in_process=True) as measured:
-            for frame, _ in measured:
-                got.append(frame)
-                measured.tell(None, None)
-    assert got == [0, 1, 2]
 
 
 @needs_fork
