@@ -249,3 +249,17 @@ def test_a_bug_is_one_line_without_traceback(monkeypatch, tmp_path):
     result = _invoke("info", str(tmp_path))
     assert result.exit_code == 3
     _assert_one_line_error(result, "internal error", "ZeroDivisionError", "VOODOO_DEBUG")
+
+
+def test_a_reader_that_goes_away_ends_the_command_quietly():
+    # ``voodoo info SESSION | head -0``: the pipe is closed before voodoo writes to it
+    import subprocess
+    import sys
+
+    demo = Path(__file__).resolve().parents[1] / "recordings" / "demo.mcap"
+    process = subprocess.Popen([sys.executable, "-m", "voodoo_cli", "info", str(demo)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    process.stdout.close()
+    stderr = process.stderr.read().decode()
+    assert process.wait(timeout=120) == 141
+    assert "error" not in stderr and "Traceback" not in stderr, stderr

@@ -7,6 +7,7 @@ the user as one line on stderr and a non-zero exit code (see :class:`_Commands`)
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 from typing import Optional
 
@@ -34,6 +35,11 @@ class _Commands(TyperGroup):
             raise typer.Exit(error.exit_code) from None
         except (typer.Exit, typer.Abort, click.exceptions.ClickException, KeyboardInterrupt):
             raise
+        except BrokenPipeError:
+            # the reader of our output went away (``voodoo info ... | head``): stop quietly, as
+            # Unix tools do, with the shell's code for SIGPIPE; nothing left to flush there
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            raise typer.Exit(141) from None
         except Exception as error:
             if os.environ.get("VOODOO_DEBUG"):
                 raise
