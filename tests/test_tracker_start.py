@@ -366,8 +366,10 @@ def test_noisy_stereo_points_do_not_hide_a_far_person():
             viewpoints={"tof": CAMERA.copy(), "stereo": CAMERA.copy()})
 
     truth = true_points(model, rot, trans)
-    start = find_start(measure(0.3), Config().tracker, model)
-    unweighted = find_start(measure(0.025), Config().tracker, model)
+    config = Config().tracker
+    config.init_tof_only = False  # the stereo points are searched too, as without a ToF
+    start = find_start(measure(0.3), config, model)
+    unweighted = find_start(measure(0.025), config, model)
     print("explained", start.evidence.explained, "without the error model",
           unweighted and unweighted.evidence.explained)
     assert np.linalg.norm(start.translation[0][:2] - truth["humanoid_root"][:2]) < 0.15

@@ -15,7 +15,7 @@ from voodoo_cli.tracker.config import JointConfig
 from voodoo_cli.tracker.initialise import candidate_clusters, find_start
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.loop import KINDS
-from voodoo_cli.tracker.measurements import FreePoints, Measurements
+from voodoo_cli.tracker.measurements import BodyPoints, FreePoints, Measurements
 from voodoo_cli.tracker.model import BodyModel, Limb, make_joint
 from voodoo_cli.tracker.tracker import Tracker
 
@@ -288,3 +288,37 @@ def test_an_arm_left_in_free_space_is_lost_and_put_back(free_share, recovers):
     assert raised < 0.08  # the raised arm was followed
     error = joint_errors(posture, true_points(model, rot, trans))["l_wrist"]
     assert (error < 0.08) if recovers else (error > 0.3), error
+
+
+def test_with_a_tof_the_start_looks_for_the_person_in_its_points():
+    # the ToF sees a person at 3.2 m; where its view ends, stereo alone fills in a nearer
+    # person-sized body (stereo clutter can look like one), which as the nearer passing
+    # candidate would win: with a ToF the start is on the ToF's person; with stereo the only
+    # 3D sensor, stereo points are searched
+    model = BodyModel.from_config(Config().model)
+    yaw = float(np.arctan2(-3.0, 0.0))
+    rot, trans = model.standing_poses((-0.5, 3.2), yaw)
+    rot_b, trans_b = model.standing_poses((0.6, 2.4), yaw)
+    tof = cloud_of(model, rot, trans)
+    tof = tof[tof[:, 0] < 0.1]  # the ToF's view ends between them
+    stereo = cloud_of(model, rot_b, trans_b, seed=4)
+    stereo = stereo[stereo[:, 0] >= 0.1]
+
+    def measured(clouds):
+        """Each (points, weight, source, distance of its person) as free points, and those in
+        front of the wall behind the person as points on the body."""
+        return Measurements(
+            stamp=0.0, viewpoints={source: CAMERA for _, _, source, _ in clouds},
+            free=[FreePoints.make(p, w, source=source) for p, w, source, _ in clouds],
+            body=[BodyPoints.make(p[p[:, 1] < y + 0.4], w, source=source) for p, w, source, y in clouds])
+
+    both = measured([(tof, 1.0, "tof", 3.2), (stereo, 0.5, "stereo", 2.4)])
+    start = find_start(both, Config().tracker, model)
+    assert start is not None and np.linalg.norm(start.translation[0, :2] - [-0.5, 3.2]) < 0.15
+    anywhere = Config().tracker
+    anywhere.init_tof_only = False
+    start = find_start(both, anywhere, model)
+    assert start is not None and np.linalg.norm(start.translation[0, :2] - [0.6, 2.4]) < 0.15
+    alone = measured([(stereo, 0.5, "stereo", 2.4)])
+    start = find_start(alone, Config().tracker, model)
+    assert start is not None and np.linalg.norm(start.translation[0, :2] - [0.6, 2.4]) < 0.15

@@ -252,6 +252,7 @@ class TrackerConfig:
     loss_min_score: float = 0.5
     loss_frames: int = 10
     loss_check_points: int = 6000
+    init_tof_only: bool = True
     init_ray_distance: float = 2.5
     init_ray_min: float = 1.0
     init_ray_max: float = 4.0

@@ -260,8 +260,13 @@ def find_start(measurements: Measurements, config: TrackerConfig,
                model: BodyModel) -> Start | None:
     """The best-explained start among all candidates and hypotheses, None where none reaches
     ``init_min_score`` (nobody in view)."""
-    body = [(m.points, m.weights) for m in measurements.body]
-    free = [(m.points, m.weights) for m in measurements.free]
+    sources = [*measurements.body, *measurements.free]
+    # Where the ToF is among the inputs the person is looked for in its points: beyond its view
+    # stereo fills in alone, with no background to tell the person from the room and with
+    # errors of decimetres, and a cluster there passed for a person walking in from the side.
+    accurate = (config.init_tof_only and any(m.source == "tof" for m in sources))
+    body = [(m.points, m.weights) for m in measurements.body if not accurate or m.source == "tof"]
+    free = [(m.points, m.weights) for m in measurements.free if not accurate or m.source == "tof"]
 
     def joined(parts):
         if not parts:
