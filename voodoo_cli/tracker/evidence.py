@@ -238,9 +238,7 @@ def gather_evidence(model: BodyModel, rot: np.ndarray, trans: np.ndarray,
     points alone may hold only the limbs that moved. Neither: not measured. ``views`` the range
     images of the frame's depth sensors.
     """
-    local, limb, normal = surface_with_normals(model, spacing)
-    world = np.einsum("mij,mj->mi", rot[limb], local) + trans[limb]
-    world_normal = np.einsum("mij,mj->mi", rot[limb], normal)
+    world, world_normal, limb = _posed_surface(model, rot, trans, spacing)
     if person is not None and person_weights is None:
         person_weights = np.ones(len(person))
     if nearby is not None:
@@ -257,8 +255,39 @@ def gather_evidence(model: BodyModel, rot: np.ndarray, trans: np.ndarray,
     if person is not None and len(person) and float(np.sum(person_weights)) > 0.0:
         near = near_model_surface(person, world, errors.fit(errors.sigma(person_weights)))
         explained = float(np.sum(person_weights * near) / np.sum(person_weights))
+    supported, contradicted, limb_supported, limb_contradicted = _surface_support(
+        world, world_normal, limb, len(model.names), views, errors)
+    return Evidence(explained, supported, contradicted, len(views), limb_supported, limb_contradicted)
+
+
+def limb_free_space(model: BodyModel, rot: np.ndarray, trans: np.ndarray,
+                    views: list[RangeImage], spacing: float,
+                    errors: ErrorModel) -> tuple[np.ndarray, np.ndarray]:
+    """(supported (L,), contradicted (L,)) sensor-facing surface samples per limb at poses
+    ``rot`` (L, 3, 3), ``trans`` (L, 3) (module docstring)."""
+    world, world_normal, limb = _posed_surface(model, rot, trans, spacing)
+    _, _, supported, contradicted = _surface_support(world, world_normal, limb, len(model.names),
+                                                     views, errors)
+    return supported, contradicted
+
+
+def _posed_surface(model: BodyModel, rot: np.ndarray, trans: np.ndarray,
+                   spacing: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The model's surface samples at poses ``rot``, ``trans``: world points (S, 3), world
+    unit normals (S, 3) and the limb of each (S,)."""
+    local, limb, normal = surface_with_normals(model, spacing)
+    world = np.einsum("mij,mj->mi", rot[limb], local) + trans[limb]
+    world_normal = np.einsum("mij,mj->mi", rot[limb], normal)
+    return world, world_normal, limb
+
+
+def _surface_support(world: np.ndarray, world_normal: np.ndarray, limb: np.ndarray, n_limbs: int,
+                     views: list[RangeImage], errors: ErrorModel
+                     ) -> tuple[float, float, np.ndarray, np.ndarray]:
+    """Supported and contradicted sensor-facing samples (module docstring) of the posed surface
+    in ``views``: the totals, each sample counting (fit_distance / its tolerance)^2, and the
+    plain counts per limb (L,)."""
     supported = contradicted = 0.0
-    n_limbs = len(model.names)
     limb_supported = np.zeros(n_limbs, dtype=np.int64)
     limb_contradicted = np.zeros(n_limbs, dtype=np.int64)
     for view in views:
@@ -275,34 +304,11 @@ def gather_evidence(model: BodyModel, rot: np.ndarray, trans: np.ndarray,
         with np.errstate(invalid="ignore"):
             fits = np.abs(data - own) <= tolerance
             seen_through = data > own + errors.margin(sigma)
-            supported += float(np.sum(worth * fits))
-            contradicted += float(np.sum(worth * seen_through))
+        supported += float(np.sum(worth * fits))
+        contradicted += float(np.sum(worth * seen_through))
         limb_supported += np.bincount(limb[facing][fits], minlength=n_limbs)
         limb_contradicted += np.bincount(limb[facing][seen_through], minlength=n_limbs)
-    return Evidence(explained, supported, contradicted, len(views), limb_supported, limb_contradicted)
-
-
-def limb_free_space(model: BodyModel, rot: np.ndarray, trans: np.ndarray,
-                    views: list[RangeImage], spacing: float,
-                    errors: ErrorModel) -> tuple[np.ndarray, np.ndarray]:
-    """(supported (L,), contradicted (L,)) sensor-facing surface samples per limb at poses
-    ``rot`` (L, 3, 3), ``trans`` (L, 3) (module docstring)."""
-    local, limb, normal = surface_with_normals(model, spacing)
-    world = np.einsum("mij,mj->mi", rot[limb], local) + trans[limb]
-    world_normal = np.einsum("mij,mj->mi", rot[limb], normal)
-    n = len(model.names)
-    supported, contradicted = np.zeros(n, dtype=int), np.zeros(n, dtype=int)
-    for view in views:
-        to_view = view.origin - world
-        facing = (np.einsum("mi,mi->m", world_normal, to_view)
-                  > FACING_COS * np.linalg.norm(to_view, axis=1))
-        data, own, sigma = view.lookup_with_sigma(world[facing])
-        with np.errstate(invalid="ignore"):
-            supported += np.bincount(limb[facing], np.abs(data - own) <= errors.fit(sigma),
-                                     minlength=n).astype(int)
-            contradicted += np.bincount(limb[facing], data > own + errors.margin(sigma),
-                                        minlength=n).astype(int)
-    return supported, contradicted
+    return supported, contradicted, limb_supported, limb_contradicted
 
 
 def _around(world: np.ndarray, world_normal: np.ndarray, points: np.ndarray, weights: np.ndarray,

@@ -250,7 +250,7 @@ class Tracker:
         posture = self._posture(measurements.stamp, result, lost)
         posture.score, posture.evidence = score, evidence
         if lost.any() and self.config.reseat_lost:
-            self._reseat(lost)
+            self._reseat(lost, evidence)
         resized = self.body_size.observe(self._model, self._bands, result)
         if resized is not None:  # the same limbs resized: their last motion still predicts
             previous, self.model = self._previous, resized
@@ -422,11 +422,11 @@ class Tracker:
         self._free_frames = np.where(free & (self._model.parent_index >= 0), self._free_frames + 1, 0)
         return (self._bad_frames >= self.config.lost_frames) | (self._free_frames >= self.config.lost_frames)
 
-    def _reseat(self, lost: np.ndarray) -> None:
+    def _reseat(self, lost: np.ndarray, evidence: Evidence) -> None:
         """Put each lost subtree back on its parent in the rest posture, unless the sensor
         sees through where the rest posture would put it (more of its surface there in free
         space than on data: arms raised above the view are not down, where the wall shows)
-        while it is out of sight where it is."""
+        while it is out of sight where it is (``evidence``: the frame's, at the current poses)."""
         model = self._model
         subtree_lost = lost.copy()
         for i in range(len(lost) - 1, 0, -1):  # children come after their parents
@@ -447,8 +447,7 @@ class Tracker:
             errors = ErrorModel.of(self.config)
             seen, through = limb_free_space(model, rot, trans, self._views,
                                             self.config.kdtree_spacing, errors)
-            _, through_now = limb_free_space(model, self.rotation, self.translation,
-                                             self._views, self.config.kdtree_spacing, errors)
+            through_now = evidence.limb_contradicted
             for root in roots:
                 subtree = self._subtree(root)
                 if (through[subtree].sum() > seen[subtree].sum()
