@@ -72,7 +72,8 @@ def test_the_person_is_told_from_walls_floor_furniture_and_a_cabinet():
     # a cabinet of a person's size, nearer than the person and so with more points
     cabinet = o3d.geometry.TriangleMesh.create_box(0.7, 0.4, 1.8).translate((0.1, 2.0, 0.0))
     cloud = cloud_of(model, rot, trans, extra=clutter() + cabinet)
-    clusters = candidate_clusters(cloud, Config().tracker, remove_planes=True)
+    clusters = [c for c, _ in candidate_clusters(cloud, np.ones(len(cloud)), Config().tracker,
+                                                 remove_planes=True)]
     assert len(clusters) >= 2 and np.median(clusters[0][:, 0]) > 0.1  # the cabinet is larger
     start = find_start(frame(cloud), Config().tracker, model)
     assert np.linalg.norm(start.translation[0, :2] - [-0.45, 3.0]) < 0.1

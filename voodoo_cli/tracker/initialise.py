@@ -72,11 +72,6 @@ class Start:
 
 
 # --- candidates -----------------------------------------------------------------------------
-def without_room_planes(points: np.ndarray, config: TrackerConfig) -> np.ndarray:
-    """The (N, 3) points without the planes larger than a person (walls, floor, ceiling)."""
-    return points[off_room_planes(points, config)]
-
-
 def off_room_planes(points: np.ndarray, config: TrackerConfig) -> np.ndarray:
     """(N,) bool: the (N, 3) points on none of the planes larger than a person."""
     keep = np.ones(len(points), dtype=bool)
@@ -99,19 +94,14 @@ def off_room_planes(points: np.ndarray, config: TrackerConfig) -> np.ndarray:
     return keep
 
 
-def candidate_clusters(points: np.ndarray, config: TrackerConfig,
-                       remove_planes: bool) -> list[np.ndarray]:
-    """Point sets (K, 3) of the candidate clusters (see the module docstring), largest first.
+def candidate_clusters(points: np.ndarray, weights: np.ndarray, config: TrackerConfig,
+                       remove_planes: bool) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The candidate clusters (see the module docstring), largest first: each one's points
+    (K, 3) with their weights (K,).
 
-    ``points`` (N, 3) metres in world; at most ``init_max_candidates`` are returned.
+    ``points`` (N, 3) metres in world, ``weights`` (N,); at most ``init_max_candidates`` are
+    returned.
     """
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    return [c for c, _ in weighted_clusters(points, np.ones(len(points)), config, remove_planes)]
-
-
-def weighted_clusters(points: np.ndarray, weights: np.ndarray, config: TrackerConfig,
-                      remove_planes: bool) -> list[tuple[np.ndarray, np.ndarray]]:
-    """As ``candidate_clusters``, each cluster's points (K, 3) with their weights (K,)."""
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     w = np.asarray(weights, dtype=np.float64)
     keep = (np.all(np.isfinite(p), axis=1) & (p[:, 2] > config.init_floor_height)
@@ -264,9 +254,12 @@ def find_start(measurements: Measurements, config: TrackerConfig,
     # Where the ToF is among the inputs the person is looked for in its points: beyond its view
     # stereo fills in alone, with no background to tell the person from the room and with
     # errors of decimetres, and a cluster there passed for a person walking in from the side.
-    accurate = (config.init_tof_only and any(m.source == "tof" for m in sources))
-    body = [(m.points, m.weights) for m in measurements.body if not accurate or m.source == "tof"]
-    free = [(m.points, m.weights) for m in measurements.free if not accurate or m.source == "tof"]
+    accurate = config.init_tof_only and any(m.source == "tof" for m in sources)
+
+    def searched(items):
+        return [(m.points, m.weights) for m in items if not accurate or m.source == "tof"]
+
+    body, free = searched(measurements.body), searched(measurements.free)
 
     def joined(parts):
         if not parts:
@@ -286,7 +279,7 @@ def find_start(measurements: Measurements, config: TrackerConfig,
     errors = ErrorModel.of(config)
     views = None  # the frame's range images, built once for both searches
     for cloud, weights, remove_planes in clouds():
-        clusters = weighted_clusters(cloud, weights, config, remove_planes=remove_planes)
+        clusters = candidate_clusters(cloud, weights, config, remove_planes=remove_planes)
         if not clusters:
             continue
         if views is None:
