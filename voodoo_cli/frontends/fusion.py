@@ -22,8 +22,9 @@
 - Skin blobs are checked against the ToF image before they are labelled: the ToF surface is
   drawn into the rectified left image (:func:`tof_in_rectified`), which gives the blobs a depth
   where stereo has none (the image border, textureless skin) and says which pixels are the
-  session's static background. A skin-coloured blob on static background is part of the room,
-  not a face or a hand, whatever its colour and place in the image.
+  session's static background. A face guessed on static background ranks below one that moved
+  (``skin.layout_labels``); it is not ruled out, since a person who stood still all session is
+  background too.
 """
 
 from __future__ import annotations

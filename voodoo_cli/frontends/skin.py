@@ -549,7 +549,7 @@ class SkinTracker:
         ``depth_rect`` (H, W) camera z of the same pixels (NaN: none), where stereo runs, rules
         out blobs at the wrong depth or of the wrong size in metres (skin-coloured boxes or doors
         behind the person); ``background_rect`` (H, W) bool, the pixels of the session's static
-        background, rules out skin-coloured parts of the room.
+        background, ranks a face guessed there below one that moved (:func:`layout_labels`).
         """
         mask = skin_mask(rgb_rect, self.model, self.config)
         components, blobs = find_blobs(mask, self.config, depth_rect, k_rect, background_rect)
