@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 
 from voodoo_cli.config import load_config
-from voodoo_cli.frontends.inputs import parse_inputs
-from voodoo_cli.pipeline import image_roles, track_session
+from voodoo_cli.frontends.inputs import image_roles, parse_inputs
+from voodoo_cli.pipeline import track_session
 from voodoo_cli.prefetch import can_fork
 
 DEMO = Path(__file__).resolve().parent.parent / "recordings" / "demo.mcap"

@@ -15,7 +15,7 @@ import numpy as np
 
 from voodoo_cli.config import Config
 from voodoo_cli.frontends.background import session_background
-from voodoo_cli.frontends.inputs import FrontEnds, InputSelection
+from voodoo_cli.frontends.inputs import FrontEnds, InputSelection, image_roles
 from voodoo_cli.prefetch import MeasuredFrames
 from voodoo_cli.recording.frames import Frame
 from voodoo_cli.recording.session import Session
@@ -107,16 +107,6 @@ def forward_steps(session: Session, config: Config, inputs: InputSelection,
             measured.tell(posture.points or None,
                           None if step.failed else np.array(list(posture.points.values())))
             yield step
-
-
-def image_roles(inputs: InputSelection) -> set[str]:
-    """The images of a frame that the selected front-ends read (``Session.frames(images=...)``)."""
-    roles = {"depth"} if "tof" in inputs else set()
-    if "stereo" in inputs or "skin3d" in inputs:
-        roles |= {"left", "right"}
-    if "skin2d" in inputs:
-        roles.add("left")
-    return roles
 
 
 def _mean_residual(posture: Posture) -> float:

@@ -100,6 +100,16 @@ def _add_points(m: Measurements, free: FreePoints, body: BodyPoints | None) -> N
         m.body.append(body)
 
 
+def image_roles(inputs: InputSelection) -> set[str]:
+    """The images of a frame that the selected front-ends read (``Session.frames(images=...)``)."""
+    roles = {"depth"} if "tof" in inputs else set()
+    if "stereo" in inputs or "skin3d" in inputs:
+        roles |= {"left", "right"}
+    if "skin2d" in inputs:
+        roles.add("left")
+    return roles
+
+
 class FrontEnds:
     """All selected front-ends; keeps the skin tracker's state (model, labels) over frames.
 
@@ -113,8 +123,7 @@ class FrontEnds:
         self.config = config
         self.inputs = inputs
         self.background = background if "tof" in inputs else None
-        needs_stereo = "stereo" in inputs or "skin3d" in inputs
-        self._matcher = DisparityMatcher(config.stereo) if needs_stereo else None
+        self._matcher = DisparityMatcher(config.stereo) if "right" in image_roles(inputs) else None
         self.skin_tracker = SkinTracker(config.skin) if ("skin2d" in inputs or "skin3d" in inputs) else None
         #: The last frame's skin segmentation and labels (for inspection), None before any.
         self.last_skin: SkinObservation | None = None
