@@ -266,14 +266,15 @@ def data_poses(result: LoopResult, held: np.ndarray, model: BodyModel | None = N
     distance = np.linalg.norm(corr.data[points] - corr.model[points], axis=1)
     keep = np.ones(len(data), dtype=bool)
     steps = max(1, iterations) if model is not None else 1
+    trimmed = np.isfinite(trim) and model is not None
     for step in range(steps):
-        if step > 0:  # the closest points on the limb's surface at its new pose
+        if step > 0 or trimmed:  # the data in their limb's frame at its current pose
             seen = np.einsum("mji,mj->mi", rot[limb], data - trans[limb])
+        if step > 0:  # the closest points on the limb's surface at its new pose
             local, distance = geometry.closest_points_on_frustum(
                 seen, model.a0[limb], model.b0[limb], model.a1[limb], model.b1[limb],
                 model.length[limb], newton_steps=4)
-        if np.isfinite(trim) and model is not None:
-            seen = np.einsum("mji,mj->mi", rot[limb], data - trans[limb])
+        if trimmed:
             keep = (distance <= trim) | _beyond_end(seen, model, limb, trim)
         new_rot, new_trans, valid = geometry.horn_batch(local, data, np.where(keep, weight, 0.0),
                                                         limb, len(rot))
