@@ -346,6 +346,7 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   init_plane_min_extent: 2.5  # initialisation auto, free points only: a plane wider than this is room (wall, floor), not a person, m
   init_max_planes: 3  # initialisation auto, free points only: at most this many room planes are removed
   init_floor_contact: 0.25  # initialisation auto: a candidate reaching this low stands in view on the floor (scale from its extent if its top is in view too), m
+  init_top_points: 5  # initialisation auto: the top of a candidate (the head, for the scale) is the median height of its this many highest points (a percentile sinks with the number of points: the 99.5th lies some rows of pixels below the crown)
   init_arm_raises: [0.0, 1.47, 2.8]  # initialisation auto: arm postures tried, raised sideways from hanging (0: down, 1.47: out, 2.8: up), rad
   init_facings_deg: [0.0, 90.0, -90.0]  # initialisation auto: facings tried, turned from facing the sensor, degrees (depth alone does not tell front from back: 180 is only told from 0 by noise; the walking direction turns the model round)
   init_refine_best: 4  # initialisation auto: this many best-scoring hypotheses are refined by the loop

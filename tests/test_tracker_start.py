@@ -14,7 +14,8 @@ import numpy as np
 import open3d as o3d
 import pytest
 from scipy.spatial import cKDTree
-from test_tracker_scene import CAMERA, POSTURES, ellipsoid_body, posed, tof_cloud, true_points
+from test_tracker_scene import (CAMERA, POSTURES, background, ellipsoid_body, posed, tof_cloud,
+                                true_points)
 
 from voodoo_cli.config import Config
 from voodoo_cli.tracker.batch import backward_filled
@@ -414,3 +415,37 @@ def test_of_two_people_the_start_is_on_the_one_nearer_the_robot():
     start = find_start(m, Config().tracker, model)
     truth = true_points(model, rot, trans)
     assert np.linalg.norm(start.translation[0][:2] - truth["humanoid_root"][:2]) < 0.15
+
+
+def test_the_top_of_a_candidate_does_not_sink_with_its_number_of_points():
+    """A crown of points on a 1 cm pixel grid above a body of 2 000 or 50 000 points: the top
+    is the crown's, within a row, however many points lie below (a percentile of the whole
+    candidate sank by several rows, and with it the scale of every start)."""
+    from voodoo_cli.tracker.initialise import candidate_top
+
+    x, z = np.meshgrid(np.arange(-0.09, 0.0901, 0.01), np.arange(-0.09, 0.0001, 0.01))
+    on_head = x ** 2 + z ** 2 <= 0.09 ** 2
+    crown = np.stack([x[on_head], np.zeros(on_head.sum()), 1.80 + z[on_head]], axis=1)
+    rng = np.random.default_rng(0)
+    for n_body in (2_000, 50_000):
+        body = rng.uniform([-0.2, 0.0, 0.1], [0.2, 0.1, 1.6], (n_body, 3))
+        cluster = np.concatenate([crown, body])
+        assert 1.79 <= candidate_top(cluster, Config().tracker.init_top_points) <= 1.80
+    # one stray point above the head does not lift it
+    stray = np.concatenate([cluster, [[0.0, 0.0, 2.2]]])
+    assert candidate_top(stray, Config().tracker.init_top_points) <= 1.80
+
+
+def test_a_tall_persons_start_scale_puts_the_model_top_on_their_crown():
+    """A person 1.1 times the model's size (1.88 m) at 3 m, seen at 320 x 248: the started
+    model's standing height is the height of the person's crown within 1.5 cm."""
+    model, rot, trans = person(scale=1.1)
+    mesh = ellipsoid_body(model, rot, trans) + background()  # the wall: space seen past the crown
+    crown = float(np.asarray(ellipsoid_body(model, rot, trans).vertices)[:, 2].max())
+    config = Config()
+    config.tracker.body_size.enabled = False  # the start's scale alone
+    tracker = Tracker(config)
+    cloud = tof_cloud(mesh, np.random.default_rng(0), noise=0.005, resolution=2.0)
+    assert tracker.step(measured(cloud)).initialised
+    print(f"model height {tracker.model.height():.3f} m, crown {crown:.3f} m")
+    assert abs(tracker.model.height() - crown) < 0.015

@@ -235,6 +235,7 @@ class TrackerConfig:
     init_plane_min_extent: float = 2.5
     init_max_planes: int = 3
     init_floor_contact: float = 0.25
+    init_top_points: int = 5
     init_arm_raises: tuple[float, ...] = (0.0, 1.47, 2.8)
     init_facings_deg: tuple[float, ...] = (0.0, 90.0, -90.0)
     init_refine_best: int = 4

@@ -150,6 +150,16 @@ def posed(model: BodyModel, position_xy, yaw: float, arm_raise: float,
     return rot, trans
 
 
+def candidate_top(cluster: np.ndarray, n_points: int) -> float:
+    """Height (m) of the top of a candidate (K, 3): the median of its ``n_points`` highest
+    points. A fixed count, not a percentile: the rows of pixels on a crown hold few points, so
+    a share of a large cluster lies centimetres below its top (at 320 x 240 and 3.7 m the
+    99.5th percentile of a person's points was 4 % of their height low); the median of a few
+    is still robust to a stray point above the head."""
+    z = np.sort(cluster[:, 2])[-max(1, int(n_points)):]
+    return float(np.median(z))
+
+
 def posture_top(model: BodyModel, arm_raise: float) -> float:
     """Height of the top of the model standing in that arm posture, metres."""
     rot, trans = posed(model, (0.0, 0.0), 0.0, arm_raise)
@@ -181,7 +191,7 @@ def hypotheses(cluster: np.ndarray, model: BodyModel, config: TrackerConfig,
     toward = origin[:2] - centre
     toward /= max(float(np.linalg.norm(toward)), 1e-9)
     to_robot = float(np.arctan2(toward[1], toward[0]))
-    top = float(np.percentile(cluster[:, 2], 99.5))
+    top = candidate_top(cluster, config.init_top_points)
     feet_in_view = float(cluster[:, 2].min()) <= config.init_floor_contact
     head_in_view = seen_past(cluster[np.argmax(cluster[:, 2])], np.array([0.0, 0.0, 0.05]),
                              views, config)
@@ -302,10 +312,11 @@ def _best_start(clusters: list[tuple[np.ndarray, np.ndarray]], views: list[Range
         face_ray = None
     scored = []
     for c, (cluster, weights) in enumerate(clusters):
-        cluster = thinned(cluster, MAX_CANDIDATE_POINTS)
-        weights = thinned(weights, MAX_CANDIDATE_POINTS)
-        clusters[c] = (cluster, weights)
-        for placed, rot, trans, penalty in hypotheses(cluster, model, config, views, face_ray):
+        # the hypotheses see every point (a thinned crown is lower: the scale would sink with
+        # the thinning); the evidence is counted on a thinned cloud
+        postures = hypotheses(cluster, model, config, views, face_ray)
+        clusters[c] = (thinned(cluster, MAX_CANDIDATE_POINTS), thinned(weights, MAX_CANDIDATE_POINTS))
+        for placed, rot, trans, penalty in postures:
             evidence = _evidence(placed, rot, trans, clusters[c], views, config, errors)
             scored.append((evidence.score(config.init_min_supported), c, placed, rot, trans,
                            penalty))
