@@ -449,3 +449,20 @@ def test_a_tall_persons_start_scale_puts_the_model_top_on_their_crown():
     assert tracker.step(measured(cloud)).initialised
     print(f"model height {tracker.model.height():.3f} m, crown {crown:.3f} m")
     assert abs(tracker.model.height() - crown) < 0.015
+
+
+def test_facing_away_is_judged_on_the_refined_start():
+    """The away penalty follows the torso's refined facing, not the hypothesis it came from:
+    a start refined from sideways on to facing away pays it, one facing the sensor does not."""
+    from voodoo_cli.tracker.evidence import RangeImage
+    from voodoo_cli.tracker.initialise import away_penalty
+
+    config = Config().tracker
+    view = RangeImage.of(np.array([[0.0, 3.0, 1.0]]), CAMERA, config.view_bin)
+    cluster = np.array([[0.0, 3.0, 1.0], [0.1, 3.1, 1.5]])
+    to_sensor = -np.pi / 2  # the person at y = 3 faces -y, toward the sensor at the origin
+    for turned_deg, pays in ((0.0, False), (80.0, False), (100.0, True), (180.0, True),
+                             (-100.0, True)):
+        rotation = rotation_from_vector((0.0, 0.0, to_sensor + np.radians(turned_deg)))
+        penalty = away_penalty(rotation, cluster, [view], config)
+        assert penalty == (config.init_away_penalty if pays else 0.0), turned_deg

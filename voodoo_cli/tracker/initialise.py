@@ -183,9 +183,10 @@ def hypotheses(cluster: np.ndarray, model: BodyModel, config: TrackerConfig,
                views: list[RangeImage], face_ray: tuple[np.ndarray, np.ndarray] | None):
     """(model, rot, trans, penalty) start postures for one candidate cluster (K, 3); the
     ``penalty`` is what the posture must score better by to win against the usual start of a
-    person meeting a robot (arms down, facing it): ``init_away_penalty`` for facing away (depth
-    hardly tells front from back), ``init_unusual_penalty`` per step of arm raise, turn or shift
-    (a tie-break where the data cannot tell, as for the arms of a person half out of view)."""
+    person meeting a robot (arms down, facing it): ``init_unusual_penalty`` per step of arm
+    raise, turn or shift (a tie-break where the data cannot tell, as for the arms of a person
+    half out of view). Facing away is penalised where the refined start is judged
+    (:func:`away_penalty`): refining turns a sideways hypothesis either way."""
     origin = views[0].origin if views else np.zeros(3)
     centre = np.median(cluster[:, :2], axis=0)
     toward = origin[:2] - centre
@@ -221,11 +222,10 @@ def hypotheses(cluster: np.ndarray, model: BodyModel, config: TrackerConfig,
             # the torso's radius along the line of sight: its visible front is that far ahead
             a, b = placed.a0[0], placed.b0[0]
             depth = float(np.hypot(a * np.cos(facing), b * np.sin(facing)))
-            away = config.init_away_penalty if np.cos(facing) < -1e-9 else 0.0
             for shifted, at in enumerate(centres):
                 steps = arm_rank + facing_rank + (shifted > 0)
                 out.append((placed, *posed(placed, at - depth * toward, yaw, arm_raise, z),
-                            away + steps * config.init_unusual_penalty))
+                            steps * config.init_unusual_penalty))
         if face_ray is not None:
             out.append((placed, *face_on_ray(placed, face_ray, centre, to_robot, arm_raise, z),
                         arm_rank * config.init_unusual_penalty))
@@ -335,8 +335,9 @@ def _best_start(clusters: list[tuple[np.ndarray, np.ndarray]], views: list[Range
         result = fit_frame(placed, Bands.of(placed), rot, trans, frame, refine)
         evidence = _evidence(placed, result.rotation, result.translation, clusters[c], views,
                              config, errors)
+        away = away_penalty(result.rotation[0], clusters[c][0], views, config)
         refined.append((Start(placed, result.rotation, result.translation, evidence,
-                              evidence.score(config.init_min_supported)), c, penalty))
+                              evidence.score(config.init_min_supported)), c, penalty + away))
     passing = [item for item in refined if item[0].score >= config.init_min_score]
     if not passing:
         return None
@@ -348,6 +349,17 @@ def _best_start(clusters: list[tuple[np.ndarray, np.ndarray]], views: list[Range
             np.median(clusters[item[1]][0][:, :2], axis=0) - origin[:2])))[1]
         passing = [item for item in passing if item[1] == nearest]
     return max(passing, key=lambda item: item[0].score - item[2])[0]
+
+
+def away_penalty(torso_rotation: np.ndarray, cluster: np.ndarray, views: list[RangeImage],
+                 config: TrackerConfig) -> float:
+    """``init_away_penalty`` where the torso (world <- limb rotation (3, 3), x forward) faces
+    away from the sensor that sees the candidate (K, 3), else 0: depth hardly tells front
+    from back, so facing away must be explained better to win, judged on the pose the start
+    refined to (a hypothesis turned sideways may have turned on to face away)."""
+    origin = views[0].origin if views else np.zeros(3)
+    toward = origin[:2] - np.median(cluster[:, :2], axis=0)
+    return config.init_away_penalty if float(torso_rotation[:2, 0] @ toward) < 0.0 else 0.0
 
 
 def _evidence(model, rot, trans, person, views, config: TrackerConfig,
