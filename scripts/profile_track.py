@@ -5,9 +5,10 @@ kernels' loading or compilation) apart.
 Run: ``.venv/bin/python scripts/profile_track.py SESSION [--inputs fused]``. The session is
 tracked by ``pipeline.track_session`` itself, as ``voodoo track`` does it, but with
 ``frontends.prefetch`` off (every stage in this thread, one after another) and each stage timed
-around its call: wall-clock milliseconds per frame (mean) and CPU milliseconds of the whole
-process in the same stage (OpenCV may use more than one thread; on a shared machine CPU time is
-the steadier figure). The tracker's stages come from ``Tracker.last_seconds`` (CPU time); its
+around its call: wall-clock milliseconds per frame (mean) and CPU milliseconds of this thread
+in the same stage (``time.thread_time``: on a shared machine CPU time is the steadier figure;
+the process clock would also count the other threads' work into whatever stage this thread is
+in). What OpenCV's pool threads add is printed apart, for the whole run. The tracker's stages come from ``Tracker.last_seconds`` (CPU time); its
 ``other`` is gathering the measurements, the prediction, the Posture and initialisation. The
 backward pass's tracker steps are counted in the tracker.
 """
@@ -29,6 +30,8 @@ from voodoo_cli.frontends import inputs as frontend_inputs  # noqa: E402
 from voodoo_cli.frontends.inputs import FrontEnds, parse_inputs  # noqa: E402
 from voodoo_cli.recording.session import Session  # noqa: E402
 from voodoo_cli.tracker import kernels  # noqa: E402
+from voodoo_cli.tracker import tracker as tracker_module  # noqa: E402
+from voodoo_cli.tracker.body_size import BodySizeEstimator  # noqa: E402
 from voodoo_cli.tracker.tracker import Tracker  # noqa: E402
 from voodoo_cli.tracks.writer import TrackWriter  # noqa: E402
 
@@ -44,13 +47,25 @@ class Stages:
 
     def timed(self, name: str, function):
         def wrapper(*args, **kwargs):
-            w, c = time.perf_counter(), time.process_time()
+            w, c = time.perf_counter(), time.thread_time()
             try:
                 return function(*args, **kwargs)
             finally:
                 self.wall[name] += time.perf_counter() - w
-                self.cpu[name] += time.process_time() - c
+                self.cpu[name] += time.thread_time() - c
         return wrapper
+
+
+#: Where the tracker's work outside the ICP loop goes: (owner, attribute, stage name).
+OTHER_PARTS = (
+    (Tracker, "_try_start", "start search"),
+    (tracker_module.FrameInput, "gather", "gathering"),
+    (Tracker, "_check", "whole-body evidence"),
+    (Tracker, "_update_lost", "loss check"),
+    (Tracker, "_reseat", "re-seating"),
+    (BodySizeEstimator, "observe", "body size"),
+    (Tracker, "_posture", "posture"),
+)
 
 
 def instrument(stages: Stages, tracker_stages: dict[str, float]) -> None:
@@ -67,6 +82,9 @@ def instrument(stages: Stages, tracker_stages: dict[str, float]) -> None:
     FrontEnds._measure_skin = stages.timed("front-end skin", FrontEnds._measure_skin)
     FrontEnds._measure_external = stages.timed("front-end external", FrontEnds._measure_external)
     TrackWriter.write = stages.timed("writer", TrackWriter.write)
+    # the parts of the tracker's "other" work (nested inside "tracker (all)")
+    for owner, attribute, name in OTHER_PARTS:
+        setattr(owner, attribute, stages.timed(name, getattr(owner, attribute)))
     step = stages.timed("tracker (all)", Tracker.step)
 
     def tracker_step(self, *args, **kwargs):
@@ -105,8 +123,10 @@ def main() -> None:
     tracker_stages: dict[str, float] = defaultdict(float)
     instrument(stages, tracker_stages)
     session = Session.open(args.session, config.recording)
+    process_cpu, thread_cpu = time.process_time(), time.thread_time()
     with tempfile.TemporaryDirectory() as out:
         summary = pipeline.track_session(args.session, config, Path(out), inputs, session=session)
+    pool_cpu = (time.process_time() - process_cpu) - (time.thread_time() - thread_cpu)
     frames = summary.frames
     if not frames:
         raise SystemExit("no frames")
@@ -131,10 +151,15 @@ def main() -> None:
             for stage, seconds in tracker_stages.items():
                 print(f"    tracker {stage:18s} {'':8s} {seconds * ms:8.2f}")
             other = stages.cpu[name] - sum(tracker_stages.values())
-            print(f"    tracker {'other':18s} {'':8s} {other * ms:8.2f}  (gathering, prediction, "
-                  "Posture, initialisation)")
+            print(f"    tracker {'other':18s} {'':8s} {other * ms:8.2f}  (all of the below and "
+                  "the rest)")
+            for _, _, part in OTHER_PARTS:
+                if part in stages.cpu:
+                    print(f"      {part:24s} {'':8s} {stages.cpu[part] * ms:8.2f}")
     rest = loop_s - sum(stages.wall[n] for n in ("read", "front-ends (all)", "tracker (all)", "writer"))
     print(f"  {'rest of the loop':28s} {rest * ms:8.2f}  (backward pass bookkeeping, summaries)")
+    print(f"  {'other threads':28s} {'':8s} {pool_cpu * ms:8.2f}  (OpenCV's pool: the stereo "
+          "matcher's, the rectification's share beyond this thread)")
 
 
 if __name__ == "__main__":

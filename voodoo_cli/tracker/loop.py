@@ -343,7 +343,9 @@ def fit_frame(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray
     seconds = dict.fromkeys(["prefilter", "correspond", "bands", "fit"] if compiled else
                             ["prefilter", "assign", "downsample", "closest", "relations",
                              "bands", "fit"], 0.0)
-    clock = time.process_time  # CPU time: other jobs on the machine disturb it less
+    # this thread's CPU time: other jobs on the machine disturb it less, and unlike the
+    # process's clock it leaves out the front-end thread working beside the loop
+    clock = time.thread_time
     t0 = clock()
     (anchors_local, anchors_limb), (surface_local, surface_limb) = _frame_constants(
         model, config.kdtree_spacing)
@@ -413,7 +415,7 @@ def _iterate_compiled(model, bands, rot, trans, frame, config, cloud, cloud_w, c
     bands and joint limits (``bands``, numpy), steps 5 and 7 in another. Returns the poses, the iteration count,
     whether it converged and the last iteration's correspondences without the anchors
     (data, model points in limb frames, limb, weight, data kind)."""
-    clock = time.process_time
+    clock = time.thread_time
     f64 = np.float64
     cloud = np.ascontiguousarray(cloud, dtype=f64)
     alive = np.ones(len(cloud), dtype=bool)
@@ -460,7 +462,7 @@ def _iterate_reference(model, bands, rot, trans, frame, config, cloud, cloud_w, 
     """The iterations in numpy, step by step (the reference of the kernels); returns as
     :func:`_iterate_compiled`."""
     n_limbs = len(model.names)
-    clock = time.process_time
+    clock = time.thread_time
     fixed_model, fixed_limb, fixed_w = fixed
     anchors_local, anchors_limb = fixed_model[-n_anchors:], fixed_limb[-n_anchors:]
     limb_points_given = len(frame.limb_points) > 0
