@@ -223,3 +223,26 @@ def test_a_whole_frame_fits_as_the_reference_does(policy, with_relations):
         a, b = getattr(new.correspondences, name), getattr(ref.correspondences, name)
         np.testing.assert_allclose(a, b, atol=1e-9, err_msg=name)
     assert np.abs(ref.translation - trans).max() > 0.01  # the fit did move the model
+
+
+def test_band_targets_equal_the_reference_with_limits_passed_and_not():
+    """Random limb poses pass most joint limits (a hinge bent backwards, an arm in the torso);
+    the rest posture passes none: targets and weights as Bands.targets gives them."""
+    model = BodyModel.from_config(BodyModelConfig())
+    bands = Bands.of(model)
+    rng = np.random.default_rng(5)
+    rest_rot, rest_trans = model.standing_poses((0.0, 0.0), 0.0)
+    cases = [(rest_rot, rest_trans)]
+    for seed in range(20):
+        rot = Rotation.random(len(model.names), random_state=seed).as_matrix()
+        cases.append((rot, rng.normal(size=(len(model.names), 3))))
+    active = 0
+    for rot, trans in cases:
+        rot, trans = np.ascontiguousarray(rot), np.ascontiguousarray(trans)
+        ref_data, ref_weight = bands.targets(rot, trans)
+        data, weight = bands.targets_compiled(rot, trans)
+        np.testing.assert_allclose(data, ref_data, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(weight, ref_weight)
+        active += int(np.count_nonzero(ref_weight[2 * len(bands.parent):]))
+    assert active > 0
+    assert not np.any(bands.targets(np.ascontiguousarray(rest_rot), rest_trans)[1][2 * len(bands.parent):])

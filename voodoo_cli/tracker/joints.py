@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from voodoo_cli.tracker import kernels
 from voodoo_cli.tracker.model import BodyModel, rotations_from_vectors
 
 #: Points on the child's axis, as fractions of its length, that a joint limit pulls.
@@ -155,12 +156,24 @@ class Bands:
         children's, then the limit points (weight 0 within the range).
         """
         data, weight = self.targets(rot, trans)
+        return (data, *self.model_side(), weight)
+
+    def model_side(self) -> tuple[np.ndarray, np.ndarray]:
+        """The model side of :meth:`correspondences` alone: points (2B + J*P, 3) in their
+        limb's frame and limbs (2B + J*P,), the same for every pose."""
         n_points = self.limit_points.shape[1]
-        return (data,
-                np.concatenate([self.parent_points, self.child_points,
+        return (np.concatenate([self.parent_points, self.child_points,
                                 self.limit_points.reshape(-1, 3)]),
-                np.concatenate([self.parent, self.child, np.repeat(self.limit_child, n_points)]),
-                weight)
+                np.concatenate([self.parent, self.child, np.repeat(self.limit_child, n_points)]))
+
+    def targets_compiled(self, rot: np.ndarray, trans: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`targets` by the compiled kernel (``kernels.band_targets``; the same to
+        rounding); ``rot``, ``trans`` C-contiguous float64."""
+        return kernels.band_targets(
+            rot, trans, self.parent, self.child, self.parent_points, self.child_points,
+            self.weight, self.limit_parent, self.limit_child, self.limit_rest, self.limit_centre,
+            self.limit_axis, self.limit_lo, self.limit_hi, self.cone_axis, self.cone_angle,
+            self.limit_weight, self.limit_points)
 
     def targets(self, rot: np.ndarray, trans: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The data side (2B + J*P, 3) and weights (2B + J*P,) of :meth:`correspondences`

@@ -12,6 +12,8 @@ arrays of a few hundred points; here one call does one whole step for all points
 - :func:`fit`: steps 5 and 7 (rays' closest points, Horn's weighted closed form per limb), the
   poses' update and the quality measure before and after it.
 - :func:`frame_filter`: the frame's first whole-body box and floor test on the full cloud.
+- :func:`band_targets`: step 6, the bands' midpoints and the joint limits' targets and weights
+  of one iteration (``joints.Bands.targets``).
 
 The closest point on a frustum follows ``geometry.closest_points_on_frustum`` step by step
 (fold into the quadrant, the cross-section start, safeguarded Newton on the angle, the searches
@@ -639,6 +641,90 @@ def fit(corr_data, corr_model, corr_weight, corr_limb, fixed_model, fixed_limb, 
     return rot_out, trans_out, before, after, fixed_data
 
 
+# --- step 6: bands and joint limits ---------------------------------------------------------
+@njit(inline="always", **_JIT)
+def _apply(r, j, v0, v1, v2, i):
+    """Component i of the (L, 3, 3) rotation r[j] applied to (v0, v1, v2)."""
+    return r[j, i, 0] * v0 + r[j, i, 1] * v1 + r[j, i, 2] * v2
+
+
+@njit(**_JIT)
+def band_targets(rot, trans, parent, child, parent_points, child_points, weight, limit_parent,
+                 limit_child, limit_rest, limit_centre, limit_axis, limit_lo, limit_hi,
+                 cone_axis, cone_angle, limit_weight, limit_points):
+    """joints.Bands.targets: the data side (2B + J*P, 3) world and the weights (2B + J*P,) of
+    the bands (both ends pulled to the midpoint) and the joint limits (each limited child's
+    axis points turned about the joint point into its range; weight 0 within it)."""
+    n_bands, n_limits, n_points = len(parent), len(limit_parent), limit_points.shape[1]
+    data = np.empty((2 * n_bands + n_limits * n_points, 3))
+    out_weight = np.empty(2 * n_bands + n_limits * n_points)
+    for b in range(n_bands):
+        p, c = parent[b], child[b]
+        for i in range(3):
+            pe = _apply(rot, p, parent_points[b, 0], parent_points[b, 1], parent_points[b, 2], i) + trans[p, i]
+            ce = _apply(rot, c, child_points[b, 0], child_points[b, 1], child_points[b, 2], i) + trans[c, i]
+            data[b, i] = data[n_bands + b, i] = 0.5 * (pe + ce)
+        out_weight[b] = out_weight[n_bands + b] = weight[b]
+    rel = np.empty(3)
+    z_rest = np.empty(3)
+    z_parent = np.empty(3)
+    turn = np.empty(3)
+    centre = np.empty(3)
+    turned = np.empty((3, 3))
+    kx = np.empty((3, 3))
+    for j in range(n_limits):
+        p, c = limit_parent[j], limit_child[j]
+        # the child's z in its rest frame on the parent: rest^T rp^T (rc e_z)
+        for k in range(3):
+            rel[k] = rot[p, 0, k] * rot[c, 0, 2] + rot[p, 1, k] * rot[c, 1, 2] + rot[p, 2, k] * rot[c, 2, 2]
+        for i in range(3):
+            z_rest[i] = limit_rest[j, 0, i] * rel[0] + limit_rest[j, 1, i] * rel[1] + limit_rest[j, 2, i] * rel[2]
+        a0, a1, a2 = limit_axis[j, 0], limit_axis[j, 1], limit_axis[j, 2]
+        theta = math.atan2(-z_rest[1] * a0 + z_rest[0] * a1, z_rest[2])
+        excess = min(max(theta, limit_lo[j]), limit_hi[j]) - theta
+        for i in range(3):
+            turn[i] = _apply(rot, c, a0, a1, a2, i) * excess
+            z_parent[i] = (limit_rest[j, i, 0] * z_rest[0] + limit_rest[j, i, 1] * z_rest[1]
+                           + limit_rest[j, i, 2] * z_rest[2])
+        x0, x1, x2 = cone_axis[j, 0], cone_axis[j, 1], cone_axis[j, 2]
+        cosine = min(max(z_parent[0] * x0 + z_parent[1] * x1 + z_parent[2] * x2, -1.0), 1.0)
+        outside = math.acos(cosine) - cone_angle[j]
+        n0 = z_parent[1] * x2 - z_parent[2] * x1
+        n1 = z_parent[2] * x0 - z_parent[0] * x2
+        n2 = z_parent[0] * x1 - z_parent[1] * x0
+        norm = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+        if outside > 0.0 and norm > 1e-9:
+            scale = 1.0 / max(norm, 1e-12)
+            n0, n1, n2 = n0 * scale, n1 * scale, n2 * scale
+            for i in range(3):
+                turn[i] += _apply(rot, p, n0, n1, n2, i) * outside
+        # Rodrigues' formula of the turn (model.rotations_from_vectors)
+        angle = math.sqrt(turn[0] * turn[0] + turn[1] * turn[1] + turn[2] * turn[2])
+        inv = 1.0 / max(angle, 1e-300)
+        k0, k1, k2 = turn[0] * inv, turn[1] * inv, turn[2] * inv
+        sn, cs = math.sin(angle), 1.0 - math.cos(angle)
+        kx[0, 0], kx[0, 1], kx[0, 2] = 0.0, -k2, k1
+        kx[1, 0], kx[1, 1], kx[1, 2] = k2, 0.0, -k0
+        kx[2, 0], kx[2, 1], kx[2, 2] = -k1, k0, 0.0
+        for r in range(3):
+            for q in range(3):
+                kk = kx[r, 0] * kx[0, q] + kx[r, 1] * kx[1, q] + kx[r, 2] * kx[2, q]
+                turned[r, q] = (1.0 if r == q else 0.0) + sn * kx[r, q] + cs * kk
+        for i in range(3):
+            centre[i] = _apply(rot, c, limit_centre[j, 0], limit_centre[j, 1], limit_centre[j, 2], i) + trans[c, i]
+        active = angle > 1e-9
+        for q in range(n_points):
+            row = 2 * n_bands + j * n_points + q
+            lp = limit_points[j, q]
+            d0 = _apply(rot, c, lp[0], lp[1], lp[2], 0) + trans[c, 0] - centre[0]
+            d1 = _apply(rot, c, lp[0], lp[1], lp[2], 1) + trans[c, 1] - centre[1]
+            d2 = _apply(rot, c, lp[0], lp[1], lp[2], 2) + trans[c, 2] - centre[2]
+            for i in range(3):
+                data[row, i] = turned[i, 0] * d0 + turned[i, 1] * d1 + turned[i, 2] * d2 + centre[i]
+            out_weight[row] = limit_weight[j] if active else 0.0
+    return data, out_weight
+
+
 def warm_up() -> float:
     """Compile (or load from numba's cache) every kernel on a tiny problem; seconds taken."""
     import time
@@ -661,4 +747,8 @@ def warm_up() -> float:
     anchors = rng.uniform(-0.1, 0.1, (6, 3))
     fit(out[0], out[1], out[2], out[4], anchors, np.zeros(6, dtype=np.int64), np.ones(6),
         np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), 6, rot, trans)
+    one = np.zeros(1, dtype=np.int64)
+    band_targets(rot, trans, one, one + 1, cloud[:1].copy(), cloud[1:2].copy(), np.ones(1), one,
+                 one + 1, rot[:1].copy(), cloud[:1].copy(), cloud[:1].copy(), -np.ones(1),
+                 np.ones(1), cloud[:1].copy(), np.ones(1), np.ones(1), cloud[:2].reshape(1, 2, 3))
     return time.perf_counter() - start

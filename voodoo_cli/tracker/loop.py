@@ -378,7 +378,9 @@ def fit_frame(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray
 
     # Correspondences whose model side is fixed for the frame, in the order of their data:
     # point relations, rays, bands, and last the prior's anchors (not part of the quality).
-    _, band_model, band_limb, band_w = bands.correspondences(rot, trans)
+    # (their weights, which change as a limit is passed, are set in each iteration)
+    band_model, band_limb = bands.model_side()
+    band_w = np.zeros(len(band_limb))
     fixed = (np.concatenate([frame.relation_local, frame.ray_local, band_model, anchors_local]),
              np.concatenate([frame.relation_limb, frame.ray_limb, band_limb, anchors_limb]),
              np.concatenate([frame.relation_weights, frame.ray_weights, band_w,
@@ -438,8 +440,7 @@ def _iterate_compiled(model, bands, rot, trans, frame, config, cloud, cloud_w, c
             config.sampling_factor, config.min_points_per_limb, config.max_points_per_limb,
             config.max_distance)
         t1 = clock()
-        band_data, fixed_w[band_rows] = bands.targets(rot, trans)
-        band_data = np.ascontiguousarray(band_data, dtype=f64)
+        band_data, fixed_w[band_rows] = bands.targets_compiled(rot, trans)
         t2 = clock()
         rot, trans, before, after, fixed_data = kernels.fit(
             data, model_pts, weight, limb, fixed_model, fixed_limb, fixed_w, relation_points,
