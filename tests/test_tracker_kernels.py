@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from voodoo_cli.tracker import geometry, kernels, loop
+from voodoo_cli.tracker import evidence, geometry, kernels, loop
 from voodoo_cli.tracker.config import TrackerConfig
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.model import BodyModel
@@ -167,6 +167,48 @@ def test_surface_pruning_equals_the_kdtree_search():
     assert 0 < expected.sum() < len(points)
     np.testing.assert_array_equal(kernels.near_surface(points, surface, 0.1), expected)
     assert not kernels.near_surface(points, surface[:0], 0.1).any()
+
+
+def test_surface_nearness_with_a_radius_per_point_equals_the_kdtree_search():
+    """The whole-body evidence's test: each point's own radius (its depth error widens it)."""
+    rng = np.random.default_rng(9)
+    model = _model()
+    rot, trans = _posed(model, rng)
+    local, limb = model.surface_samples(0.05)
+    surface = np.einsum("mij,mj->mi", rot[limb], local) + trans[limb]
+    points = np.concatenate([_cloud_around(model, rot, trans, rng),
+                             rng.uniform([-1, 1, -0.5], [1.5, 4, 2.5], (500, 3))])
+    radii = rng.uniform(0.02, 0.3, len(points))
+    expected = np.array([loop.near_model_surface(p[None], surface, r)[0]
+                         for p, r in zip(points, radii)])
+    assert 0 < expected.sum() < len(points)
+    np.testing.assert_array_equal(kernels.near_surface_within(points, surface, radii), expected)
+    assert not kernels.near_surface_within(points[:0], surface, radii[:0]).any()
+
+
+@pytest.mark.parametrize("with_sigma", [False, True])
+def test_range_images_equal_the_reference(with_sigma):
+    """Bins shared by many points, one point, none; lookups inside, outside and on empty bins."""
+    rng = np.random.default_rng(10)
+    cell = np.concatenate([rng.integers(-30, 40, (3000, 2)), [[-31, 41], [55, -60]]])
+    ranges = rng.uniform(0.5, 6.0, len(cell))
+    sigma = rng.uniform(0.0, 0.2, len(cell)) if with_sigma else None
+    offset, grid, mean = kernels.range_grid(cell, ranges, sigma if with_sigma else np.zeros(0),
+                                            with_sigma)
+    ref_offset, ref_grid, ref_mean = evidence.range_grid_reference(cell, ranges, sigma)
+    np.testing.assert_array_equal(offset, ref_offset)
+    np.testing.assert_array_equal(grid, ref_grid)
+    assert np.isinf(grid).any()
+    if with_sigma:
+        np.testing.assert_array_equal(mean, ref_mean)
+    image = evidence.RangeImage(np.zeros(3), 0.01, offset, grid, ref_mean)
+    asked = rng.integers(-90, 90, (4000, 2))
+    data, got_sigma = kernels.range_lookup(asked, offset, grid,
+                                           ref_mean if with_sigma else np.zeros((1, 1)), with_sigma)
+    ref_data, ref_sigma = evidence.range_lookup_reference(image, asked)
+    np.testing.assert_array_equal(data, ref_data)
+    np.testing.assert_array_equal(got_sigma, ref_sigma)
+    assert np.isnan(data).any() and np.isfinite(data).any()
 
 
 def _scene_input(model, rot, trans, rng, with_relations: bool) -> loop.FrameInput:

@@ -32,8 +32,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from voodoo_cli.tracker import kernels
 from voodoo_cli.tracker.config import TrackerConfig
-from voodoo_cli.tracker.loop import near_model_surface
 from voodoo_cli.tracker.measurements import Measurements
 from voodoo_cli.tracker.model import BodyModel
 
@@ -96,19 +96,11 @@ class RangeImage:
         cell, rng = _bins(points, origin, bin_rad)
         if len(rng) == 0:
             return cls(origin, float(bin_rad), np.zeros(2, dtype=np.int64), np.full((1, 1), np.inf))
-        offset = cell.min(axis=0)
-        cell -= offset
-        shape = cell.max(axis=0) + 1
-        grid = np.full(shape, np.inf)
-        np.minimum.at(grid, (cell[:, 0], cell[:, 1]), rng)
-        mean_sigma = None
-        if sigma is not None:
-            flat = cell[:, 0] * shape[1] + cell[:, 1]
-            size = int(shape[0] * shape[1])
-            total = np.bincount(flat, weights=np.asarray(sigma, dtype=np.float64), minlength=size)
-            count = np.bincount(flat, minlength=size)
-            mean_sigma = (total / np.maximum(count, 1)).reshape(shape)
-        return cls(origin, float(bin_rad), offset, grid, mean_sigma)
+        with_sigma = sigma is not None
+        offset, grid, mean_sigma = kernels.range_grid(
+            cell, rng, np.ascontiguousarray(sigma if with_sigma else np.zeros(0), dtype=np.float64),
+            with_sigma)
+        return cls(origin, float(bin_rad), offset, grid, mean_sigma if with_sigma else None)
 
     def lookup(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(data range (N,), NaN where the bin is empty; the points' own range (N,))."""
@@ -118,15 +110,47 @@ class RangeImage:
     def lookup_with_sigma(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """As ``lookup``, and the data's depth error (N,) metres (0 where exact or empty)."""
         cell, rng = _bins(points, self.origin, self.bin_rad)
-        cell -= self.offset
-        inside = np.all((cell >= 0) & (cell < self.grid.shape), axis=1)
-        data = np.full(len(rng), np.nan)
-        data[inside] = self.grid[cell[inside, 0], cell[inside, 1]]
-        data[np.isinf(data)] = np.nan
-        sigma = np.zeros(len(rng))
-        if self.sigma is not None:
-            sigma[inside] = self.sigma[cell[inside, 0], cell[inside, 1]]
+        with_sigma = self.sigma is not None
+        data, sigma = kernels.range_lookup(cell, self.offset, self.grid,
+                                           self.sigma if with_sigma else _NO_SIGMA, with_sigma)
         return data, rng, sigma
+
+
+_NO_SIGMA = np.zeros((1, 1))
+
+
+def range_grid_reference(cell: np.ndarray, rng: np.ndarray, sigma: np.ndarray | None
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """``kernels.range_grid`` in numpy (the reference the tests hold it to): of (N, 2) bins
+    (N > 0) and (N,) ranges, the first bin (2,), the nearest range per bin (A, E) (inf: empty)
+    and the mean of the (N,) ``sigma`` per bin (None without)."""
+    offset = cell.min(axis=0)
+    cell = cell - offset
+    shape = cell.max(axis=0) + 1
+    grid = np.full(shape, np.inf)
+    np.minimum.at(grid, (cell[:, 0], cell[:, 1]), rng)
+    mean_sigma = None
+    if sigma is not None:
+        flat = cell[:, 0] * shape[1] + cell[:, 1]
+        size = int(shape[0] * shape[1])
+        total = np.bincount(flat, weights=np.asarray(sigma, dtype=np.float64), minlength=size)
+        count = np.bincount(flat, minlength=size)
+        mean_sigma = (total / np.maximum(count, 1)).reshape(shape)
+    return offset, grid, mean_sigma
+
+
+def range_lookup_reference(image: RangeImage, cell: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``kernels.range_lookup`` in numpy: the image's range (N,) of each of the (N, 2) bins
+    (NaN outside it or where empty) and its mean depth error (N,) (0 there or exact)."""
+    cell = cell - image.offset
+    inside = np.all((cell >= 0) & (cell < image.grid.shape), axis=1)
+    data = np.full(len(cell), np.nan)
+    data[inside] = image.grid[cell[inside, 0], cell[inside, 1]]
+    data[np.isinf(data)] = np.nan
+    sigma = np.zeros(len(cell))
+    if image.sigma is not None:
+        sigma[inside] = image.sigma[cell[inside, 0], cell[inside, 1]]
+    return data, sigma
 
 
 def _bins(points: np.ndarray, origin: np.ndarray, bin_rad: float) -> tuple[np.ndarray, np.ndarray]:
@@ -253,7 +277,10 @@ def gather_evidence(model: BodyModel, rot: np.ndarray, trans: np.ndarray,
             person_weights = np.concatenate([person_weights, around_weights])
     explained = float("nan")
     if person is not None and len(person) and float(np.sum(person_weights)) > 0.0:
-        near = near_model_surface(person, world, errors.fit(errors.sigma(person_weights)))
+        # loop.near_model_surface (Open3D's KD-tree) with a radius per point, compiled
+        near = kernels.near_surface_within(
+            np.ascontiguousarray(person, dtype=np.float64), world,
+            np.ascontiguousarray(errors.fit(errors.sigma(person_weights)), dtype=np.float64))
         explained = float(np.sum(person_weights * near) / np.sum(person_weights))
     supported, contradicted, limb_supported, limb_contradicted = _surface_support(
         world, world_normal, limb, len(model.names), views, errors)

@@ -12,6 +12,8 @@ arrays of a few hundred points; here one call does one whole step for all points
 - :func:`fit`: steps 5 and 7 (rays' closest points, Horn's weighted closed form per limb), the
   poses' update and the quality measure before and after it.
 - :func:`frame_filter`: the frame's first whole-body box and floor test on the full cloud.
+- :func:`range_grid`, :func:`range_lookup`, :func:`near_surface_within`: the whole-body
+  evidence's range images and its explained points (``evidence``), outside the loop.
 - :func:`band_targets`: step 6, the bands' midpoints and the joint limits' targets and weights
   of one iteration (``joints.Bands.targets``).
 
@@ -302,35 +304,49 @@ def assign_to_limbs(points, rot, trans, a0, b0, a1, b1, length, adjacent, margin
 @njit(**_JIT)
 def near_surface(points, surface, radius):
     """(N,) bool: points within ``radius`` of any of the (S, 3) surface samples; the answer of
-    loop.near_model_surface (Open3D's KD-tree) from a uniform grid of cell size ``radius``,
-    where a point's near samples lie in its own cell and the 26 around it."""
+    loop.near_model_surface (Open3D's KD-tree), see :func:`near_surface_within`."""
+    return near_surface_within(points, surface, np.full(len(points), radius))
+
+
+@njit(**_JIT)
+def near_surface_within(points, surface, radii):
+    """(N,) bool: each point within its own ``radii`` (N,) of any of the (S, 3) surface
+    samples; loop.near_model_surface's answer (Open3D's KD-tree) from a uniform grid of cells
+    at least the largest radius wide, where a point's near samples lie in its own cell and the
+    26 around it."""
     n, n_samples = len(points), len(surface)
     near = np.zeros(n, dtype=np.bool_)
     if n == 0 or n_samples == 0:
         return near
+    reach = radii.max()
     lo = np.empty(3)
     shape = np.empty(3, dtype=np.int64)
+    extent = 0.0
     for c in range(3):
-        lo[c] = surface[:, c].min() - radius
-        shape[c] = int((surface[:, c].max() + radius - lo[c]) / radius) + 1
+        extent = max(extent, surface[:, c].max() - surface[:, c].min() + 2.0 * reach)
+    # any cell at least the reach wide will do; at most ~128 cells a side keeps the grid small
+    size = max(reach, extent / 128.0, 1e-9)
+    for c in range(3):
+        lo[c] = surface[:, c].min() - reach
+        shape[c] = int((surface[:, c].max() + reach - lo[c]) / size) + 1
     cell_of = np.empty(n_samples, dtype=np.int64)
     for s in range(n_samples):
-        cx = int((surface[s, 0] - lo[0]) / radius)
-        cy = int((surface[s, 1] - lo[1]) / radius)
-        cz = int((surface[s, 2] - lo[2]) / radius)
+        cx = int((surface[s, 0] - lo[0]) / size)
+        cy = int((surface[s, 1] - lo[1]) / size)
+        cz = int((surface[s, 2] - lo[2]) / size)
         cell_of[s] = (cx * shape[1] + cy) * shape[2] + cz
     surface = surface[np.argsort(cell_of)]  # samples cell by cell
     start = np.zeros(shape[0] * shape[1] * shape[2] + 1, dtype=np.int64)
     for s in range(n_samples):
         start[cell_of[s] + 1] += 1
     start = np.cumsum(start)
-    r2 = radius * radius
     for i in range(n):
         px, py, pz = points[i, 0], points[i, 1], points[i, 2]
-        fx, fy, fz = (px - lo[0]) / radius, (py - lo[1]) / radius, (pz - lo[2]) / radius
+        r2 = radii[i] * radii[i]
+        fx, fy, fz = (px - lo[0]) / size, (py - lo[1]) / size, (pz - lo[2]) / size
         if not (fx >= 0.0 and fy >= 0.0 and fz >= 0.0
                 and fx < shape[0] and fy < shape[1] and fz < shape[2]):
-            continue  # outside the samples' box grown by the radius
+            continue  # outside the samples' box grown by the reach
         cx, cy, cz = int(fx), int(fy), int(fz)
         found = False
         own = (cx * shape[1] + cy) * shape[2] + cz
@@ -360,6 +376,62 @@ def near_surface(points, surface, radius):
                 break
         near[i] = found
     return near
+
+
+# --- range images (evidence) -----------------------------------------------------------------
+@njit(**_JIT)
+def range_grid(cell, rng, sigma, with_sigma):
+    """evidence.RangeImage.of after the binning: of (N, 2) bins (N > 0) and (N,) ranges, the
+    first bin (2,), the nearest range per bin (A, E) (inf: empty) and, ``with_sigma``, the mean
+    of the (N,) ``sigma`` per bin (A, E) (else a (1, 1) zero); the same numbers as
+    ``np.minimum.at`` and ``np.bincount`` give (NaN ranges propagate as np.minimum does)."""
+    n = len(rng)
+    offset = np.empty(2, dtype=np.int64)
+    offset[0], offset[1] = cell[0, 0], cell[0, 1]
+    top0, top1 = cell[0, 0], cell[0, 1]
+    for i in range(1, n):
+        offset[0] = min(offset[0], cell[i, 0])
+        offset[1] = min(offset[1], cell[i, 1])
+        top0 = max(top0, cell[i, 0])
+        top1 = max(top1, cell[i, 1])
+    s0, s1 = top0 - offset[0] + 1, top1 - offset[1] + 1
+    grid = np.full((s0, s1), np.inf)
+    total = np.zeros((s0, s1) if with_sigma else (1, 1))
+    count = np.zeros((s0, s1) if with_sigma else (1, 1), dtype=np.int64)
+    for i in range(n):
+        c0, c1 = cell[i, 0] - offset[0], cell[i, 1] - offset[1]
+        r = rng[i]
+        if r < grid[c0, c1] or r != r:
+            grid[c0, c1] = r
+        if with_sigma:
+            total[c0, c1] += sigma[i]
+            count[c0, c1] += 1
+    if with_sigma:
+        for a in range(s0):
+            for e in range(s1):
+                total[a, e] = total[a, e] / max(count[a, e], 1)
+    return offset, grid, total
+
+
+@njit(**_JIT)
+def range_lookup(cell, offset, grid, sigma, with_sigma):
+    """evidence.RangeImage.lookup_with_sigma after the binning: the range image's range (N,)
+    of each of the (N, 2) bins (NaN outside it or where the bin is empty) and its mean depth
+    error (N,) (0 there, and without ``with_sigma``)."""
+    n = len(cell)
+    data = np.full(n, np.nan)
+    out_sigma = np.zeros(n)
+    s0, s1 = grid.shape
+    for i in range(n):
+        c0, c1 = cell[i, 0] - offset[0], cell[i, 1] - offset[1]
+        if c0 < 0 or c1 < 0 or c0 >= s0 or c1 >= s1:
+            continue
+        v = grid[c0, c1]
+        if not np.isinf(v):
+            data[i] = v
+        if with_sigma:
+            out_sigma[i] = sigma[c0, c1]
+    return data, out_sigma
 
 
 @njit(**_JIT)
@@ -747,6 +819,10 @@ def warm_up() -> float:
     anchors = rng.uniform(-0.1, 0.1, (6, 3))
     fit(out[0], out[1], out[2], out[4], anchors, np.zeros(6, dtype=np.int64), np.ones(6),
         np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), 6, rot, trans)
+    cells = rng.integers(0, 3, (20, 2))
+    offset, grid, sigma = range_grid(cells, np.ones(20), np.ones(20), True)
+    range_lookup(cells, offset, grid, sigma, True)
+    near_surface_within(cloud, cloud[:5].copy(), np.full(20, 0.1))
     one = np.zeros(1, dtype=np.int64)
     band_targets(rot, trans, one, one + 1, cloud[:1].copy(), cloud[1:2].copy(), np.ones(1), one,
                  one + 1, rot[:1].copy(), cloud[:1].copy(), cloud[:1].copy(), -np.ones(1),
