@@ -183,3 +183,29 @@ def test_a_yaml_file_can_change_the_scale_and_give_a_limb_more(tmp_path):
     assert body.joints[-1].type == "universal" and body.joints[-1].stiffness == JointConfig("", "", "").stiffness
     rot, trans = body.standing_poses((0.0, 0.0), 0.0)
     assert np.max(Bands.of(body).gaps(rot, trans)) < 1e-12
+
+
+def test_changes_built_at_once_equal_the_calls_one_after_another():
+    """with_changes (the body-size estimate's resize) gives the model that with_limb_size and
+    with_child_offset give one after another, to the bit: sizes, placements, points, bands."""
+    model = BodyModel.from_config(BodyModelConfig()).scaled(1.07)
+    sizes = {"torso": ((0.15, 0.1), (0.17, 0.11), 0.55), "l_upper_arm": ((0.05, 0.05), (0.04, 0.04), 0.33),
+             "l_lower_arm": ((0.04, 0.04), (0.03, 0.03), 0.41), "head": ((0.08, 0.09), (0.08, 0.09), 0.27)}
+    offsets = {"l_upper_arm": np.array([0.01, 0.2, 0.5]), "r_upper_leg": np.array([0.0, -0.1, 0.01])}
+    chained = model
+    for name, (bottom, top, length) in sizes.items():
+        chained = chained.with_limb_size(name, bottom, top, length)
+    for child, offset in offsets.items():
+        chained = chained.with_child_offset(child, offset)
+    once = model.with_changes(sizes=sizes, offsets=offsets)
+    for attr in ("a0", "b0", "a1", "b1", "length", "placement_rotation", "placement_translation"):
+        np.testing.assert_array_equal(getattr(once, attr), getattr(chained, attr))
+    assert once.point_locations.keys() == chained.point_locations.keys()
+    for name, where in once.point_locations.items():
+        for (i, p), (k, q) in zip(where, chained.point_locations[name]):
+            assert i == k
+            np.testing.assert_array_equal(p, q)
+    for a, b in zip(once.joints, chained.joints):
+        np.testing.assert_array_equal(a.parent_points, b.parent_points)
+        np.testing.assert_array_equal(a.child_points, b.child_points)
+    assert not np.array_equal(once.length, model.length)

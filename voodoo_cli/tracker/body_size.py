@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from voodoo_cli.tracker import geometry
+from voodoo_cli.tracker import geometry, kernels
 from voodoo_cli.tracker.config import BodySizeConfig
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.loop import BODY, FREE, LIMB, LoopResult
@@ -73,6 +73,17 @@ class _Track:
     prior: float
     values: deque
     count: int = 0
+    median: float | None = None  #: of ``values``, kept until a value is added (None: not yet)
+
+    def add(self, value: float) -> None:
+        self.values.append(value)
+        self.count += 1
+        self.median = None
+
+    def value_median(self) -> float:
+        if self.median is None:
+            self.median = float(np.median(self.values))
+        return self.median
 
 
 class BodySizeEstimator:
@@ -108,9 +119,7 @@ class BodySizeEstimator:
         samples = self._samples(model, bands, rot, trans, local, limb, held)
         for name, value in samples.items():
             if np.isfinite(value):
-                track = self._tracks[name]
-                track.values.append(float(value))
-                track.count += 1
+                self._tracks[name].add(float(value))
         estimate = self.estimate()
         if all(abs(estimate[k] - self._applied[k]) < self._threshold(k) for k in estimate):
             return None
@@ -127,7 +136,7 @@ class BodySizeEstimator:
             value = track.prior
             if track.values:
                 evidence = track.count / (track.count + c.prior_frames)
-                value = track.prior + evidence * (float(np.median(track.values)) - track.prior)
+                value = track.prior + evidence * (track.value_median() - track.prior)
             lo, hi = self._range(name)
             out[name] = float(np.clip(value, lo * track.prior, hi * track.prior))
         return out
@@ -276,8 +285,10 @@ def data_poses(result: LoopResult, held: np.ndarray, model: BodyModel | None = N
                 model.length[limb], newton_steps=4)
         if trimmed:
             keep = (distance <= trim) | _beyond_end(seen, model, limb, trim)
-        new_rot, new_trans, valid = geometry.horn_batch(local, data, np.where(keep, weight, 0.0),
-                                                        limb, len(rot))
+        # geometry.horn_batch, compiled (the same to rounding)
+        new_rot, new_trans, valid = kernels.horn_batch(
+            np.ascontiguousarray(local, dtype=np.float64), np.ascontiguousarray(data, dtype=np.float64),
+            np.where(keep, weight, 0.0).astype(np.float64), limb.astype(np.int64), len(rot))
         use = valid & held
         rot = np.where(use[:, None, None], new_rot, rot)
         trans = np.where(use[:, None], new_trans, trans)
@@ -345,6 +356,7 @@ def resized(prior: BodyModel, dims: dict[str, float]) -> BodyModel:
     the limbs' lengths, the shoulders' and hips' places on the torso (left and right
     mirrored)."""
     m = prior
+    sizes = {}  # resizing a limb leaves the others' sections as they are
     for section in SECTIONS:
         names = [section] if section in ("torso", "head") else list(_sides(section))
         if section == "torso":
@@ -357,15 +369,17 @@ def resized(prior: BodyModel, dims: dict[str, float]) -> BodyModel:
             length = whole * (share if section.startswith("upper") else 1.0 - share)
         for name in names:
             i = m.index[name]
-            m = m.with_limb_size(name, (m.a0[i], m.b0[i]), (m.a1[i], m.b1[i]), length)
+            sizes[name] = ((m.a0[i], m.b0[i]), (m.a1[i], m.b1[i]), length)
+    # the shoulders' and hips' places: forward and up as the resized torso has them, the
+    # widths across
+    staged = prior.with_changes(sizes=sizes)
+    offsets = {}
     for side, sign in (("l", 1.0), ("r", -1.0)):
-        shoulder = m.placement_translation[m.index[f"{side}_upper_arm"]]
-        m = m.with_child_offset(f"{side}_upper_arm", np.array([
-            shoulder[0], sign * dims["shoulder_width"], shoulder[2]]))
-        hip = m.placement_translation[m.index[f"{side}_upper_leg"]]
-        m = m.with_child_offset(f"{side}_upper_leg",
-                                np.array([hip[0], sign * dims["hip_width"], hip[2]]))
-    return m
+        for child, width in ((f"{side}_upper_arm", "shoulder_width"),
+                             (f"{side}_upper_leg", "hip_width")):
+            now = staged.placement_translation[staged.index[child]]
+            offsets[child] = np.array([now[0], sign * dims[width], now[2]])
+    return prior.with_changes(sizes=sizes, offsets=offsets)
 
 
 def body_record(model: BodyModel) -> dict[str, str]:

@@ -216,45 +216,29 @@ class BodyModel:
                        length: float) -> "BodyModel":
         """The model with one limb resized; its points, its children's placements and the band
         ends on it stretch with the length (along z), so the joints stay on the limb."""
-        i = self._limb_index(name)
-        stretch = np.array([1.0, 1.0, length / self.limbs[i].length])
-        limbs = list(self.limbs)
-        limbs[i] = dataclasses.replace(limbs[i], bottom=tuple(bottom), top=tuple(top),
-                                       length=float(length),
-                                       points={k: v * stretch for k, v in limbs[i].points.items()})
-        for c, limb in enumerate(limbs):
-            if limb.parent == name:
-                limbs[c] = dataclasses.replace(limb, placement=Transform(
-                    limb.placement.rotation, limb.placement.translation * stretch))
-        joints = []
-        for j in self.joints:
-            if j.child == name:
-                # the child end is at the joint point, which sits at the child's base: keep it
-                j = dataclasses.replace(j, child_points=j.child_points * stretch)
-            if j.parent == name or j.child == name:
-                child = limbs[self.index[j.child]]
-                j = dataclasses.replace(j, parent_points=child.placement.apply(j.child_points))
-            joints.append(j)
-        return BodyModel(limbs, joints, self.scale)
+        return self.with_changes(sizes={name: (bottom, top, length)})
 
     def with_child_offset(self, child: str, offset) -> "BodyModel":
         """The model with limb ``child`` placed at ``offset`` (3,) metres in its parent's frame
         at rest: the parent's point of the joint there and the bands' parent ends move with it
         (the shoulders wider apart, the hips closer together)."""
-        i = self._limb_index(child)
-        limb = self.limbs[i]
-        if limb.parent is None:
-            raise VoodooError(f"limb {child} is the root: it has no parent to be placed on")
-        offset = np.asarray(offset, dtype=np.float64)
-        shift = offset - limb.placement.translation
-        limbs = list(self.limbs)
-        limbs[i] = dataclasses.replace(limb, placement=Transform(limb.placement.rotation, offset))
-        p = self.index[limb.parent]
-        names = {j.name for j in self.joints if j.child == child}
-        limbs[p] = dataclasses.replace(limbs[p], points={
-            k: v + shift if k in names else v for k, v in limbs[p].points.items()})
-        joints = [dataclasses.replace(j, parent_points=limbs[i].placement.apply(j.child_points))
-                  if j.child == child else j for j in self.joints]
+        return self.with_changes(offsets={child: offset})
+
+    def with_changes(self, sizes: Mapping[str, tuple] | None = None,
+                     offsets: Mapping[str, np.ndarray] | None = None) -> "BodyModel":
+        """The model with limbs resized (``sizes``: name -> (bottom, top, length), as
+        :meth:`with_limb_size`, in order) and then children placed (``offsets``: name -> (3,),
+        as :meth:`with_child_offset`, in order), built once: the same model as those calls one
+        after another give, without the models between."""
+        limbs, joints = list(self.limbs), list(self.joints)
+        for name, (bottom, top, length) in (sizes or {}).items():
+            self._limb_index(name)
+            limbs, joints = _resize(limbs, joints, self.index, name, bottom, top, length)
+        for child, offset in (offsets or {}).items():
+            self._limb_index(child)
+            if limbs[self.index[child]].parent is None:
+                raise VoodooError(f"limb {child} is the root: it has no parent to be placed on")
+            limbs, joints = _place(limbs, joints, self.index, child, offset)
         return BodyModel(limbs, joints, self.scale)
 
     def with_limb(self, limb: Limb, joint: Joint | None = None) -> "BodyModel":
@@ -387,6 +371,49 @@ class BodyModel:
         i = self._limb_index(name)
         return frustum_mesh(self.a0[i], self.b0[i], self.a1[i], self.b1[i], self.length[i],
                             segments=n_around, rings=n_rings)
+
+
+def _resize(limbs: list[Limb], joints: list[Joint], index: dict[str, int], name: str,
+            bottom, top, length: float) -> tuple[list[Limb], list[Joint]]:
+    """:meth:`BodyModel.with_limb_size` on lists of limbs and joints."""
+    i = index[name]
+    stretch = np.array([1.0, 1.0, length / limbs[i].length])
+    limbs = list(limbs)
+    limbs[i] = dataclasses.replace(limbs[i], bottom=tuple(bottom), top=tuple(top),
+                                   length=float(length),
+                                   points={k: v * stretch for k, v in limbs[i].points.items()})
+    for c, limb in enumerate(limbs):
+        if limb.parent == name:
+            limbs[c] = dataclasses.replace(limb, placement=Transform(
+                limb.placement.rotation, limb.placement.translation * stretch))
+    out = []
+    for j in joints:
+        if j.child == name:
+            # the child end is at the joint point, which sits at the child's base: keep it
+            j = dataclasses.replace(j, child_points=j.child_points * stretch)
+        if j.parent == name or j.child == name:
+            child = limbs[index[j.child]]
+            j = dataclasses.replace(j, parent_points=child.placement.apply(j.child_points))
+        out.append(j)
+    return limbs, out
+
+
+def _place(limbs: list[Limb], joints: list[Joint], index: dict[str, int], child: str,
+           offset) -> tuple[list[Limb], list[Joint]]:
+    """:meth:`BodyModel.with_child_offset` on lists of limbs and joints."""
+    i = index[child]
+    limb = limbs[i]
+    offset = np.asarray(offset, dtype=np.float64)
+    shift = offset - limb.placement.translation
+    limbs = list(limbs)
+    limbs[i] = dataclasses.replace(limb, placement=Transform(limb.placement.rotation, offset))
+    p = index[limb.parent]
+    names = {j.name for j in joints if j.child == child}
+    limbs[p] = dataclasses.replace(limbs[p], points={
+        k: v + shift if k in names else v for k, v in limbs[p].points.items()})
+    joints = [dataclasses.replace(j, parent_points=limbs[i].placement.apply(j.child_points))
+              if j.child == child else j for j in joints]
+    return limbs, joints
 
 
 def limb_shapes(model: "BodyModel | Mapping[str, LimbShape] | None") -> dict[str, LimbShape]:
