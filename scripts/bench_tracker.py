@@ -154,7 +154,8 @@ def main() -> None:
             print(f"  {'cluttered' if cluttered else 'open     '} prune={str(prune):5s}: "
                   f"{len(in_box):5d} points in the body box, {kept:5d} to the loop, "
                   f"{median * 1e3:6.2f} ms/frame (prefilter {stages['prefilter'] * 1e3:5.2f}, "
-                  f"assign {stages['assign'] * 1e3:5.2f})")
+                  f"{'correspond' if 'correspond' in stages else 'assign'} "
+                  f"{stages.get('correspond', stages.get('assign', 0.0)) * 1e3:5.2f})")
 
 
     print("\nand what it does for the fit in the cluttered scene (16 frames into the step posture):")

@@ -1,0 +1,77 @@
+"""Is ``voodoo track``'s memory flat in session length? Peak resident memory of whole runs.
+
+Run: ``.venv/bin/python scripts/bench_memory.py SHORT.mcap LONG.mcap [--inputs tof,fused]``.
+Each session is tracked by ``voodoo track`` in a fresh process (``-o`` a temporary folder,
+``--no-progress``), one input selection after another; the process's peak resident set size
+comes from the kernel's accounting of that one child (``os.wait4``), so nothing of this script
+is counted. Printed per input selection: frames, seconds of session, peak RSS of each run
+and the long run's against the short one's (issue 10: within 10 %).
+
+The sessions (issue 10's 1-minute and 10-minute ones), generated:
+
+    voodoo synth DIR --movements walk --subjects 1 --duration 60
+    python scripts/long_session.py DIR/walk_s00.mcap long1.mcap --copies 1
+    python scripts/long_session.py DIR/walk_s00.mcap long10.mcap --copies 10
+
+``long_session.py`` plays the generated minute forwards and backwards (the motion stays
+continuous) and drops the ground truth the tracker does not read, the same for both.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+
+def voodoo() -> list[str]:
+    """The ``voodoo`` command of this interpreter's environment."""
+    script = Path(sys.executable).with_name("voodoo")
+    return [str(script)] if script.exists() else [sys.executable, "-m", "voodoo_cli"]
+
+
+def tracked(session: Path, inputs: str, config: Path | None) -> tuple[int, float, float, str]:
+    """(frames, wall seconds, peak RSS MB, summary line) of one ``voodoo track`` process."""
+    with tempfile.TemporaryDirectory() as out:
+        command = [*voodoo(), "track", str(session), "-o", out, "-i", inputs, "--no-progress"]
+        if config is not None:
+            command += ["-c", str(config)]
+        start = time.perf_counter()
+        process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                   text=True)
+        output = process.stdout.read()
+        _, status, usage = os.wait4(process.pid, 0)
+        wall = time.perf_counter() - start
+        process.returncode = os.waitstatus_to_exitcode(status)
+    if process.returncode != 0:
+        raise SystemExit(f"voodoo track {session} -i {inputs} failed:\n{output}")
+    line = next((x for x in output.splitlines() if x.startswith("tracked ")), "")
+    frames = re.match(r"tracked (\d+) frames", line)
+    return int(frames.group(1)) if frames else 0, wall, usage.ru_maxrss / 1024.0, line
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("short", type=Path)
+    parser.add_argument("long", type=Path)
+    parser.add_argument("--inputs", default="tof,fused")
+    parser.add_argument("--config", "-c", type=Path, default=None)
+    args = parser.parse_args()
+    for inputs in args.inputs.split(","):
+        peaks = []
+        for session in (args.short, args.long):
+            frames, wall, peak, line = tracked(session, inputs, args.config)
+            peaks.append(peak)
+            print(f"{inputs:6s} {session.name}: {frames} frames, {wall:.0f} s wall, "
+                  f"peak RSS {peak:.1f} MB   ({line})", flush=True)
+        print(f"{inputs:6s} long / short peak RSS: {peaks[1] / peaks[0]:.3f} "
+              f"({100 * (peaks[1] / peaks[0] - 1):+.1f} %)", flush=True)
+
+
+if __name__ == "__main__":
+    main()
