@@ -192,12 +192,16 @@ def test_changes_built_at_once_equal_the_calls_one_after_another():
     sizes = {"torso": ((0.15, 0.1), (0.17, 0.11), 0.55), "l_upper_arm": ((0.05, 0.05), (0.04, 0.04), 0.33),
              "l_lower_arm": ((0.04, 0.04), (0.03, 0.03), 0.41), "head": ((0.08, 0.09), (0.08, 0.09), 0.27)}
     offsets = {"l_upper_arm": np.array([0.01, 0.2, 0.5]), "r_upper_leg": np.array([0.0, -0.1, 0.01])}
+    across = {"r_upper_arm": -0.21}
     chained = model
     for name, (bottom, top, length) in sizes.items():
         chained = chained.with_limb_size(name, bottom, top, length)
     for child, offset in offsets.items():
         chained = chained.with_child_offset(child, offset)
-    once = model.with_changes(sizes=sizes, offsets=offsets)
+    for child, y in across.items():
+        now = chained.placement_translation[chained.index[child]]
+        chained = chained.with_child_offset(child, np.array([now[0], y, now[2]]))
+    once = model.with_changes(sizes=sizes, offsets=offsets, across=across)
     for attr in ("a0", "b0", "a1", "b1", "length", "placement_rotation", "placement_translation"):
         np.testing.assert_array_equal(getattr(once, attr), getattr(chained, attr))
     assert once.point_locations.keys() == chained.point_locations.keys()

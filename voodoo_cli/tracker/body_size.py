@@ -370,16 +370,13 @@ def resized(prior: BodyModel, dims: dict[str, float]) -> BodyModel:
         for name in names:
             i = m.index[name]
             sizes[name] = ((m.a0[i], m.b0[i]), (m.a1[i], m.b1[i]), length)
-    # the shoulders' and hips' places: forward and up as the resized torso has them, the
+    # the shoulders' and hips' places: forward and up where the resized torso has them, the
     # widths across
-    staged = prior.with_changes(sizes=sizes)
-    offsets = {}
+    across = {}
     for side, sign in (("l", 1.0), ("r", -1.0)):
-        for child, width in ((f"{side}_upper_arm", "shoulder_width"),
-                             (f"{side}_upper_leg", "hip_width")):
-            now = staged.placement_translation[staged.index[child]]
-            offsets[child] = np.array([now[0], sign * dims[width], now[2]])
-    return prior.with_changes(sizes=sizes, offsets=offsets)
+        across[f"{side}_upper_arm"] = sign * dims["shoulder_width"]
+        across[f"{side}_upper_leg"] = sign * dims["hip_width"]
+    return prior.with_changes(sizes=sizes, across=across)
 
 
 def body_record(model: BodyModel) -> dict[str, str]:

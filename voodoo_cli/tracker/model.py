@@ -225,16 +225,23 @@ class BodyModel:
         return self.with_changes(offsets={child: offset})
 
     def with_changes(self, sizes: Mapping[str, tuple] | None = None,
-                     offsets: Mapping[str, np.ndarray] | None = None) -> "BodyModel":
+                     offsets: Mapping[str, np.ndarray] | None = None,
+                     across: Mapping[str, float] | None = None) -> "BodyModel":
         """The model with limbs resized (``sizes``: name -> (bottom, top, length), as
-        :meth:`with_limb_size`, in order) and then children placed (``offsets``: name -> (3,),
-        as :meth:`with_child_offset`, in order), built once: the same model as those calls one
-        after another give, without the models between."""
+        :meth:`with_limb_size`, in order), then children placed (``offsets``: name -> (3,),
+        as :meth:`with_child_offset`, in order), then children moved sideways (``across``:
+        name -> y metres, the child placed where the resize left it but at that y), built once:
+        the same model as those calls one after another give, without the models between."""
         limbs, joints = list(self.limbs), list(self.joints)
         for name, (bottom, top, length) in (sizes or {}).items():
             self._limb_index(name)
             limbs, joints = _resize(limbs, joints, self.index, name, bottom, top, length)
-        for child, offset in (offsets or {}).items():
+        placed = dict(offsets or {})
+        for child, y in (across or {}).items():
+            self._limb_index(child)
+            now = limbs[self.index[child]].placement.translation
+            placed[child] = np.array([now[0], y, now[2]])
+        for child, offset in placed.items():
             self._limb_index(child)
             if limbs[self.index[child]].parent is None:
                 raise VoodooError(f"limb {child} is the root: it has no parent to be placed on")
