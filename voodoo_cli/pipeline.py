@@ -129,7 +129,8 @@ def track_session(
     """
     session = session or Session.open(Path(session_path), config.recording)
     frames = failed = 0
-    residuals: list[float] = []
+    # the mean residual as a running sum: nothing kept grows with the session's length
+    residual_sum, residual_frames = 0.0, 0
     first = last = None
     start = time.perf_counter()
     with TrackWriter(out_dir, config=config.tracks) as writer:
@@ -144,7 +145,10 @@ def track_session(
             model = step.model
             frames += 1
             failed += step.failed
-            residuals.append(_mean_residual(step.posture))
+            residual = _mean_residual(step.posture)
+            if np.isfinite(residual):
+                residual_sum += residual
+                residual_frames += 1
             first = step.frame.stamp if first is None else first
             last = step.frame.stamp
             if advance is not None:
@@ -153,7 +157,6 @@ def track_session(
         if body:
             writer.add_metadata("voodoo.body", body)
     wall = time.perf_counter() - start
-    finite = [r for r in residuals if np.isfinite(r)]
     span = (last - first + session.frame_period) if frames else 0.0
     return TrackSummary(
         session=Path(session_path),
@@ -161,7 +164,7 @@ def track_session(
         csv=Path(out_dir) / "tracks.csv",
         frames=frames,
         failed_frames=failed,
-        mean_residual_m=float(np.mean(finite)) if finite else float("nan"),
+        mean_residual_m=residual_sum / residual_frames if residual_frames else float("nan"),
         wall_s=wall,
         recording_s=span,
         body=body,
