@@ -157,3 +157,16 @@ def test_the_default_moves_every_length_towards_the_person():
     for k in ("torso_length", "head_length", "shoulder_height", "arm_length", "leg_length",
               "upper_arm", "upper_leg"):
         assert abs(got[k] - truth[k]) < 0.8 * abs(prior[k] - truth[k]), k
+
+
+def test_quantile_and_median_are_numpys_to_the_bit():
+    """The estimator's own quantile and median give exactly numpy's numbers (ties, one value,
+    sizes odd and even, quantiles at and between the sorted values)."""
+    from voodoo_cli.tracker.body_size import median, quantile
+    rng = np.random.default_rng(4)
+    for n in [*range(1, 40), 97, 500]:
+        for values in (rng.normal(size=n), rng.integers(0, 4, n).astype(float)):
+            for q in (0.0, 0.05, 0.5, 0.95, 0.98, 1.0, 1.0 / 3.0):
+                assert quantile(values, q) == float(np.quantile(values, q))
+            assert median(list(values[:9])) == float(np.median(values[:9]))
+    assert np.isnan(quantile(np.array([1.0, np.nan]), 0.5))

@@ -62,6 +62,35 @@ AXIAL = 0.7
 END_QUANTILE = 0.98
 
 
+def quantile(values: np.ndarray, q: float) -> float:
+    """``np.quantile(values, q)`` (its default, linear method) of (N,) finite values, the same
+    number to the bit, without numpy's general machinery (a frame asks for a few quantiles of
+    a few hundred values; there the machinery is most of the cost)."""
+    n = len(values)
+    if n == 0 or not np.isfinite(values).all():
+        return float(np.quantile(values, q))
+    virtual = (n - 1) * q
+    if virtual >= n - 1:
+        return float(np.max(values))
+    if virtual < 0:
+        return float(np.min(values))
+    below = int(np.floor(virtual))
+    part = np.partition(values, (below, below + 1))
+    a, b, t = float(part[below]), float(part[below + 1]), virtual - below
+    if t >= 0.5:  # numpy's lerp, from the nearer end
+        return b - (b - a) * (1 - t)
+    return a + (b - a) * t
+
+
+def median(values) -> float:
+    """``np.median`` of a few finite values (a dimension's window), the same number."""
+    ordered = sorted(values)
+    n = len(ordered)
+    if n % 2:
+        return float(ordered[n // 2])
+    return (ordered[n // 2 - 1] + ordered[n // 2]) / 2.0
+
+
 def _sides(kind: str) -> tuple[str, str]:
     return f"l_{kind}", f"r_{kind}"
 
@@ -82,7 +111,7 @@ class _Track:
 
     def value_median(self) -> float:
         if self.median is None:
-            self.median = float(np.median(self.values))
+            self.median = median(self.values)
         return self.median
 
 
@@ -190,7 +219,7 @@ class BodySizeEstimator:
         torso = points_of("torso")
         facing = False
         if held[ix["torso"]] and len(torso) >= c.min_points:
-            spread = np.subtract(*np.percentile(torso[:, 1], [95, 5]))
+            spread = quantile(torso[:, 1], 0.95) - quantile(torso[:, 1], 0.05)
             facing = spread >= c.facing_spread * 2.0 * max(model.b0[0], model.b1[0]) / s
 
         # torso length: where the head's bands put vc7 on the torso (along the head's axis, so
@@ -200,7 +229,7 @@ class BodySizeEstimator:
         # head: the top of its data
         head = points_of("head")
         if held[ix["head"]] and len(head) >= c.min_points:
-            samples["head_length"] = float(np.quantile(head[:, 2], END_QUANTILE))
+            samples["head_length"] = quantile(head[:, 2], END_QUANTILE)
 
         widths = []
         hips = []
@@ -220,7 +249,7 @@ class BodySizeEstimator:
             if held[upper] and held[lower] and len(tip) >= c.min_points and elbow is not None:
                 # the arm's reach: the elbow where its bands put it, then the lower arm's data
                 upper_length = model.length[upper] / s + elbow[2] / s
-                reach = upper_length + float(np.quantile(tip[:, 2], END_QUANTILE))
+                reach = upper_length + quantile(tip[:, 2], END_QUANTILE)
                 arms.append(reach)
                 if bend >= c.min_bend:  # a bent arm's hand is often hidden: the model's reach
                     arm_shares.append(upper_length * s / (model.length[upper] + model.length[lower]))
