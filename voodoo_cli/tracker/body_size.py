@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from voodoo_cli.tracker import geometry
+from voodoo_cli.tracker import geometry, kernels
 from voodoo_cli.tracker.config import BodySizeConfig
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.loop import BODY, FREE, LIMB, LoopResult
@@ -62,6 +62,35 @@ AXIAL = 0.7
 END_QUANTILE = 0.98
 
 
+def quantile(values: np.ndarray, q: float) -> float:
+    """``np.quantile(values, q)`` (its default, linear method) of (N,) finite values, the same
+    number to the bit, without numpy's general machinery (a frame asks for a few quantiles of
+    a few hundred values; there the machinery is most of the cost)."""
+    n = len(values)
+    if n == 0 or not np.isfinite(values).all():
+        return float(np.quantile(values, q))
+    virtual = (n - 1) * q
+    if virtual >= n - 1:
+        return float(np.max(values))
+    if virtual < 0:
+        return float(np.min(values))
+    below = int(np.floor(virtual))
+    part = np.partition(values, (below, below + 1))
+    a, b, t = float(part[below]), float(part[below + 1]), virtual - below
+    if t >= 0.5:  # numpy's lerp, from the nearer end
+        return b - (b - a) * (1 - t)
+    return a + (b - a) * t
+
+
+def median(values) -> float:
+    """``np.median`` of a few finite values (a dimension's window), the same number."""
+    ordered = sorted(values)
+    n = len(ordered)
+    if n % 2:
+        return float(ordered[n // 2])
+    return (ordered[n // 2 - 1] + ordered[n // 2]) / 2.0
+
+
 def _sides(kind: str) -> tuple[str, str]:
     return f"l_{kind}", f"r_{kind}"
 
@@ -73,6 +102,17 @@ class _Track:
     prior: float
     values: deque
     count: int = 0
+    median: float | None = None  #: of ``values``, kept until a value is added (None: not yet)
+
+    def add(self, value: float) -> None:
+        self.values.append(value)
+        self.count += 1
+        self.median = None
+
+    def value_median(self) -> float:
+        if self.median is None:
+            self.median = median(self.values)
+        return self.median
 
 
 class BodySizeEstimator:
@@ -108,9 +148,7 @@ class BodySizeEstimator:
         samples = self._samples(model, bands, rot, trans, local, limb, held)
         for name, value in samples.items():
             if np.isfinite(value):
-                track = self._tracks[name]
-                track.values.append(float(value))
-                track.count += 1
+                self._tracks[name].add(float(value))
         estimate = self.estimate()
         if all(abs(estimate[k] - self._applied[k]) < self._threshold(k) for k in estimate):
             return None
@@ -127,7 +165,7 @@ class BodySizeEstimator:
             value = track.prior
             if track.values:
                 evidence = track.count / (track.count + c.prior_frames)
-                value = track.prior + evidence * (float(np.median(track.values)) - track.prior)
+                value = track.prior + evidence * (track.value_median() - track.prior)
             lo, hi = self._range(name)
             out[name] = float(np.clip(value, lo * track.prior, hi * track.prior))
         return out
@@ -181,7 +219,7 @@ class BodySizeEstimator:
         torso = points_of("torso")
         facing = False
         if held[ix["torso"]] and len(torso) >= c.min_points:
-            spread = np.subtract(*np.percentile(torso[:, 1], [95, 5]))
+            spread = quantile(torso[:, 1], 0.95) - quantile(torso[:, 1], 0.05)
             facing = spread >= c.facing_spread * 2.0 * max(model.b0[0], model.b1[0]) / s
 
         # torso length: where the head's bands put vc7 on the torso (along the head's axis, so
@@ -191,7 +229,7 @@ class BodySizeEstimator:
         # head: the top of its data
         head = points_of("head")
         if held[ix["head"]] and len(head) >= c.min_points:
-            samples["head_length"] = float(np.quantile(head[:, 2], END_QUANTILE))
+            samples["head_length"] = quantile(head[:, 2], END_QUANTILE)
 
         widths = []
         hips = []
@@ -211,7 +249,7 @@ class BodySizeEstimator:
             if held[upper] and held[lower] and len(tip) >= c.min_points and elbow is not None:
                 # the arm's reach: the elbow where its bands put it, then the lower arm's data
                 upper_length = model.length[upper] / s + elbow[2] / s
-                reach = upper_length + float(np.quantile(tip[:, 2], END_QUANTILE))
+                reach = upper_length + quantile(tip[:, 2], END_QUANTILE)
                 arms.append(reach)
                 if bend >= c.min_bend:  # a bent arm's hand is often hidden: the model's reach
                     arm_shares.append(upper_length * s / (model.length[upper] + model.length[lower]))
@@ -276,8 +314,10 @@ def data_poses(result: LoopResult, held: np.ndarray, model: BodyModel | None = N
                 model.length[limb], newton_steps=4)
         if trimmed:
             keep = (distance <= trim) | _beyond_end(seen, model, limb, trim)
-        new_rot, new_trans, valid = geometry.horn_batch(local, data, np.where(keep, weight, 0.0),
-                                                        limb, len(rot))
+        # geometry.horn_batch, compiled (the same to rounding)
+        new_rot, new_trans, valid = kernels.horn_batch(
+            np.ascontiguousarray(local, dtype=np.float64), np.ascontiguousarray(data, dtype=np.float64),
+            np.where(keep, weight, 0.0).astype(np.float64), limb.astype(np.int64), len(rot))
         use = valid & held
         rot = np.where(use[:, None, None], new_rot, rot)
         trans = np.where(use[:, None], new_trans, trans)
@@ -345,6 +385,7 @@ def resized(prior: BodyModel, dims: dict[str, float]) -> BodyModel:
     the limbs' lengths, the shoulders' and hips' places on the torso (left and right
     mirrored)."""
     m = prior
+    sizes = {}  # resizing a limb leaves the others' sections as they are
     for section in SECTIONS:
         names = [section] if section in ("torso", "head") else list(_sides(section))
         if section == "torso":
@@ -357,15 +398,14 @@ def resized(prior: BodyModel, dims: dict[str, float]) -> BodyModel:
             length = whole * (share if section.startswith("upper") else 1.0 - share)
         for name in names:
             i = m.index[name]
-            m = m.with_limb_size(name, (m.a0[i], m.b0[i]), (m.a1[i], m.b1[i]), length)
+            sizes[name] = ((m.a0[i], m.b0[i]), (m.a1[i], m.b1[i]), length)
+    # the shoulders' and hips' places: forward and up where the resized torso has them, the
+    # widths across
+    across = {}
     for side, sign in (("l", 1.0), ("r", -1.0)):
-        shoulder = m.placement_translation[m.index[f"{side}_upper_arm"]]
-        m = m.with_child_offset(f"{side}_upper_arm", np.array([
-            shoulder[0], sign * dims["shoulder_width"], shoulder[2]]))
-        hip = m.placement_translation[m.index[f"{side}_upper_leg"]]
-        m = m.with_child_offset(f"{side}_upper_leg",
-                                np.array([hip[0], sign * dims["hip_width"], hip[2]]))
-    return m
+        across[f"{side}_upper_arm"] = sign * dims["shoulder_width"]
+        across[f"{side}_upper_leg"] = sign * dims["hip_width"]
+    return prior.with_changes(sizes=sizes, across=across)
 
 
 def body_record(model: BodyModel) -> dict[str, str]:

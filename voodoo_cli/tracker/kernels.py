@@ -12,6 +12,10 @@ arrays of a few hundred points; here one call does one whole step for all points
 - :func:`fit`: steps 5 and 7 (rays' closest points, Horn's weighted closed form per limb), the
   poses' update and the quality measure before and after it.
 - :func:`frame_filter`: the frame's first whole-body box and floor test on the full cloud.
+- :func:`range_grid`, :func:`range_lookup`, :func:`near_surface_within`: the whole-body
+  evidence's range images and its explained points (``evidence``), outside the loop.
+- :func:`band_targets`: step 6, the bands' midpoints and the joint limits' targets and weights
+  of one iteration (``joints.Bands.targets``).
 
 The closest point on a frustum follows ``geometry.closest_points_on_frustum`` step by step
 (fold into the quadrant, the cross-section start, safeguarded Newton on the angle, the searches
@@ -300,35 +304,49 @@ def assign_to_limbs(points, rot, trans, a0, b0, a1, b1, length, adjacent, margin
 @njit(**_JIT)
 def near_surface(points, surface, radius):
     """(N,) bool: points within ``radius`` of any of the (S, 3) surface samples; the answer of
-    loop.near_model_surface (Open3D's KD-tree) from a uniform grid of cell size ``radius``,
-    where a point's near samples lie in its own cell and the 26 around it."""
+    loop.near_model_surface (Open3D's KD-tree), see :func:`near_surface_within`."""
+    return near_surface_within(points, surface, np.full(len(points), radius))
+
+
+@njit(**_JIT)
+def near_surface_within(points, surface, radii):
+    """(N,) bool: each point within its own ``radii`` (N,) of any of the (S, 3) surface
+    samples; loop.near_model_surface's answer (Open3D's KD-tree) from a uniform grid of cells
+    at least the largest radius wide, where a point's near samples lie in its own cell and the
+    26 around it."""
     n, n_samples = len(points), len(surface)
     near = np.zeros(n, dtype=np.bool_)
     if n == 0 or n_samples == 0:
         return near
+    reach = radii.max()
     lo = np.empty(3)
     shape = np.empty(3, dtype=np.int64)
+    extent = 0.0
     for c in range(3):
-        lo[c] = surface[:, c].min() - radius
-        shape[c] = int((surface[:, c].max() + radius - lo[c]) / radius) + 1
+        extent = max(extent, surface[:, c].max() - surface[:, c].min() + 2.0 * reach)
+    # any cell at least the reach wide will do; at most ~128 cells a side keeps the grid small
+    size = max(reach, extent / 128.0, 1e-9)
+    for c in range(3):
+        lo[c] = surface[:, c].min() - reach
+        shape[c] = int((surface[:, c].max() + reach - lo[c]) / size) + 1
     cell_of = np.empty(n_samples, dtype=np.int64)
     for s in range(n_samples):
-        cx = int((surface[s, 0] - lo[0]) / radius)
-        cy = int((surface[s, 1] - lo[1]) / radius)
-        cz = int((surface[s, 2] - lo[2]) / radius)
+        cx = int((surface[s, 0] - lo[0]) / size)
+        cy = int((surface[s, 1] - lo[1]) / size)
+        cz = int((surface[s, 2] - lo[2]) / size)
         cell_of[s] = (cx * shape[1] + cy) * shape[2] + cz
     surface = surface[np.argsort(cell_of)]  # samples cell by cell
     start = np.zeros(shape[0] * shape[1] * shape[2] + 1, dtype=np.int64)
     for s in range(n_samples):
         start[cell_of[s] + 1] += 1
     start = np.cumsum(start)
-    r2 = radius * radius
     for i in range(n):
         px, py, pz = points[i, 0], points[i, 1], points[i, 2]
-        fx, fy, fz = (px - lo[0]) / radius, (py - lo[1]) / radius, (pz - lo[2]) / radius
+        r2 = radii[i] * radii[i]
+        fx, fy, fz = (px - lo[0]) / size, (py - lo[1]) / size, (pz - lo[2]) / size
         if not (fx >= 0.0 and fy >= 0.0 and fz >= 0.0
                 and fx < shape[0] and fy < shape[1] and fz < shape[2]):
-            continue  # outside the samples' box grown by the radius
+            continue  # outside the samples' box grown by the reach
         cx, cy, cz = int(fx), int(fy), int(fz)
         found = False
         own = (cx * shape[1] + cy) * shape[2] + cz
@@ -358,6 +376,62 @@ def near_surface(points, surface, radius):
                 break
         near[i] = found
     return near
+
+
+# --- range images (evidence) -----------------------------------------------------------------
+@njit(**_JIT)
+def range_grid(cell, rng, sigma, with_sigma):
+    """evidence.RangeImage.of after the binning: of (N, 2) bins (N > 0) and (N,) ranges, the
+    first bin (2,), the nearest range per bin (A, E) (inf: empty) and, ``with_sigma``, the mean
+    of the (N,) ``sigma`` per bin (A, E) (else a (1, 1) zero); the same numbers as
+    ``np.minimum.at`` and ``np.bincount`` give (NaN ranges propagate as np.minimum does)."""
+    n = len(rng)
+    offset = np.empty(2, dtype=np.int64)
+    offset[0], offset[1] = cell[0, 0], cell[0, 1]
+    top0, top1 = cell[0, 0], cell[0, 1]
+    for i in range(1, n):
+        offset[0] = min(offset[0], cell[i, 0])
+        offset[1] = min(offset[1], cell[i, 1])
+        top0 = max(top0, cell[i, 0])
+        top1 = max(top1, cell[i, 1])
+    s0, s1 = top0 - offset[0] + 1, top1 - offset[1] + 1
+    grid = np.full((s0, s1), np.inf)
+    total = np.zeros((s0, s1) if with_sigma else (1, 1))
+    count = np.zeros((s0, s1) if with_sigma else (1, 1), dtype=np.int64)
+    for i in range(n):
+        c0, c1 = cell[i, 0] - offset[0], cell[i, 1] - offset[1]
+        r = rng[i]
+        if r < grid[c0, c1] or r != r:
+            grid[c0, c1] = r
+        if with_sigma:
+            total[c0, c1] += sigma[i]
+            count[c0, c1] += 1
+    if with_sigma:
+        for a in range(s0):
+            for e in range(s1):
+                total[a, e] = total[a, e] / max(count[a, e], 1)
+    return offset, grid, total
+
+
+@njit(**_JIT)
+def range_lookup(cell, offset, grid, sigma, with_sigma):
+    """evidence.RangeImage.lookup_with_sigma after the binning: the range image's range (N,)
+    of each of the (N, 2) bins (NaN outside it or where the bin is empty) and its mean depth
+    error (N,) (0 there, and without ``with_sigma``)."""
+    n = len(cell)
+    data = np.full(n, np.nan)
+    out_sigma = np.zeros(n)
+    s0, s1 = grid.shape
+    for i in range(n):
+        c0, c1 = cell[i, 0] - offset[0], cell[i, 1] - offset[1]
+        if c0 < 0 or c1 < 0 or c0 >= s0 or c1 >= s1:
+            continue
+        v = grid[c0, c1]
+        if not np.isinf(v):
+            data[i] = v
+        if with_sigma:
+            out_sigma[i] = sigma[c0, c1]
+    return data, out_sigma
 
 
 @njit(**_JIT)
@@ -639,6 +713,90 @@ def fit(corr_data, corr_model, corr_weight, corr_limb, fixed_model, fixed_limb, 
     return rot_out, trans_out, before, after, fixed_data
 
 
+# --- step 6: bands and joint limits ---------------------------------------------------------
+@njit(inline="always", **_JIT)
+def _apply(r, j, v0, v1, v2, i):
+    """Component i of the (L, 3, 3) rotation r[j] applied to (v0, v1, v2)."""
+    return r[j, i, 0] * v0 + r[j, i, 1] * v1 + r[j, i, 2] * v2
+
+
+@njit(**_JIT)
+def band_targets(rot, trans, parent, child, parent_points, child_points, weight, limit_parent,
+                 limit_child, limit_rest, limit_centre, limit_axis, limit_lo, limit_hi,
+                 cone_axis, cone_angle, limit_weight, limit_points):
+    """joints.Bands.targets: the data side (2B + J*P, 3) world and the weights (2B + J*P,) of
+    the bands (both ends pulled to the midpoint) and the joint limits (each limited child's
+    axis points turned about the joint point into its range; weight 0 within it)."""
+    n_bands, n_limits, n_points = len(parent), len(limit_parent), limit_points.shape[1]
+    data = np.empty((2 * n_bands + n_limits * n_points, 3))
+    out_weight = np.empty(2 * n_bands + n_limits * n_points)
+    for b in range(n_bands):
+        p, c = parent[b], child[b]
+        for i in range(3):
+            pe = _apply(rot, p, parent_points[b, 0], parent_points[b, 1], parent_points[b, 2], i) + trans[p, i]
+            ce = _apply(rot, c, child_points[b, 0], child_points[b, 1], child_points[b, 2], i) + trans[c, i]
+            data[b, i] = data[n_bands + b, i] = 0.5 * (pe + ce)
+        out_weight[b] = out_weight[n_bands + b] = weight[b]
+    rel = np.empty(3)
+    z_rest = np.empty(3)
+    z_parent = np.empty(3)
+    turn = np.empty(3)
+    centre = np.empty(3)
+    turned = np.empty((3, 3))
+    kx = np.empty((3, 3))
+    for j in range(n_limits):
+        p, c = limit_parent[j], limit_child[j]
+        # the child's z in its rest frame on the parent: rest^T rp^T (rc e_z)
+        for k in range(3):
+            rel[k] = rot[p, 0, k] * rot[c, 0, 2] + rot[p, 1, k] * rot[c, 1, 2] + rot[p, 2, k] * rot[c, 2, 2]
+        for i in range(3):
+            z_rest[i] = limit_rest[j, 0, i] * rel[0] + limit_rest[j, 1, i] * rel[1] + limit_rest[j, 2, i] * rel[2]
+        a0, a1, a2 = limit_axis[j, 0], limit_axis[j, 1], limit_axis[j, 2]
+        theta = math.atan2(-z_rest[1] * a0 + z_rest[0] * a1, z_rest[2])
+        excess = min(max(theta, limit_lo[j]), limit_hi[j]) - theta
+        for i in range(3):
+            turn[i] = _apply(rot, c, a0, a1, a2, i) * excess
+            z_parent[i] = (limit_rest[j, i, 0] * z_rest[0] + limit_rest[j, i, 1] * z_rest[1]
+                           + limit_rest[j, i, 2] * z_rest[2])
+        x0, x1, x2 = cone_axis[j, 0], cone_axis[j, 1], cone_axis[j, 2]
+        cosine = min(max(z_parent[0] * x0 + z_parent[1] * x1 + z_parent[2] * x2, -1.0), 1.0)
+        outside = math.acos(cosine) - cone_angle[j]
+        n0 = z_parent[1] * x2 - z_parent[2] * x1
+        n1 = z_parent[2] * x0 - z_parent[0] * x2
+        n2 = z_parent[0] * x1 - z_parent[1] * x0
+        norm = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+        if outside > 0.0 and norm > 1e-9:
+            scale = 1.0 / max(norm, 1e-12)
+            n0, n1, n2 = n0 * scale, n1 * scale, n2 * scale
+            for i in range(3):
+                turn[i] += _apply(rot, p, n0, n1, n2, i) * outside
+        # Rodrigues' formula of the turn (model.rotations_from_vectors)
+        angle = math.sqrt(turn[0] * turn[0] + turn[1] * turn[1] + turn[2] * turn[2])
+        inv = 1.0 / max(angle, 1e-300)
+        k0, k1, k2 = turn[0] * inv, turn[1] * inv, turn[2] * inv
+        sn, cs = math.sin(angle), 1.0 - math.cos(angle)
+        kx[0, 0], kx[0, 1], kx[0, 2] = 0.0, -k2, k1
+        kx[1, 0], kx[1, 1], kx[1, 2] = k2, 0.0, -k0
+        kx[2, 0], kx[2, 1], kx[2, 2] = -k1, k0, 0.0
+        for r in range(3):
+            for q in range(3):
+                kk = kx[r, 0] * kx[0, q] + kx[r, 1] * kx[1, q] + kx[r, 2] * kx[2, q]
+                turned[r, q] = (1.0 if r == q else 0.0) + sn * kx[r, q] + cs * kk
+        for i in range(3):
+            centre[i] = _apply(rot, c, limit_centre[j, 0], limit_centre[j, 1], limit_centre[j, 2], i) + trans[c, i]
+        active = angle > 1e-9
+        for q in range(n_points):
+            row = 2 * n_bands + j * n_points + q
+            lp = limit_points[j, q]
+            d0 = _apply(rot, c, lp[0], lp[1], lp[2], 0) + trans[c, 0] - centre[0]
+            d1 = _apply(rot, c, lp[0], lp[1], lp[2], 1) + trans[c, 1] - centre[1]
+            d2 = _apply(rot, c, lp[0], lp[1], lp[2], 2) + trans[c, 2] - centre[2]
+            for i in range(3):
+                data[row, i] = turned[i, 0] * d0 + turned[i, 1] * d1 + turned[i, 2] * d2 + centre[i]
+            out_weight[row] = limit_weight[j] if active else 0.0
+    return data, out_weight
+
+
 def warm_up() -> float:
     """Compile (or load from numba's cache) every kernel on a tiny problem; seconds taken."""
     import time
@@ -661,4 +819,12 @@ def warm_up() -> float:
     anchors = rng.uniform(-0.1, 0.1, (6, 3))
     fit(out[0], out[1], out[2], out[4], anchors, np.zeros(6, dtype=np.int64), np.ones(6),
         np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), 6, rot, trans)
+    cells = rng.integers(0, 3, (20, 2))
+    offset, grid, sigma = range_grid(cells, np.ones(20), np.ones(20), True)
+    range_lookup(cells, offset, grid, sigma, True)
+    near_surface_within(cloud, cloud[:5].copy(), np.full(20, 0.1))
+    one = np.zeros(1, dtype=np.int64)
+    band_targets(rot, trans, one, one + 1, cloud[:1].copy(), cloud[1:2].copy(), np.ones(1), one,
+                 one + 1, rot[:1].copy(), cloud[:1].copy(), cloud[:1].copy(), -np.ones(1),
+                 np.ones(1), cloud[:1].copy(), np.ones(1), np.ones(1), cloud[:2].reshape(1, 2, 3))
     return time.perf_counter() - start

@@ -343,7 +343,9 @@ def fit_frame(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray
     seconds = dict.fromkeys(["prefilter", "correspond", "bands", "fit"] if compiled else
                             ["prefilter", "assign", "downsample", "closest", "relations",
                              "bands", "fit"], 0.0)
-    clock = time.process_time  # CPU time: other jobs on the machine disturb it less
+    # this thread's CPU time: other jobs on the machine disturb it less, and unlike the
+    # process's clock it leaves out the front-end thread working beside the loop
+    clock = time.thread_time
     t0 = clock()
     (anchors_local, anchors_limb), (surface_local, surface_limb) = _frame_constants(
         model, config.kdtree_spacing)
@@ -376,7 +378,9 @@ def fit_frame(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray
 
     # Correspondences whose model side is fixed for the frame, in the order of their data:
     # point relations, rays, bands, and last the prior's anchors (not part of the quality).
-    _, band_model, band_limb, band_w = bands.correspondences(rot, trans)
+    # (their weights, which change as a limit is passed, are set in each iteration)
+    band_model, band_limb = bands.model_side()
+    band_w = np.zeros(len(band_limb))
     fixed = (np.concatenate([frame.relation_local, frame.ray_local, band_model, anchors_local]),
              np.concatenate([frame.relation_limb, frame.ray_limb, band_limb, anchors_limb]),
              np.concatenate([frame.relation_weights, frame.ray_weights, band_w,
@@ -413,7 +417,7 @@ def _iterate_compiled(model, bands, rot, trans, frame, config, cloud, cloud_w, c
     bands and joint limits (``bands``, numpy), steps 5 and 7 in another. Returns the poses, the iteration count,
     whether it converged and the last iteration's correspondences without the anchors
     (data, model points in limb frames, limb, weight, data kind)."""
-    clock = time.process_time
+    clock = time.thread_time
     f64 = np.float64
     cloud = np.ascontiguousarray(cloud, dtype=f64)
     alive = np.ones(len(cloud), dtype=bool)
@@ -436,8 +440,7 @@ def _iterate_compiled(model, bands, rot, trans, frame, config, cloud, cloud_w, c
             config.sampling_factor, config.min_points_per_limb, config.max_points_per_limb,
             config.max_distance)
         t1 = clock()
-        band_data, fixed_w[band_rows] = bands.targets(rot, trans)
-        band_data = np.ascontiguousarray(band_data, dtype=f64)
+        band_data, fixed_w[band_rows] = bands.targets_compiled(rot, trans)
         t2 = clock()
         rot, trans, before, after, fixed_data = kernels.fit(
             data, model_pts, weight, limb, fixed_model, fixed_limb, fixed_w, relation_points,
@@ -460,7 +463,7 @@ def _iterate_reference(model, bands, rot, trans, frame, config, cloud, cloud_w, 
     """The iterations in numpy, step by step (the reference of the kernels); returns as
     :func:`_iterate_compiled`."""
     n_limbs = len(model.names)
-    clock = time.process_time
+    clock = time.thread_time
     fixed_model, fixed_limb, fixed_w = fixed
     anchors_local, anchors_limb = fixed_model[-n_anchors:], fixed_limb[-n_anchors:]
     limb_points_given = len(frame.limb_points) > 0
