@@ -332,6 +332,12 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   limb_free_share: 0.6  # a limb more of whose sensor-facing surface (with evidence) the sensors see through has a bad frame
   limb_free_min_samples: 10  # ... judged only with at least this many surface samples with evidence
   reseat_lost: true  # put a limb back on its parent in the rest posture when it and all below it are lost (all lost: search again)
+  limb_recovery: true  # a limb chain (arm, leg) explaining less of the person than lies unexplained within its reach is tried in other postures (tracker/recovery.py)
+  limb_recovery_min_gain: 0.03  # ... and re-seated where one explains at least this fraction of the person's points more (truncated least-squares cost)
+  limb_recovery_retry_frames: 5  # ... after a trial that changed nothing, the chain waits this many frames
+  facing_trial_frames: 15  # every this many frames the model turned round (front and back swapped) is tried and kept where it explains limb_recovery_min_gain more (0: never)
+  facing_limit_margin: 0.5  # ... or where it explains them as well and passes the joints' ranges (knees and elbows bend one way) by this much less in all, rad
+  face_facing_min_weight: 15.0  # a face ray this heavy (a confident face label: 30 x confidence 0.5) says the person faces its camera: a model facing more than 120 degrees away from it is turned round
   initialisation: auto  # auto (find the person in the free points) | config (standing at start_position)
   start_position: [0.0, 2.0]  # initialisation config: (x, y) on the floor, m
   start_yaw: -1.5707963267948966  # initialisation config: facing (cos yaw, sin yaw, 0), rad

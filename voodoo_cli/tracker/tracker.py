@@ -60,6 +60,8 @@ from voodoo_cli.tracker.loop import KINDS, FrameInput, check_config, fit_frame
 from voodoo_cli.tracker.measurements import Measurements, PointRelations
 from voodoo_cli.tracker.model import (BodyModel, rotation_vectors, rotation_z,
                                       rotations_from_vectors)
+from voodoo_cli.tracker.recovery import (check_chain, chains, faces_away_from_face, person_points,
+                                         recover_chain, surface_distances, try_turned_round)
 
 INITIALISATIONS = ("auto", "config")
 #: The model points a person stands on, and the hip above each.
@@ -156,6 +158,9 @@ class Tracker:
         #: so its motion still predicts; a limb lagging a swinging leg is briefly in free space)
         self._free_frames = np.zeros(len(self._model.names), dtype=int)
         self._bad_body_frames = 0  #: frames in a row in which the model did not explain the person
+        #: frames each limb chain waits before it is tried elsewhere again (``recovery``)
+        self._chain_wait: dict[int, int] = {}
+        self._facing_wait = 0  #: frames until the turned-round model is tried again
         self._views: list = []  #: the last frame's range images (the whole-body check's)
         self._search_wait = 0  #: frames to skip before the next search for the person
         #: the poses of the frame before the last (None: no motion known yet)
@@ -251,12 +256,19 @@ class Tracker:
         posture.score, posture.evidence = score, evidence
         if lost.any() and self.config.reseat_lost:
             self._reseat(lost, evidence)
+        if self.rotation is not None and self.config.limb_recovery:
+            self._recover_limbs(measurements, frame)
+        if self.rotation is not None and self.config.facing_trial_frames > 0:
+            self._try_facing(measurements, frame)
         resized = self.body_size.observe(self._model, self._bands, result)
         if resized is not None:  # the same limbs resized: their last motion still predicts
             previous, self.model = self._previous, resized
             self._previous = previous
         if self.rotation is not None:
             self._turn_to_heading(measurements.stamp)
+            if faces_away_from_face(self._model, self.rotation, self.translation,
+                                    measurements.line_relations, self.config.face_facing_min_weight):
+                self._turn_round()  # the face's skin is never on the back of the head
         return posture
 
     def _turn_to_heading(self, stamp: float) -> None:
@@ -459,6 +471,61 @@ class Tracker:
         if self._previous is not None:  # a re-seated limb has no motion to predict
             for i in np.nonzero(subtree_lost)[0]:
                 self._previous[0][i], self._previous[1][i] = rot[i], trans[i]
+
+    def _recover_limbs(self, measurements: Measurements, frame: FrameInput) -> None:
+        """Re-seat each limb chain that explains less of the person than lies unexplained
+        within its reach, where a trial posture explains more (``recovery``)."""
+        t = self.config
+        model = self._model
+        points, weights = person_points(measurements, model, self.rotation, self.translation, t)
+        total = float(np.sum(weights))
+        if total <= 0.0:
+            return
+        tau = t.init_fit_distance
+        distances = None
+        for chain in chains(model):
+            root = int(np.nonzero(chain)[0][0])
+            if self._chain_wait.get(root, 0) > 0:
+                self._chain_wait[root] -= 1
+                continue
+            if distances is None:
+                distances = surface_distances(model, self.rotation, self.translation, points)
+            check = check_chain(model, self.rotation, self.translation, distances, points,
+                                weights, chain, tau)
+            if check.unexplained < t.limb_recovery_min_gain * total or check.unexplained <= check.explains:
+                continue
+            found = recover_chain(model, self._bands, self.rotation, self.translation, chain,
+                                  check, frame, points, weights, self._views, t)
+            if found is None:
+                self._chain_wait[root] = t.limb_recovery_retry_frames
+                continue
+            self.rotation, self.translation = found.rotation, found.translation
+            self._bad_frames[chain] = 0
+            self._free_frames[chain] = 0
+            if self._previous is not None:  # a re-seated chain has no motion to predict
+                prev_rot, prev_trans = self._previous[0].copy(), self._previous[1].copy()
+                prev_rot[chain], prev_trans[chain] = found.rotation[chain], found.translation[chain]
+                self._previous = (prev_rot, prev_trans)
+            distances = None  # the model moved: measure again for the next chain
+
+    def _try_facing(self, measurements: Measurements, frame: FrameInput) -> None:
+        """Every ``facing_trial_frames`` frames, turn the model round where the turned-round
+        model explains the person better and does not put the face's skin on the back of the
+        head (``recovery.try_turned_round``)."""
+        if self._facing_wait > 0:
+            self._facing_wait -= 1
+            return
+        self._facing_wait = self.config.facing_trial_frames - 1
+        points, weights = person_points(measurements, self._model, self.rotation,
+                                        self.translation, self.config)
+        found = try_turned_round(self._model, self._bands, self.rotation, self.translation,
+                                 frame, points, weights, self.config)
+        if found is None or faces_away_from_face(self._model, found[0], found[1],
+                                                 measurements.line_relations,
+                                                 self.config.face_facing_min_weight):
+            return
+        self._turn_round()  # left and right swapped, the last motion turned along
+        self.rotation, self.translation = found[0], found[1]
 
     def _subtree(self, root: int) -> np.ndarray:
         """(L,) bool: the limb ``root`` and every limb below it."""

@@ -1,0 +1,164 @@
+"""Known answers for limb-level loss and recovery (``tracker.recovery``): an arm left where the
+person's arm is not is re-seated on the arm's data; a correct track is left alone."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from test_tracker_scene import (CAMERA, background, ellipsoid_body, posed, tof_cloud,
+                                true_points)
+from voodoo_cli.config import Config
+from voodoo_cli.tracker.initialise import Start
+from voodoo_cli.tracker.measurements import FreePoints, LineRelations, Measurements
+from voodoo_cli.tracker.recovery import (chain_postures, chains, check_chain,
+                                         faces_away_from_face, surface_distances, truncated,
+                                         turned_round)
+from voodoo_cli.tracker.tracker import Tracker
+
+ARM_OUT = {"l_upper_arm": (1.47, 0.0, 0.0)}  # the left arm raised sideways, level
+
+
+def _tracker(**settings) -> Tracker:
+    config = Config()
+    config.tracker.initialisation = "config"
+    for key, value in settings.items():
+        setattr(config.tracker, key, value)
+    return Tracker(config)
+
+
+def _frames(model, bends, frames: int, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    rot, trans = posed(model, (0.0, 3.0), -np.pi / 2, bends)
+    body = ellipsoid_body(model, rot, trans)
+    for k in range(frames):
+        cloud = tof_cloud(body + background(), rng)
+        yield Measurements(stamp=k / 15, free=[FreePoints.make(cloud, source="tof")],
+                           viewpoints={"tof": CAMERA})
+    return
+
+
+def _track(bends, start_bends, frames: int, **settings):
+    """Track a person standing still in ``bends`` from a model started in ``start_bends``;
+    the wrist errors (m) of every frame and the final tracker."""
+    tracker = _tracker(**settings)
+    model = tracker.model
+    tracker.start(Start(model, *posed(model, (0.0, 3.0), -np.pi / 2, start_bends)))
+    truth = true_points(model, *posed(model, (0.0, 3.0), -np.pi / 2, bends))
+    errors = []
+    for measurements in _frames(model, bends, frames):
+        posture = tracker.step(measurements)
+        errors.append({j: float(np.linalg.norm(posture.joints[j] - truth[j]))
+                       for j in ("l_wrist", "l_elbow", "r_wrist", "vc7")})
+    return errors, tracker
+
+
+def test_chains_are_the_arms_and_legs():
+    model = _tracker().model
+    names = [tuple(np.array(model.names)[c]) for c in chains(model)]
+    assert names == [("l_upper_arm", "l_lower_arm"), ("r_upper_arm", "r_lower_arm"),
+                     ("l_upper_leg", "l_lower_leg"), ("r_upper_leg", "r_lower_leg")]
+
+
+def test_truncated_cost_counts_unexplained_points_as_one():
+    np.testing.assert_allclose(truncated(np.array([0.0, 0.05, 0.1, 3.0]), 0.1), [0, 0.25, 1, 1])
+
+
+def test_an_arm_left_down_explains_nothing_while_its_data_lie_within_reach():
+    tracker = _tracker()
+    model = tracker.model
+    truth = posed(model, (0.0, 3.0), -np.pi / 2, ARM_OUT)
+    wrong = posed(model, (0.0, 3.0), -np.pi / 2, {})
+    points = true_points(model, *truth)
+    # points on the raised arm's axis only: the model at rest leaves all of them unexplained
+    arm = np.linspace(points["l_shoulder"], points["l_wrist"], 20)[4:]
+    arm_chain = chains(model)[0]
+    d = surface_distances(model, *wrong, arm)
+    check = check_chain(model, *wrong, d, arm, np.ones(len(arm)), arm_chain, 0.1)
+    assert check.explains < 1.0  # near the shoulder the hanging arm brushes one or two
+    assert check.unexplained >= len(arm) - 2 and check.unexplained > 10 * check.explains
+    # one of the trial postures is the raised one, another points at the data: both on it
+    trials = chain_postures(model, *wrong, arm_chain, check.toward)
+    for r, t in (trials[1], trials[-1]):
+        on = truncated(surface_distances(model, r, t, arm).min(axis=0), 0.1).mean()
+        assert on < 0.5
+
+
+@pytest.mark.parametrize("recovery", [True, False])
+def test_an_arm_driven_off_its_data_is_reseated_within_a_few_frames(recovery):
+    """The person holds the left arm out sideways; the model starts with it hanging, 0.6 m
+    from its data (the wrist). With recovery the arm is back on its data within 8 frames;
+    without it, it never is (the negative control: the test can fail)."""
+    errors, tracker = _track(ARM_OUT, {}, 12, limb_recovery=recovery)
+    assert errors[0]["l_wrist"] > 0.5
+    if recovery:
+        assert min(e["l_wrist"] for e in errors[:8]) < 0.08
+        assert errors[-1]["l_wrist"] < 0.08 and errors[-1]["l_elbow"] < 0.08
+        assert errors[-1]["r_wrist"] < 0.08 and errors[-1]["vc7"] < 0.05
+    else:
+        assert errors[-1]["l_wrist"] > 0.4
+
+
+def test_a_right_track_is_left_alone():
+    """Started right, the recovery never changes a thing: the tracks with and without it are
+    the same."""
+    with_recovery, _ = _track(ARM_OUT, ARM_OUT, 8, limb_recovery=True)
+    without, _ = _track(ARM_OUT, ARM_OUT, 8, limb_recovery=False)
+    for a, b in zip(with_recovery, without):
+        for joint in a:
+            assert a[joint] == pytest.approx(b[joint], abs=1e-9)
+
+
+# --- front and back ---------------------------------------------------------------------------
+def _face_ray(model, rot, trans, weight=30.0):
+    face = true_points(model, rot, trans)["sellion"]
+    return LineRelations.make(["sellion"], [CAMERA], [(face - CAMERA) / np.linalg.norm(face - CAMERA)],
+                              weight, source="skin2d")
+
+
+def test_a_face_on_the_back_of_the_head_is_told():
+    model = _tracker().model
+    facing = posed(model, (0.0, 3.0), -np.pi / 2, {})
+    ray = [_face_ray(model, *facing)]
+    assert not faces_away_from_face(model, *facing, ray, 15.0)
+    assert faces_away_from_face(model, *turned_round(model, *facing), ray, 15.0)
+    sideways = posed(model, (0.0, 3.0), -np.pi / 2 + np.radians(100), {})
+    assert not faces_away_from_face(model, *sideways, ray, 15.0)  # a face seen from the side
+    assert not faces_away_from_face(model, *turned_round(model, *facing), ray, 40.0)  # not sure
+    assert not faces_away_from_face(model, *turned_round(model, *facing), [], 15.0)
+
+
+def test_turned_round_covers_the_same_space_with_left_and_right_swapped():
+    model = _tracker().model
+    rot, trans = posed(model, (0.0, 3.0), -np.pi / 2, ARM_OUT)
+    r, t = turned_round(model, rot, trans)
+    points = true_points(model, rot, trans)
+    swapped = true_points(model, r, t)
+    np.testing.assert_allclose(swapped["r_wrist"], points["l_wrist"], atol=1e-9)
+    np.testing.assert_allclose(swapped["vc7"], points["vc7"], atol=1e-9)
+    np.testing.assert_allclose(r[0][:, 0], -rot[0][:, 0], atol=1e-9)  # facing the other way
+
+
+@pytest.mark.parametrize("with_face", [True, False])
+def test_a_model_started_facing_away_turns_to_the_face(with_face):
+    """The person faces the sensor holding the left arm out; the model starts turned round
+    (its right arm on the person's left arm, its face on the back of the head). With the face
+    ray it faces the sensor after one frame and its left wrist is on the person's; without
+    (depth alone, standing straight: nothing tells front from back) it stays turned."""
+    tracker = _tracker(facing_trial_frames=0)  # the face alone, not the depth trial
+    model = tracker.model
+    truth_poses = posed(model, (0.0, 3.0), -np.pi / 2, ARM_OUT)
+    truth = true_points(model, *truth_poses)
+    tracker.start(Start(model, *turned_round(model, *truth_poses)))
+    lines = [_face_ray(model, *truth_poses)] if with_face else []
+    for measurements in _frames(model, ARM_OUT, 4):
+        posture = tracker.step(dataclasses.replace(measurements, line_relations=lines))
+    error = float(np.linalg.norm(posture.joints["l_wrist"] - truth["l_wrist"]))
+    to_camera = CAMERA[:2] - tracker.translation[0][:2]
+    facing = float(tracker.rotation[0][:2, 0] @ to_camera / np.linalg.norm(to_camera))
+    if with_face:
+        assert facing > 0.9 and error < 0.08
+    else:
+        assert facing < -0.9 and error > 0.5

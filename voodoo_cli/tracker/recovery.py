@@ -1,0 +1,304 @@
+"""Limb-level loss and recovery: a limb chain that explains none of the person's data while
+data lie unexplained within its reach is re-seated on them.
+
+The per-limb lost rule (``tracker``) catches a limb whose data fade or that the sensor sees
+through. It misses a limb that lies on another limb's data: an arm folded onto the chest takes
+the torso's points (every per-limb measure says it is held) while the real arm, raised or
+hanging beside the body, is left unexplained. What tells the two apart is the quantity the loop
+itself minimises, the truncated least-squares cost of the person's points,
+
+    cost = sum_k w_k min(d_k, tau)^2 / tau^2,
+
+``d_k`` the distance of point ``k`` to the nearest limb surface, ``tau`` the distance within
+which a point is explained (``init_fit_distance``): in units of points, how much of the person
+the model leaves unexplained. A chain (a limb hanging from the torso and all below it: an arm,
+a leg) whose removal would raise the cost by less than the unexplained data within its reach
+could explain more elsewhere. It is then tried in a few postures (its rest posture, raised
+sideways, forward, up, and pointing at the centroid of the unexplained data within reach),
+each refined by ``init_refine_iterations`` loop iterations with the rest of the model, and the
+posture that lowers the cost most wins where it lowers it by at least
+``limb_recovery_min_gain`` of the person's data below the current posture refined as long and puts no limb of the chain in free space
+(``limb_free_share`` of its sensor-facing surface seen through). After a trial that changed
+nothing the chain waits ``limb_recovery_retry_frames`` frames.
+
+Which points are the person's: the body points (in front of the learnt background) where the
+frame has any, otherwise the free points; of those, the ones within the model's whole-body box
+widened by the longest chain's reach, above the floor. A part outside every sensor's view has
+no points and so no cost: it is never pulled into the visible data by this rule.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from voodoo_cli.tracker.config import TrackerConfig
+from voodoo_cli.tracker.evidence import ErrorModel, RangeImage, limb_free_space, thinned
+from voodoo_cli.tracker.joints import Bands
+from voodoo_cli.tracker.loop import (FrameInput, approximate_surface_distance, fit_frame,
+                                     to_limb_frames)
+from voodoo_cli.tracker.measurements import FACE_POINT, LineRelations, Measurements
+from voodoo_cli.tracker.model import BodyModel, rotation_from_vector, rotation_z
+
+#: Postures tried for a chain, as the rotation vector (limb frame of the chain's root limb, x
+#: forward, z along the limb) applied to its rest placement: rest, raised sideways, forward,
+#: up. Sideways is mirrored for limbs on the right (``r_``).
+POSTURE_BENDS = ((0.0, 0.0, 0.0), (1.47, 0.0, 0.0), (0.0, 1.57, 0.0), (2.8, 0.0, 0.0))
+
+
+def chains(model: BodyModel) -> list[np.ndarray]:
+    """(L,) bool masks: each limb hanging from the root and every limb below it, for the limbs
+    with a child of their own (arms and legs; the head has none)."""
+    out = []
+    for root in np.nonzero(model.parent_index == 0)[0]:
+        mask = np.zeros(len(model.names), dtype=bool)
+        mask[root] = True
+        for i in range(root + 1, len(mask)):  # children come after their parents
+            p = model.parent_index[i]
+            mask[i] = p >= 0 and mask[p]
+        if mask.sum() > 1:
+            out.append(mask)
+    return out
+
+
+def chain_root(model: BodyModel, chain: np.ndarray) -> int:
+    return int(np.nonzero(chain)[0][0])
+
+
+def chain_reach(model: BodyModel, chain: np.ndarray) -> float:
+    """Length of the chain from its joint to its far end, metres."""
+    return float(model.length[chain].sum())
+
+
+def surface_distances(model: BodyModel, rot: np.ndarray, trans: np.ndarray,
+                      points: np.ndarray) -> np.ndarray:
+    """(L, N) approximate distance of the (N, 3) world points to each limb's surface (inside
+    a limb: the depth below its surface), metres."""
+    if len(points) == 0:
+        return np.zeros((len(model.names), 0))
+    return np.abs(approximate_surface_distance(to_limb_frames(points, rot, trans), model))
+
+
+def truncated(d: np.ndarray, tau: float) -> np.ndarray:
+    """min(d, tau)^2 / tau^2: 0 on the surface, 1 for a point left unexplained."""
+    return np.minimum(d, tau) ** 2 / (tau * tau)
+
+
+@dataclasses.dataclass(frozen=True)
+class ChainCheck:
+    """For one chain: ``explains`` the cost its removal would add (the data only it explains),
+    ``unexplained`` the weight of the person's data within its reach that no limb explains,
+    ``toward`` their weighted centroid (3,) (None: none), all weights in units of points."""
+
+    explains: float
+    unexplained: float
+    toward: np.ndarray | None
+
+
+def check_chain(model: BodyModel, rot: np.ndarray, trans: np.ndarray, distances: np.ndarray,
+                points: np.ndarray, weights: np.ndarray, chain: np.ndarray,
+                tau: float) -> ChainCheck:
+    """How much the ``chain`` explains at poses ``rot``, ``trans`` and what lies unexplained
+    within its reach (``distances`` from ``surface_distances`` of the (N, 3) ``points``)."""
+    if len(points) == 0:
+        return ChainCheck(0.0, 0.0, None)
+    nearest = distances.min(axis=0)
+    rest = distances[~chain].min(axis=0) if (~chain).any() else np.full(len(points), np.inf)
+    explains = float(np.sum(weights * (truncated(rest, tau) - truncated(nearest, tau))))
+    joint = trans[chain_root(model, chain)]
+    within = np.linalg.norm(points - joint, axis=1) <= chain_reach(model, chain) + tau
+    loose = within & (nearest >= tau)
+    unexplained = float(np.sum(weights[loose]))
+    toward = (np.average(points[loose], axis=0, weights=weights[loose])
+              if unexplained > 0 else None)
+    return ChainCheck(explains, unexplained, toward)
+
+
+def chain_postures(model: BodyModel, rot: np.ndarray, trans: np.ndarray, chain: np.ndarray,
+                   toward: np.ndarray | None) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The chain's trial postures (module docstring), the rest of the model as it is; within
+    the chain every limb straight on its parent (its rest placement)."""
+    root = chain_root(model, chain)
+    parent = model.parent_index[root]
+    mirror = -1.0 if model.names[root].startswith("r_") else 1.0
+    rest_rot = rot[parent] @ model.placement_rotation[root]
+    joint = rot[parent] @ model.placement_translation[root] + trans[parent]
+    roots = [rest_rot @ rotation_from_vector((mirror * b[0], b[1], b[2])) for b in POSTURE_BENDS]
+    if toward is not None:
+        direction = toward - joint
+        norm = float(np.linalg.norm(direction))
+        if norm > 1e-6:
+            roots.append(_turned_onto(rest_rot, direction / norm))
+    out = []
+    for root_rot in roots:
+        r, t = rot.copy(), trans.copy()
+        r[root], t[root] = root_rot, joint
+        for i in np.nonzero(chain)[0][1:]:  # tree order: parents first
+            p = model.parent_index[i]
+            r[i] = r[p] @ model.placement_rotation[i]
+            t[i] = r[p] @ model.placement_translation[i] + t[p]
+        out.append((r, t))
+    return out
+
+
+def _turned_onto(rot: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """``rot`` turned by the smallest rotation that takes its z axis onto ``direction``."""
+    z = rot[:, 2]
+    axis = np.cross(z, direction)
+    sin, cos = float(np.linalg.norm(axis)), float(z @ direction)
+    if sin < 1e-9:
+        return rot if cos > 0 else rot @ rotation_from_vector((np.pi, 0.0, 0.0))
+    return rotation_from_vector(axis / sin * np.arctan2(sin, cos)) @ rot
+
+
+def person_points(measurements: Measurements, model: BodyModel, rot: np.ndarray,
+                  trans: np.ndarray, config: TrackerConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The person's points for the chains (module docstring): (N, 3) world, (N,) weights."""
+    sources = measurements.body if any(len(m.points) for m in measurements.body) else measurements.free
+    sources = [m for m in sources if len(m.points)]
+    if not sources:
+        return np.zeros((0, 3)), np.zeros(0)
+    cap = config.loss_check_points
+    points = np.concatenate([thinned(m.points, cap) for m in sources])
+    weights = np.concatenate([thinned(m.weights, cap) for m in sources]).astype(np.float64)
+    reach = max((chain_reach(model, c) for c in chains(model)), default=0.0)
+    corners = model.box_corners_world(rot, trans, 0.0).reshape(-1, 3)
+    lo, hi = corners.min(axis=0) - reach, corners.max(axis=0) + reach
+    keep = np.all((points >= lo) & (points <= hi), axis=1)
+    normal, offset = (measurements.floor if measurements.floor is not None
+                      else (np.array([0.0, 0.0, 1.0]), 0.0))
+    keep &= points @ normal - offset > config.floor_height
+    return points[keep], weights[keep]
+
+
+@dataclasses.dataclass(frozen=True)
+class Recovery:
+    """A chain re-seated: the whole model's new poses and the cost it saved (units of points)."""
+
+    chain: np.ndarray
+    rotation: np.ndarray
+    translation: np.ndarray
+    gain: float
+
+
+def recover_chain(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray,
+                  chain: np.ndarray, check: ChainCheck, frame: FrameInput, points: np.ndarray,
+                  weights: np.ndarray, views: list[RangeImage], config: TrackerConfig
+                  ) -> Recovery | None:
+    """The best of the chain's trial postures (module docstring), None where none lowers the
+    cost by ``limb_recovery_min_gain`` of the person's data."""
+    tau = config.init_fit_distance
+    total = float(np.sum(weights))
+    if total <= 0:
+        return None
+    refine = dataclasses.replace(config, max_iterations=config.init_refine_iterations)
+
+    def cost_of(r, t) -> float:
+        return float(np.sum(weights * truncated(surface_distances(model, r, t, points).min(axis=0), tau)))
+
+    # the baseline is the current posture refined as long as each trial: what more iterations
+    # alone would explain (a torso lagging a walk catching up) is no gain of the chain's
+    stay = fit_frame(model, bands, rot, trans, frame, refine)
+    current = min(cost_of(rot, trans), cost_of(stay.rotation, stay.translation))
+    errors = ErrorModel.of(config)
+    best = None
+    for r0, t0 in chain_postures(model, rot, trans, chain, check.toward):
+        result = fit_frame(model, bands, r0, t0, frame, refine)
+        r, t = result.rotation, result.translation
+        gain = current - cost_of(r, t)
+        if gain < config.limb_recovery_min_gain * total or (best is not None and gain <= best.gain):
+            continue
+        if views:
+            seen, through = limb_free_space(model, r, t, views, config.kdtree_spacing, errors)
+            total_s = seen + through
+            free = ((total_s >= config.limb_free_min_samples)
+                    & (through > config.limb_free_share * total_s))
+            if free[chain].any():
+                continue
+        best = Recovery(chain, r, t, gain)
+    return best
+
+
+# --- front and back ---------------------------------------------------------------------------
+#: A model facing further than this from the camera of a confidently seen face has the face's
+#: skin on the back of its head: no facing the data allow (the face is seen only from the front
+#: and the side, so this leaves the sideways facings of a turning person alone).
+FACE_AWAY_DEG = 120.0
+
+
+def faces_away_from_face(model: BodyModel, rot: np.ndarray, trans: np.ndarray,
+                         lines: list[LineRelations], min_weight: float) -> bool:
+    """Whether the torso at ``rot``, ``trans`` faces more than ``FACE_AWAY_DEG`` away from the
+    camera of the heaviest face ray of at least ``min_weight`` (False without one)."""
+    best = None
+    for relations in lines:
+        for i, name in enumerate(relations.model_points):
+            if name == FACE_POINT and relations.weights[i] >= min_weight and (
+                    best is None or relations.weights[i] > best[1]):
+                best = (relations.origins[i], relations.weights[i])
+    if best is None:
+        return False
+    forward = rot[0][:2, 0]
+    to_camera = best[0][:2] - trans[0][:2]
+    norm = float(np.linalg.norm(forward) * np.linalg.norm(to_camera))
+    return norm > 1e-9 and float(forward @ to_camera) / norm < np.cos(np.radians(FACE_AWAY_DEG))
+
+
+def turned_round(model: BodyModel, rot: np.ndarray, trans: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """The model's front and back swapped where it stands: each limb takes its left-right
+    partner's place turned half round about its own axis. The cylinders are symmetric, so the
+    model covers the same space; only which limb is left and which right changes (and where
+    the joints let the limbs bend: elbows and knees bend one way)."""
+    index = {n: i for i, n in enumerate(model.names)}
+    partner = np.array([index.get(_partner(n), i) for i, n in enumerate(model.names)])
+    return rot[partner] @ rotation_z(np.pi), trans[partner].copy()
+
+
+def _partner(name: str) -> str:
+    for a, b in (("l_", "r_"), ("r_", "l_")):
+        if name.startswith(a):
+            return b + name[len(a):]
+    return name
+
+
+def try_turned_round(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray,
+                     frame: FrameInput, points: np.ndarray, weights: np.ndarray,
+                     config: TrackerConfig) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """The turned-round model refined by ``init_refine_iterations`` iterations, where it
+    lowers the truncated cost of the person's points by ``limb_recovery_min_gain`` of them
+    below the current posture refined as long, or explains them as well (within that margin)
+    and passes the joints' ranges by ``facing_limit_margin`` rad less in all ((rot, trans,
+    gain); None otherwise). Depth alone hardly tells front from back; what it tells is where
+    the joints bend: knees and elbows bend one way only, so a person squatting, sitting or
+    reaching forward is fitted by the model facing the wrong way only with its joints bent
+    backwards (the limits are soft bands, which the data outweigh)."""
+    tau = config.init_fit_distance
+    total = float(np.sum(weights))
+    if total <= 0:
+        return None
+    refine = dataclasses.replace(config, max_iterations=config.init_refine_iterations)
+
+    def cost_of(r, t) -> float:
+        return float(np.sum(weights * truncated(surface_distances(model, r, t, points).min(axis=0), tau)))
+
+    stay = fit_frame(model, bands, rot, trans, frame, refine)
+    current = min(cost_of(rot, trans), cost_of(stay.rotation, stay.translation))
+    turned = fit_frame(model, bands, *turned_round(model, rot, trans), frame, refine)
+    gain = current - cost_of(turned.rotation, turned.translation)
+    margin = config.limb_recovery_min_gain * total
+    if gain >= margin:
+        return turned.rotation, turned.translation, gain
+    # as well explained (within the margin) and within the joints' ranges where the current
+    # posture is not: knees and elbows bend one way only
+    beyond = limit_excess(bands, stay.rotation, stay.translation)
+    if gain > -margin and beyond - limit_excess(bands, turned.rotation, turned.translation) \
+            >= config.facing_limit_margin:
+        return turned.rotation, turned.translation, gain
+    return None
+
+
+def limit_excess(bands: Bands, rot: np.ndarray, trans: np.ndarray) -> float:
+    """The angles by which the posture passes its joints' ranges, summed over the joints, rad."""
+    return float(np.linalg.norm(bands.limit_turns(rot, trans), axis=1).sum())
