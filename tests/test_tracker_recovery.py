@@ -12,6 +12,7 @@ from test_tracker_scene import (CAMERA, background, ellipsoid_body, posed, tof_c
                                 true_points)
 from voodoo_cli.config import Config
 from voodoo_cli.tracker.initialise import Start
+from voodoo_cli.tracker.loop import FrameInput, fit_frame
 from voodoo_cli.tracker.measurements import FreePoints, LineRelations, Measurements
 from voodoo_cli.tracker.recovery import (chain_postures, chains, check_chain,
                                          faces_away_from_face, surface_distances, truncated,
@@ -162,3 +163,71 @@ def test_a_model_started_facing_away_turns_to_the_face(with_face):
         assert facing > 0.9 and error < 0.08
     else:
         assert facing < -0.9 and error > 0.5
+
+
+def _squatting(tracker, frames: int):
+    """A person going down into a squat over ``frames`` frames, facing the sensor; the model
+    starts standing turned round. The torso's facing (1: toward the sensor) of every frame."""
+    model = tracker.model
+    squat = {"l_upper_leg": (0.0, 1.2, 0.0), "r_upper_leg": (0.0, 1.2, 0.0),
+             "l_lower_leg": (0.0, -1.6, 0.0), "r_lower_leg": (0.0, -1.6, 0.0),
+             "l_upper_arm": (0.0, 1.2, 0.0), "r_upper_arm": (0.0, 1.2, 0.0)}
+    tracker.start(Start(model, *turned_round(model, *posed(model, (0.0, 3.0), -np.pi / 2, {}))))
+    rng = np.random.default_rng(0)
+    facing = []
+    for k in range(frames):
+        f = min(1.0, (k + 1) / (frames - 2))
+        rot, trans = posed(model, (0.0, 3.0), -np.pi / 2,
+                           {n: tuple(f * np.asarray(v)) for n, v in squat.items()})
+        cloud = tof_cloud(ellipsoid_body(model, rot, trans) + background(), rng)
+        tracker.step(Measurements(stamp=k / 15, free=[FreePoints.make(cloud, source="tof")],
+                                  viewpoints={"tof": CAMERA}))
+        to_camera = CAMERA[:2] - tracker.translation[0][:2]
+        facing.append(float(tracker.rotation[0][:2, 0] @ to_camera / np.linalg.norm(to_camera)))
+    return facing
+
+
+@pytest.mark.parametrize("trial", [3, 0])
+def test_depth_alone_turns_a_squatting_model_round(trial):
+    """Knees bend forward only: going down into a squat, the person is fitted by the model
+    turned round only with its knees and hips bent past their ranges (or off the data). The
+    depth trial (no face) turns it round within the squat; without the trial it stays turned."""
+    facing = _squatting(_tracker(facing_trial_frames=trial), 16)
+
+    if trial:
+        assert facing[-1] > 0.9
+    else:
+        assert facing[-1] < -0.9
+
+
+# --- parts out of view ------------------------------------------------------------------------
+@pytest.mark.parametrize("camera_z", [0.4, 1.2])
+def test_a_head_above_the_view_is_held_at_rest_on_the_torso(camera_z):
+    """A fit that left the head bent down onto the chest: where the camera is low enough
+    that the head's rest on the torso lies above its view (and the bent head explains no
+    data of its own), the head goes back to rest on the torso; where the camera sees the
+    head, the data decide and the fit is left as it is."""
+    camera = np.array([0.0, 0.0, camera_z])
+    tracker = _tracker()
+    model = tracker.model
+    truth_poses = posed(model, (0.0, 3.0), -np.pi / 2, {})
+    truth = true_points(model, *truth_poses)
+    head_out = truth["vc7"][2] > camera[2] + 2.9 * 62 / 181  # above the view's top edge
+    assert head_out == (camera_z < 1.0)
+    cloud = tof_cloud(ellipsoid_body(model, *truth_poses) + background(),
+                      np.random.default_rng(0), camera=camera)
+    measurements = Measurements(stamp=0.0, free=[FreePoints.make(cloud, source="tof")],
+                                viewpoints={"tof": camera})
+    tracker.start(Start(model, *truth_poses))
+    tracker.step(measurements)  # the frame's views
+    bent = posed(model, (0.0, 3.0), -np.pi / 2, {"head": (0.0, 1.0, 0.0)})
+    fit = fit_frame(model, tracker._bands, *bent, FrameInput.gather(measurements, model),
+                    tracker.config)
+    kept = tracker._rest_out_of_view(measurements, dataclasses.replace(
+        fit, rotation=bent[0], translation=bent[1]))
+    head = model.index["head"]
+    if head_out:
+        np.testing.assert_allclose(kept.rotation[head], truth_poses[0][head], atol=1e-9)
+        np.testing.assert_allclose(kept.translation[head], truth_poses[1][head], atol=1e-9)
+    else:
+        np.testing.assert_allclose(kept.rotation, bent[0], atol=0)

@@ -224,9 +224,11 @@ class TrackerConfig:
     limb_recovery: bool = True
     limb_recovery_min_gain: float = 0.03
     limb_recovery_retry_frames: int = 5
+    out_of_view_rest: bool = True
     facing_trial_frames: int = 15
     face_facing_min_weight: float = 15.0
-    facing_limit_margin: float = 0.5
+    facing_min_gain: float = 0.01
+    facing_limit_margin: float = 0.25
     initialisation: str = "auto"
     start_position: tuple[float, float] = (0.0, 2.0)
     start_yaw: float = -1.5707963267948966

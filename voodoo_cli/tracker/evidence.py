@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+from scipy import ndimage
 
 from voodoo_cli.tracker.config import TrackerConfig
 from voodoo_cli.tracker.loop import near_model_surface
@@ -327,3 +328,41 @@ def _around(world: np.ndarray, world_normal: np.ndarray, points: np.ndarray, wei
             behind = own > model_range + errors.margin(errors.sigma(w))
         p, w = p[~behind], w[~behind]
     return p, w
+
+
+def limb_in_view(model: BodyModel, rot: np.ndarray, trans: np.ndarray, views: list[RangeImage],
+                 spacing: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(inside (L,), above or below (L,), facing (L,)) per limb: its surface samples at poses
+    ``rot``, ``trans`` facing some sensor, those of them inside that sensor's field of view,
+    and those within its width but above or below it (in no view); taken as the span of elevations with data in each azimuth
+    column of its range image (and its neighbours), one bin beyond. A thinned cloud leaves
+    empty bins between its points; the top and bottom of each column are where the view ends
+    (a wall or the floor fills the view behind a person). A limb with none is outside every
+    sensor's field of view: no evidence either way."""
+    world, world_normal, limb = _posed_surface(model, rot, trans, spacing)
+    seen = np.zeros(len(world), dtype=bool)
+    beyond = np.zeros(len(world), dtype=bool)
+    faces = np.zeros(len(world), dtype=bool)
+    for view in views:
+        to_view = view.origin - world
+        facing = (np.einsum("mi,mi->m", world_normal, to_view)
+                  > FACING_COS * np.linalg.norm(to_view, axis=1))
+        faces |= facing
+        has = np.isfinite(view.grid)
+        rows = np.arange(has.shape[1])
+        top = np.where(has, rows[None, :], -1).max(axis=1)
+        bottom = np.where(has, rows[None, :], has.shape[1]).min(axis=1)
+        # a column without data takes its neighbours' span
+        top = ndimage.maximum_filter1d(top, 3)
+        bottom = ndimage.minimum_filter1d(bottom, 3)
+        cell, _ = _bins(world[facing], view.origin, view.bin_rad)
+        cell -= view.offset
+        column = np.clip(cell[:, 0], 0, has.shape[0] - 1)
+        across = (cell[:, 0] >= -1) & (cell[:, 0] <= has.shape[0])
+        inside = across & (cell[:, 1] >= bottom[column] - 1) & (cell[:, 1] <= top[column] + 1)
+        index = np.nonzero(facing)[0]
+        seen[index[inside]] = True
+        beyond[index[across & ~inside]] = True
+    beyond &= ~seen
+    n = len(model.names)
+    return tuple(np.bincount(limb[m], minlength=n) for m in (seen, beyond, faces))

@@ -17,9 +17,13 @@ could explain more elsewhere. It is then tried in a few postures (its rest postu
 sideways, forward, up, and pointing at the centroid of the unexplained data within reach),
 each refined by ``init_refine_iterations`` loop iterations with the rest of the model, and the
 posture that lowers the cost most wins where it lowers it by at least
-``limb_recovery_min_gain`` of the person's data below the current posture refined as long and puts no limb of the chain in free space
-(``limb_free_share`` of its sensor-facing surface seen through). After a trial that changed
-nothing the chain waits ``limb_recovery_retry_frames`` frames.
+``limb_recovery_min_gain`` of the person's data below the current posture refined as long, and
+puts no limb of the chain in free space (``limb_free_share`` of its sensor-facing surface seen
+through). A chain that explains almost nothing (less than that gain) while a limb of it is in
+free space is tried too, and takes the best trial out of free space that explains no less:
+the sensor seeing through an arm is evidence against it (an arm left raised beside the head
+keeps the head's points, which the head explains anyway). After a trial that changed nothing
+the chain waits ``limb_recovery_retry_frames`` frames.
 
 Which points are the person's: the body points (in front of the learnt background) where the
 frame has any, otherwise the free points; of those, the ones within the model's whole-body box
@@ -184,10 +188,11 @@ class Recovery:
 
 def recover_chain(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray,
                   chain: np.ndarray, check: ChainCheck, frame: FrameInput, points: np.ndarray,
-                  weights: np.ndarray, views: list[RangeImage], config: TrackerConfig
-                  ) -> Recovery | None:
+                  weights: np.ndarray, views: list[RangeImage], config: TrackerConfig,
+                  in_free_space: bool = False) -> Recovery | None:
     """The best of the chain's trial postures (module docstring), None where none lowers the
-    cost by ``limb_recovery_min_gain`` of the person's data."""
+    cost by ``limb_recovery_min_gain`` of the person's data. A chain ``in_free_space`` now
+    (the sensor sees through it) takes the best trial that is not and explains no less."""
     tau = config.init_fit_distance
     total = float(np.sum(weights))
     if total <= 0:
@@ -207,7 +212,8 @@ def recover_chain(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.nda
         result = fit_frame(model, bands, r0, t0, frame, refine)
         r, t = result.rotation, result.translation
         gain = current - cost_of(r, t)
-        if gain < config.limb_recovery_min_gain * total or (best is not None and gain <= best.gain):
+        needed = 0.0 if in_free_space else config.limb_recovery_min_gain * total
+        if gain < needed or (best is not None and gain <= best.gain):
             continue
         if views:
             seen, through = limb_free_space(model, r, t, views, config.kdtree_spacing, errors)
@@ -267,7 +273,7 @@ def try_turned_round(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.
                      frame: FrameInput, points: np.ndarray, weights: np.ndarray,
                      config: TrackerConfig) -> tuple[np.ndarray, np.ndarray, float] | None:
     """The turned-round model refined by ``init_refine_iterations`` iterations, where it
-    lowers the truncated cost of the person's points by ``limb_recovery_min_gain`` of them
+    lowers the truncated cost of the person's points by ``facing_min_gain`` of them
     below the current posture refined as long, or explains them as well (within that margin)
     and passes the joints' ranges by ``facing_limit_margin`` rad less in all ((rot, trans,
     gain); None otherwise). Depth alone hardly tells front from back; what it tells is where
@@ -287,7 +293,7 @@ def try_turned_round(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.
     current = min(cost_of(rot, trans), cost_of(stay.rotation, stay.translation))
     turned = fit_frame(model, bands, *turned_round(model, rot, trans), frame, refine)
     gain = current - cost_of(turned.rotation, turned.translation)
-    margin = config.limb_recovery_min_gain * total
+    margin = config.facing_min_gain * total
     if gain >= margin:
         return turned.rotation, turned.translation, gain
     # as well explained (within the margin) and within the joints' ranges where the current

@@ -53,7 +53,7 @@ from voodoo_cli.recording.frames import Transform
 from voodoo_cli.skeleton import JOINT_NAMES
 from voodoo_cli.tracker.body_size import BodySizeEstimator
 from voodoo_cli.tracker.evidence import (ErrorModel, Evidence, gather_evidence, limb_free_space,
-                                         range_images, thinned)
+                                         limb_in_view, range_images, thinned)
 from voodoo_cli.tracker.initialise import Start, find_start, start_from_config, start_from_face_ray
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.loop import KINDS, FrameInput, check_config, fit_frame
@@ -238,6 +238,8 @@ class Tracker:
         frame = FrameInput.gather(measurements, self._model)
         result = fit_frame(self._model, self._bands, start_rot, start_trans, frame, self.config)
         self._previous = (self.rotation, self.translation)
+        if self.config.out_of_view_rest and self._views:
+            result = self._rest_out_of_view(measurements, result)
         self.rotation, self.translation = result.rotation, result.translation
         self.last_seconds = result.seconds
         data_weight = result.data_weight
@@ -492,10 +494,12 @@ class Tracker:
                 distances = surface_distances(model, self.rotation, self.translation, points)
             check = check_chain(model, self.rotation, self.translation, distances, points,
                                 weights, chain, tau)
-            if check.unexplained < t.limb_recovery_min_gain * total or check.unexplained <= check.explains:
+            needed = t.limb_recovery_min_gain * total
+            free = bool((self._free_frames[chain] > 0).any()) and check.explains < needed
+            if not free and (check.unexplained < needed or check.unexplained <= check.explains):
                 continue
             found = recover_chain(model, self._bands, self.rotation, self.translation, chain,
-                                  check, frame, points, weights, self._views, t)
+                                  check, frame, points, weights, self._views, t, free)
             if found is None:
                 self._chain_wait[root] = t.limb_recovery_retry_frames
                 continue
@@ -507,6 +511,51 @@ class Tracker:
                 prev_rot[chain], prev_trans[chain] = found.rotation[chain], found.translation[chain]
                 self._previous = (prev_rot, prev_trans)
             distances = None  # the model moved: measure again for the next chain
+
+    def _rest_out_of_view(self, measurements: Measurements, result):
+        """The fit with each part hanging from the torso (head, arm, leg and the limbs below)
+        put at rest on the torso where that rest posture lies (the most of its sensor-facing
+        surface) above or below every sensor's view and
+        the part explains almost nothing the rest of the model does not (less than
+        ``limb_recovery_min_gain`` of the person's points), while the most of the torso is
+        in view: a head above the view otherwise
+        slides down onto the shoulders' data, which the torso explains anyway. Where nothing is
+        seen, the prior (the part at rest on the torso, within its joints' ranges) is the best
+        guess. The views are the last frame's: the field of view does not move between frames."""
+        t, model = self.config, self._model
+        rot, trans = result.rotation, result.translation
+        points, weights = person_points(measurements, model, rot, trans, t)
+        total = float(np.sum(weights))
+        rest_rot, rest_trans = rot.copy(), trans.copy()
+        for i in range(1, len(model.names)):  # tree order: parents first
+            p = model.parent_index[i]
+            rest_rot[i] = rest_rot[p] @ model.placement_rotation[i]
+            rest_trans[i] = rest_rot[p] @ model.placement_translation[i] + rest_trans[p]
+        in_view, beyond, facing = limb_in_view(model, rest_rot, rest_trans, self._views,
+                                               t.kdtree_spacing)
+        if in_view[0] < 0.5 * facing[0]:
+            return result  # a prior on the torso needs the torso seen (a person half in view)
+        distances = surface_distances(model, rot, trans, points)
+        changed = False
+        new_rot, new_trans = rot.copy(), trans.copy()
+        for root in np.nonzero(model.parent_index == 0)[0]:
+            part = self._subtree(root)
+            if beyond[part].sum() < 0.5 * facing[part].sum():
+                continue  # at rest it would be seen, or lies beside the view (walking in)
+            check = check_chain(model, rot, trans, distances, points, weights, part,
+                                t.init_fit_distance)
+            if total > 0.0 and check.explains >= t.limb_recovery_min_gain * total:
+                continue  # it explains data of its own where it is
+            new_rot[part], new_trans[part] = rest_rot[part], rest_trans[part]
+            changed = True
+        if not changed:
+            return result
+        if self._previous is not None:  # a part put at rest has no motion to predict
+            moved = np.any(new_trans != trans, axis=1) | np.any(new_rot != rot, axis=(1, 2))
+            prev_rot, prev_trans = self._previous[0].copy(), self._previous[1].copy()
+            prev_rot[moved], prev_trans[moved] = new_rot[moved], new_trans[moved]
+            self._previous = (prev_rot, prev_trans)
+        return dataclasses.replace(result, rotation=new_rot, translation=new_trans)
 
     def _try_facing(self, measurements: Measurements, frame: FrameInput) -> None:
         """Every ``facing_trial_frames`` frames, turn the model round where the turned-round
