@@ -8,8 +8,16 @@ posture is empty (no person yet, or lost) and those that follow them until a con
 posture whose whole-body score (``Posture.score``) reaches ``init_min_score``. From that frame a
 second tracker, started on its poses, steps back through the held measurements, newest first;
 in each held frame the better explained of the forward and backward postures is kept, and the
-backward track stops where it loses the person. At most ``backward_max_frames`` steps are held
-(the oldest is passed on as it was tracked): memory stays bounded however long nobody is found.
+backward track stops where it loses the person.
+
+A loss can end a track that was never on the person: a start on a person-sized piece of the
+room before anybody walked in, held until the person walks in front of it. So the steps already
+tracked are passed on only ``backward_max_frames`` frames late, and a backward track that
+starts after a loss goes on back through the frames of the track before the loss, keeping the
+better explained posture in each, until it meets that track (their joints within
+``backward_agree_m`` of each other on average: the same person, nothing more to choose) or
+loses the person. At most ``backward_max_frames`` steps are held (the oldest is passed on as it
+was tracked): memory stays bounded however long nobody is found.
 """
 
 from __future__ import annotations
@@ -44,39 +52,84 @@ def better(candidate: Posture, current: Posture, config: TrackerConfig) -> bool:
     return float(np.nan_to_num(candidate.score)) > float(np.nan_to_num(current.score))
 
 
+def agree(a: Posture, b: Posture, distance: float) -> bool:
+    """Both postures place the person: their common joints within ``distance`` metres of each
+    other on average."""
+    names = [n for n in a.joints if n in b.joints]
+    if not names:
+        return False
+    gaps = [float(np.linalg.norm(a.joints[n] - b.joints[n])) for n in names]
+    return float(np.mean(gaps)) < distance
+
+
 def backward_filled(steps: Iterable[Step], make_tracker: Callable[[], Tracker],
                     config: TrackerConfig) -> Iterator[Step]:
-    """The same steps in the same order, held ones improved by the backward pass."""
+    """The same steps in the same order, held ones (and, after a loss, those of the track
+    before it) improved by the backward pass."""
+    window = config.backward_max_frames
+    recent: deque = deque()  # steps already decided, passed on ``window`` frames late
     held: deque = deque()
+    after_loss = False  # the held run began where a track was lost (not at the first frames)
     for step in steps:
         posture = step.posture
         if confident(posture, config):
             if held:
-                yield from _track_back(held, step, make_tracker, config)
+                earlier = list(recent) if after_loss else []
+                filled = _track_back(earlier + list(held), len(earlier), step, make_tracker, config)
+                if after_loss:  # the earlier frames come back revised
+                    recent.clear()
+                recent.extend(filled)
                 held.clear()
-            yield step
+            recent.append(step)
         elif held or not posture.initialised:
+            if not held:
+                after_loss = any(s.posture.initialised for s in recent)
             held.append(step)
-            if len(held) > config.backward_max_frames:
-                yield held.popleft()
         else:
-            yield step
+            recent.append(step)
+        while len(recent) + len(held) > window:  # memory bound: the oldest is passed on
+            yield recent.popleft() if recent else held.popleft()
+    yield from recent
     yield from held
 
 
-def _track_back(held: deque, anchor, make_tracker: Callable[[], Tracker],
+def _track_back(out: list, earlier: int, anchor, make_tracker: Callable[[], Tracker],
                 config: TrackerConfig) -> list:
-    """The held steps, each with the better of its forward and backward posture."""
+    """The steps ``out``, each with the better of its forward and backward posture, tracked
+    back from ``anchor``; the first ``earlier`` of them are the frames of the track before a
+    loss, where the backward track stops once it meets that track.
+
+    In those frames the two tracks may be on different things (one on the person, one on the
+    room), and the person does not jump between them from frame to frame: the backward track
+    takes over the newest run of them whose summed score gain over the earlier track is the
+    largest (none where it gains nothing), rather than each frame it scores higher in."""
     tracker = make_tracker()
     model = anchor.model
     poses = anchor.posture.limb_poses
     tracker.start(Start(model, np.stack([poses[n].rotation for n in model.names]),
                         np.stack([poses[n].translation for n in model.names])))
-    out = list(held)
+    revised: dict[int, tuple[Posture, object]] = {}
     for i in range(len(out) - 1, -1, -1):
         backward = tracker.step(out[i].measurements)
         if not backward.initialised:
             break  # lost going back: the frames before stay as the forward pass left them
-        if better(backward, out[i].posture, config):
-            out[i] = dataclasses.replace(out[i], posture=backward, model=tracker.model)
+        if i < earlier and agree(backward, out[i].posture, config.backward_agree_m):
+            break  # the two tracks are on the same person from here back
+        if i >= earlier:
+            if better(backward, out[i].posture, config):
+                out[i] = dataclasses.replace(out[i], posture=backward, model=tracker.model)
+        else:
+            revised[i] = (backward, tracker.model)
+    total, best, start = 0.0, 0.0, earlier
+    for i in range(earlier - 1, -1, -1):
+        if i not in revised:
+            break
+        backward, forward = revised[i][0], out[i].posture
+        acceptable = backward.score >= config.loss_min_score
+        total += (float(np.nan_to_num(backward.score)) - float(np.nan_to_num(forward.score))
+                  if acceptable and forward.initialised else 1.0 if acceptable else -1.0)
+        if total > best:
+            best, start = total, i
+    for i in range(start, earlier):
+        out[i] = dataclasses.replace(out[i], posture=revised[i][0], model=revised[i][1])
     return out

@@ -260,6 +260,7 @@ class TrackerConfig:
     body_size: BodySizeConfig = field(default_factory=BodySizeConfig)
     backward_pass: bool = True
     backward_max_frames: int = 100
+    backward_agree_m: float = 0.15
     heading_min_speed: float = 0.5
     heading_window_s: float = 0.5
     heading_tolerance_deg: float = 30.0

@@ -1,0 +1,97 @@
+"""Walking people, known answers on ray-cast scenes (test_tracker_scene): a track that started
+on the room before the person walked in is replaced, back to where the person came into view,
+by the backward pass from where the person is found."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import open3d as o3d
+from test_tracker_scene import ellipsoid_body, posed, tof_cloud, true_points
+
+from voodoo_cli.config import Config
+from voodoo_cli.tracker.batch import backward_filled
+from voodoo_cli.tracker.initialise import Start
+from voodoo_cli.tracker.measurements import FreePoints, Measurements
+from voodoo_cli.tracker.model import BodyModel
+from voodoo_cli.tracker.tracker import Posture, Tracker
+
+RATE_HZ = 15.0
+HALF_VIEW = 80 / 181  # tan of half the scene camera's horizontal field of view
+
+
+@dataclass
+class Step:
+    measurements: Measurements
+    posture: Posture
+    model: BodyModel
+
+
+def box(size, corner) -> o3d.geometry.TriangleMesh:
+    return o3d.geometry.TriangleMesh.create_box(*size).translate(corner)
+
+
+def floor() -> o3d.geometry.TriangleMesh:
+    return box((8.0, 8.0, 0.01), (-4.0, 0.0, -0.01))
+
+
+def measured(cloud: np.ndarray, stamp: float) -> Measurements:
+    return Measurements(stamp=stamp, free=[FreePoints.make(cloud, source="tof")],
+                        viewpoints={"tof": np.array([0.0, 0.0, 1.2])})
+
+
+def walking_in(frames: int, scene: o3d.geometry.TriangleMesh, speed: float = 0.9,
+               depth: float = 3.0, start_x: float = -2.0, stop_x: float = 0.0):
+    """A person walking in from the left (along +x, facing where they go) ``depth`` m in front
+    of the camera at ``speed`` m/s, stopping at ``stop_x``: per frame its measurements, the true
+    points and the true root x."""
+    model = BodyModel.from_config(Config().model)
+    rng = np.random.default_rng(0)
+    out = []
+    for k in range(frames):
+        x = min(stop_x, start_x + speed * k / RATE_HZ)
+        rot, trans = posed(model, (x, depth), 0.0, {})
+        cloud = tof_cloud(ellipsoid_body(model, rot, trans) + scene, rng, outliers=0.01)
+        out.append((measured(cloud, k / RATE_HZ), true_points(model, rot, trans), x, (rot, trans)))
+    return model, out
+
+
+def test_a_track_started_on_the_room_is_replaced_back_to_where_the_person_walked_in():
+    """Forward: a track on a person-sized cabinet until frame 20 (as a start before anybody is
+    in view gives), lost for three frames, then on the person. The backward pass from the
+    person goes on through the cabinet's frames: from where the person is wholly in view to
+    the loss every frame is on the person, and the frames on the person are one run (no
+    frame-to-frame jumping between the two tracks)."""
+    config = Config()
+    cabinet = box((0.5, 0.6, 1.8), (0.9, 4.2, 0.0))
+    model, frames = walking_in(30, floor() + cabinet)
+    on_cabinet = Tracker(config)
+    rot, trans = posed(model, (1.15, 4.2 - 0.12), -np.pi / 2, {})
+    on_cabinet.start(Start(model, rot, trans))
+    on_person = Tracker(config)
+    steps = []
+    for k, (m, _, _, pose) in enumerate(frames):
+        if k < 20:
+            posture = on_cabinet.step(m)
+        elif k < 23:
+            posture = Posture(stamp=m.stamp)  # lost
+        else:
+            if k == 23:
+                on_person.start(Start(model, *pose))
+            posture = on_person.step(m)
+        steps.append(Step(m, posture, model))
+    assert all(s.posture.initialised for s in steps[:20])  # the cabinet holds the forward track
+
+    filled = list(backward_filled(iter(steps), lambda: Tracker(config), config.tracker))
+    assert [s.measurements.stamp for s in filled] == [m.stamp for m, *_ in frames]
+    on = []
+    for step, (_, truth, x, _) in zip(filled, frames):
+        root = step.posture.joints.get("humanoid_root")
+        on.append(root is not None and np.linalg.norm(root[:2] - truth["humanoid_root"][:2]) < 0.25)
+        if x > -3.0 * HALF_VIEW + 0.3:  # wholly in view
+            assert on[-1], (step.measurements.stamp, x, root)
+    first = on.index(True)
+    print("on the person from frame", first, "at x", frames[first][2])
+    assert all(on[first:])
+    assert not any(on[:first])
