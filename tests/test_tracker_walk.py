@@ -95,3 +95,43 @@ def test_a_track_started_on_the_room_is_replaced_back_to_where_the_person_walked
     print("on the person from frame", first, "at x", frames[first][2])
     assert all(on[first:])
     assert not any(on[:first])
+
+
+def test_what_moved_prefers_a_person_half_out_of_view_to_a_track_on_the_room():
+    """A person 2 m away, two thirds out of the view at the side, and a track on a cabinet:
+    the person's posture passes no whole-body check (too little of the model has data), yet it
+    explains the points in front of the background (what moved) and the cabinet's explains
+    none of them, so ``preference`` takes the person's; without body points in the frame the
+    whole-body scores decide, and they take the cabinet's."""
+    from scipy.spatial import cKDTree
+
+    from voodoo_cli.tracker.batch import preference
+    from voodoo_cli.tracker.measurements import BodyPoints
+
+    config = Config()
+    model = BodyModel.from_config(config.model)
+    cabinet = box((0.5, 0.6, 1.8), (0.2, 3.2, 0.0))
+    x = -2.0 * HALF_VIEW - 0.1  # the root just outside the view 2 m away
+    rot, trans = posed(model, (x, 2.0), 0.0, {})
+    body_mesh = ellipsoid_body(model, rot, trans)
+    cloud = tof_cloud(body_mesh + floor() + cabinet, np.random.default_rng(0), outliers=0.01)
+    surface = np.asarray(body_mesh.sample_points_uniformly(20000).points)
+    moved = cloud[cKDTree(surface).query(cloud)[0] < 0.05]  # a perfect background model
+    assert len(moved) > 200
+    plain = measured(cloud, 0.0)
+    with_body = measured(cloud, 0.0)
+    with_body.body.append(BodyPoints.make(moved, source="tof"))
+
+    def posture_at(rot, trans, m):
+        tracker = Tracker(config)
+        tracker.start(Start(model, rot, trans))
+        return tracker.step(m), tracker.model
+
+    person, person_model = posture_at(rot, trans, with_body)
+    on_cabinet, cabinet_model = posture_at(*posed(model, (0.45, 3.2 - 0.12), -np.pi / 2, {}), with_body)
+    print("scores: person", person.score, "cabinet", on_cabinet.score)
+    assert person.initialised and on_cabinet.initialised
+    assert person.score < config.tracker.loss_min_score <= on_cabinet.score
+    assert preference(person, person_model, on_cabinet, cabinet_model, with_body, config.tracker) > 0.5
+    assert preference(on_cabinet, cabinet_model, person, person_model, with_body, config.tracker) < -0.5
+    assert preference(person, person_model, on_cabinet, cabinet_model, plain, config.tracker) == -1.0

@@ -7,17 +7,20 @@ frame after them.
 posture is empty (no person yet, or lost) and those that follow them until a confident one: a
 posture whose whole-body score (``Posture.score``) reaches ``init_min_score``. From that frame a
 second tracker, started on its poses, steps back through the held measurements, newest first;
-in each held frame the better explained of the forward and backward postures is kept, and the
-backward track stops where it loses the person.
+in each held frame the better explained of the forward and backward postures is kept
+(``preference``: what moved in the frame, the body points in front of the session's
+background, where there are any; else the whole-body score), and the backward track stops
+where it loses the person.
 
 A loss can end a track that was never on the person: a start on a person-sized piece of the
 room before anybody walked in, held until the person walks in front of it. So the steps already
 tracked are passed on only ``backward_max_frames`` frames late, and a backward track that
-starts after a loss goes on back through the frames of the track before the loss, keeping the
-better explained posture in each, until it meets that track (their joints within
-``backward_agree_m`` of each other on average: the same person, nothing more to choose) or
-loses the person. At most ``backward_max_frames`` steps are held (the oldest is passed on as it
-was tracked): memory stays bounded however long nobody is found.
+starts after a loss goes on back through the frames of the track before the loss, until it
+meets that track (their joints within ``backward_agree_m`` of each other on average: the same
+person, nothing more to choose) or loses the person; it takes over the newest run of those
+frames it explains better in sum. At most ``backward_max_frames`` steps are held (the oldest is
+passed on as it was tracked): memory stays bounded however long nobody is found, at about
+10 MB a frame for a 640 x 480 depth camera and its stereo pair (measured on wide_037).
 """
 
 from __future__ import annotations
@@ -30,7 +33,11 @@ from typing import TypeVar
 import numpy as np
 
 from voodoo_cli.tracker.config import TrackerConfig
+from voodoo_cli.tracker.evidence import ErrorModel, thinned
 from voodoo_cli.tracker.initialise import Start
+from voodoo_cli.tracker.loop import near_model_surface
+from voodoo_cli.tracker.measurements import Measurements
+from voodoo_cli.tracker.model import BodyModel
 from voodoo_cli.tracker.tracker import Posture, Tracker
 
 Step = TypeVar("Step")
@@ -50,6 +57,40 @@ def better(candidate: Posture, current: Posture, config: TrackerConfig) -> bool:
     if not current.initialised:
         return True
     return float(np.nan_to_num(candidate.score)) > float(np.nan_to_num(current.score))
+
+
+def foreground(posture: Posture, model: BodyModel, measurements: Measurements,
+               config: TrackerConfig) -> float:
+    """The weight of the frame's body points (those in front of the session's background: what
+    moved) within the fit distance of the posture's model surface; 0 for an empty posture or a
+    frame without body points."""
+    if not posture.initialised or not measurements.body:
+        return 0.0
+    cap = config.loss_check_points
+    points = thinned(np.concatenate([m.points for m in measurements.body]), cap)
+    weights = thinned(np.concatenate([m.weights for m in measurements.body]), cap)
+    rot = np.stack([posture.limb_poses[n].rotation for n in model.names])
+    trans = np.stack([posture.limb_poses[n].translation for n in model.names])
+    local, limb = model.surface_samples(config.kdtree_spacing)
+    surface = np.einsum("mij,mj->mi", rot[limb], local) + trans[limb]
+    errors = ErrorModel.of(config)
+    near = near_model_surface(points, surface, errors.fit(errors.sigma(weights)))
+    return float(weights[near].sum())
+
+
+def preference(candidate: Posture, candidate_model: BodyModel, current: Posture,
+               current_model: BodyModel, measurements: Measurements, config: TrackerConfig) -> float:
+    """How much better ``candidate`` explains its frame than ``current``, in [-1, 1] where
+    either explains what moved in the frame (at least ``lost_min_weight`` of body points, what
+    holds a limb): the difference of the body point weights they explain over the larger. A
+    person half out of view at the side explains what moved there, though too little of the
+    model has data to pass the whole-body check; a track on a piece of the room explains none
+    of it. Elsewhere the whole-body scores decide (``better``): 1 or -1."""
+    mine = foreground(candidate, candidate_model, measurements, config)
+    theirs = foreground(current, current_model, measurements, config)
+    if max(mine, theirs) >= config.lost_min_weight:
+        return (mine - theirs) / max(mine, theirs)
+    return 1.0 if better(candidate, current, config) else -1.0
 
 
 def agree(a: Posture, b: Posture, distance: float) -> bool:
@@ -101,8 +142,8 @@ def _track_back(out: list, earlier: int, anchor, make_tracker: Callable[[], Trac
 
     In those frames the two tracks may be on different things (one on the person, one on the
     room), and the person does not jump between them from frame to frame: the backward track
-    takes over the newest run of them whose summed score gain over the earlier track is the
-    largest (none where it gains nothing), rather than each frame it scores higher in."""
+    takes over the newest run of them whose summed ``preference`` over the earlier track is
+    the largest (none where it gains nothing), rather than each frame it explains better."""
     tracker = make_tracker()
     model = anchor.model
     poses = anchor.posture.limb_poses
@@ -115,19 +156,18 @@ def _track_back(out: list, earlier: int, anchor, make_tracker: Callable[[], Trac
             break  # lost going back: the frames before stay as the forward pass left them
         if i < earlier and agree(backward, out[i].posture, config.backward_agree_m):
             break  # the two tracks are on the same person from here back
+        gain = preference(backward, tracker.model, out[i].posture, out[i].model,
+                          out[i].measurements, config)
         if i >= earlier:
-            if better(backward, out[i].posture, config):
+            if gain > 0.0:
                 out[i] = dataclasses.replace(out[i], posture=backward, model=tracker.model)
         else:
-            revised[i] = (backward, tracker.model)
+            revised[i] = (backward, tracker.model, gain)
     total, best, start = 0.0, 0.0, earlier
     for i in range(earlier - 1, -1, -1):
         if i not in revised:
             break
-        backward, forward = revised[i][0], out[i].posture
-        acceptable = backward.score >= config.loss_min_score
-        total += (float(np.nan_to_num(backward.score)) - float(np.nan_to_num(forward.score))
-                  if acceptable and forward.initialised else 1.0 if acceptable else -1.0)
+        total += revised[i][2]
         if total > best:
             best, start = total, i
     for i in range(start, earlier):
