@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from voodoo_cli.tracker import geometry, kernels
+from voodoo_cli.tracker import geometry
 from voodoo_cli.tracker.config import BodySizeConfig
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.loop import BODY, FREE, LIMB, LoopResult
@@ -314,10 +314,10 @@ def data_poses(result: LoopResult, held: np.ndarray, model: BodyModel | None = N
                 model.length[limb], newton_steps=4)
         if trimmed:
             keep = (distance <= trim) | _beyond_end(seen, model, limb, trim)
-        # geometry.horn_batch, compiled (the same to rounding)
-        new_rot, new_trans, valid = kernels.horn_batch(
-            np.ascontiguousarray(local, dtype=np.float64), np.ascontiguousarray(data, dtype=np.float64),
-            np.where(keep, weight, 0.0).astype(np.float64), limb.astype(np.int64), len(rot))
+        # numpy's Horn, not the compiled one: the kernel's differences in the last bits move an
+        # estimate across min_change now and then, and the track with it
+        new_rot, new_trans, valid = geometry.horn_batch(local, data, np.where(keep, weight, 0.0),
+                                                        limb, len(rot))
         use = valid & held
         rot = np.where(use[:, None, None], new_rot, rot)
         trans = np.where(use[:, None], new_trans, trans)
