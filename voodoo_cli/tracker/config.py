@@ -228,7 +228,6 @@ class TrackerConfig:
     facing_trial_frames: int = 15
     face_facing_min_weight: float = 15.0
     facing_min_gain: float = 0.01
-    facing_limit_margin: float = 0.25
     initialisation: str = "auto"
     start_position: tuple[float, float] = (0.0, 2.0)
     start_yaw: float = -1.5707963267948966

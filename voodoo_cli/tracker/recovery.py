@@ -274,12 +274,12 @@ def try_turned_round(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.
                      config: TrackerConfig) -> tuple[np.ndarray, np.ndarray, float] | None:
     """The turned-round model refined by ``init_refine_iterations`` iterations, where it
     lowers the truncated cost of the person's points by ``facing_min_gain`` of them
-    below the current posture refined as long, or explains them as well (within that margin)
-    and passes the joints' ranges by ``facing_limit_margin`` rad less in all ((rot, trans,
-    gain); None otherwise). Depth alone hardly tells front from back; what it tells is where
-    the joints bend: knees and elbows bend one way only, so a person squatting, sitting or
-    reaching forward is fitted by the model facing the wrong way only with its joints bent
-    backwards (the limits are soft bands, which the data outweigh)."""
+    below the current posture refined as long ((rot, trans, gain); None otherwise). Depth alone
+    hardly tells front from back; what it tells is where the joints bend: knees and elbows
+    bend one way only, so a person squatting, sitting or reaching forward is fitted by the
+    model facing the wrong way only with its joints pulled back into their ranges off the
+    data. (Judging the postures by how far they pass the joints' ranges instead flipped
+    correct tracks on real depth: a right posture passes them by 0.2-0.4 rad from noise.)"""
     tau = config.init_fit_distance
     total = float(np.sum(weights))
     if total <= 0:
@@ -293,18 +293,6 @@ def try_turned_round(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.
     current = min(cost_of(rot, trans), cost_of(stay.rotation, stay.translation))
     turned = fit_frame(model, bands, *turned_round(model, rot, trans), frame, refine)
     gain = current - cost_of(turned.rotation, turned.translation)
-    margin = config.facing_min_gain * total
-    if gain >= margin:
-        return turned.rotation, turned.translation, gain
-    # as well explained (within the margin) and within the joints' ranges where the current
-    # posture is not: knees and elbows bend one way only
-    beyond = limit_excess(bands, stay.rotation, stay.translation)
-    if gain > -margin and beyond - limit_excess(bands, turned.rotation, turned.translation) \
-            >= config.facing_limit_margin:
-        return turned.rotation, turned.translation, gain
-    return None
-
-
-def limit_excess(bands: Bands, rot: np.ndarray, trans: np.ndarray) -> float:
-    """The angles by which the posture passes its joints' ranges, summed over the joints, rad."""
-    return float(np.linalg.norm(bands.limit_turns(rot, trans), axis=1).sum())
+    if gain < config.facing_min_gain * total:
+        return None
+    return turned.rotation, turned.translation, gain
