@@ -17,6 +17,13 @@ the sensor sees through its rest posture (more of its surface there in free spac
 while it is out of sight where it is: arms raised above the view stay raised. When the whole body is lost,
 automatic initialisation restarts the search.
 
+A limb chain (arm, leg) can also lie on another limb's data: an arm folded onto the chest
+takes the torso's points and passes every per-limb test. Each frame the chains are judged
+by the truncated least-squares cost of the person's points and re-seated where a trial
+posture explains more (``recovery``, ``limb_recovery_*``). A part whose rest on the torso lies
+above or below every view and that explains nothing of its own is held at rest on the torso
+(``out_of_view_rest``): a head above the view would otherwise slide onto the shoulders.
+
 The whole body is checked too, each frame (``evidence``): the fraction of the body points in
 the model's whole-body box that it explains times the fraction of its sensor-facing surface that has data rather than free
 space. A model scoring below ``loss_min_score`` for ``loss_frames`` frames in a row has lost
@@ -37,6 +44,10 @@ a tracker stepping backwards through the batch reads the same walk), a model fac
 ``heading_tolerance_deg`` off the motion is turned toward it about the vertical through the
 torso by ``heading_gain`` of the excess for the next frame, and a model facing against the
 motion (more than 120 degrees off) is turned round at once: that only swaps its left and right.
+A face seen says more: a confident face ray with the torso facing more than 120 degrees away
+from its camera puts the face's skin on the back of the head, and the model is turned round
+(after the walking rule, which it overrules). Every ``facing_trial_frames`` the turned-round
+model is tried on the data (``recovery.try_turned_round``).
 """
 
 from __future__ import annotations
