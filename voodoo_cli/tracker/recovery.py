@@ -23,7 +23,7 @@ through). A chain that explains almost nothing (less than that gain) while a lim
 free space is tried too, and takes the best trial out of free space that explains no less:
 the sensor seeing through an arm is evidence against it (an arm left raised beside the head
 keeps the head's points, which the head explains anyway). After a trial that changed nothing
-the chain waits ``limb_recovery_retry_frames`` frames.
+the chain waits ``limb_recovery_retry_frames`` frames, twice as long after each further one.
 
 Which points are the person's: the body points (in front of the learnt background) where the
 frame has any, otherwise the free points; of those, the ones within the model's whole-body box
@@ -34,6 +34,7 @@ no points and so no cost: it is never pulled into the visible data by this rule.
 from __future__ import annotations
 
 import dataclasses
+from functools import lru_cache
 
 import numpy as np
 
@@ -51,6 +52,12 @@ from voodoo_cli.tracker.model import BodyModel, rotation_from_vector, rotation_z
 POSTURE_BENDS = ((0.0, 0.0, 0.0), (1.47, 0.0, 0.0), (0.0, 1.57, 0.0), (2.8, 0.0, 0.0))
 
 
+#: The person's points the chains are judged on are thinned to at most this many: the cost
+#: and every threshold are shares of them, and the per-frame check stays cheap.
+MAX_POINTS = 2000
+
+
+@lru_cache(maxsize=8)
 def chains(model: BodyModel) -> list[np.ndarray]:
     """(L,) bool masks: each limb hanging from the root and every limb below it, for the limbs
     with a child of their own (arms and legs; the head has none)."""
@@ -163,9 +170,8 @@ def person_points(measurements: Measurements, model: BodyModel, rot: np.ndarray,
     sources = [m for m in sources if len(m.points)]
     if not sources:
         return np.zeros((0, 3)), np.zeros(0)
-    cap = config.loss_check_points
-    points = np.concatenate([thinned(m.points, cap) for m in sources])
-    weights = np.concatenate([thinned(m.weights, cap) for m in sources]).astype(np.float64)
+    points = np.concatenate([m.points for m in sources])
+    weights = np.concatenate([m.weights for m in sources]).astype(np.float64)
     reach = max((chain_reach(model, c) for c in chains(model)), default=0.0)
     corners = model.box_corners_world(rot, trans, 0.0).reshape(-1, 3)
     lo, hi = corners.min(axis=0) - reach, corners.max(axis=0) + reach
@@ -173,7 +179,7 @@ def person_points(measurements: Measurements, model: BodyModel, rot: np.ndarray,
     normal, offset = (measurements.floor if measurements.floor is not None
                       else (np.array([0.0, 0.0, 1.0]), 0.0))
     keep &= points @ normal - offset > config.floor_height
-    return points[keep], weights[keep]
+    return thinned(points[keep], MAX_POINTS), thinned(weights[keep], MAX_POINTS)
 
 
 @dataclasses.dataclass(frozen=True)

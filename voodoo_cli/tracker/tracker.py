@@ -171,6 +171,7 @@ class Tracker:
         self._bad_body_frames = 0  #: frames in a row in which the model did not explain the person
         #: frames each limb chain waits before it is tried elsewhere again (``recovery``)
         self._chain_wait: dict[int, int] = {}
+        self._chain_failures: dict[int, int] = {}  #: trials in vain in a row per chain
         self._facing_wait = 0  #: frames until the turned-round model is tried again
         self._views: list = []  #: the last frame's range images (the whole-body check's)
         self._search_wait = 0  #: frames to skip before the next search for the person
@@ -512,8 +513,13 @@ class Tracker:
             found = recover_chain(model, self._bands, self.rotation, self.translation, chain,
                                   check, frame, points, weights, self._views, t, free)
             if found is None:
-                self._chain_wait[root] = t.limb_recovery_retry_frames
+                # each trial in vain doubles the wait (to 8 times): data a chain cannot explain
+                # (a table beside the person, another person) do not cost a search every frame
+                failed = self._chain_failures.get(root, 0)
+                self._chain_failures[root] = failed + 1
+                self._chain_wait[root] = t.limb_recovery_retry_frames * 2 ** min(failed, 3)
                 continue
+            self._chain_failures[root] = 0
             self.rotation, self.translation = found.rotation, found.translation
             self._bad_frames[chain] = 0
             self._free_frames[chain] = 0
