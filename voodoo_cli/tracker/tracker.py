@@ -225,6 +225,9 @@ class Tracker:
         self._bad_frames[:] = 0
         self._free_frames[:] = 0
         self._bad_body_frames = 0
+        self._chain_wait.clear()
+        self._chain_failures.clear()
+        self._facing_wait = 0
 
     def start(self, start: Start) -> None:
         """Continue from a placed model (its scale and limb poses), with no motion known."""
@@ -236,6 +239,9 @@ class Tracker:
         self._bad_frames[:] = 0
         self._free_frames[:] = 0
         self._bad_body_frames = 0
+        self._chain_wait.clear()
+        self._chain_failures.clear()
+        self._facing_wait = 0
 
     # --- one frame ----------------------------------------------------------------------------
     def step(self, measurements: Measurements) -> Posture:
