@@ -390,9 +390,9 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   backward_agree_m: 0.15  # batch: after a loss the backward pass goes on through the track before it until the two agree (mean joint gap below this, m): a track lost may never have been on the person
   heading_min_speed: 0.5  # a person whose torso moves this fast over heading_window_s walks forward: the model is turned toward the motion, m/s
   heading_window_s: 0.5  # the torso's motion is measured over this span, s
-  heading_tolerance_deg: 30.0  # facing this near the walking direction is left alone (the torso twists while walking), degrees
+  heading_tolerance_deg: 15.0  # facing this near the walking direction is left alone (the torso twists while walking), degrees
   floor_contact_weight: 10.0  # an ankle whose leg data did not hold in the last frame (out of view, hidden) is held at its standing height above the floor with this weight (a ToF point weighs 1; 0: off)
-  heading_gain: 0.0  # each frame the model turns this fraction of the excess toward the walking direction (0: never; it overrides the data, and a person may step sideways); facing against it (120 deg off): turned round at once
+  heading_gain: 1.0  # before each fit the model turns this fraction of the excess toward the walking direction (0: never; 1: to within heading_tolerance_deg; the fit's data may turn it back, as where a person steps sideways seen from the front); facing against it (120 deg off): turned round at once
 
 evaluation:
   grace_s: 0.5     # first seconds of a sequence not scored (the tracker initialises there)

@@ -184,15 +184,15 @@ class Step:
 
 
 def walk_in(frames=34):
-    """A person walking in from the left at 0.9 m/s (15 frames/s), 3 m away: out of view
-    (x = -1.8 m) for the first frames, half in view, then fully in view at x = 0 from frame
-    30 on."""
+    """A person walking in from the left at 0.9 m/s (15 frames/s), 3 m away, facing where
+    they go: out of view (x = -1.8 m) for the first frames, half in view, then fully in view
+    at x = 0 from frame 30 on."""
     model = BodyModel.from_config(Config().model)
     rng = np.random.default_rng(0)
     out = []
     for k in range(frames):
         x = min(0.0, -1.8 + 0.06 * k)
-        rot, trans = posed(model, (x, 3.0), -np.pi / 2, {})
+        rot, trans = posed(model, (x, 3.0), 0.0, {})
         cloud = tof_cloud(ellipsoid_body(model, rot, trans) + floor(), rng, outliers=0.01)
         out.append((measured(cloud, k / 15), true_points(model, rot, trans), x))
     return out

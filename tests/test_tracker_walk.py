@@ -97,6 +97,50 @@ def test_a_track_started_on_the_room_is_replaced_back_to_where_the_person_walked
     assert not any(on[:first])
 
 
+def heading_deg(rotation: np.ndarray) -> float:
+    """Where the torso faces (its x axis) about the vertical, degrees."""
+    forward = rotation[0][:, 0]
+    return float(np.degrees(np.arctan2(forward[1], forward[0])))
+
+
+def walk_across(config: Config, frames: int = 30):
+    """The tracker on a person walking across the view (1 m/s, from x = -1.2 m, facing where
+    they go), started on them facing the sensor (as a start from one frame is: seen from the
+    side, depth does not tell the torso's turn): the heading of each frame, and the root's
+    distance from the truth in the last."""
+    model, walk = walking_in(frames, floor(), speed=1.0, start_x=-1.2, stop_x=2.0)
+    tracker = Tracker(config)
+    rot, trans = posed(model, (walk[0][2], 3.0), -np.pi / 2, {})
+    tracker.start(Start(model, rot, trans))
+    headings = []
+    for m, truth, _, _ in walk:
+        posture = tracker.step(m)
+        headings.append(heading_deg(tracker.rotation))
+    root = posture.joints["humanoid_root"]
+    return headings, float(np.linalg.norm(root[:2] - truth["humanoid_root"][:2]))
+
+
+def test_a_model_facing_the_sensor_turns_to_the_walking_direction_of_a_person_walking_across():
+    """Within a second of walking the model faces where the person goes (within 20 degrees),
+    and its root is on the person's (seen from the side, a model facing the sensor sits on
+    the near arm, in front of the person)."""
+    headings, root_off = walk_across(Config())
+    print("headings", np.round(headings).astype(int).tolist(), "root off", round(root_off, 3))
+    assert all(abs(h) < 20.0 for h in headings[15:])
+    assert root_off < 0.15
+
+
+def test_without_the_walking_direction_the_model_keeps_facing_the_sensor():
+    """The known answer the test above rests on: the data alone leave the model turned off
+    the walking direction (depth hardly holds the torso's turn seen from the side)."""
+    config = Config()
+    config.tracker.heading_gain = 0.0
+    headings, root_off = walk_across(config)
+    print("headings", np.round(headings).astype(int).tolist(), "root off", round(root_off, 3))
+    assert max(abs(h) for h in headings[15:]) > 45.0
+    assert root_off > 0.2
+
+
 def test_what_moved_prefers_a_person_half_out_of_view_to_a_track_on_the_room():
     """A person 2 m away, two thirds out of the view at the side, and a track on a cabinet:
     the person's posture passes no whole-body check (too little of the model has data), yet it

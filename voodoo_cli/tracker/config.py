@@ -263,6 +263,6 @@ class TrackerConfig:
     backward_agree_m: float = 0.15
     heading_min_speed: float = 0.5
     heading_window_s: float = 0.5
-    heading_tolerance_deg: float = 30.0
-    heading_gain: float = 0.0
+    heading_tolerance_deg: float = 15.0
+    heading_gain: float = 1.0
     floor_contact_weight: float = 10.0
