@@ -32,4 +32,22 @@ def _tune_runtime() -> None:
         pass
 
 
+
+def release_free_heap() -> None:
+    """Give the pages of freed heap memory back to the kernel (glibc's ``malloc_trim``).
+
+    With large blocks kept in the heap (above), the holes that a frame's temporaries of
+    changing sizes leave between live blocks, and the freed memory each thread's arena keeps
+    up to the trim threshold, add up over a long session. Called now and then
+    (``pipeline.track_session``), it keeps the resident memory from creeping up with the
+    session's length, for the cost of faulting those pages in once more.
+    """
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):  # not glibc: nothing to give back this way
+        pass
+
+
 _tune_runtime()

@@ -13,6 +13,7 @@ from typing import Callable, Iterator
 
 import numpy as np
 
+from voodoo_cli import release_free_heap
 from voodoo_cli.config import Config
 from voodoo_cli.frontends.background import session_background
 from voodoo_cli.frontends.inputs import FrontEnds, InputSelection, image_roles
@@ -25,6 +26,10 @@ from voodoo_cli.tracker.measurements import Measurements
 from voodoo_cli.tracker.model import BodyModel, limb_shapes
 from voodoo_cli.tracker.tracker import Posture, Tracker
 from voodoo_cli.tracks.writer import TrackWriter
+
+
+#: ``track_session`` gives freed heap memory back to the kernel every this many frames.
+TRIM_EVERY_FRAMES = 250
 
 
 @dataclass
@@ -144,6 +149,8 @@ def track_session(
                          stamp_ns=step.frame.stamp_ns)
             model = step.model
             frames += 1
+            if frames % TRIM_EVERY_FRAMES == 0:
+                release_free_heap()
             failed += step.failed
             residual = _mean_residual(step.posture)
             if np.isfinite(residual):
