@@ -36,7 +36,7 @@ def voodoo() -> list[str]:
 
 
 def tracked(session: Path, inputs: str, config: Path | None) -> tuple[int, float, float, str]:
-    """(frames, wall seconds, peak RSS MB, summary line) of one ``voodoo track`` process."""
+    """(frames, wall seconds, peak RSS MiB, summary line) of one ``voodoo track`` process."""
     with tempfile.TemporaryDirectory() as out:
         command = [*voodoo(), "track", str(session), "-o", out, "-i", inputs, "--no-progress"]
         if config is not None:
@@ -68,7 +68,7 @@ def main() -> None:
             frames, wall, peak, line = tracked(session, inputs, args.config)
             peaks.append(peak)
             print(f"{inputs:6s} {session.name}: {frames} frames, {wall:.0f} s wall, "
-                  f"peak RSS {peak:.1f} MB   ({line})", flush=True)
+                  f"peak RSS {peak:.1f} MiB   ({line})", flush=True)
         print(f"{inputs:6s} long / short peak RSS: {peaks[1] / peaks[0]:.3f} "
               f"({100 * (peaks[1] / peaks[0] - 1):+.1f} %)", flush=True)
 
