@@ -540,8 +540,7 @@ class Tracker:
         put at rest on the torso where that rest posture lies (the most of its sensor-facing
         surface) above or below every sensor's view and
         the part explains almost nothing the rest of the model does not (less than
-        ``limb_recovery_min_gain`` of the person's points), while the most of the torso is
-        in view: a head above the view otherwise
+        ``limb_recovery_min_gain`` of the person's points): a head above the view otherwise
         slides down onto the shoulders' data, which the torso explains anyway. Where nothing is
         seen, the prior (the part at rest on the torso, within its joints' ranges) is the best
         guess. The views are the last frame's: the field of view does not move between frames."""
@@ -556,8 +555,6 @@ class Tracker:
             rest_trans[i] = rest_rot[p] @ model.placement_translation[i] + rest_trans[p]
         in_view, beyond, facing = limb_in_view(model, rest_rot, rest_trans, self._views,
                                                t.kdtree_spacing)
-        if in_view[0] < 0.5 * facing[0]:
-            return result  # a prior on the torso needs the torso seen (a person half in view)
         distances = surface_distances(model, rot, trans, points)
         changed = False
         new_rot, new_trans = rot.copy(), trans.copy()
