@@ -11,6 +11,7 @@ import pytest
 from test_tracker_scene import (CAMERA, background, ellipsoid_body, posed, tof_cloud,
                                 true_points)
 from voodoo_cli.config import Config
+from voodoo_cli.tracker.evidence import RangeImage, limb_in_view
 from voodoo_cli.tracker.initialise import Start
 from voodoo_cli.tracker.loop import FrameInput, fit_frame
 from voodoo_cli.tracker.measurements import FreePoints, LineRelations, Measurements
@@ -231,3 +232,25 @@ def test_a_head_above_the_view_is_held_at_rest_on_the_torso(camera_z):
         np.testing.assert_allclose(kept.translation[head], truth_poses[1][head], atol=1e-9)
     else:
         np.testing.assert_allclose(kept.rotation, bent[0], atol=0)
+
+
+def test_limb_in_view_tells_inside_above_and_beside_the_view():
+    """A wall 4 m in front of a sensor seen over +-0.3 rad in azimuth and elevation, thinned
+    (empty bins between its points): the model standing in front of it inside, raised above
+    the view, and moved beside it."""
+    origin = np.array([0.0, 0.0, 1.0])
+    az, el = np.meshgrid(np.linspace(-0.3, 0.3, 40), np.linspace(-0.3, 0.3, 40))
+    direction = np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1)
+    wall = origin + (4.0 / direction[..., 0:1]) * direction  # the plane x = 4
+    view = RangeImage.of(wall.reshape(-1, 3), origin, 0.01)
+    model = _tracker().model
+    inside = posed(model, (3.0, 0.0), np.pi, {})  # at 3 m facing the sensor, 1.7 m tall
+    seen, beyond, facing = limb_in_view(model, *inside, [view], 0.05)
+    torso = model.index["torso"]
+    assert seen[torso] == facing[torso] > 10 and beyond[torso] == 0
+    lifted = (inside[0], inside[1] + np.array([0.0, 0.0, 1.5]))  # above the view's top edge
+    seen, beyond, facing = limb_in_view(model, *lifted, [view], 0.05)
+    assert seen[torso] == 0 and beyond[torso] == facing[torso]
+    aside = (inside[0], inside[1] + np.array([0.0, 2.5, 0.0]))  # beside it: neither
+    seen, beyond, facing = limb_in_view(model, *aside, [view], 0.05)
+    assert seen[torso] == 0 and beyond[torso] == 0
