@@ -20,7 +20,9 @@ posture that lowers the cost most wins where it lowers it by at least
 ``limb_recovery_min_gain`` of the person's data below the current posture refined as long, and
 puts no limb of the chain in free space (``limb_free_share`` of its sensor-facing surface seen
 through). A chain that explains almost nothing (less than that gain) while a limb of it is in
-free space is tried too, and takes the best trial out of free space that explains no less:
+free space is tried too, and takes the best trial out of free space, on data (its surface
+supported by at least ``limb_free_min_samples`` samples, more than are seen through), that
+explains no less:
 the sensor seeing through an arm is evidence against it (an arm left raised beside the head
 keeps the head's points, which the head explains anyway). After a trial that changed nothing
 the chain waits ``limb_recovery_retry_frames`` frames, twice as long after each further one.
@@ -228,6 +230,13 @@ def recover_chain(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.nda
                     & (through > config.limb_free_share * total_s))
             if free[chain].any():
                 continue
+            # out of free space, a chain must land where the data show it, not merely where
+            # nothing contradicts it (a frame whose data dropped out explains nothing anywhere)
+            if in_free_space and not (seen[chain].sum() >= config.limb_free_min_samples
+                                      and seen[chain].sum() > through[chain].sum()):
+                continue
+        elif in_free_space:
+            continue
         best = Recovery(chain, r, t, gain)
     return best
 
