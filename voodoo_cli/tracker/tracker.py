@@ -536,7 +536,8 @@ class Tracker:
             distances = None  # the model moved: measure again for the next chain
 
     def _rest_out_of_view(self, measurements: Measurements, result):
-        """The fit with each part hanging from the torso (head, arm, leg and the limbs below)
+        """The fit with each part hanging from the torso (head, arm; a leg where the floor
+        contact does not hold it: ``floor_contact_weight`` 0)
         put at rest on the torso where that rest posture lies (the most of its sensor-facing
         surface) above or below every sensor's view and
         the part explains almost nothing the rest of the model does not (less than
@@ -558,8 +559,12 @@ class Tracker:
         distances = surface_distances(model, rot, trans, points)
         changed = False
         new_rot, new_trans = rot.copy(), trans.copy()
+        # an unseen leg has a prior of its own: the floor under a standing person's ankle
+        standing = {model.point_locations[n][0][0] for n in _HIP_OF if n in model.point_locations}
         for root in np.nonzero(model.parent_index == 0)[0]:
             part = self._subtree(root)
+            if t.floor_contact_weight > 0.0 and any(part[i] for i in standing):
+                continue
             if beyond[part].sum() < 0.5 * facing[part].sum():
                 continue  # at rest it would be seen, or lies beside the view (walking in)
             check = check_chain(model, rot, trans, distances, points, weights, part,
