@@ -536,12 +536,12 @@ class Tracker:
             distances = None  # the model moved: measure again for the next chain
 
     def _rest_out_of_view(self, measurements: Measurements, result):
-        """The fit with each part hanging from the torso (head, arm, leg and the limbs below)
+        """The fit with each part hanging from the torso (head, arm; a leg where the floor
+        contact does not hold it: ``floor_contact_weight`` 0)
         put at rest on the torso where that rest posture lies (the most of its sensor-facing
         surface) above or below every sensor's view and
         the part explains almost nothing the rest of the model does not (less than
-        ``limb_recovery_min_gain`` of the person's points), while the most of the torso is
-        in view: a head above the view otherwise
+        ``limb_recovery_min_gain`` of the person's points): a head above the view otherwise
         slides down onto the shoulders' data, which the torso explains anyway. Where nothing is
         seen, the prior (the part at rest on the torso, within its joints' ranges) is the best
         guess. The views are the last frame's: the field of view does not move between frames."""
@@ -556,13 +556,15 @@ class Tracker:
             rest_trans[i] = rest_rot[p] @ model.placement_translation[i] + rest_trans[p]
         in_view, beyond, facing = limb_in_view(model, rest_rot, rest_trans, self._views,
                                                t.kdtree_spacing)
-        if in_view[0] < 0.5 * facing[0]:
-            return result  # a prior on the torso needs the torso seen (a person half in view)
         distances = surface_distances(model, rot, trans, points)
         changed = False
         new_rot, new_trans = rot.copy(), trans.copy()
+        # an unseen leg has a prior of its own: the floor under a standing person's ankle
+        standing = {model.point_locations[n][0][0] for n in _HIP_OF if n in model.point_locations}
         for root in np.nonzero(model.parent_index == 0)[0]:
             part = self._subtree(root)
+            if t.floor_contact_weight > 0.0 and any(part[i] for i in standing):
+                continue
             if beyond[part].sum() < 0.5 * facing[part].sum():
                 continue  # at rest it would be seen, or lies beside the view (walking in)
             check = check_chain(model, rot, trans, distances, points, weights, part,
