@@ -386,7 +386,7 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
     width_range: [0.75, 1.25]  # shoulder and hip spacing
     share_range: [0.9, 1.1]  # the upper arm's/leg's share of the arm's/leg's length
   backward_pass: true  # batch: track backwards from a confident frame over the frames before it (not found, lost) and keep the better explained
-  backward_max_frames: 100  # batch: at most this many frames are held for the backward pass, and tracked frames are passed on this many frames late (memory bound)
+  backward_max_frames: 100  # batch: at most this many frames are held for the backward pass, and the frames of a track on none of what moved (the body points) are passed on this many frames late (memory bound: about 10 MB a frame at 640 x 480 with stereo)
   backward_agree_m: 0.15  # batch: after a loss the backward pass goes on through the track before it until the two agree (mean joint gap below this, m): a track lost may never have been on the person
   heading_min_speed: 0.5  # a person whose torso moves this fast over heading_window_s walks forward: the model is turned toward the motion, m/s
   heading_window_s: 0.5  # the torso's motion is measured over this span, s

@@ -179,3 +179,41 @@ def test_what_moved_prefers_a_person_half_out_of_view_to_a_track_on_the_room():
     assert preference(person, person_model, on_cabinet, cabinet_model, with_body, config.tracker) > 0.5
     assert preference(on_cabinet, cabinet_model, person, person_model, with_body, config.tracker) < -0.5
     assert preference(person, person_model, on_cabinet, cabinet_model, plain, config.tracker) == -1.0
+
+
+def test_a_track_on_what_moved_is_passed_on_at_once():
+    """The backward pass holds the steps of a track only while it explains none of what moved
+    (memory: a frame of a 640 x 480 camera is megabytes): steps of a track on the person's body
+    points come out as soon as they go in; without body points they are held."""
+    from scipy.spatial import cKDTree
+
+    from voodoo_cli.tracker.measurements import BodyPoints
+
+    config = Config()
+    model = BodyModel.from_config(config.model)
+    rot, trans = posed(model, (0.0, 3.0), -np.pi / 2, {})
+    mesh = ellipsoid_body(model, rot, trans)
+    surface = np.asarray(mesh.sample_points_uniformly(20000).points)
+    rng = np.random.default_rng(0)
+
+    def run(with_body: bool) -> list[int]:
+        tracker = Tracker(config)
+        tracker.start(Start(model, rot, trans))
+        consumed = []
+
+        def steps():
+            for k in range(6):
+                m = measured(tof_cloud(mesh + floor(), rng, outliers=0.01), k / RATE_HZ)
+                if with_body:
+                    moved = m.free[0].points[cKDTree(surface).query(m.free[0].points)[0] < 0.05]
+                    m.body.append(BodyPoints.make(moved, source="tof"))
+                consumed.append(k)
+                yield Step(m, tracker.step(m), model)
+
+        lag = []
+        for i, _ in enumerate(backward_filled(steps(), lambda: Tracker(config), config.tracker)):
+            lag.append(len(consumed) - 1 - i)
+        return lag
+
+    assert run(with_body=True) == [0] * 6
+    assert run(with_body=False) == [5, 4, 3, 2, 1, 0]

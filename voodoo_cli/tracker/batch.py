@@ -13,14 +13,16 @@ background, where there are any; else the whole-body score), and the backward tr
 where it loses the person.
 
 A loss can end a track that was never on the person: a start on a person-sized piece of the
-room before anybody walked in, held until the person walks in front of it. So the steps already
-tracked are passed on only ``backward_max_frames`` frames late, and a backward track that
+room before anybody walked in, held until the person walks in front of it. So the steps of a
+track that explains none of what moved (fewer body points than ``lost_min_weight``) are passed
+on only ``backward_max_frames`` frames late (a step on what moved passes them all on: the track
+is on the person), and a backward track that
 starts after a loss goes on back through the frames of the track before the loss, until it
 meets that track (their joints within ``backward_agree_m`` of each other on average: the same
 person, nothing more to choose) or loses the person; it takes over the newest run of those
 frames it explains better in sum. At most ``backward_max_frames`` steps are held (the oldest is
-passed on as it was tracked): memory stays bounded however long nobody is found, at about
-10 MB a frame for a 640 x 480 depth camera and its stereo pair (measured on wide_037).
+passed on as it was tracked): memory stays bounded however long nobody is found or only the
+room is tracked, at about 10 MB a frame for a 640 x 480 depth camera and its stereo pair.
 """
 
 from __future__ import annotations
@@ -122,6 +124,9 @@ def backward_filled(steps: Iterable[Step], make_tracker: Callable[[], Tracker],
                 recent.extend(filled)
                 held.clear()
             recent.append(step)
+            if foreground(posture, step.model, step.measurements, config) >= config.lost_min_weight:
+                yield from recent  # on what moved: no track before it needs revising
+                recent.clear()
         elif held or not posture.initialised:
             if not held:
                 after_loss = any(s.posture.initialised for s in recent)
