@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import open3d as o3d
-from test_tracker_scene import ellipsoid_body, posed, tof_cloud, true_points
+from test_tracker_scene import background, ellipsoid_body, posed, tof_cloud, true_points
 
 from voodoo_cli.config import Config
 from voodoo_cli.tracker.batch import backward_filled
@@ -105,10 +105,11 @@ def heading_deg(rotation: np.ndarray) -> float:
 
 def walk_across(config: Config, frames: int = 30):
     """The tracker on a person walking across the view (1 m/s, from x = -1.2 m, facing where
-    they go), started on them facing the sensor (as a start from one frame is: seen from the
-    side, depth does not tell the torso's turn): the heading of each frame, and the root's
-    distance from the truth in the last."""
-    model, walk = walking_in(frames, floor(), speed=1.0, start_x=-1.2, stop_x=2.0)
+    they go) in a room (floor and a wall behind: the sensor sees past a model left behind),
+    started on them facing the sensor (as a start from one frame is: seen from the side, depth
+    does not tell the torso's turn): the heading of each frame, and the root's distance from
+    the truth in the last."""
+    model, walk = walking_in(frames, background(), speed=1.0, start_x=-1.2, stop_x=2.0)
     tracker = Tracker(config)
     rot, trans = posed(model, (walk[0][2], 3.0), -np.pi / 2, {})
     tracker.start(Start(model, rot, trans))
@@ -122,8 +123,7 @@ def walk_across(config: Config, frames: int = 30):
 
 def test_a_model_facing_the_sensor_turns_to_the_walking_direction_of_a_person_walking_across():
     """Within a second of walking the model faces where the person goes (within 20 degrees),
-    and its root is on the person's (seen from the side, a model facing the sensor sits on
-    the near arm, in front of the person)."""
+    and its root is on the person's."""
     headings, root_off = walk_across(Config())
     print("headings", np.round(headings).astype(int).tolist(), "root off", round(root_off, 3))
     assert all(abs(h) < 20.0 for h in headings[15:])
@@ -132,13 +132,15 @@ def test_a_model_facing_the_sensor_turns_to_the_walking_direction_of_a_person_wa
 
 def test_without_the_walking_direction_the_model_keeps_facing_the_sensor():
     """The known answer the test above rests on: the data alone leave the model turned off
-    the walking direction (depth hardly holds the torso's turn seen from the side)."""
+    the walking direction (depth hardly holds the torso's turn seen from the side), never
+    within the 20 degrees the walking direction gives. (With the wall behind, free space
+    holds the root on the person either way; with a floor alone a model facing the sensor
+    sat 0.25 m in front of them.)"""
     config = Config()
     config.tracker.heading_gain = 0.0
     headings, root_off = walk_across(config)
     print("headings", np.round(headings).astype(int).tolist(), "root off", round(root_off, 3))
-    assert max(abs(h) for h in headings[15:]) > 45.0
-    assert root_off > 0.2
+    assert min(abs(h) for h in headings[15:]) > 20.0
 
 
 def test_what_moved_prefers_a_person_half_out_of_view_to_a_track_on_the_room():
