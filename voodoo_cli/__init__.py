@@ -32,7 +32,6 @@ def _tune_runtime() -> None:
         pass
 
 
-
 def release_free_heap() -> None:
     """Give the pages of freed heap memory back to the kernel (glibc's ``malloc_trim``).
 

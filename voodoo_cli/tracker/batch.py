@@ -154,7 +154,7 @@ def _track_back(out: list, earlier: int, anchor, make_tracker: Callable[[], Trac
     poses = anchor.posture.limb_poses
     tracker.start(Start(model, np.stack([poses[n].rotation for n in model.names]),
                         np.stack([poses[n].translation for n in model.names])))
-    revised: dict[int, tuple[Posture, object]] = {}
+    revised: dict[int, tuple[Posture, BodyModel, float]] = {}  # posture, model, gain
     for i in range(len(out) - 1, -1, -1):
         backward = tracker.step(out[i].measurements)
         if not backward.initialised:

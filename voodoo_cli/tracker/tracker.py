@@ -537,11 +537,10 @@ class Tracker:
 
     def _rest_out_of_view(self, measurements: Measurements, result):
         """The fit with each part hanging from the torso (head, arm; a leg where the floor
-        contact does not hold it: ``floor_contact_weight`` 0)
-        put at rest on the torso where that rest posture lies (the most of its sensor-facing
-        surface) above or below every sensor's view and
-        the part explains almost nothing the rest of the model does not (less than
-        ``limb_recovery_min_gain`` of the person's points): a head above the view otherwise
+        contact does not hold it: ``floor_contact_weight`` 0) put at rest on the torso where
+        that rest posture lies (the most of its sensor-facing surface) above or below every
+        sensor's view and the part explains almost nothing the rest of the model does not (less
+        than ``limb_recovery_min_gain`` of the person's points): a head above the view otherwise
         slides down onto the shoulders' data, which the torso explains anyway. Where nothing is
         seen, the prior (the part at rest on the torso, within its joints' ranges) is the best
         guess. The views are the last frame's: the field of view does not move between frames."""
