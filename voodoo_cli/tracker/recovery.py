@@ -194,6 +194,24 @@ class Recovery:
     gain: float
 
 
+def _trial_baseline(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray,
+                    frame: FrameInput, points: np.ndarray, weights: np.ndarray,
+                    config: TrackerConfig):
+    """What a trial posture is measured against: (the config its trials are refined with,
+    ``cost_of(rot, trans)`` the truncated cost of the person's points (M, 3) of weights (M,)
+    for limb poses, and the current posture's cost). The current cost is the lower of the
+    posture as it is and refined as long as each trial: what more iterations alone would
+    explain (a torso lagging a walk catching up) is no gain of the trial's."""
+    tau = config.init_fit_distance
+    refine = dataclasses.replace(config, max_iterations=config.init_refine_iterations)
+
+    def cost_of(r: np.ndarray, t: np.ndarray) -> float:
+        return float(np.sum(weights * truncated(surface_distances(model, r, t, points).min(axis=0), tau)))
+
+    stay = fit_frame(model, bands, rot, trans, frame, refine)
+    return refine, cost_of, min(cost_of(rot, trans), cost_of(stay.rotation, stay.translation))
+
+
 def recover_chain(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray,
                   chain: np.ndarray, check: ChainCheck, frame: FrameInput, points: np.ndarray,
                   weights: np.ndarray, views: list[RangeImage], config: TrackerConfig,
@@ -201,19 +219,11 @@ def recover_chain(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.nda
     """The best of the chain's trial postures (module docstring), None where none lowers the
     cost by ``limb_recovery_min_gain`` of the person's data. A chain ``in_free_space`` now
     (the sensor sees through it) takes the best trial that is not and explains no less."""
-    tau = config.init_fit_distance
     total = float(np.sum(weights))
     if total <= 0:
         return None
-    refine = dataclasses.replace(config, max_iterations=config.init_refine_iterations)
-
-    def cost_of(r, t) -> float:
-        return float(np.sum(weights * truncated(surface_distances(model, r, t, points).min(axis=0), tau)))
-
-    # the baseline is the current posture refined as long as each trial: what more iterations
-    # alone would explain (a torso lagging a walk catching up) is no gain of the chain's
-    stay = fit_frame(model, bands, rot, trans, frame, refine)
-    current = min(cost_of(rot, trans), cost_of(stay.rotation, stay.translation))
+    refine, cost_of, current = _trial_baseline(model, bands, rot, trans, frame, points, weights,
+                                               config)
     errors = ErrorModel.of(config)
     best = None
     for r0, t0 in chain_postures(model, rot, trans, chain, check.toward):
@@ -295,17 +305,11 @@ def try_turned_round(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.
     model facing the wrong way only with its joints pulled back into their ranges off the
     data. (Judging the postures by how far they pass the joints' ranges instead flipped
     correct tracks on real depth: a right posture passes them by 0.2-0.4 rad from noise.)"""
-    tau = config.init_fit_distance
     total = float(np.sum(weights))
     if total <= 0:
         return None
-    refine = dataclasses.replace(config, max_iterations=config.init_refine_iterations)
-
-    def cost_of(r, t) -> float:
-        return float(np.sum(weights * truncated(surface_distances(model, r, t, points).min(axis=0), tau)))
-
-    stay = fit_frame(model, bands, rot, trans, frame, refine)
-    current = min(cost_of(rot, trans), cost_of(stay.rotation, stay.translation))
+    refine, cost_of, current = _trial_baseline(model, bands, rot, trans, frame, points, weights,
+                                               config)
     turned = fit_frame(model, bands, *turned_round(model, rot, trans), frame, refine)
     gain = current - cost_of(turned.rotation, turned.translation)
     if gain < config.facing_min_gain * total:
