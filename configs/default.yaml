@@ -333,11 +333,11 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   limb_free_min_samples: 10  # ... judged only with at least this many surface samples with evidence
   reseat_lost: true  # put a limb back on its parent in the rest posture when it and all below it are lost (all lost: search again)
   limb_recovery: true  # a limb chain (arm, leg) explaining less of the person than lies unexplained within its reach is tried in other postures (tracker/recovery.py)
-  limb_recovery_min_gain: 0.03  # ... and re-seated where one explains at least this fraction of the person's points more (truncated least-squares cost)
+  limb_recovery_min_gain: 0.03  # ... and re-seated where one explains at least this fraction of the person's points more (truncated least-squares cost), and never less than lost_min_weight points
   limb_recovery_retry_frames: 5  # ... after a trial that changed nothing, the chain waits this many frames (doubled after each further one, to 8 times)
   out_of_view_rest: true  # a part (head, arm; unseen legs have floor_contact_weight) whose rest posture on the torso lies outside every sensor's view, and that explains almost nothing of its own (limb_recovery_min_gain), is held at rest on the torso rather than pulled into the visible data
   facing_trial_frames: 15  # every this many frames the model turned round (front and back swapped) is tried (0: never) ...
-  facing_min_gain: 0.01  # ... and kept where it explains this fraction of the person's points more (the same model turned: no prior favours either; on real depth the two differ by less than 0.2 % from noise alone)
+  facing_min_gain: 0.01  # ... and kept where it explains this fraction of the person's points more (never less than lost_min_weight points) (the same model turned: no prior favours either; on real depth the two differ by less than 0.2 % from noise alone)
   face_facing_min_weight: 15.0  # a face ray this heavy (a confident face label: 30 x confidence 0.5) says the person faces its camera: a model facing more than 120 degrees away from it is turned round
   initialisation: auto  # auto (find the person in the free points) | config (standing at start_position)
   start_position: [0.0, 2.0]  # initialisation config: (x, y) on the floor, m

@@ -14,8 +14,8 @@ from voodoo_cli.config import Config
 from voodoo_cli.tracker.evidence import RangeImage, limb_in_view
 from voodoo_cli.tracker.initialise import Start
 from voodoo_cli.tracker.loop import FrameInput, fit_frame
-from voodoo_cli.tracker.measurements import FreePoints, LineRelations, Measurements
-from voodoo_cli.tracker.recovery import (chain_postures, chains, check_chain,
+from voodoo_cli.tracker.measurements import BodyPoints, FreePoints, LineRelations, Measurements
+from voodoo_cli.tracker.recovery import (chain_postures, chains, check_chain, needed_gain,
                                          faces_away_from_face, surface_distances, truncated,
                                          turned_round)
 from voodoo_cli.tracker.tracker import Tracker
@@ -254,3 +254,28 @@ def test_limb_in_view_tells_inside_above_and_beside_the_view():
     aside = (inside[0], inside[1] + np.array([0.0, 2.5, 0.0]))  # beside it: neither
     seen, beyond, facing = limb_in_view(model, *aside, [view], 0.05)
     assert seen[torso] == 0 and beyond[torso] == 0
+
+
+def test_a_trial_must_gain_at_least_what_holds_a_limb():
+    """A person the background took in leaves a few dozen body points: a share of them is a
+    point or less, and no chain is re-seated or model turned round for that (the floor is
+    ``lost_min_weight``, what holds a limb: a chain re-seated on less would count as unheld
+    there); where the person has thousands of points the share decides. Seen as 120 body
+    points, the raised arm's data gain a trial more than 3 % of them (the share alone
+    re-seated it) but less than a limb's hold: the arm is left where it is."""
+    config = Config().tracker
+    assert needed_gain(config.limb_recovery_min_gain, 28.0, config) == config.lost_min_weight
+    assert needed_gain(config.limb_recovery_min_gain, 2000.0, config) == pytest.approx(
+        config.limb_recovery_min_gain * 2000.0)
+    tracker = _tracker()
+    model = tracker.model
+    tracker.start(Start(model, *posed(model, (0.0, 3.0), -np.pi / 2, {})))
+    truth = true_points(model, *posed(model, (0.0, 3.0), -np.pi / 2, ARM_OUT))
+    rng = np.random.default_rng(1)
+    for measurements in _frames(model, ARM_OUT, 6):
+        few = measurements.free[0].points
+        few = few[rng.choice(len(few), 120, replace=False)]
+        measurements.body.append(BodyPoints.make(few, source="tof"))
+        measurements.free.clear()
+        posture = tracker.step(measurements)
+    assert np.linalg.norm(posture.joints["l_wrist"] - truth["l_wrist"]) > 0.4

@@ -194,6 +194,15 @@ class Recovery:
     gain: float
 
 
+def needed_gain(share: float, total: float, config: TrackerConfig) -> float:
+    """The cost a trial must lower (in points) to be taken: ``share`` of the person's points
+    weighing ``total``, and never less than what holds a limb (``lost_min_weight``): where the
+    background took in a person standing still, a frame has a few dozen body points, and a
+    share of them is a point or less, noise that moved a leg 0.8 m off on the default set's
+    shake_hands."""
+    return max(share * total, config.lost_min_weight)
+
+
 def _trial_baseline(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray,
                     frame: FrameInput, points: np.ndarray, weights: np.ndarray,
                     config: TrackerConfig):
@@ -230,7 +239,7 @@ def recover_chain(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.nda
         result = fit_frame(model, bands, r0, t0, frame, refine)
         r, t = result.rotation, result.translation
         gain = current - cost_of(r, t)
-        needed = 0.0 if in_free_space else config.limb_recovery_min_gain * total
+        needed = 0.0 if in_free_space else needed_gain(config.limb_recovery_min_gain, total, config)
         if gain < needed or (best is not None and gain <= best.gain):
             continue
         if views:
@@ -312,6 +321,6 @@ def try_turned_round(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.
                                                config)
     turned = fit_frame(model, bands, *turned_round(model, rot, trans), frame, refine)
     gain = current - cost_of(turned.rotation, turned.translation)
-    if gain < config.facing_min_gain * total:
+    if gain < needed_gain(config.facing_min_gain, total, config):
         return None
     return turned.rotation, turned.translation, gain

@@ -71,8 +71,9 @@ from voodoo_cli.tracker.loop import KINDS, FrameInput, check_config, fit_frame
 from voodoo_cli.tracker.measurements import Measurements, PointRelations
 from voodoo_cli.tracker.model import (BodyModel, rotation_vectors, rotation_z,
                                       rotations_from_vectors)
-from voodoo_cli.tracker.recovery import (check_chain, chains, faces_away_from_face, person_points,
-                                         recover_chain, surface_distances, try_turned_round)
+from voodoo_cli.tracker.recovery import (check_chain, chains, faces_away_from_face, needed_gain,
+                                         person_points, recover_chain, surface_distances,
+                                         try_turned_round)
 
 INITIALISATIONS = ("auto", "config")
 #: The model points a person stands on, and the hip above each.
@@ -512,7 +513,7 @@ class Tracker:
                 distances = surface_distances(model, self.rotation, self.translation, points)
             check = check_chain(model, self.rotation, self.translation, distances, points,
                                 weights, chain, tau)
-            needed = t.limb_recovery_min_gain * total
+            needed = needed_gain(t.limb_recovery_min_gain, total, t)
             free = bool((self._free_frames[chain] > 0).any()) and check.explains < needed
             if not free and (check.unexplained < needed or check.unexplained <= check.explains):
                 continue
