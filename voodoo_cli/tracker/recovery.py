@@ -291,16 +291,22 @@ def turned_round(model: BodyModel, rot: np.ndarray, trans: np.ndarray
     partner's place turned half round about its own axis. The cylinders are symmetric, so the
     model covers the same space; only which limb is left and which right changes (and where
     the joints let the limbs bend: elbows and knees bend one way)."""
-    index = {n: i for i, n in enumerate(model.names)}
-    partner = np.array([index.get(_partner(n), i) for i, n in enumerate(model.names)])
+    partner = partners(model)
     return rot[partner] @ rotation_z(np.pi), trans[partner].copy()
 
 
-def _partner(name: str) -> str:
-    for a, b in (("l_", "r_"), ("r_", "l_")):
-        if name.startswith(a):
-            return b + name[len(a):]
-    return name
+def partners(model: BodyModel) -> np.ndarray:
+    """(L,) index of each limb's left-right partner (``l_upper_arm`` <-> ``r_upper_arm``);
+    its own index where it has none (torso, head)."""
+    index = {n: i for i, n in enumerate(model.names)}
+
+    def partner(name: str) -> str:
+        for a, b in (("l_", "r_"), ("r_", "l_")):
+            if name.startswith(a):
+                return b + name[len(a):]
+        return name
+
+    return np.array([index.get(partner(n), i) for i, n in enumerate(model.names)])
 
 
 def try_turned_round(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray,

@@ -72,8 +72,8 @@ from voodoo_cli.tracker.measurements import Measurements, PointRelations
 from voodoo_cli.tracker.model import (BodyModel, rotation_vectors, rotation_z,
                                       rotations_from_vectors)
 from voodoo_cli.tracker.recovery import (check_chain, chains, faces_away_from_face, needed_gain,
-                                         person_points, recover_chain, surface_distances,
-                                         try_turned_round)
+                                         partners, person_points, recover_chain,
+                                         surface_distances, try_turned_round, turned_round)
 
 INITIALISATIONS = ("auto", "config")
 #: The model points a person stands on, and the hip above each.
@@ -130,14 +130,6 @@ class Posture:
     @property
     def initialised(self) -> bool:
         return bool(self.limb_poses)
-
-
-def _partner(name: str) -> str:
-    """The limb on the other side (``l_upper_arm`` <-> ``r_upper_arm``); the name itself if none."""
-    for a, b in (("l_", "r_"), ("r_", "l_")):
-        if name.startswith(a):
-            return b + name[len(a):]
-    return name
 
 
 class Tracker:
@@ -334,18 +326,10 @@ class Tracker:
         partner's place turned half round about its own axis (the torso about its own). The
         cylinders are symmetric, so the model covers the same space, however it leans; only
         which limb is left and which is right changes."""
-        names = self._model.names
-        index = {n: i for i, n in enumerate(names)}
-        partner = np.array([index.get(_partner(n), i) for i, n in enumerate(names)])
-        half = rotation_z(np.pi)
-
-        def round_(rot, trans):
-            return rot[partner] @ half, trans[partner].copy()
-
-        self.rotation, self.translation = round_(self.rotation, self.translation)
+        self.rotation, self.translation = turned_round(self._model, self.rotation, self.translation)
         if self._previous is not None:
-            self._previous = round_(*self._previous)
-        self._bad_frames = self._bad_frames[partner]
+            self._previous = turned_round(self._model, *self._previous)
+        self._bad_frames = self._bad_frames[partners(self._model)]
 
     def _floor_contact(self, measurements: Measurements, rot: np.ndarray,
                        trans: np.ndarray) -> PointRelations | None:
