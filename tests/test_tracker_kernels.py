@@ -155,14 +155,20 @@ def test_horn_equals_the_reference_and_flags_the_same_degenerate_groups():
     np.testing.assert_allclose(t, ref_t, atol=1e-12)
 
 
-def test_surface_pruning_equals_the_kdtree_search():
-    rng = np.random.default_rng(8)
+def _surface_and_points(rng):
+    """The posed model's surface samples (S, 3) and points (N, 3) around it and in the room."""
     model = _model()
     rot, trans = _posed(model, rng)
     local, limb = model.surface_samples(0.05)
     surface = np.einsum("mij,mj->mi", rot[limb], local) + trans[limb]
     points = np.concatenate([_cloud_around(model, rot, trans, rng),
                              rng.uniform([-1, 1, -0.5], [1.5, 4, 2.5], (500, 3))])
+    return surface, points
+
+
+def test_surface_pruning_equals_the_kdtree_search():
+    rng = np.random.default_rng(8)
+    surface, points = _surface_and_points(rng)
     expected = loop.near_model_surface(points, surface, 0.1)
     assert 0 < expected.sum() < len(points)
     np.testing.assert_array_equal(kernels.near_surface(points, surface, 0.1), expected)
@@ -172,12 +178,7 @@ def test_surface_pruning_equals_the_kdtree_search():
 def test_surface_nearness_with_a_radius_per_point_equals_the_kdtree_search():
     """The whole-body evidence's test: each point's own radius (its depth error widens it)."""
     rng = np.random.default_rng(9)
-    model = _model()
-    rot, trans = _posed(model, rng)
-    local, limb = model.surface_samples(0.05)
-    surface = np.einsum("mij,mj->mi", rot[limb], local) + trans[limb]
-    points = np.concatenate([_cloud_around(model, rot, trans, rng),
-                             rng.uniform([-1, 1, -0.5], [1.5, 4, 2.5], (500, 3))])
+    surface, points = _surface_and_points(rng)
     radii = rng.uniform(0.02, 0.3, len(points))
     expected = np.array([loop.near_model_surface(p[None], surface, r)[0]
                          for p, r in zip(points, radii)])
