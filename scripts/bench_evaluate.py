@@ -16,18 +16,10 @@ from __future__ import annotations
 
 import argparse
 import csv
-import os
-import subprocess
-import sys
 import tempfile
-import time
 from pathlib import Path
 
-
-def voodoo() -> list[str]:
-    """The ``voodoo`` command of this interpreter's environment."""
-    script = Path(sys.executable).with_name("voodoo")
-    return [str(script)] if script.exists() else [sys.executable, "-m", "voodoo_cli"]
+from voodoo_process import run_voodoo
 
 
 def frames_written(out: Path) -> int:
@@ -43,19 +35,14 @@ def evaluated(sequences: Path, inputs: str, workers: int,
               config: Path | None) -> tuple[int, float, float]:
     """(frames, wall seconds, CPU seconds) of one ``voodoo evaluate`` process."""
     with tempfile.TemporaryDirectory() as out:
-        command = [*voodoo(), "evaluate", str(sequences), "-i", inputs, "-o", out,
-                   "--workers", str(workers), "--fresh", "--no-progress"]
+        args = ["evaluate", str(sequences), "-i", inputs, "-o", out, "--workers", str(workers),
+                "--fresh", "--no-progress"]
         if config is not None:
-            command += ["-c", str(config)]
-        start = time.perf_counter()
-        process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                   text=True)
-        output = process.stdout.read()
-        _, status, usage = os.wait4(process.pid, 0)
-        wall = time.perf_counter() - start
-        if os.waitstatus_to_exitcode(status) != 0:
-            raise SystemExit(f"voodoo evaluate failed:\n{output}")
-        return frames_written(Path(out)), wall, usage.ru_utime + usage.ru_stime
+            args += ["-c", str(config)]
+        run = run_voodoo(args)
+        if run.exit_code != 0:
+            raise SystemExit(f"voodoo evaluate failed:\n{run.output}")
+        return frames_written(Path(out)), run.wall_s, run.usage.ru_utime + run.usage.ru_stime
 
 
 def main() -> None:

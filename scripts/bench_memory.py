@@ -20,39 +20,25 @@ continuous) and drops the ground truth the tracker does not read, the same for b
 from __future__ import annotations
 
 import argparse
-import os
 import re
-import subprocess
-import sys
 import tempfile
-import time
 from pathlib import Path
 
-
-def voodoo() -> list[str]:
-    """The ``voodoo`` command of this interpreter's environment."""
-    script = Path(sys.executable).with_name("voodoo")
-    return [str(script)] if script.exists() else [sys.executable, "-m", "voodoo_cli"]
+from voodoo_process import run_voodoo
 
 
 def tracked(session: Path, inputs: str, config: Path | None) -> tuple[int, float, float, str]:
     """(frames, wall seconds, peak RSS MiB, summary line) of one ``voodoo track`` process."""
     with tempfile.TemporaryDirectory() as out:
-        command = [*voodoo(), "track", str(session), "-o", out, "-i", inputs, "--no-progress"]
+        args = ["track", str(session), "-o", out, "-i", inputs, "--no-progress"]
         if config is not None:
-            command += ["-c", str(config)]
-        start = time.perf_counter()
-        process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                   text=True)
-        output = process.stdout.read()
-        _, status, usage = os.wait4(process.pid, 0)
-        wall = time.perf_counter() - start
-        process.returncode = os.waitstatus_to_exitcode(status)
-    if process.returncode != 0:
-        raise SystemExit(f"voodoo track {session} -i {inputs} failed:\n{output}")
-    line = next((x for x in output.splitlines() if x.startswith("tracked ")), "")
+            args += ["-c", str(config)]
+        run = run_voodoo(args)
+    if run.exit_code != 0:
+        raise SystemExit(f"voodoo track {session} -i {inputs} failed:\n{run.output}")
+    line = next((x for x in run.output.splitlines() if x.startswith("tracked ")), "")
     frames = re.match(r"tracked (\d+) frames", line)
-    return int(frames.group(1)) if frames else 0, wall, usage.ru_maxrss / 1024.0, line
+    return int(frames.group(1)) if frames else 0, run.wall_s, run.usage.ru_maxrss / 1024.0, line
 
 
 def main() -> None:
