@@ -213,20 +213,18 @@ class Tracker:
     def reset(self) -> None:
         """Forget the poses: the next frame initialises again."""
         self.rotation = self.translation = None
-        self._previous = None
-        self._path.clear()
-        self._bad_frames[:] = 0
-        self._free_frames[:] = 0
-        self._bad_body_frames = 0
-        self._chain_wait.clear()
-        self._chain_failures.clear()
-        self._facing_wait = 0
+        self._forget_history()
 
     def start(self, start: Start) -> None:
         """Continue from a placed model (its scale and limb poses), with no motion known."""
         if start.model is not self._model:
             self.model = start.model
         self.rotation, self.translation = start.rotation.copy(), start.translation.copy()
+        self._forget_history()
+
+    def _forget_history(self) -> None:
+        """Forget what the frames before told: the last motion, the walking path, the limbs'
+        and the body's bad-frame counts, the recovery's waits."""
         self._previous = None
         self._path.clear()
         self._bad_frames[:] = 0
