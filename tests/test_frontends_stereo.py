@@ -11,6 +11,8 @@ from voodoo_cli.frontends.stereo import (
     DisparityMatcher,
     StereoView,
     _kept_disparities,
+    _kept_points,
+    _range_disparities,
     _reproject,
     disparity_to_points,
     needs_rectification,
@@ -77,6 +79,30 @@ def test_view_points_are_the_reprojected_image_moved_into_world():
     mask = np.zeros((240, 320), dtype=bool)
     mask[50:120, 40:200] = True
     assert np.array_equal(view.points_in(mask), view.points_world[mask & kept])
+
+
+def test_the_one_pass_kernel_gives_the_numpy_reprojection_to_the_bit():
+    left, right, pose_l, _ = stereo_rig(r_left=_rotation(0.01, -0.02, 0.005))
+    q = reprojection_matrix(left, right)
+    rng = np.random.default_rng(5)
+    disparity = rng.uniform(-2.0, 70.0, size=(240, 320)).astype(np.float32)
+    disparity[rng.random(disparity.shape) < 0.2] = np.nan
+    config = StereoConfig()
+    d_near, d_far = _range_disparities(q, config)
+    # values on the range's ends, and one float32 step either side of them
+    ends = np.array([d_near, d_far], dtype=np.float32)
+    disparity[0, :6] = np.concatenate([ends, np.nextafter(ends, np.inf), np.nextafter(ends, -np.inf)])
+    pose = world_from_rectified(left, pose_l)
+    to_world = np.column_stack([pose.rotation, pose.translation])
+    index, points, z, depth = _kept_points(disparity, d_far, d_near, q, to_world[:, :3] @ q[:3], to_world)
+    reference_index = _kept_disparities(disparity, q, config)
+    reference_points, reference_z = _reproject(disparity, reference_index, q, to_world)
+    assert 0 < len(index) < disparity.size
+    assert np.array_equal(index, reference_index)
+    assert np.array_equal(points, reference_points) and np.array_equal(z, reference_z)
+    reference_depth = np.full(disparity.size, np.nan)
+    reference_depth[reference_index] = reference_z
+    assert np.array_equal(depth, reference_depth.reshape(disparity.shape), equal_nan=True)
 
 
 def test_a_right_camera_without_baseline_is_one_clear_error():

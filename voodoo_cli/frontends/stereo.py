@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import cv2
+import numba
 import numpy as np
 
 from voodoo_cli.errors import VoodooError
@@ -234,9 +235,7 @@ def _kept_disparities(disparity: np.ndarray, q: np.ndarray, config: StereoConfig
     builds it), so the depth range is a disparity range: one comparison on the disparity image,
     no depth image; NaN (no match) compares false.
     """
-    fx, scale, offset = q[2, 3], q[3, 2], q[3, 3]
-    d_near = (fx / config.min_range_m - offset) / scale
-    d_far = (fx / config.max_range_m - offset) / scale
+    d_near, d_far = _range_disparities(q, config)
     flat = disparity.ravel()
     return np.flatnonzero((flat >= d_far) & (flat <= d_near))
 
@@ -265,6 +264,48 @@ def _reproject_pixels(u: np.ndarray, v: np.ndarray, d: np.ndarray, q: np.ndarray
         points[:, i] = (m[i, 0] * u + m[i, 1] * v + m[i, 2] * d + m[i, 3]) * inverse_w + to_world[i, 3]
     z = (q[2, 0] * u + q[2, 1] * v + q[2, 2] * d + q[2, 3]) * inverse_w
     return points, z
+
+
+@numba.njit(cache=True, nogil=True)
+def _kept_points(disparity, d_far, d_near, q, m, to_world):
+    """:func:`_kept_disparities`, :func:`_reproject` and the depth image in one pass over a
+    (H, W) float32 disparity image: the kept flat indices (N,) int64, world points (N, 3), depths
+    (N,) and the (H, W) float64 depth image (NaN: dropped). Every value is computed in the order
+    of the numpy functions (the same numbers to the bit); ``m`` (3, 4) is ``to_world[:, :3] @
+    q[:3]``."""
+    height, width = disparity.shape
+    flat = disparity.ravel()
+    n = 0
+    for i in range(flat.size):
+        if flat[i] >= d_far and flat[i] <= d_near:
+            n += 1
+    index = np.empty(n, dtype=np.int64)
+    points = np.empty((n, 3))
+    z = np.empty(n)
+    depth = np.full(flat.size, np.nan)
+    j = 0
+    for i in range(flat.size):
+        if not (flat[i] >= d_far and flat[i] <= d_near):
+            continue
+        u = np.float64(i % width)
+        v = np.float64(i // width)
+        d = np.float64(flat[i])
+        inverse_w = 1.0 / (q[3, 0] * u + q[3, 1] * v + q[3, 2] * d + q[3, 3])
+        for k in range(3):
+            points[j, k] = (m[k, 0] * u + m[k, 1] * v + m[k, 2] * d + m[k, 3]) * inverse_w + to_world[k, 3]
+        z[j] = (q[2, 0] * u + q[2, 1] * v + q[2, 2] * d + q[2, 3]) * inverse_w
+        depth[i] = z[j]
+        index[j] = i
+        j += 1
+    return index, points, z, depth.reshape(height, width)
+
+
+def _range_disparities(q: np.ndarray, config: StereoConfig) -> tuple[np.float64, np.float64]:
+    """The disparities ``(d_near, d_far)`` of the depth range's ends (see
+    :func:`_kept_disparities`); numpy float64 scalars, so that float32 disparities are compared
+    with them in float64."""
+    fx, scale, offset = q[2, 3], q[3, 2], q[3, 3]
+    return (fx / config.min_range_m - offset) / scale, (fx / config.max_range_m - offset) / scale
 
 
 def disparity_to_points(disparity: np.ndarray, q: np.ndarray, config: StereoConfig) -> np.ndarray:
@@ -344,11 +385,9 @@ def stereo_view(
     if matcher.scale != 1.0:
         return _downscaled_view(left_rect, right_rect, window, matcher, q, to_world)
     disparity = matcher.disparity(grey(left_rect), grey(right_rect), window)
-    index = _kept_disparities(disparity, q, matcher.config)
-    points, z = _reproject(disparity, index, q, to_world)
-    depth = np.full(disparity.size, np.nan)
-    depth[index] = z
-    return StereoView(left_rect, disparity, depth.reshape(disparity.shape), points, index)
+    d_near, d_far = _range_disparities(q, matcher.config)
+    index, points, _, depth = _kept_points(disparity, d_far, d_near, q, to_world[:, :3] @ q[:3], to_world)
+    return StereoView(left_rect, disparity, depth, points, index)
 
 
 def _downscaled_view(left_rect: np.ndarray, right_rect: np.ndarray, window, matcher: DisparityMatcher,
