@@ -20,7 +20,9 @@ from voodoo_cli.frontends.skin import (
     Prediction,
     SkinModel,
     assign_labels,
+    _depth_edges,
     chromaticity,
+    depth_edges_reference,
     find_blobs,
     layout_labels,
     skin_mask,
@@ -378,3 +380,33 @@ def test_skin_pixels_are_the_chromaticity_test_to_the_bit():
         assert got.dtype == bool and got.shape == (60, 80)
         np.testing.assert_array_equal(got, expected)
         assert expected[:10].any()
+
+
+def test_depth_edges_are_the_numpy_reference_to_the_bit():
+    # steps on both sides of the gate, NaN neighbours, float64 (stereo) and float32 (ToF) images
+    rng = np.random.default_rng(9)
+    for dtype in (np.float64, np.float32):
+        depth = (2.0 + np.cumsum(rng.choice([0.0, 0.5, -0.5, 0.49999, 0.50001, 0.3], (40, 50)), axis=1)
+                 + rng.normal(0.0, 0.01, (40, 50))).astype(dtype)
+        depth[rng.random(depth.shape) < 0.15] = np.nan
+        for step in (0.5, 0.1, 0.333):
+            expected = depth_edges_reference(depth, step)
+            assert expected.any() and not expected.all()
+            np.testing.assert_array_equal(_depth_edges(depth, step), expected)
+
+
+def test_the_mask_skips_the_restore_only_where_nothing_can_be_restored():
+    # a mask of speckle (little lost to the opening) and one with an edge-on hand (a whole region
+    # lost): both equal to the full computation with the restore
+    config = SkinConfig()
+    rgb = np.zeros((60, 80, 3), dtype=np.uint8)
+    rgb[10:30, 10:30] = SKIN_RGB
+    speckle = rgb.copy()
+    speckle[40, 40] = speckle[45, 60] = SKIN_RGB
+    edge_on = rgb.copy()
+    edge_on[35:55, 50:52] = SKIN_RGB
+    model = SkinModel.prior(config)
+    for image, restored in ((speckle, False), (edge_on, True)):
+        mask = skin_mask(image, model, config)
+        assert mask[12:28, 12:28].all() and not mask[40, 40] and not mask[45, 60]
+        assert mask[35:55, 50:52].all() == restored

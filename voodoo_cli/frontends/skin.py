@@ -135,6 +135,9 @@ def skin_mask(rgb: np.ndarray, model: SkinModel, config: SkinConfig) -> np.ndarr
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (config.open_px, config.open_px))
     opened = cv2.morphologyEx(raw, cv2.MORPH_OPEN, kernel)
     mask = cv2.morphologyEx(opened, cv2.MORPH_CLOSE, kernel).astype(bool)
+    if np.count_nonzero(raw > opened) < config.min_blob_area_px:
+        # a region restored below lost all of its pixels, at least min_blob_area_px of them
+        return mask
     # The opening also wipes out thin regions whole: a hand seen edge-on is two pixels wide.
     # Skin regions of a blob's size that lost every pixel to it come back as they were, where
     # they are two pixels wide over half a blob (not a one-pixel line along an edge).
@@ -165,7 +168,32 @@ class Blob:
     background_share: float = float("nan")
 
 
+@numba.njit(cache=True, nogil=True)
+def _depth_edge_pixels(depth, step):
+    """:func:`depth_edges_reference` in one pass: ``step`` of ``depth``'s dtype, so that the
+    comparisons are numpy's (a float32 image is compared in float32)."""
+    height, width = depth.shape
+    edges = np.zeros((height, width), dtype=np.bool_)
+    for r in range(height):
+        for c in range(width):
+            if r + 1 < height and abs(depth[r + 1, c] - depth[r, c]) > step:
+                edges[r, c] = True
+                edges[r + 1, c] = True
+            if c + 1 < width and abs(depth[r, c + 1] - depth[r, c]) > step:
+                edges[r, c] = True
+                edges[r, c + 1] = True
+    return edges
+
+
 def _depth_edges(depth: np.ndarray, step_m: float) -> np.ndarray:
+    """(H, W) bool: pixels next to a depth step larger than ``step_m`` (NaN neighbours: no step);
+    the numba pass of :func:`depth_edges_reference`, the same pixels."""
+    if depth.dtype not in (np.float32, np.float64):
+        return depth_edges_reference(depth, step_m)
+    return _depth_edge_pixels(np.ascontiguousarray(depth), depth.dtype.type(step_m))
+
+
+def depth_edges_reference(depth: np.ndarray, step_m: float) -> np.ndarray:
     """(H, W) bool: pixels next to a depth step larger than ``step_m`` (NaN neighbours: no step)."""
     edges = np.zeros(depth.shape, dtype=bool)
     with np.errstate(invalid="ignore"):
