@@ -12,6 +12,7 @@ from voodoo_cli.frontends.tof import (
     tof_points,
     undistort_pixels,
     valid_depth_mask,
+    valid_depth_mask_reference,
 )
 from voodoo_cli.recording.frames import DepthImage, Transform
 
@@ -104,3 +105,20 @@ def test_no_return_at_all_gives_no_points():
     depth = np.full((cam.height, cam.width), np.nan, dtype=np.float32)
     free = tof_points(DepthImage(0.0, "tof", depth, cam), Transform(np.eye(3), np.zeros(3)), TofConfig())
     assert free.points.shape == (0, 3) and free.weights.shape == (0,)
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_the_valid_mask_kernel_is_the_numpy_reference_to_the_bit(dtype):
+    # surfaces with steps near the tolerance, no returns (NaN, 0), the range's ends, any settings
+    rng = np.random.default_rng(4)
+    for trial in range(6):
+        config = TofConfig(edge_relative=rng.uniform(0.005, 0.05), edge_min_m=rng.uniform(0.005, 0.05),
+                           min_surface_neighbours=int(rng.integers(1, 8)))
+        depth = 2.0 + np.cumsum(rng.choice([0.0, 0.01, -0.02, 0.04, 0.3], (30, 40)), axis=0)
+        depth = np.clip(depth + rng.normal(0.0, 0.01, depth.shape), 0.2, 9.0).astype(dtype)
+        depth[rng.random(depth.shape) < 0.08] = np.nan
+        depth[rng.random(depth.shape) < 0.05] = 0.0
+        depth[0, :3] = [config.min_range_m, config.max_range_m, np.nextafter(dtype(config.max_range_m), dtype(9))]
+        expected = valid_depth_mask_reference(depth, config)
+        assert expected.any() and not expected.all()
+        np.testing.assert_array_equal(valid_depth_mask(depth, config), expected)

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import cv2
+import numba
 import numpy as np
 
 from voodoo_cli.frontends.config import TofConfig
@@ -83,7 +84,50 @@ def flying_pixels(depth: np.ndarray, config: TofConfig) -> np.ndarray:
     return np.isfinite(z) & (on_surface < config.min_surface_neighbours)
 
 
+@numba.njit(cache=True, nogil=True)
+def _valid_depth(depth, min_range, max_range, edge_min, edge_relative, min_neighbours):
+    """:func:`valid_depth_mask_reference` in one pass over an (H, W) float depth image; the range
+    ends of ``depth``'s dtype (numpy compares a float32 image in float32), the surface test in
+    float64 as :func:`flying_pixels` does it."""
+    height, width = depth.shape
+    z = np.empty((height, width))
+    for r in range(height):
+        for c in range(width):
+            d = depth[r, c]
+            z[r, c] = np.float64(d) if np.isfinite(d) and d > 0 else np.nan
+    valid = np.zeros((height, width), dtype=np.bool_)
+    for r in range(height):
+        for c in range(width):
+            d = depth[r, c]
+            if not (np.isfinite(d) and d >= min_range and d <= max_range):
+                continue
+            centre = z[r, c]
+            if centre != centre:  # a return at or below 0: in range, never a flying pixel
+                valid[r, c] = True
+                continue
+            relative = edge_relative * centre
+            tolerance = relative if relative > edge_min else edge_min
+            count = 0
+            for rr in range(max(r - 1, 0), min(r + 2, height)):
+                for cc in range(max(c - 1, 0), min(c + 2, width)):
+                    if (rr != r or cc != c) and abs(z[rr, cc] - centre) <= tolerance:
+                        count += 1
+            valid[r, c] = count >= min_neighbours
+    return valid
+
+
 def valid_depth_mask(depth: np.ndarray, config: TofConfig) -> np.ndarray:
+    """(H, W) bool: returns within ``[min_range_m, max_range_m]`` that are not flying pixels
+    (a numba pass over float images, the pixels of :func:`valid_depth_mask_reference`)."""
+    if depth.dtype not in (np.float32, np.float64):
+        return valid_depth_mask_reference(depth, config)
+    kind = depth.dtype.type
+    return _valid_depth(np.ascontiguousarray(depth), kind(config.min_range_m), kind(config.max_range_m),
+                        float(config.edge_min_m), float(config.edge_relative),
+                        int(config.min_surface_neighbours))
+
+
+def valid_depth_mask_reference(depth: np.ndarray, config: TofConfig) -> np.ndarray:
     """(H, W) bool: returns within ``[min_range_m, max_range_m]`` that are not flying pixels."""
     with np.errstate(invalid="ignore"):
         in_range = np.isfinite(depth) & (depth >= config.min_range_m) & (depth <= config.max_range_m)
