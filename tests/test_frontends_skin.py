@@ -24,7 +24,10 @@ from voodoo_cli.frontends.skin import (
     chromaticity,
     depth_edges_reference,
     find_blobs,
+    SkinFeature,
+    SkinObservation,
     layout_labels,
+    limb_points,
     skin_mask,
     skin_pixels,
 )
@@ -410,3 +413,41 @@ def test_the_mask_skips_the_restore_only_where_nothing_can_be_restored():
         mask = skin_mask(image, model, config)
         assert mask[12:28, 12:28].all() and not mask[40, 40] and not mask[45, 60]
         assert mask[35:55, 50:52].all() == restored
+
+
+def test_limb_points_erode_each_region_as_the_whole_image_would():
+    # regions in the middle, on the image's edges and corner: their eroded points equal those
+    # of the erosion of a whole-image mask
+    import cv2
+
+    from voodoo_cli.frontends.stereo import StereoView
+
+    config = SkinConfig()
+    rng = np.random.default_rng(2)
+    height, width = 60, 80
+    index = np.flatnonzero(rng.random(height * width) < 0.7)
+    view = StereoView(np.zeros((height, width, 3), np.uint8), np.zeros((height, width), np.float32),
+                      np.zeros((height, width)), rng.normal(0.0, 0.01, (len(index), 3)) + [1.0, 0.0, 2.0], index)
+    regions = {"face": (slice(20, 35), slice(30, 50)), "l_hand": (slice(0, 12), slice(70, 80)),
+               "r_hand": (slice(50, 60), slice(0, 9))}
+    features = {}
+    for label, window in regions.items():
+        mask = np.zeros((height, width), dtype=bool)
+        mask[window] = True
+        mask[window[0].start + 4, window[1].start + 3] = False  # a hole
+        pixels = np.argwhere(mask)
+        blob = Blob(pixels.mean(axis=0)[::-1], len(pixels), 1, (0, 0, 1, 1))
+        features[label] = SkinFeature(label, blob, 1.0, pixels, pixels.mean(axis=0)[::-1])
+    observation = SkinObservation(features, np.zeros((height, width), np.int32), np.zeros((height, width), bool))
+    got = {item.limb: item.points for item in limb_points(observation, view, config)}
+    size = 2 * config.erode_px + 1
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
+    for label, item in features.items():
+        whole = np.zeros((height, width), np.uint8)
+        whole[item.pixels[:, 0], item.pixels[:, 1]] = 1
+        points = view.points_in(cv2.erode(whole, kernel).astype(bool))
+        median = np.median(points, axis=0)
+        expected = points[np.linalg.norm(points - median, axis=1) <= config.max_point_spread_m]
+        assert len(expected) > 10
+        np.testing.assert_array_equal(got[{"face": "head", "l_hand": "l_lower_arm",
+                                           "r_hand": "r_lower_arm"}[label]], expected)

@@ -79,6 +79,8 @@ def test_view_points_are_the_reprojected_image_moved_into_world():
     mask = np.zeros((240, 320), dtype=bool)
     mask[50:120, 40:200] = True
     assert np.array_equal(view.points_in(mask), view.points_world[mask & kept])
+    assert np.array_equal(view.points_at(np.flatnonzero(mask)), view.points_in(mask))
+    assert view.points_at(np.array([disparity.size - 1, disparity.size + 5])).shape[1] == 3
 
 
 def test_the_one_pass_kernel_gives_the_numpy_reprojection_to_the_bit():

@@ -654,11 +654,19 @@ def limb_points(
         item = observation.features.get(label)
         if item is None:
             continue
-        inside = np.zeros(observation.components.shape, dtype=np.uint8)
-        inside[item.pixels[:, 0], item.pixels[:, 1]] = 1
+        # the region's box widened by the erosion's reach: every pixel of the region erodes as in
+        # the whole image (the window's edges lie off the region or on the image's edges)
+        height, width = observation.components.shape
+        rows, cols = item.pixels[:, 0], item.pixels[:, 1]
+        row0, col0 = max(int(rows.min()) - config.erode_px, 0), max(int(cols.min()) - config.erode_px, 0)
+        row1 = min(int(rows.max()) + config.erode_px + 1, height)
+        col1 = min(int(cols.max()) + config.erode_px + 1, width)
+        inside = np.zeros((row1 - row0, col1 - col0), dtype=np.uint8)
+        inside[rows - row0, cols - col0] = 1
         if config.erode_px > 0:
             inside = cv2.erode(inside, kernel)
-        points = stereo.points_in(inside.astype(bool))
+        v, u = np.nonzero(inside)
+        points = stereo.points_at((v + row0).astype(np.int64) * width + (u + col0))
         if len(points) == 0:
             continue
         median = np.median(points, axis=0)

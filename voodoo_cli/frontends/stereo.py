@@ -349,6 +349,14 @@ class StereoView:
         inside = np.flatnonzero(mask.ravel()[self.index])
         return self.points[inside]
 
+    def points_at(self, flat: np.ndarray) -> np.ndarray:
+        """(M, 3) world points of the kept pixels among the flat row-major pixel indices ``flat``
+        (ascending): :meth:`points_in` of a mask of those pixels, without a whole-image mask."""
+        position = np.searchsorted(self.index, flat)
+        hit = position < len(self.index)
+        hit[hit] = self.index[position[hit]] == flat[hit]
+        return self.points[position[hit]]
+
     @property
     def points_world(self) -> np.ndarray:
         """(H, W, 3) world points, NaN where dropped (an image of ``points``, for inspection)."""
