@@ -13,7 +13,9 @@ from voodoo_cli.frontends.tof import (
     undistort_pixels,
     valid_depth_mask,
     valid_depth_mask_reference,
+    world_points,
 )
+from voodoo_cli.frontends.tof import _world_points
 from voodoo_cli.recording.frames import DepthImage, Transform
 
 DISTORTION = np.array([-0.25, 0.08, 0.0015, -0.001, -0.01])
@@ -122,3 +124,17 @@ def test_the_valid_mask_kernel_is_the_numpy_reference_to_the_bit(dtype):
         expected = valid_depth_mask_reference(depth, config)
         assert expected.any() and not expected.all()
         np.testing.assert_array_equal(valid_depth_mask(depth, config), expected)
+
+
+@pytest.mark.parametrize("d", [np.zeros(5), DISTORTION])
+def test_the_world_points_kernel_is_the_numpy_reference_to_the_bit(d):
+    cam = camera_model("tof", d=d)
+    rng = np.random.default_rng(8)
+    depth = rng.uniform(0.6, 7.0, size=(cam.height, cam.width)).astype(np.float32)
+    image = DepthImage(0, "tof", depth, cam)
+    pose = look_at(np.array([0.3, -2.0, 1.4]), np.array([0.0, 0.0, 1.0]))
+    mask = rng.random(depth.shape) < 0.6
+    points, z = world_points(image, pose, mask)
+    expected_points, expected_z = _world_points(image, pose, mask)
+    assert len(z) == mask.sum() > 0
+    assert np.array_equal(points, expected_points) and np.array_equal(z, expected_z)

@@ -164,9 +164,44 @@ def _world_points(image: DepthImage, world_from_camera: Transform, mask: np.ndar
     return points, z
 
 
+@numba.njit(cache=True, nogil=True)
+def _masked_world_points(rays, depth, mask, rotation, translation):
+    """:func:`_world_points` as one pass: the same products in the same order (the same
+    numbers to the bit), no gathered temporaries."""
+    height, width = mask.shape
+    n = 0
+    for r in range(height):
+        for c in range(width):
+            if mask[r, c]:
+                n += 1
+    points = np.empty((n, 3))
+    z = np.empty(n)
+    j = 0
+    for r in range(height):
+        for c in range(width):
+            if not mask[r, c]:
+                continue
+            x, y, zj = rays[r, c, 0], rays[r, c, 1], np.float64(depth[r, c])
+            for i in range(3):
+                points[j, i] = (rotation[i, 0] * x + rotation[i, 1] * y + rotation[i, 2]) * zj + translation[i]
+            z[j] = zj
+            j += 1
+    return points, z
+
+
+def world_points(image: DepthImage, world_from_camera: Transform, mask: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """World points (N, 3) and their depths z (N,), metres, of the pixels where ``mask`` (H, W)
+    holds, row-major: the numba pass of :func:`_world_points`."""
+    return _masked_world_points(ray_grid(image.camera, image.depth.shape), image.depth,
+                                np.ascontiguousarray(mask, dtype=np.bool_),
+                                np.ascontiguousarray(world_from_camera.rotation, dtype=np.float64),
+                                np.ascontiguousarray(world_from_camera.translation, dtype=np.float64))
+
+
 def tof_points(image: DepthImage, world_from_camera: Transform, config: TofConfig) -> FreePoints:
     """Free 3D points in world of one ToF depth image, weighted by the ToF error model."""
-    points, z = _world_points(image, world_from_camera, valid_depth_mask(image.depth, config))
+    points, z = world_points(image, world_from_camera, valid_depth_mask(image.depth, config))
     return FreePoints.make(points, point_weights(tof_sigma(z, config), config), source="tof")
 
 
@@ -185,9 +220,9 @@ def tof_measurements(view: TofView, config: TofConfig) -> tuple[FreePoints, Body
     """The view's points in world weighted by the ToF error model: those in front of the
     background as points on the body, the others as free points (all free without one)."""
     free_mask = view.valid if view.foreground is None else view.valid & ~view.foreground
-    points, z = _world_points(view.image, view.world_from_camera, free_mask)
+    points, z = world_points(view.image, view.world_from_camera, free_mask)
     free = FreePoints.make(points, point_weights(tof_sigma(z, config), config), source="tof")
     if view.foreground is None:
         return free, None
-    points, z = _world_points(view.image, view.world_from_camera, view.foreground)
+    points, z = world_points(view.image, view.world_from_camera, view.foreground)
     return free, BodyPoints.make(points, point_weights(tof_sigma(z, config), config), source="tof")
