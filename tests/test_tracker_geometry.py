@@ -12,6 +12,7 @@ from voodoo_cli.tracker.geometry import (
     closest_points_on_lines,
     horn,
     horn_batch,
+    horn_sums_reference,
 )
 
 #: (a0, b0, a1, b1, length) in metres: the shapes the tracker's limbs and their extremes take.
@@ -335,6 +336,30 @@ def test_horn_agrees_with_weighted_svd(case):
     for k in range(20):
         nudge = Rotation.from_rotvec(np.random.default_rng(k).normal(scale=1e-3, size=3)).as_matrix()
         assert _objective(nudge @ r, t + 1e-3 * np.random.default_rng(k).normal(size=3), model, data, weights) >= best
+
+
+def test_horn_sums_kernel_equals_the_sparse_products_to_the_bit():
+    # many groups, unsorted, weights of any size (zeros too), points far from the origin
+    from voodoo_cli.tracker.geometry import _horn_sums
+
+    rng = np.random.default_rng(21)
+    for trial in range(6):
+        n, groups = int(rng.integers(0, 3000)), int(rng.integers(1, 14))
+        group = rng.integers(0, groups, n).astype(np.intp)
+        model = rng.normal(size=(n, 3)) * rng.uniform(0.01, 3.0) + rng.normal(size=3) * 5
+        data = model @ Rotation.random(random_state=trial).as_matrix().T + rng.normal(0, 0.01, (n, 3))
+        weights = rng.uniform(0.0, 2.0, n) ** 3
+        weights[rng.random(n) < 0.1] = 0.0
+        got = _horn_sums(model, data, weights, group, groups)
+        expected = horn_sums_reference(model, data, weights, group, groups)
+        for a, b in zip(got, expected):
+            assert a.shape == b.shape
+            np.testing.assert_array_equal(a, b)
+
+
+def test_horn_batch_rejects_groups_out_of_range():
+    with pytest.raises(ValueError):
+        horn_batch(np.zeros((3, 3)), np.zeros((3, 3)), np.ones(3), np.array([0, 1, 2]), 2)
 
 
 def test_horn_batch_equals_horn_per_group_and_flags_degenerate_groups():

@@ -44,6 +44,7 @@ miss larger than 1e-12 m after the measures above.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import scipy.sparse
 
@@ -404,28 +405,14 @@ def horn_batch(
     model (t = 0 when its total weight is zero). Units are those of the points; weights are
     relative. The cost grows with N + n_groups, so thousands of small groups are fine too.
     """
-    m = np.asarray(model, dtype=np.float64).reshape(-1, 3)
-    d = np.asarray(data, dtype=np.float64).reshape(-1, 3)
-    w = np.asarray(weights, dtype=np.float64).reshape(-1)
-    g = np.asarray(group, dtype=np.intp).reshape(-1)
-    n = len(g)
-    # Sparse (group x correspondence) weight matrix: one product sums any columns per group.
-    weight_matrix = scipy.sparse.csc_matrix((w, g, np.arange(n + 1)), shape=(n_groups, n))
-    total = weight_matrix @ np.ones(n)
-    count = np.bincount(g[w > 0], minlength=n_groups)
+    m = np.ascontiguousarray(model, dtype=np.float64).reshape(-1, 3)
+    d = np.ascontiguousarray(data, dtype=np.float64).reshape(-1, 3)
+    w = np.ascontiguousarray(weights, dtype=np.float64).reshape(-1)
+    g = np.ascontiguousarray(group, dtype=np.intp).reshape(-1)
+    if len(g) and (g.min() < 0 or g.max() >= n_groups):  # the kernel does not check its indices
+        raise ValueError(f"horn_batch: groups must lie in [0, {n_groups})")
+    total, count, m_mean, d_mean, sums = _horn_sums(m, d, w, g, n_groups)
     safe = np.where(total > 0, total, 1.0)[:, None]
-    m_mean = weight_matrix @ m / safe
-    d_mean = weight_matrix @ d / safe
-    # Centred on the exact group means, so that degenerate groups give exact zeros. Rows of
-    # (3, N) keep numpy on long contiguous loops.
-    mc = np.ascontiguousarray(m.T) - np.take(m_mean.T, g, axis=1)
-    dc = np.ascontiguousarray(d.T) - np.take(d_mean.T, g, axis=1)
-    products = np.empty((11, n))  # the nine m_j d_k, then |m|^2 and |d|^2
-    for j in range(3):
-        np.multiply(mc[j], dc, out=products[3 * j : 3 * j + 3])
-    np.einsum("jn,jn->n", mc, mc, out=products[9])
-    np.einsum("jn,jn->n", dc, dc, out=products[10])
-    sums = weight_matrix @ products.T
     sxx, sxy, sxz, syx, syy, syz, szx, szy, szz = sums[:, :9].T
     n = np.stack(
         [
@@ -450,6 +437,76 @@ def horn_batch(
     rotation[~valid] = np.eye(3)
     translation = d_mean - np.einsum("gij,gj->gi", rotation, m_mean)
     return rotation, translation, valid
+
+
+def horn_sums_reference(model, data, weights, group, n_groups: int):
+    """The sums of :func:`horn_batch` by sparse products: the reference of :func:`_horn_sums`.
+
+    Returns total (G,) weight, count (G,) correspondences of positive weight, the weighted
+    means m_mean and d_mean (G, 3) and sums (G, 11): the nine weighted sums of m_j d_k of the
+    centred points, then those of |m|^2 and |d|^2.
+    """
+    m = np.asarray(model, dtype=np.float64).reshape(-1, 3)
+    d = np.asarray(data, dtype=np.float64).reshape(-1, 3)
+    w = np.asarray(weights, dtype=np.float64).reshape(-1)
+    g = np.asarray(group, dtype=np.intp).reshape(-1)
+    n = len(g)
+    # Sparse (group x correspondence) weight matrix: one product sums any columns per group.
+    weight_matrix = scipy.sparse.csc_matrix((w, g, np.arange(n + 1)), shape=(n_groups, n))
+    total = weight_matrix @ np.ones(n)
+    count = np.bincount(g[w > 0], minlength=n_groups)
+    safe = np.where(total > 0, total, 1.0)[:, None]
+    m_mean = weight_matrix @ m / safe
+    d_mean = weight_matrix @ d / safe
+    # Centred on the exact group means, so that degenerate groups give exact zeros. Rows of
+    # (3, N) keep numpy on long contiguous loops.
+    mc = np.ascontiguousarray(m.T) - np.take(m_mean.T, g, axis=1)
+    dc = np.ascontiguousarray(d.T) - np.take(d_mean.T, g, axis=1)
+    products = np.empty((11, n))  # the nine m_j d_k, then |m|^2 and |d|^2
+    for j in range(3):
+        np.multiply(mc[j], dc, out=products[3 * j : 3 * j + 3])
+    np.einsum("jn,jn->n", mc, mc, out=products[9])
+    np.einsum("jn,jn->n", dc, dc, out=products[10])
+    sums = weight_matrix @ products.T
+    return total, count, m_mean, d_mean, sums
+
+
+@numba.njit(cache=True, nogil=True)
+def _horn_sums(model, data, weights, group, n_groups):
+    """:func:`horn_sums_reference` in two passes over the correspondences: every sum in the
+    order of the sparse products (correspondence by correspondence, from zero), every product
+    as numpy forms it, so the same numbers to the bit (tested)."""
+    total = np.zeros(n_groups)
+    count = np.zeros(n_groups, dtype=np.int64)
+    m_mean = np.zeros((n_groups, 3))
+    d_mean = np.zeros((n_groups, 3))
+    for i in range(len(group)):
+        g, w = group[i], weights[i]
+        total[g] += w
+        if w > 0:
+            count[g] += 1
+        for k in range(3):
+            m_mean[g, k] += w * model[i, k]
+            d_mean[g, k] += w * data[i, k]
+    for g in range(n_groups):
+        safe = total[g] if total[g] > 0 else 1.0
+        for k in range(3):
+            m_mean[g, k] = m_mean[g, k] / safe
+            d_mean[g, k] = d_mean[g, k] / safe
+    sums = np.zeros((n_groups, 11))
+    mc = np.empty(3)
+    dc = np.empty(3)
+    for i in range(len(group)):
+        g, w = group[i], weights[i]
+        for k in range(3):
+            mc[k] = model[i, k] - m_mean[g, k]
+            dc[k] = data[i, k] - d_mean[g, k]
+        for j in range(3):
+            for k in range(3):
+                sums[g, 3 * j + k] += w * (mc[j] * dc[k])
+        sums[g, 9] += w * (mc[0] * mc[0] + mc[1] * mc[1] + mc[2] * mc[2])
+        sums[g, 10] += w * (dc[0] * dc[0] + dc[1] * dc[1] + dc[2] * dc[2])
+    return total, count, m_mean, d_mean, sums
 
 
 def horn(model, data, weights) -> tuple[np.ndarray, np.ndarray]:
