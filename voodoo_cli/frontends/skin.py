@@ -174,14 +174,16 @@ def _depth_edge_pixels(depth, step):
     comparisons are numpy's (a float32 image is compared in float32)."""
     height, width = depth.shape
     edges = np.zeros((height, width), dtype=np.bool_)
-    for r in range(height):
+    for r in range(height - 1):  # no branches: the loops run on vector registers
         for c in range(width):
-            if r + 1 < height and abs(depth[r + 1, c] - depth[r, c]) > step:
-                edges[r, c] = True
-                edges[r + 1, c] = True
-            if c + 1 < width and abs(depth[r, c + 1] - depth[r, c]) > step:
-                edges[r, c] = True
-                edges[r, c + 1] = True
+            step_down = abs(depth[r + 1, c] - depth[r, c]) > step
+            edges[r, c] |= step_down
+            edges[r + 1, c] |= step_down
+    for r in range(height):
+        for c in range(width - 1):
+            step_right = abs(depth[r, c + 1] - depth[r, c]) > step
+            edges[r, c] |= step_right
+            edges[r, c + 1] |= step_right
     return edges
 
 

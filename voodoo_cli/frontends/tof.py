@@ -90,28 +90,28 @@ def _valid_depth(depth, min_range, max_range, edge_min, edge_relative, min_neigh
     ends of ``depth``'s dtype (numpy compares a float32 image in float32), the surface test in
     float64 as :func:`flying_pixels` does it."""
     height, width = depth.shape
-    z = np.empty((height, width))
+    z = np.full((height + 2, width + 2), np.nan)  # a border of no returns: no bounds checks
     for r in range(height):
         for c in range(width):
             d = depth[r, c]
-            z[r, c] = np.float64(d) if np.isfinite(d) and d > 0 else np.nan
+            z[r + 1, c + 1] = np.float64(d) if np.isfinite(d) and d > 0 else np.nan
     valid = np.zeros((height, width), dtype=np.bool_)
     for r in range(height):
         for c in range(width):
             d = depth[r, c]
             if not (np.isfinite(d) and d >= min_range and d <= max_range):
                 continue
-            centre = z[r, c]
+            centre = z[r + 1, c + 1]
             if centre != centre:  # a return at or below 0: in range, never a flying pixel
                 valid[r, c] = True
                 continue
             relative = edge_relative * centre
             tolerance = relative if relative > edge_min else edge_min
-            count = 0
-            for rr in range(max(r - 1, 0), min(r + 2, height)):
-                for cc in range(max(c - 1, 0), min(c + 2, width)):
-                    if (rr != r or cc != c) and abs(z[rr, cc] - centre) <= tolerance:
-                        count += 1
+            count = ((abs(z[r, c] - centre) <= tolerance) + (abs(z[r, c + 1] - centre) <= tolerance)
+                     + (abs(z[r, c + 2] - centre) <= tolerance) + (abs(z[r + 1, c] - centre) <= tolerance)
+                     + (abs(z[r + 1, c + 2] - centre) <= tolerance) + (abs(z[r + 2, c] - centre) <= tolerance)
+                     + (abs(z[r + 2, c + 1] - centre) <= tolerance)
+                     + (abs(z[r + 2, c + 2] - centre) <= tolerance))
             valid[r, c] = count >= min_neighbours
     return valid
 
