@@ -44,7 +44,7 @@ from voodoo_cli.recording.frames import CameraModel, Transform
 from voodoo_cli.tracker.measurements import BodyPoints, FreePoints, LimbPoints, LineRelations
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _pixel(x, y, z, rotation, translation, k, d, width, height):
     """ToF camera depth of one world point and the flat row-major index of the pixel it falls
     on (-1: outside the image or behind the camera). ``rotation``, ``translation``: camera <-
@@ -67,7 +67,7 @@ def _pixel(x, y, z, rotation, translation, k, d, width, height):
     return cz, int(v) * width + int(u)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _project(points, rotation, translation, k, d, width, height):
     """(N,) ToF depths and flat pixel indices (-1: outside) of (N, 3) world points."""
     n = points.shape[0]
@@ -79,7 +79,7 @@ def _project(points, rotation, translation, k, d, width, height):
     return depth, index
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _classify_stereo(points, variance, rotation, translation, k, d, width, height, tof_depth, tof_valid,
                      tof_accuracy, tof_noise_per_m, conflict_sigmas, back_depth, back_noise, body_sigmas,
                      tof_covered):
@@ -154,7 +154,7 @@ def tof_in_rectified(tof: TofView, rect_from_world: Transform, k_rect: np.ndarra
     return RectifiedTof(depth, background)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _splat(rays, depth, valid, foreground, rotation, translation, k, height, width, reach):
     """The z-buffer of :func:`tof_in_rectified`: (height, width) float32 depth (NaN: none) and
     bool background of the ToF pixels (``rays`` (h, w, 2) normalised, ``depth`` (h, w),
