@@ -170,7 +170,7 @@ class Blob:
 
 @numba.njit(cache=True, nogil=True)
 def _depth_edge_pixels(depth, step):
-    """:func:`depth_edges_reference` in one pass: ``step`` of ``depth``'s dtype, so that the
+    """:func:`depth_edges_reference` in two passes: ``step`` of ``depth``'s dtype, so that the
     comparisons are numpy's (a float32 image is compared in float32)."""
     height, width = depth.shape
     edges = np.zeros((height, width), dtype=np.bool_)
