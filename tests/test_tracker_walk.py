@@ -219,3 +219,50 @@ def test_a_track_on_what_moved_is_passed_on_at_once():
 
     assert run(with_body=True) == [0] * 6
     assert run(with_body=False) == [5, 4, 3, 2, 1, 0]
+
+
+def walk_away_with_a_face_ray_on_the_back_of_the_head(speed: float, frames: int = 24):
+    """The tracker on a person walking straight away from the sensor at ``speed`` m/s (from
+    2.2 m, facing where they go), started right, with a confident face ray (weight 30, as a
+    skin blob labelled the face gives) on the back of their head each frame, as a bald head or
+    a neck seen from behind gives: the heading of each frame."""
+    from test_tracker_scene import CAMERA
+
+    from voodoo_cli.tracker.measurements import LineRelations
+
+    config = Config()
+    model = BodyModel.from_config(config.model)
+    rng = np.random.default_rng(1)
+    tracker = Tracker(config)
+    tracker.start(Start(model, *posed(model, (0.0, 2.2), np.pi / 2, {})))
+    headings = []
+    for k in range(frames):
+        y = 2.2 + speed * k / RATE_HZ
+        rot, trans = posed(model, (0.0, y), np.pi / 2, {})
+        cloud = tof_cloud(ellipsoid_body(model, rot, trans) + background(), rng, outliers=0.01)
+        # the back of the head: where the face of the same person facing the sensor would be
+        back = true_points(model, *posed(model, (0.0, y), -np.pi / 2, {}))["sellion"]
+        ray = LineRelations.make(["sellion"], [CAMERA], [(back - CAMERA) / np.linalg.norm(back - CAMERA)],
+                                 30.0, source="skin2d")
+        m = measured(cloud, k / RATE_HZ)
+        m.line_relations.append(ray)
+        tracker.step(m)
+        headings.append(heading_deg(tracker.rotation))
+    return headings
+
+
+def test_a_person_walking_away_faces_where_they_go_whatever_skin_the_back_of_the_head_shows():
+    """Walking away at 1 m/s with a 'face' on the back of the head: from the frame the walk
+    is known (half a second) the model faces where the person goes (within 30 degrees of
+    +y), never the sensor."""
+    headings = walk_away_with_a_face_ray_on_the_back_of_the_head(1.0)
+    print("headings", np.round(headings).astype(int).tolist())
+    assert all(abs(h - 90.0) < 30.0 for h in headings[10:])
+
+
+def test_a_person_standing_with_a_face_ray_is_turned_to_face_it():
+    """The negative control: the same person and ray, standing still, give no walking
+    direction; the face ray turns the model round to face the sensor."""
+    headings = walk_away_with_a_face_ray_on_the_back_of_the_head(0.0, frames=8)
+    print("headings", np.round(headings).astype(int).tolist())
+    assert all(abs(h + 90.0) < 30.0 for h in headings[1:])

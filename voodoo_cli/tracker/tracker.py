@@ -172,6 +172,8 @@ class Tracker:
         self._previous: tuple[np.ndarray, np.ndarray] | None = None
         #: (stamp, torso origin x, y) of the last frames, for the walking direction
         self._path: deque[tuple[float, float, float]] = deque()
+        #: the torso walked in the last frame: its direction of travel says where it faces
+        self._walking = False
         #: CPU seconds per loop stage of the last frame (for the benchmark)
         self.last_seconds: dict[str, float] = {}
         #: the person's own proportions, learnt from the fitted frames
@@ -227,6 +229,7 @@ class Tracker:
         and the body's bad-frame counts, the recovery's waits."""
         self._previous = None
         self._path.clear()
+        self._walking = False
         self._bad_frames[:] = 0
         self._free_frames[:] = 0
         self._bad_body_frames = 0
@@ -269,21 +272,25 @@ class Tracker:
             self._reseat(lost, evidence)
         if self.rotation is not None and self.config.limb_recovery:
             self._recover_limbs(measurements, frame)
-        if self.rotation is not None and self.config.facing_trial_frames > 0:
-            self._try_facing(measurements, frame)
+        if self.rotation is not None and self.config.facing_trial_frames > 0 and not self._walking:
+            self._try_facing(measurements, frame)  # walking, the direction of travel decides
         resized = self.body_size.observe(self._model, self._bands, result)
         if resized is not None:  # the same limbs resized: their last motion still predicts
             previous, self.model = self._previous, resized
             self._previous = previous
         if self.rotation is not None:
-            self._turn_to_heading(measurements.stamp)
-            if faces_away_from_face(self._model, self.rotation, self.translation,
-                                    measurements.line_relations, self.config.face_facing_min_weight):
-                self._turn_round()  # the face's skin is never on the back of the head
+            self._walking = self._turn_to_heading(measurements.stamp)
+            # the face's skin is never on the back of the head, but a skin blob labelled the
+            # face may be the back of a head or a neck: a person walking says more
+            if not self._walking and faces_away_from_face(
+                    self._model, self.rotation, self.translation, measurements.line_relations,
+                    self.config.face_facing_min_weight):
+                self._turn_round()
         return posture
 
-    def _turn_to_heading(self, stamp: float) -> None:
-        """Turn the model toward the walking direction for the next frame (module docstring)."""
+    def _turn_to_heading(self, stamp: float) -> bool:
+        """Turn the model toward the walking direction for the next frame (module docstring);
+        whether the torso walks (the walking direction then says which way the model faces)."""
         t = self.config
         self._path.append((float(stamp), *self.translation[0, :2]))
         while len(self._path) > 2 and abs(stamp - self._path[1][0]) >= t.heading_window_s:
@@ -291,20 +298,21 @@ class Tracker:
         then, x0, y0 = self._path[0]
         span = stamp - then
         if abs(span) < t.heading_window_s:
-            return
+            return False
         velocity = (self.translation[0, :2] - np.array([x0, y0])) / span
         if float(np.linalg.norm(velocity)) < t.heading_min_speed:
-            return
+            return False
         forward = self.rotation[0][:2, 0]
         off = float(np.arctan2(forward[0] * velocity[1] - forward[1] * velocity[0],
                                forward @ velocity))
         excess = abs(off) - np.radians(t.heading_tolerance_deg)
         if excess <= 0.0:
-            return
+            return True
         if abs(off) > np.radians(_AGAINST_MOTION_DEG):
             self._turn_round()
         elif t.heading_gain > 0.0:
             self._turn_about_torso(float(np.sign(off)) * t.heading_gain * excess)
+        return True
 
     def _turn_about_torso(self, angle: float) -> None:
         """Turn every limb (and the last frame's poses, so the prediction turns along) by
