@@ -138,6 +138,7 @@ def test_without_the_walking_direction_the_model_keeps_facing_the_sensor():
     sat 0.25 m in front of them.)"""
     config = Config()
     config.tracker.heading_gain = 0.0
+    config.tracker.walk_prediction = False  # moved on along the walk, the data turn it too
     headings, root_off = walk_across(config)
     print("headings", np.round(headings).astype(int).tolist(), "root off", round(root_off, 3))
     assert min(abs(h) for h in headings[15:]) > 20.0

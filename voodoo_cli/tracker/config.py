@@ -273,4 +273,5 @@ class TrackerConfig:
     heading_window_s: float = 0.5
     heading_tolerance_deg: float = 15.0
     heading_gain: float = 1.0
+    walk_prediction: bool = True
     floor_contact_weight: float = 10.0

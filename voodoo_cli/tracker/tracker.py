@@ -174,6 +174,8 @@ class Tracker:
         self._path: deque[tuple[float, float, float]] = deque()
         #: the torso walked in the last frame: its direction of travel says where it faces
         self._walking = False
+        #: (2,) its horizontal velocity over the walking window then, m/s (None: not walking)
+        self._walk_velocity: np.ndarray | None = None
         #: CPU seconds per loop stage of the last frame (for the benchmark)
         self.last_seconds: dict[str, float] = {}
         #: the person's own proportions, learnt from the fitted frames
@@ -230,6 +232,7 @@ class Tracker:
         self._previous = None
         self._path.clear()
         self._walking = False
+        self._walk_velocity = None
         self._bad_frames[:] = 0
         self._free_frames[:] = 0
         self._bad_body_frames = 0
@@ -242,7 +245,7 @@ class Tracker:
         """Fit the model to one frame; the Posture of that frame (empty before the start)."""
         if self.rotation is None and not self._try_start(measurements):
             return Posture(stamp=measurements.stamp)
-        start_rot, start_trans = self._predicted()
+        start_rot, start_trans = self._predicted(measurements.stamp)
         contact = self._floor_contact(measurements, start_rot, start_trans)
         if contact is not None:
             measurements = dataclasses.replace(
@@ -292,6 +295,7 @@ class Tracker:
         """Turn the model toward the walking direction for the next frame (module docstring);
         whether the torso walks (the walking direction then says which way the model faces)."""
         t = self.config
+        self._walk_velocity = None
         self._path.append((float(stamp), *self.translation[0, :2]))
         while len(self._path) > 2 and abs(stamp - self._path[1][0]) >= t.heading_window_s:
             self._path.popleft()  # keep the newest span reaching at least the window
@@ -302,6 +306,7 @@ class Tracker:
         velocity = (self.translation[0, :2] - np.array([x0, y0])) / span
         if float(np.linalg.norm(velocity)) < t.heading_min_speed:
             return False
+        self._walk_velocity = velocity
         forward = self.rotation[0][:2, 0]
         off = float(np.arctan2(forward[0] * velocity[1] - forward[1] * velocity[0],
                                forward @ velocity))
@@ -366,9 +371,15 @@ class Tracker:
             return None
         return PointRelations.make(names, np.array(points), weight, source="floor")
 
-    def _predicted(self) -> tuple[np.ndarray, np.ndarray]:
+    def _predicted(self, stamp: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The start poses of the next fit: the last poses moved on by ``prediction`` times
         each limb's motion between the last two frames (its origin's shift, its rotation).
+        Where the torso walks (``walk_prediction``), the whole body moves on instead by the
+        torso's velocity over the walking window (``_walk_velocity``) times the time to
+        ``stamp``: a walk is steady over half a second, and half of one frame's motion left
+        a person walking at 1 m/s 0.2-0.3 m behind for about ten frames (a model left in
+        front of a person walking away is in the free space the sensor sees through, and the
+        whole-body check lost them).
 
         Only limbs that data held in the last frame are moved on: the drift of a limb that only
         its bands and the prior moved is no motion to extrapolate. With ``carry_unheld``, such a
@@ -376,7 +387,7 @@ class Tracker:
         (an arm hidden while the body turns turns with the body).
         """
         if self._previous is None or self.config.prediction == 0.0:
-            return self.rotation, self.translation
+            return self._walked_on(self.rotation, self.translation, stamp)
         prev_rot, prev_trans = self._previous
         factor = np.where(self._bad_frames == 0, self.config.prediction, 0.0)
         turn = self.rotation @ np.transpose(prev_rot, (0, 2, 1))
@@ -391,7 +402,20 @@ class Tracker:
                 rel_trans = self.rotation[p].T @ (self.translation[i] - self.translation[p])
                 rot[i] = rot[p] @ rel_rot
                 trans[i] = rot[p] @ rel_trans + trans[p]
-        return rot, trans
+        return self._walked_on(rot, trans, stamp)
+
+    def _walked_on(self, rot: np.ndarray, trans: np.ndarray, stamp: float | None
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """The predicted poses with the torso's horizontal shift from the last poses replaced
+        by the walking velocity times the time to ``stamp`` (every limb shifted alike), where
+        the torso walks and ``walk_prediction`` is on; else (or without a stamp) as they are."""
+        velocity = self._walk_velocity
+        if velocity is None or stamp is None or not self.config.walk_prediction or not self._path:
+            return rot, trans
+        dt = float(stamp) - self._path[-1][0]  # negative for a tracker stepping backwards
+        shift = np.zeros(3)
+        shift[:2] = velocity * dt - (trans[0, :2] - self.translation[0, :2])
+        return rot, trans + shift
 
     def _try_start(self, measurements: Measurements) -> bool:
         if self.config.initialisation == "config":
