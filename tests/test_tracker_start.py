@@ -327,8 +327,11 @@ def test_legs_below_the_view_stay_on_the_floor_under_the_person(scale):
 def test_a_second_person_elsewhere_does_not_lose_the_first():
     """Both people are in front of the background (body points), the second one nearer the
     sensor and larger in the image: the whole-body check judges the model by the body points
-    where it is, so the track of the first person holds for more than loss_frames."""
+    where it is, so the track of the first person holds for more than loss_frames. (With
+    ``nearer_person`` the nearer one takes the track over, as the start would choose them:
+    test_tracker_walk.)"""
     config = Config()
+    config.tracker.nearer_person = False
     model, rot, trans = person(xy=(-0.5, 3.0))
     other, other_rot, other_trans = person(xy=(0.6, 2.0))
     rng = np.random.default_rng(0)

@@ -267,3 +267,87 @@ def test_a_person_standing_with_a_face_ray_is_turned_to_face_it():
     headings = walk_away_with_a_face_ray_on_the_back_of_the_head(0.0, frames=8)
     print("headings", np.round(headings).astype(int).tolist())
     assert all(abs(h + 90.0) < 30.0 for h in headings[1:])
+
+
+def test_a_walking_torso_is_predicted_on_by_its_velocity_over_the_walking_window():
+    """A torso that walked 1 m/s along +x over the last 0.6 s, whose last frame moved it only
+    2 cm (the fit lagged): the next fit, 1/15 s on, starts with every limb 6.7 cm on along x
+    (the velocity times the time), not 1 cm (half the last motion); stepping backwards
+    through the batch (a stamp before the last) it starts 6.7 cm back. Without
+    ``walk_prediction`` half the last motion."""
+    def predicted(walk_prediction: bool, dt: float):
+        config = Config()
+        config.tracker.walk_prediction = walk_prediction
+        tracker = Tracker(config)
+        model = tracker.model
+        now = posed(model, (0.6, 3.0), 0.0, {})
+        before = posed(model, (0.58, 3.0), 0.0, {})
+        tracker.start(Start(model, *now))
+        tracker._previous = before
+        for k in range(10):  # the path: 1 m/s along +x up to the last frame at x = 0.6
+            t = -0.6 + k * 0.6 / 9
+            tracker._path.append((t, 0.6 + t, now[1][0, 1]))
+        tracker._path.pop()
+        tracker._walking = tracker._turn_to_heading(0.0)
+        rot, trans = tracker._predicted(dt)
+        return trans - now[1]
+
+    ahead = predicted(True, 1 / 15)
+    assert np.allclose(ahead[:, 0], 1 / 15, atol=1e-9) and np.allclose(ahead[:, 1:], 0.0, atol=1e-9)
+    back = predicted(True, -1 / 15)
+    assert np.allclose(back[:, 0], -1 / 15, atol=1e-9)
+    half = predicted(False, 1 / 15)
+    assert np.allclose(half[0], [0.01, 0.0, 0.0], atol=1e-9)
+
+
+def walk_in_before_a_person_behind(nearer: bool, config: Config | None = None, frames: int = 30):
+    """A track started on a person standing 4 m away (the only one in view, as a start before
+    the walker comes gives); a second person walks in from the left along +x ``2.5`` m away
+    (``nearer``) or 5 m away (behind the first), stopping in view. Body points: both people
+    (a perfect background model). Per frame the tracked root's distance to the walker's and to
+    the standing person's root."""
+    from voodoo_cli.tracker.measurements import BodyPoints
+
+    config = config or Config()
+    model = BodyModel.from_config(config.model)
+    rng = np.random.default_rng(2)
+    standing = posed(model, (0.6, 4.0), -np.pi / 2, {})
+    standing_mesh = ellipsoid_body(model, *standing)
+    depth = 2.5 if nearer else 5.0
+    tracker = Tracker(config)
+    tracker.start(Start(model, *standing))
+    out = []
+    for k in range(frames):
+        x = min(-0.3, -depth * HALF_VIEW - 0.6 + 0.9 * k / RATE_HZ)
+        walker = posed(model, (x, depth), 0.0, {})
+        people = standing_mesh + ellipsoid_body(model, *walker)
+        m = measured(tof_cloud(people + background(), rng, outliers=0.01), k / RATE_HZ)
+        m.body.append(BodyPoints.make(tof_cloud(people, rng), source="tof"))
+        posture = tracker.step(m)
+        root = posture.joints.get("humanoid_root")
+        if root is None:
+            out.append((np.inf, np.inf))
+            continue
+        out.append((float(np.linalg.norm(root[:2] - true_points(model, *walker)["humanoid_root"][:2])),
+                    float(np.linalg.norm(root[:2] - true_points(model, *standing)["humanoid_root"][:2]))))
+    return out
+
+
+def test_a_person_walking_in_nearer_than_the_one_tracked_takes_the_track_over():
+    """The walker 2.5 m away, wholly in view from about frame 12, takes the track over from the
+    person 4 m away (the start would have chosen them), and keeps it to the end."""
+    gaps = walk_in_before_a_person_behind(nearer=True)
+    print("to walker", [round(a, 2) for a, _ in gaps])
+    assert gaps[0][1] < 0.15  # on the standing person while the walker is out of view
+    assert all(a < 0.2 for a, _ in gaps[-10:])
+
+
+def test_a_person_walking_in_behind_the_one_tracked_does_not():
+    """Negative controls: a walker 5 m away, behind the person tracked, never takes the track
+    over; nor does the nearer walker with ``nearer_person`` off."""
+    gaps = walk_in_before_a_person_behind(nearer=False)
+    assert all(b < 0.15 for _, b in gaps)
+    config = Config()
+    config.tracker.nearer_person = False
+    gaps = walk_in_before_a_person_behind(nearer=True, config=config)
+    assert all(b < 0.15 for _, b in gaps)

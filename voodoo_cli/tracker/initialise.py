@@ -301,6 +301,19 @@ def find_start(measurements: Measurements, config: TrackerConfig,
     return None
 
 
+def start_among(measurements: Measurements, points: np.ndarray, weights: np.ndarray,
+                config: TrackerConfig, model: BodyModel) -> Start | None:
+    """The best start on the candidate clusters of ``points`` (K, 3) metres in world with
+    their ``weights`` (K,), body points (things that moved: the nearest passing candidate
+    wins), judged on the whole frame's evidence; None where none reaches ``init_min_score``."""
+    clusters = candidate_clusters(points, weights, config, remove_planes=False)
+    if not clusters:
+        return None
+    errors = ErrorModel.of(config)
+    views = range_images(measurements, config.view_bin, errors=errors)
+    return _best_start(clusters, views, measurements, config, model, errors, moved=True)
+
+
 def _best_start(clusters: list[tuple[np.ndarray, np.ndarray]], views: list[RangeImage],
                 measurements: Measurements, config: TrackerConfig, model: BodyModel,
                 errors: ErrorModel, moved: bool) -> Start | None:

@@ -65,7 +65,8 @@ from voodoo_cli.skeleton import JOINT_NAMES
 from voodoo_cli.tracker.body_size import BodySizeEstimator
 from voodoo_cli.tracker.evidence import (ErrorModel, Evidence, gather_evidence, limb_free_space,
                                          limb_in_view, range_images, thinned)
-from voodoo_cli.tracker.initialise import Start, find_start, start_from_config, start_from_face_ray
+from voodoo_cli.tracker.initialise import (Start, find_start, start_among, start_from_config,
+                                           start_from_face_ray)
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.loop import KINDS, FrameInput, check_config, fit_frame
 from voodoo_cli.tracker.measurements import Measurements, PointRelations
@@ -168,6 +169,8 @@ class Tracker:
         self._facing_wait = 0  #: frames until the turned-round model is tried again
         self._views: list = []  #: the last frame's range images (the whole-body check's)
         self._search_wait = 0  #: frames to skip before the next search for the person
+        self._nearer_wait = 0  #: frames to skip before the next search for a nearer person
+        self._nearer_failures = 0  #: such searches in vain in a row
         #: the poses of the frame before the last (None: no motion known yet)
         self._previous: tuple[np.ndarray, np.ndarray] | None = None
         #: (stamp, torso origin x, y) of the last frames, for the walking direction
@@ -245,6 +248,10 @@ class Tracker:
         """Fit the model to one frame; the Posture of that frame (empty before the start)."""
         if self.rotation is None and not self._try_start(measurements):
             return Posture(stamp=measurements.stamp)
+        if self.config.nearer_person and self.config.initialisation == "auto":
+            nearer = self._nearer_person(measurements)
+            if nearer is not None:  # the person meeting the robot is the nearest one
+                self.start(nearer)
         start_rot, start_trans = self._predicted(measurements.stamp)
         contact = self._floor_contact(measurements, start_rot, start_trans)
         if contact is not None:
@@ -433,6 +440,40 @@ class Tracker:
             return False
         self.start(start)
         return True
+
+    def _nearer_person(self, measurements: Measurements) -> Start | None:
+        """A start on a person nearer the sensor than the one tracked, found among the body
+        points (what moved) outside the model's whole-body box and nearer than its torso (at
+        least ``init_min_points`` of them): a start made before the person walked in, on
+        another passing behind, is given up for them as the start would have chosen. A search
+        in vain doubles the wait before the next (``init_retry_frames`` to 8 times it)."""
+        t = self.config
+        if self._nearer_wait > 0:
+            self._nearer_wait -= 1
+            return None
+        body = [m for m in measurements.body if len(m.points)]
+        if t.init_tof_only and any(m.source == "tof" for m in body):
+            body = [m for m in body if m.source == "tof"]  # as the start searches
+        origin = next((measurements.viewpoints[m.source] for m in body
+                       if m.source in measurements.viewpoints), None)
+        if not body or origin is None:
+            return None
+        points = np.concatenate([m.points for m in body])
+        weights = np.concatenate([m.weights for m in body])
+        corners = self._model.box_corners_world(self.rotation, self.translation, t.body_box_margin)
+        lo, hi = corners.reshape(-1, 3).min(axis=0), corners.reshape(-1, 3).max(axis=0)
+        outside = ~np.all((points >= lo) & (points <= hi), axis=1)
+        reach = np.linalg.norm(points[:, :2] - origin[:2], axis=1)
+        nearer = outside & (reach < float(np.linalg.norm(self.translation[0, :2] - origin[:2])))
+        if nearer.sum() < t.init_min_points:
+            return None
+        start = start_among(measurements, points[nearer], weights[nearer], t, self._model)
+        if start is None:
+            self._nearer_wait = t.init_retry_frames * 2 ** min(self._nearer_failures, 3)
+            self._nearer_failures += 1
+            return None
+        self._nearer_failures = 0
+        return start
 
     def _check(self, measurements: Measurements) -> Evidence:
         """The whole-body evidence for the current poses (thinned clouds: a cheap check)."""
