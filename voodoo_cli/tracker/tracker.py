@@ -44,10 +44,17 @@ a tracker stepping backwards through the batch reads the same walk), a model fac
 ``heading_tolerance_deg`` off the motion is turned toward it about the vertical through the
 torso by ``heading_gain`` of the excess for the next frame, and a model facing against the
 motion (more than 120 degrees off) is turned round at once: that only swaps its left and right.
-A face seen says more: a confident face ray with the torso facing more than 120 degrees away
-from its camera puts the face's skin on the back of the head, and the model is turned round
-(after the walking rule, which it overrules). Every ``facing_trial_frames`` the turned-round
-model is tried on the data (``recovery.try_turned_round``).
+Where the torso walks, each fit also starts with the whole body moved on by the torso's
+velocity over that window (``walk_prediction``) rather than half the last frame's motion.
+Where it does not walk, a face seen says more: a confident face ray with the torso facing more
+than 120 degrees away from its camera puts the face's skin on the back of the head, and the
+model is turned round; walking, the walking direction overrules it (a skin blob labelled the
+face may be the back of a head or a neck). Every ``facing_trial_frames`` the turned-round model
+is tried on the data (``recovery.try_turned_round``) while the torso does not walk.
+
+The start takes the person nearest the sensor; a start made before that person came into view
+is on someone else. Each frame (``nearer_person``) the body points outside the model's box and
+nearer the sensor than its torso are searched for a start, and one found takes the track over.
 """
 
 from __future__ import annotations
