@@ -388,9 +388,9 @@ class Tracker:
     def _predicted(self, stamp: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The start poses of the next fit: the last poses moved on by ``prediction`` times
         each limb's motion between the last two frames (its origin's shift, its rotation).
-        Where the torso walks (``walk_prediction``), the whole body moves on instead by the
-        torso's velocity over the walking window (``_walk_velocity``) times the time to
-        ``stamp``: a walk is steady over half a second, and half of one frame's motion left
+        Where the torso walks (``walk_prediction``), the torso moves on instead by its
+        velocity over the walking window (``_walk_velocity``) times the time to ``stamp``,
+        the other limbs hanging from it: a walk is steady over half a second, and half of one frame's motion left
         a person walking at 1 m/s 0.2-0.3 m behind for about ten frames (a model left in
         front of a person walking away is in the free space the sensor sees through, and the
         whole-body check lost them).
@@ -421,15 +421,23 @@ class Tracker:
     def _walked_on(self, rot: np.ndarray, trans: np.ndarray, stamp: float | None
                    ) -> tuple[np.ndarray, np.ndarray]:
         """The predicted poses with the torso's horizontal shift from the last poses replaced
-        by the walking velocity times the time to ``stamp`` (every limb shifted alike), where
-        the torso walks and ``walk_prediction`` is on; else (or without a stamp) as they are."""
+        by the walking velocity times the time to ``stamp`` (the other limbs hung from it at
+        their joints), where the torso walks and ``walk_prediction`` is on; else (or without a
+        stamp) as they are."""
         velocity = self._walk_velocity
         if velocity is None or stamp is None or not self.config.walk_prediction or not self._path:
             return rot, trans
         dt = float(stamp) - self._path[-1][0]  # negative for a tracker stepping backwards
-        shift = np.zeros(3)
-        shift[:2] = velocity * dt - (trans[0, :2] - self.translation[0, :2])
-        return rot, trans + shift
+        trans = trans.copy()
+        trans[0, :2] = self.translation[0, :2] + velocity * dt
+        # every other limb hangs from its parent where it hangs now, turned as predicted: a
+        # foot planted while the body walks on is not carried along at the walking speed
+        parent = self._model.parent_index
+        for i in range(1, len(trans)):  # parents first
+            p = parent[i]
+            hang = self.rotation[p].T @ (self.translation[i] - self.translation[p])
+            trans[i] = rot[p] @ hang + trans[p]
+        return rot, trans
 
     def _try_start(self, measurements: Measurements) -> bool:
         if self.config.initialisation == "config":
