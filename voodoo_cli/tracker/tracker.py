@@ -44,8 +44,9 @@ a tracker stepping backwards through the batch reads the same walk), a model fac
 ``heading_tolerance_deg`` off the motion is turned toward it about the vertical through the
 torso by ``heading_gain`` of the excess for the next frame, and a model facing against the
 motion (more than 120 degrees off) is turned round at once: that only swaps its left and right.
-Where the torso walks, each fit also starts with the whole body moved on by the torso's
-velocity over that window (``walk_prediction``) rather than half the last frame's motion.
+Where the torso walks, each fit also starts with the torso moved on by its velocity over that
+window, the other limbs hanging from it (``walk_prediction``), rather than half the last
+frame's motion.
 Where it does not walk, a face seen says more: a confident face ray with the torso facing more
 than 120 degrees away from its camera puts the face's skin on the back of the head, and the
 model is turned round; walking, the walking direction overrules it (a skin blob labelled the
