@@ -44,10 +44,18 @@ a tracker stepping backwards through the batch reads the same walk), a model fac
 ``heading_tolerance_deg`` off the motion is turned toward it about the vertical through the
 torso by ``heading_gain`` of the excess for the next frame, and a model facing against the
 motion (more than 120 degrees off) is turned round at once: that only swaps its left and right.
-A face seen says more: a confident face ray with the torso facing more than 120 degrees away
-from its camera puts the face's skin on the back of the head, and the model is turned round
-(after the walking rule, which it overrules). Every ``facing_trial_frames`` the turned-round
-model is tried on the data (``recovery.try_turned_round``).
+Where the torso walks, each fit also starts with the torso moved on by its velocity over that
+window, the other limbs hanging from it (``walk_prediction``), rather than half the last
+frame's motion.
+Where it does not walk, a face seen says more: a confident face ray with the torso facing more
+than 120 degrees away from its camera puts the face's skin on the back of the head, and the
+model is turned round; walking, the walking direction overrules it (a skin blob labelled the
+face may be the back of a head or a neck). Every ``facing_trial_frames`` the turned-round model
+is tried on the data (``recovery.try_turned_round``) while the torso does not walk.
+
+The start takes the person nearest the sensor; a start made before that person came into view
+is on someone else. Each frame (``nearer_person``) the body points outside the model's box and
+nearer the sensor than its torso are searched for a start, and one found takes the track over.
 """
 
 from __future__ import annotations
@@ -65,7 +73,8 @@ from voodoo_cli.skeleton import JOINT_NAMES
 from voodoo_cli.tracker.body_size import BodySizeEstimator
 from voodoo_cli.tracker.evidence import (ErrorModel, Evidence, gather_evidence, limb_free_space,
                                          limb_in_view, range_images, thinned)
-from voodoo_cli.tracker.initialise import Start, find_start, start_from_config, start_from_face_ray
+from voodoo_cli.tracker.initialise import (Start, find_start, start_among, start_from_config,
+                                           start_from_face_ray)
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.loop import KINDS, FrameInput, check_config, fit_frame
 from voodoo_cli.tracker.measurements import Measurements, PointRelations
@@ -168,10 +177,16 @@ class Tracker:
         self._facing_wait = 0  #: frames until the turned-round model is tried again
         self._views: list = []  #: the last frame's range images (the whole-body check's)
         self._search_wait = 0  #: frames to skip before the next search for the person
+        self._nearer_wait = 0  #: frames to skip before the next search for a nearer person
+        self._nearer_failures = 0  #: such searches in vain in a row
         #: the poses of the frame before the last (None: no motion known yet)
         self._previous: tuple[np.ndarray, np.ndarray] | None = None
         #: (stamp, torso origin x, y) of the last frames, for the walking direction
         self._path: deque[tuple[float, float, float]] = deque()
+        #: the torso walked in the last frame: its direction of travel says where it faces
+        self._walking = False
+        #: (2,) its horizontal velocity over the walking window then, m/s (None: not walking)
+        self._walk_velocity: np.ndarray | None = None
         #: CPU seconds per loop stage of the last frame (for the benchmark)
         self.last_seconds: dict[str, float] = {}
         #: the person's own proportions, learnt from the fitted frames
@@ -227,6 +242,8 @@ class Tracker:
         and the body's bad-frame counts, the recovery's waits."""
         self._previous = None
         self._path.clear()
+        self._walking = False
+        self._walk_velocity = None
         self._bad_frames[:] = 0
         self._free_frames[:] = 0
         self._bad_body_frames = 0
@@ -239,7 +256,11 @@ class Tracker:
         """Fit the model to one frame; the Posture of that frame (empty before the start)."""
         if self.rotation is None and not self._try_start(measurements):
             return Posture(stamp=measurements.stamp)
-        start_rot, start_trans = self._predicted()
+        if self.config.nearer_person and self.config.initialisation == "auto":
+            nearer = self._nearer_person(measurements)
+            if nearer is not None:  # the person meeting the robot is the nearest one
+                self.start(nearer)
+        start_rot, start_trans = self._predicted(measurements.stamp)
         contact = self._floor_contact(measurements, start_rot, start_trans)
         if contact is not None:
             measurements = dataclasses.replace(
@@ -269,42 +290,49 @@ class Tracker:
             self._reseat(lost, evidence)
         if self.rotation is not None and self.config.limb_recovery:
             self._recover_limbs(measurements, frame)
-        if self.rotation is not None and self.config.facing_trial_frames > 0:
-            self._try_facing(measurements, frame)
+        if self.rotation is not None and self.config.facing_trial_frames > 0 and not self._walking:
+            self._try_facing(measurements, frame)  # walking, the direction of travel decides
         resized = self.body_size.observe(self._model, self._bands, result)
         if resized is not None:  # the same limbs resized: their last motion still predicts
             previous, self.model = self._previous, resized
             self._previous = previous
         if self.rotation is not None:
-            self._turn_to_heading(measurements.stamp)
-            if faces_away_from_face(self._model, self.rotation, self.translation,
-                                    measurements.line_relations, self.config.face_facing_min_weight):
-                self._turn_round()  # the face's skin is never on the back of the head
+            self._walking = self._turn_to_heading(measurements.stamp)
+            # the face's skin is never on the back of the head, but a skin blob labelled the
+            # face may be the back of a head or a neck: a person walking says more
+            if not self._walking and faces_away_from_face(
+                    self._model, self.rotation, self.translation, measurements.line_relations,
+                    self.config.face_facing_min_weight):
+                self._turn_round()
         return posture
 
-    def _turn_to_heading(self, stamp: float) -> None:
-        """Turn the model toward the walking direction for the next frame (module docstring)."""
+    def _turn_to_heading(self, stamp: float) -> bool:
+        """Turn the model toward the walking direction for the next frame (module docstring);
+        whether the torso walks (the walking direction then says which way the model faces)."""
         t = self.config
+        self._walk_velocity = None
         self._path.append((float(stamp), *self.translation[0, :2]))
         while len(self._path) > 2 and abs(stamp - self._path[1][0]) >= t.heading_window_s:
             self._path.popleft()  # keep the newest span reaching at least the window
         then, x0, y0 = self._path[0]
         span = stamp - then
         if abs(span) < t.heading_window_s:
-            return
+            return False
         velocity = (self.translation[0, :2] - np.array([x0, y0])) / span
         if float(np.linalg.norm(velocity)) < t.heading_min_speed:
-            return
+            return False
+        self._walk_velocity = velocity
         forward = self.rotation[0][:2, 0]
         off = float(np.arctan2(forward[0] * velocity[1] - forward[1] * velocity[0],
                                forward @ velocity))
         excess = abs(off) - np.radians(t.heading_tolerance_deg)
         if excess <= 0.0:
-            return
+            return True
         if abs(off) > np.radians(_AGAINST_MOTION_DEG):
             self._turn_round()
         elif t.heading_gain > 0.0:
             self._turn_about_torso(float(np.sign(off)) * t.heading_gain * excess)
+        return True
 
     def _turn_about_torso(self, angle: float) -> None:
         """Turn every limb (and the last frame's poses, so the prediction turns along) by
@@ -358,9 +386,15 @@ class Tracker:
             return None
         return PointRelations.make(names, np.array(points), weight, source="floor")
 
-    def _predicted(self) -> tuple[np.ndarray, np.ndarray]:
+    def _predicted(self, stamp: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The start poses of the next fit: the last poses moved on by ``prediction`` times
         each limb's motion between the last two frames (its origin's shift, its rotation).
+        Where the torso walks (``walk_prediction``), the torso moves on instead by its
+        velocity over the walking window (``_walk_velocity``) times the time to ``stamp``,
+        the other limbs hanging from it: a walk is steady over half a second, and half of one frame's motion left
+        a person walking at 1 m/s 0.2-0.3 m behind for about ten frames (a model left in
+        front of a person walking away is in the free space the sensor sees through, and the
+        whole-body check lost them).
 
         Only limbs that data held in the last frame are moved on: the drift of a limb that only
         its bands and the prior moved is no motion to extrapolate. With ``carry_unheld``, such a
@@ -368,7 +402,7 @@ class Tracker:
         (an arm hidden while the body turns turns with the body).
         """
         if self._previous is None or self.config.prediction == 0.0:
-            return self.rotation, self.translation
+            return self._walked_on(self.rotation, self.translation, stamp)
         prev_rot, prev_trans = self._previous
         factor = np.where(self._bad_frames == 0, self.config.prediction, 0.0)
         turn = self.rotation @ np.transpose(prev_rot, (0, 2, 1))
@@ -383,6 +417,27 @@ class Tracker:
                 rel_trans = self.rotation[p].T @ (self.translation[i] - self.translation[p])
                 rot[i] = rot[p] @ rel_rot
                 trans[i] = rot[p] @ rel_trans + trans[p]
+        return self._walked_on(rot, trans, stamp)
+
+    def _walked_on(self, rot: np.ndarray, trans: np.ndarray, stamp: float | None
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """The predicted poses with the torso's horizontal shift from the last poses replaced
+        by the walking velocity times the time to ``stamp`` (the other limbs hung from it at
+        their joints), where the torso walks and ``walk_prediction`` is on; else (or without a
+        stamp) as they are."""
+        velocity = self._walk_velocity
+        if velocity is None or stamp is None or not self.config.walk_prediction or not self._path:
+            return rot, trans
+        dt = float(stamp) - self._path[-1][0]  # negative for a tracker stepping backwards
+        trans = trans.copy()
+        trans[0, :2] = self.translation[0, :2] + velocity * dt
+        # every other limb hangs from its parent where it hangs now, turned as predicted: a
+        # foot planted while the body walks on is not carried along at the walking speed
+        parent = self._model.parent_index
+        for i in range(1, len(trans)):  # parents first
+            p = parent[i]
+            hang = self.rotation[p].T @ (self.translation[i] - self.translation[p])
+            trans[i] = rot[p] @ hang + trans[p]
         return rot, trans
 
     def _try_start(self, measurements: Measurements) -> bool:
@@ -401,6 +456,40 @@ class Tracker:
             return False
         self.start(start)
         return True
+
+    def _nearer_person(self, measurements: Measurements) -> Start | None:
+        """A start on a person nearer the sensor than the one tracked, found among the body
+        points (what moved) outside the model's whole-body box and nearer than its torso (at
+        least ``init_min_points`` of them): a start made before the person walked in, on
+        another passing behind, is given up for them as the start would have chosen. A search
+        in vain doubles the wait before the next (``init_retry_frames`` to 8 times it)."""
+        t = self.config
+        if self._nearer_wait > 0:
+            self._nearer_wait -= 1
+            return None
+        body = [m for m in measurements.body if len(m.points)]
+        if t.init_tof_only and any(m.source == "tof" for m in body):
+            body = [m for m in body if m.source == "tof"]  # as the start searches
+        origin = next((measurements.viewpoints[m.source] for m in body
+                       if m.source in measurements.viewpoints), None)
+        if not body or origin is None:
+            return None
+        points = np.concatenate([m.points for m in body])
+        weights = np.concatenate([m.weights for m in body])
+        corners = self._model.box_corners_world(self.rotation, self.translation, t.body_box_margin)
+        lo, hi = corners.reshape(-1, 3).min(axis=0), corners.reshape(-1, 3).max(axis=0)
+        outside = ~np.all((points >= lo) & (points <= hi), axis=1)
+        reach = np.linalg.norm(points[:, :2] - origin[:2], axis=1)
+        nearer = outside & (reach < float(np.linalg.norm(self.translation[0, :2] - origin[:2])))
+        if nearer.sum() < t.init_min_points:
+            return None
+        start = start_among(measurements, points[nearer], weights[nearer], t, self._model)
+        if start is None:
+            self._nearer_wait = t.init_retry_frames * 2 ** min(self._nearer_failures, 3)
+            self._nearer_failures += 1
+            return None
+        self._nearer_failures = 0
+        return start
 
     def _check(self, measurements: Measurements) -> Evidence:
         """The whole-body evidence for the current poses (thinned clouds: a cheap check)."""
