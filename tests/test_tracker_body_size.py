@@ -146,6 +146,10 @@ def test_a_person_15_percent_off_the_model_is_measured_within_2_cm_after_2_s():
     assert sum(v > 0.02 for v in before.values()) >= 6
     for k in truth:
         assert after[k] < 0.02, k
+    # the crown's height is measured, the split at vc7 is not: torso and head keep the prior's
+    # proportion
+    assert got["torso_length"] / got["head_length"] == pytest.approx(
+        prior["torso_length"] / prior["head_length"], rel=1e-3)
 
 
 def test_the_default_moves_every_length_towards_the_person():
@@ -170,3 +174,20 @@ def test_quantile_and_median_are_numpys_to_the_bit():
                 assert quantile(values, q) == float(np.quantile(values, q))
             assert median(list(values[:9])) == float(np.median(values[:9]))
     assert np.isnan(quantile(np.array([1.0, np.nan]), 0.5))
+
+
+def test_the_end_of_evenly_spread_data_is_where_they_end_not_their_quantile():
+    """Points evenly along [0.1, 0.5] m end at 0.5 m; their 98th percentile is 8 mm short. Of
+    random draws and with a stray point the end stays within a few mm."""
+    from voodoo_cli.tracker.body_size import END_QUANTILE, data_end, quantile
+    z = np.linspace(0.1, 0.5, 401)
+    assert quantile(z, END_QUANTILE) == pytest.approx(0.492)
+    assert data_end(z) == pytest.approx(0.5, abs=1e-12)
+    rng = np.random.default_rng(2)
+    for n in (60, 200, 1000):  # random draws: the end's error at most half the quantile's
+        draws = [rng.uniform(0.1, 0.5, n) for _ in range(200)]
+        end = np.median([data_end(z) for z in draws])
+        percentile = np.median([quantile(z, END_QUANTILE) for z in draws])
+        assert abs(end - 0.5) < 0.5 * (0.5 - percentile) and abs(end - 0.5) < 0.006, n
+    assert data_end(np.append(z, 3.0)) == pytest.approx(0.5, abs=0.003)  # a stray point
+

@@ -10,12 +10,15 @@ misplaced joint let into the limb's box are left out:
 
 - where a joint's elastic bands pull: the mean gap between a band's child end and its parent end,
   in the parent's frame, is where the data put the child's joint point against where the model
-  has it: the shoulders' and the hips' spacing, vc7 (the
-  torso's length), the elbows and knees (the upper limbs' share of the arm and leg); only the
-  part of a gap across the child's axis counts (along it a cylinder's data leave it free);
-- how far a limb's data reach along its axis: the finger tips (the whole arm, measured in the
-  upper arm's frame, so a straight arm whose split is unknown still gives its length), the top of
-  the head; for the legs the floor (z = 0) under the standing foot gives the whole leg;
+  has it: the shoulders' and the hips' spacing, vc7, the elbows and knees (the upper limbs'
+  share of the arm and leg); only the part of a gap across the child's axis counts (along it a
+  cylinder's data leave it free);
+- how far a limb's data reach along its axis (:func:`data_end`: where data spread evenly end,
+  not a quantile short of it): the finger tips (the whole arm, measured in the upper arm's
+  frame, so a straight arm whose split is unknown still gives its length), the crown above the
+  torso's base (torso and head together: the split at vc7, along the head's axis, is what a
+  head's data place least, so the two keep the prior's proportion); for the legs the floor
+  (z = 0) under the standing foot gives the whole leg;
 
 A frame supports a dimension only where it shows it: the limb (and its neighbour) held by enough
 correspondences with a small residual; widths only where the torso faces the sensor (its data
@@ -80,6 +83,17 @@ def quantile(values: np.ndarray, q: float) -> float:
     if t >= 0.5:  # numpy's lerp, from the nearer end
         return b - (b - a) * (1 - t)
     return a + (b - a) * t
+
+
+def data_end(z: np.ndarray) -> float:
+    """Where a limb's data (N,) end along its axis (metres): their :data:`END_QUANTILE` q,
+    robust to a stray point, moved out by the share of the data that lies beyond it. For data
+    spread evenly over [a, b] the q-quantile is (1 - q)(b - a) short of b and the span between
+    the (1 - q)- and q-quantiles is (2q - 1)(b - a), so b = Q(q) + (1 - q) / (2q - 1) times
+    that span."""
+    q = END_QUANTILE
+    top, bottom = quantile(z, q), quantile(z, 1.0 - q)
+    return top + (1.0 - q) / (2.0 * q - 1.0) * (top - bottom)
 
 
 def median(values) -> float:
@@ -222,14 +236,19 @@ class BodySizeEstimator:
             spread = quantile(torso[:, 1], 0.95) - quantile(torso[:, 1], 0.05)
             facing = spread >= c.facing_spread * 2.0 * max(model.b0[0], model.b1[0]) / s
 
-        # torso length: where the head's bands put vc7 on the torso (along the head's axis, so
-        # mostly the top of the head's data)
-        if held[ix["torso"]] and held[ix["head"]] and "vc7" in gaps:
-            samples["torso_length"] = model.length[0] / s + gaps["vc7"][2] / s
-        # head: the top of its data
+        # torso and head: the top of the head's data (its crown) above the torso's base, where
+        # the head's bands put vc7 on the torso and then along the head's axis. Along its own
+        # axis a head's data hardly place it (a frustum's cap sits where the crown's points
+        # are, the neck goes on into the torso): the crown's height is measured, the split
+        # at vc7 is not, so the two keep the prior's proportion
         head = points_of("head")
-        if held[ix["head"]] and len(head) >= c.min_points:
-            samples["head_length"] = quantile(head[:, 2], END_QUANTILE)
+        if (held[ix["torso"]] and held[ix["head"]] and "vc7" in gaps
+                and len(head) >= c.min_points):
+            crown = model.length[0] / s + gaps["vc7"][2] / s + data_end(head[:, 2])
+            torso_share = self._tracks["torso_length"].prior / (
+                self._tracks["torso_length"].prior + self._tracks["head_length"].prior)
+            samples["torso_length"] = torso_share * crown
+            samples["head_length"] = (1.0 - torso_share) * crown
 
         widths = []
         hips = []
@@ -249,8 +268,8 @@ class BodySizeEstimator:
             if held[upper] and held[lower] and len(tip) >= c.min_points and elbow is not None:
                 # the arm's reach: the elbow where its bands put it, then the lower arm's data
                 upper_length = model.length[upper] / s + elbow[2] / s
-                reach = upper_length + quantile(tip[:, 2], END_QUANTILE)
-                arms.append(reach)
+                end = data_end(tip[:, 2])
+                arms.append(upper_length + end)
                 if bend >= c.min_bend:  # a bent arm's hand is often hidden: the model's reach
                     arm_shares.append(upper_length * s / (model.length[upper] + model.length[lower]))
             thigh, shin = ix[f"{side}_upper_leg"], ix[f"{side}_lower_leg"]
