@@ -338,7 +338,7 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   out_of_view_rest: true  # a part (head, arm; unseen legs have floor_contact_weight) whose rest posture on the torso lies outside every sensor's view, and that explains almost nothing of its own (limb_recovery_min_gain), is held at rest on the torso rather than pulled into the visible data
   facing_trial_frames: 15  # every this many frames the model turned round (front and back swapped) is tried (0: never) ...
   facing_min_gain: 0.01  # ... and kept where it explains this fraction of the person's points more (never less than lost_min_weight points) (the same model turned: no prior favours either; on real depth the two differ by less than 0.2 % from noise alone)
-  face_facing_min_weight: 15.0  # a face ray this heavy (a confident face label: 30 x confidence 0.5) says the person faces its camera: a model facing more than 120 degrees away from it is turned round
+  face_facing_min_weight: 15.0  # a face ray this heavy (a confident face label: 30 x confidence 0.5) meeting the back of the head of a model facing more than 120 degrees from its camera turns it round, until such a ray seen squarely on the model's face confirms its facing
   initialisation: auto  # auto (find the person in the free points) | config (standing at start_position)
   start_position: [0.0, 2.0]  # initialisation config: (x, y) on the floor, m
   start_yaw: -1.5707963267948966  # initialisation config: facing (cos yaw, sin yaw, 0), rad

@@ -15,7 +15,9 @@ from voodoo_cli.tracker.evidence import RangeImage, limb_in_view
 from voodoo_cli.tracker.initialise import Start
 from voodoo_cli.tracker.loop import FrameInput, fit_frame
 from voodoo_cli.tracker.measurements import BodyPoints, FreePoints, LineRelations, Measurements
+from voodoo_cli.tracker import tracker as tracker_module
 from voodoo_cli.tracker.recovery import (chain_postures, chains, check_chain, needed_gain,
+                                         face_angle_on_head, face_confirms_facing,
                                          faces_away_from_face, surface_distances, truncated,
                                          turned_round)
 from voodoo_cli.tracker.tracker import Tracker
@@ -130,6 +132,71 @@ def test_a_face_on_the_back_of_the_head_is_told():
     assert not faces_away_from_face(model, *sideways, ray, 15.0)  # a face seen from the side
     assert not faces_away_from_face(model, *turned_round(model, *facing), ray, 40.0)  # not sure
     assert not faces_away_from_face(model, *turned_round(model, *facing), [], 15.0)
+
+
+def test_a_face_seen_squarely_on_the_models_face_confirms_its_facing():
+    model = _tracker().model
+    facing = posed(model, (0.0, 3.0), -np.pi / 2, {})
+    ray = [_face_ray(model, *facing)]
+    assert face_confirms_facing(model, *facing, ray, 15.0)
+    assert not face_confirms_facing(model, *turned_round(model, *facing), ray, 15.0)
+    sideways = posed(model, (0.0, 3.0), -np.pi / 2 + np.radians(80), {})
+    assert not face_confirms_facing(model, *sideways, ray, 15.0)  # seen from the side: unsure
+    assert not face_confirms_facing(model, *facing, ray, 40.0)  # not confident enough
+
+
+def test_where_the_face_ray_meets_the_head():
+    """The ray to the face point meets the head at its face (0 degrees); the same ray meets
+    the turned-round model's head at its back (180); a ray grazing the head's side at 90."""
+    model = _tracker().model
+    facing = posed(model, (0.0, 3.0), -np.pi / 2, {})
+    face = true_points(model, *facing)["sellion"]
+    direction = (face - CAMERA) / np.linalg.norm(face - CAMERA)
+    assert face_angle_on_head(model, *facing, CAMERA, direction) < 10.0
+    assert face_angle_on_head(model, *turned_round(model, *facing), CAMERA, direction) > 170.0
+    sideways = posed(model, (0.0, 3.0), 0.0, {})  # facing along +x, its left side to the camera
+    assert 80.0 < face_angle_on_head(model, *sideways, CAMERA, direction) < 100.0
+
+
+def _nape_ray(model, rot, trans):
+    """The ray to the skin of the back of the neck, below the hair (what a skin-colour
+    tracker labels the face when the person's back is turned)."""
+    h = model.index["head"]
+    nape = rot[h] @ np.array([-model.a0[h], 0.0, 0.3 * model.length[h]]) + trans[h]
+    return LineRelations.make(["sellion"], [CAMERA], [(nape - CAMERA) / np.linalg.norm(nape - CAMERA)],
+                              30.0, source="skin2d")
+
+
+def _turning_away(tracker, frames: int):
+    """A person facing the sensor turns their back to it over ``frames`` frames and stays;
+    the skin-colour face ray goes to the face while it faces the sensor, to the nape after.
+    The torso's facing (1: toward the sensor) of the last frame."""
+    model = tracker.model
+    tracker.start(Start(model, *posed(model, (0.0, 3.0), -np.pi / 2, {})))
+    rng = np.random.default_rng(0)
+    for k in range(frames + 6):
+        yaw = -np.pi / 2 + np.pi * min(1.0, k / frames)
+        rot, trans = posed(model, (0.0, 3.0), yaw, {})
+        cloud = tof_cloud(ellipsoid_body(model, rot, trans) + background(), rng)
+        ray = _face_ray(model, rot, trans) if np.cos(yaw + np.pi / 2) > 0 else _nape_ray(model, rot, trans)
+        tracker.step(Measurements(stamp=k / 15, free=[FreePoints.make(cloud, source="tof")],
+                                  line_relations=[ray], viewpoints={"tof": CAMERA}))
+    to_camera = CAMERA[:2] - tracker.translation[0][:2]
+    return float(tracker.rotation[0][:2, 0] @ to_camera / np.linalg.norm(to_camera))
+
+
+@pytest.mark.parametrize("confirmation", [True, False])
+def test_the_nape_seen_when_the_person_turns_away_does_not_turn_the_model(confirmation, monkeypatch):
+    """The face seen squarely at the start confirms the model's facing; the model then follows
+    the turn, and the nape's skin on the back of its head does not turn it round. Without the
+    confirmation (the rule as it was) the nape turns the model round to face the sensor."""
+    if not confirmation:
+        monkeypatch.setattr(tracker_module, "face_confirms_facing", lambda *a: False)
+    facing = _turning_away(_tracker(facing_trial_frames=0), 14)
+    if confirmation:
+        assert facing < -0.8
+    else:
+        assert facing > 0.8
 
 
 def test_turned_round_covers_the_same_space_with_left_and_right_swapped():

@@ -263,26 +263,85 @@ def recover_chain(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.nda
 # --- front and back ---------------------------------------------------------------------------
 #: A model facing further than this from the camera of a confidently seen face has the face's
 #: skin on the back of its head: no facing the data allow (the face is seen only from the front
-#: and the side, so this leaves the sideways facings of a turning person alone).
+#: and the side, so this leaves the sideways facings of a turning person alone). The same bound
+#: holds for where the face ray meets the model's head: the face's skin covers its front and
+#: sides, so a blob further than this round the head from the model's face is on its back.
 FACE_AWAY_DEG = 120.0
 
 
 def faces_away_from_face(model: BodyModel, rot: np.ndarray, trans: np.ndarray,
                          lines: list[LineRelations], min_weight: float) -> bool:
-    """Whether the torso at ``rot``, ``trans`` faces more than ``FACE_AWAY_DEG`` away from the
-    camera of the heaviest face ray of at least ``min_weight`` (False without one)."""
+    """Whether the heaviest face ray of at least ``min_weight`` (False without one) puts the
+    face's skin on the back of the model at ``rot``, ``trans``: its torso faces more than
+    ``FACE_AWAY_DEG`` away from the ray's camera, and the ray meets the head further than
+    that round its axis from the face (``face_angle_on_head``). The second test keeps a person
+    turning their back: the last of the face, seen at the side of the head as it turns away,
+    lies at the side of a model that follows, which a camera-facing model would not explain."""
+    ray = _heaviest_face_ray(lines, min_weight)
+    if ray is None:
+        return False
+    return (_torso_cos_to_camera(rot, trans, ray[0]) < np.cos(np.radians(FACE_AWAY_DEG))
+            and face_angle_on_head(model, rot, trans, *ray) > FACE_AWAY_DEG)
+
+
+def face_confirms_facing(model: BodyModel, rot: np.ndarray, trans: np.ndarray,
+                         lines: list[LineRelations], min_weight: float) -> bool:
+    """Whether the heaviest face ray of at least ``min_weight`` confirms the model's facing:
+    the mirror image of ``faces_away_from_face``, its torso within 180 - ``FACE_AWAY_DEG``
+    degrees of facing the ray's camera and the ray meeting its head as near its face. A face
+    seen squarely where the model has its face is the face: what is seen of the head as the
+    person turns away from there (the nape and the neck are skin too) is not."""
+    ray = _heaviest_face_ray(lines, min_weight)
+    if ray is None:
+        return False
+    near = 180.0 - FACE_AWAY_DEG
+    return (_torso_cos_to_camera(rot, trans, ray[0]) > np.cos(np.radians(near))
+            and face_angle_on_head(model, rot, trans, *ray) < near)
+
+
+def _heaviest_face_ray(lines: list[LineRelations], min_weight: float
+                       ) -> tuple[np.ndarray, np.ndarray] | None:
+    """(origin (3,), direction (3,)) of the heaviest face ray of at least ``min_weight``."""
     best = None
     for relations in lines:
         for i, name in enumerate(relations.model_points):
             if name == FACE_POINT and relations.weights[i] >= min_weight and (
-                    best is None or relations.weights[i] > best[1]):
-                best = (relations.origins[i], relations.weights[i])
-    if best is None:
-        return False
+                    best is None or relations.weights[i] > best[2]):
+                best = (relations.origins[i], relations.directions[i], relations.weights[i])
+    return None if best is None else (best[0], best[1])
+
+
+def _torso_cos_to_camera(rot: np.ndarray, trans: np.ndarray, camera: np.ndarray) -> float:
+    """Cosine of the torso's facing to the direction of ``camera`` (ground plane; 1 without
+    a direction)."""
     forward = rot[0][:2, 0]
-    to_camera = best[0][:2] - trans[0][:2]
+    to_camera = np.asarray(camera, float)[:2] - trans[0][:2]
     norm = float(np.linalg.norm(forward) * np.linalg.norm(to_camera))
-    return norm > 1e-9 and float(forward @ to_camera) / norm < np.cos(np.radians(FACE_AWAY_DEG))
+    return float(forward @ to_camera) / norm if norm > 1e-9 else 1.0
+
+
+def face_angle_on_head(model: BodyModel, rot: np.ndarray, trans: np.ndarray,
+                       origin: np.ndarray, direction: np.ndarray) -> float:
+    """Degrees round the head's axis (0: the face point's side, 180: straight behind) at which
+    the ray ``origin`` + s ``direction`` (world, m) first meets the head's elliptic cylinder at
+    ``rot``, ``trans``, in its cross-section at the face point's height; where the ray passes
+    the head, the point of the cross-section nearest to it. The head's frame has x forward,
+    so the face point lies on its positive x side."""
+    h, local = model.point_locations[FACE_POINT][0]  # the face point's limb: the head
+    along = float(np.clip(local[2] / model.length[h], 0.0, 1.0)) if model.length[h] > 0 else 0.0
+    a = model.a0[h] + along * (model.a1[h] - model.a0[h])
+    b = model.b0[h] + along * (model.b1[h] - model.b0[h])
+    o = rot[h].T @ (np.asarray(origin, float) - trans[h])
+    d = rot[h].T @ np.asarray(direction, float)
+    scale = np.array([max(a, 1e-6), max(b, 1e-6)])
+    o2, d2 = o[:2] / scale, d[:2] / scale  # the cross-section as the unit circle
+    qa, qb, qc = float(d2 @ d2), float(2.0 * o2 @ d2), float(o2 @ o2 - 1.0)
+    if qa < 1e-12:  # a ray along the head's axis: no side of the head is told
+        return 0.0
+    disc = qb * qb - 4.0 * qa * qc
+    s = (-qb - np.sqrt(disc)) / (2.0 * qa) if disc >= 0 else -qb / (2.0 * qa)
+    hit = o2 + s * d2
+    return float(np.degrees(abs(np.arctan2(hit[1], hit[0]))))
 
 
 def turned_round(model: BodyModel, rot: np.ndarray, trans: np.ndarray

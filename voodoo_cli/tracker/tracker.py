@@ -44,9 +44,12 @@ a tracker stepping backwards through the batch reads the same walk), a model fac
 ``heading_tolerance_deg`` off the motion is turned toward it about the vertical through the
 torso by ``heading_gain`` of the excess for the next frame, and a model facing against the
 motion (more than 120 degrees off) is turned round at once: that only swaps its left and right.
-A face seen says more: a confident face ray with the torso facing more than 120 degrees away
-from its camera puts the face's skin on the back of the head, and the model is turned round
-(after the walking rule, which it overrules). Every ``facing_trial_frames`` the turned-round
+A face seen says more: a confident face ray meeting the back of the head of a torso facing
+more than 120 degrees away from its camera puts the face's skin on the back of the head, and
+the model is turned round (after the walking rule, which it overrules), until a face seen
+squarely on the model's face confirms its facing: from there the facing is tracked, and what
+skin is seen of a person turning their back (the nape, the neck) turns nothing round; a turn
+round by another rule makes the facing a guess again. Every ``facing_trial_frames`` the turned-round
 model is tried on the data (``recovery.try_turned_round``).
 """
 
@@ -71,7 +74,8 @@ from voodoo_cli.tracker.loop import KINDS, FrameInput, check_config, fit_frame
 from voodoo_cli.tracker.measurements import Measurements, PointRelations
 from voodoo_cli.tracker.model import (BodyModel, rotation_vectors, rotation_z,
                                       rotations_from_vectors)
-from voodoo_cli.tracker.recovery import (check_chain, chains, faces_away_from_face, needed_gain,
+from voodoo_cli.tracker.recovery import (check_chain, chains, face_confirms_facing,
+                                         faces_away_from_face, needed_gain,
                                          partners, person_points, recover_chain,
                                          surface_distances, try_turned_round, turned_round)
 
@@ -166,6 +170,9 @@ class Tracker:
         self._chain_wait: dict[int, int] = {}
         self._chain_failures: dict[int, int] = {}  #: trials in vain in a row per chain
         self._facing_wait = 0  #: frames until the turned-round model is tried again
+        #: a face seen squarely on the model's face since the start and the last turn round:
+        #: the facing is tracked from there, and a face ray no longer turns the model round
+        self._face_confirmed = False
         self._views: list = []  #: the last frame's range images (the whole-body check's)
         self._search_wait = 0  #: frames to skip before the next search for the person
         #: the poses of the frame before the last (None: no motion known yet)
@@ -233,6 +240,7 @@ class Tracker:
         self._chain_wait.clear()
         self._chain_failures.clear()
         self._facing_wait = 0
+        self._face_confirmed = False
 
     # --- one frame ----------------------------------------------------------------------------
     def step(self, measurements: Measurements) -> Posture:
@@ -277,8 +285,11 @@ class Tracker:
             self._previous = previous
         if self.rotation is not None:
             self._turn_to_heading(measurements.stamp)
-            if faces_away_from_face(self._model, self.rotation, self.translation,
-                                    measurements.line_relations, self.config.face_facing_min_weight):
+            lines, weight = measurements.line_relations, self.config.face_facing_min_weight
+            if face_confirms_facing(self._model, self.rotation, self.translation, lines, weight):
+                self._face_confirmed = True
+            elif not self._face_confirmed and faces_away_from_face(
+                    self._model, self.rotation, self.translation, lines, weight):
                 self._turn_round()  # the face's skin is never on the back of the head
         return posture
 
@@ -323,7 +334,9 @@ class Tracker:
         """Swap the model's front and back where it stands: each limb takes its left-right
         partner's place turned half round about its own axis (the torso about its own). The
         cylinders are symmetric, so the model covers the same space, however it leans; only
-        which limb is left and which is right changes."""
+        which limb is left and which is right changes. The facing is a new guess: a face must
+        confirm it again."""
+        self._face_confirmed = False
         self.rotation, self.translation = turned_round(self._model, self.rotation, self.translation)
         if self._previous is not None:
             self._previous = turned_round(self._model, *self._previous)
