@@ -346,3 +346,35 @@ def test_a_trial_must_gain_at_least_what_holds_a_limb():
         measurements.free.clear()
         posture = tracker.step(measurements)
     assert np.linalg.norm(posture.joints["l_wrist"] - truth["l_wrist"]) > 0.4
+
+
+@pytest.mark.parametrize("camera", [(0.0, 2.0, 1.45), (0.0, 0.0, 1.2)])
+def test_a_forearm_below_the_view_is_held_at_rest_on_its_upper_arm(camera):
+    """A fit that left the left forearm folded up in front of the upper arm: where the
+    sensor, close and high, sees the upper arm but not where the straight forearm would hang
+    (below the view), and the folded forearm explains no data of its own, it goes back to rest
+    on the upper arm as fitted; where the sensor sees the whole person, the data decide."""
+    camera = np.array(camera)
+    tracker = _tracker()
+    model = tracker.model
+    truth_poses = posed(model, (0.0, 3.0), -np.pi / 2, {})
+    truth = true_points(model, *truth_poses)
+    below = truth["l_wrist"][2] < camera[2] - (3.0 - camera[1]) * 62 / 181
+    assert below == (camera[1] > 1.0)
+    cloud = tof_cloud(ellipsoid_body(model, *truth_poses) + background(),
+                      np.random.default_rng(0), camera=camera)
+    measurements = Measurements(stamp=0.0, free=[FreePoints.make(cloud, source="tof")],
+                                viewpoints={"tof": camera})
+    tracker.start(Start(model, *truth_poses))
+    tracker.step(measurements)  # the frame's views
+    folded = posed(model, (0.0, 3.0), -np.pi / 2, {"l_lower_arm": (0.0, 2.2, 0.0)})
+    fit = fit_frame(model, tracker._bands, *folded, FrameInput.gather(measurements, model),
+                    tracker.config)
+    kept = tracker._rest_out_of_view(measurements, dataclasses.replace(
+        fit, rotation=folded[0], translation=folded[1]))
+    forearm = model.index["l_lower_arm"]
+    if below:
+        np.testing.assert_allclose(kept.rotation[forearm], truth_poses[0][forearm], atol=1e-9)
+        np.testing.assert_allclose(kept.translation[forearm], truth_poses[1][forearm], atol=1e-9)
+    else:
+        np.testing.assert_allclose(kept.rotation, folded[0], atol=0)

@@ -568,6 +568,9 @@ class Tracker:
                 continue  # it explains data of its own where it is
             new_rot[part], new_trans[part] = rest_rot[part], rest_trans[part]
             changed = True
+        changed |= self._rest_out_of_view_on_parent(new_rot, new_trans, distances, points,
+                                                    weights, standing, changed_parts=~np.all(
+                                                        (new_rot == rot), axis=(1, 2)))
         if not changed:
             return result
         if self._previous is not None:  # a part put at rest has no motion to predict
@@ -576,6 +579,58 @@ class Tracker:
             prev_rot[moved], prev_trans[moved] = new_rot[moved], new_trans[moved]
             self._previous = (prev_rot, prev_trans)
         return dataclasses.replace(result, rotation=new_rot, translation=new_trans)
+
+    def _rest_out_of_view_on_parent(self, rot: np.ndarray, trans: np.ndarray,
+                                    distances: np.ndarray, points: np.ndarray,
+                                    weights: np.ndarray, standing: set[int],
+                                    changed_parts: np.ndarray) -> bool:
+        """The rule of ``_rest_out_of_view`` one joint further out, on ``rot``, ``trans`` in
+        place: a lower arm (a lower leg where the floor contact is off) whose rest on
+        its parent as fitted (the elbow straight) lies above or below every view, and that
+        explains almost nothing its own chain and the torso do not, while nothing the model
+        leaves unexplained lies within its reach, is put at rest on its parent.
+        An upper arm on its data with the hand below the view otherwise folds its forearm up
+        onto the torso's or the other arm's data, which they explain anyway. True where a
+        limb moved."""
+        t, model = self.config, self._model
+        total = float(np.sum(weights))
+        candidates = []
+        for root in np.nonzero(model.parent_index > 0)[0]:
+            if model.parent_index[model.parent_index[root]] != 0 or changed_parts[root]:
+                continue  # only the second joint out from the torso, not a part put at rest
+            part = self._subtree(root)
+            if t.floor_contact_weight > 0.0 and any(part[i] for i in standing):
+                continue  # a lower leg has a prior of its own: the floor contact
+            # what it explains beside its own chain and the torso: two forearms together
+            # (a clap) each explain the other's data, and neither is folded away
+            core = self._subtree(int(model.parent_index[root]))
+            core[0] = True
+            check = check_chain(model, rot, trans, np.where(core[:, None], distances, np.inf),
+                                points, weights, part, t.init_fit_distance)
+            if total > 0.0 and check.explains >= t.limb_recovery_min_gain * total:
+                continue  # it explains data of its own where it is
+            within = check_chain(model, rot, trans, distances, points, weights, part,
+                                 t.init_fit_distance)
+            if within.unexplained >= t.limb_recovery_min_gain * total:
+                continue  # data no limb explains lie within its reach: it may be seen there
+            candidates.append(part)
+        if not candidates:
+            return False
+        rest_rot, rest_trans = rot.copy(), trans.copy()
+        for part in candidates:
+            for i in np.nonzero(part)[0]:  # tree order: parents first
+                p = model.parent_index[i]
+                rest_rot[i] = rest_rot[p] @ model.placement_rotation[i]
+                rest_trans[i] = rest_rot[p] @ model.placement_translation[i] + rest_trans[p]
+        _, beyond, facing = limb_in_view(model, rest_rot, rest_trans, self._views,
+                                         t.kdtree_spacing)
+        moved = False
+        for part in candidates:
+            if beyond[part].sum() < 0.5 * facing[part].sum() or facing[part].sum() == 0:
+                continue  # at rest it would be seen, or lies beside the view
+            rot[part], trans[part] = rest_rot[part], rest_trans[part]
+            moved = True
+        return moved
 
     def _try_facing(self, measurements: Measurements, frame: FrameInput) -> None:
         """Every ``facing_trial_frames`` frames, turn the model round where the turned-round
