@@ -378,3 +378,27 @@ def test_a_forearm_below_the_view_is_held_at_rest_on_its_upper_arm(camera):
         np.testing.assert_allclose(kept.translation[forearm], truth_poses[1][forearm], atol=1e-9)
     else:
         np.testing.assert_allclose(kept.rotation, folded[0], atol=0)
+
+
+def test_two_forearms_on_the_same_data_are_neither_put_at_rest():
+    """Hands together in front of the body (a clap): each forearm explains nothing the other
+    does not, but both lie on data their own chains and the torso leave unexplained. With the
+    hanging rest below the view (the close, high sensor of the test above), neither is put at
+    rest."""
+    camera = np.array([0.0, 2.0, 1.25])
+    tracker = _tracker()
+    model = tracker.model
+    left, right = model.index["l_lower_arm"], model.index["r_lower_arm"]
+    rot, trans = posed(model, (0.0, 3.0), -np.pi / 2, {"l_lower_arm": (0.0, 1.6, 0.0)})
+    rot[right], trans[right] = rot[left].copy(), trans[left].copy()  # the hands together
+    cloud = tof_cloud(ellipsoid_body(model, rot, trans) + background(),
+                      np.random.default_rng(0), camera=camera)
+    measurements = Measurements(stamp=0.0, free=[FreePoints.make(cloud, source="tof")],
+                                viewpoints={"tof": camera})
+    tracker.start(Start(model, rot, trans))
+    tracker.step(measurements)  # the frame's views
+    fit = fit_frame(model, tracker._bands, rot, trans, FrameInput.gather(measurements, model),
+                    tracker.config)
+    kept = tracker._rest_out_of_view(measurements, dataclasses.replace(
+        fit, rotation=rot, translation=trans))
+    np.testing.assert_allclose(kept.rotation[[left, right]], rot[[left, right]], atol=0)
