@@ -47,11 +47,14 @@ motion (more than 120 degrees off) is turned round at once: that only swaps its 
 Where the torso walks, each fit also starts with the torso moved on by its velocity over that
 window, the other limbs hanging from it (``walk_prediction``), rather than half the last
 frame's motion.
-Where it does not walk, a face seen says more: a confident face ray with the torso facing more
-than 120 degrees away from its camera puts the face's skin on the back of the head, and the
-model is turned round; walking, the walking direction overrules it (a skin blob labelled the
-face may be the back of a head or a neck). Every ``facing_trial_frames`` the turned-round model
-is tried on the data (``recovery.try_turned_round``) while the torso does not walk.
+Where it does not walk, a face seen says more: a confident face ray meeting the back of the head
+of a torso facing more than 120 degrees away from its camera puts the face's skin on the back of
+the head, and the model is turned round; walking, the walking direction overrules it (a skin
+blob labelled the face may be the back of a head or a neck). A face seen squarely on the model's
+face confirms its facing: from there the facing is tracked, and what skin is seen of a person
+turning their back (the nape, the neck) turns nothing round; a turn round by another rule makes
+the facing a guess again. Every ``facing_trial_frames`` the turned-round model is tried on the
+data (``recovery.try_turned_round``) while the torso does not walk.
 
 The start takes the person nearest the sensor; a start made before that person came into view
 is on someone else. Each frame (``nearer_person``) the body points outside the model's box and
@@ -80,7 +83,8 @@ from voodoo_cli.tracker.loop import KINDS, FrameInput, check_config, fit_frame
 from voodoo_cli.tracker.measurements import Measurements, PointRelations
 from voodoo_cli.tracker.model import (BodyModel, rotation_vectors, rotation_z,
                                       rotations_from_vectors)
-from voodoo_cli.tracker.recovery import (check_chain, chains, faces_away_from_face, needed_gain,
+from voodoo_cli.tracker.recovery import (check_chain, chains, face_confirms_facing,
+                                         faces_away_from_face, needed_gain,
                                          partners, person_points, recover_chain,
                                          surface_distances, try_turned_round, turned_round)
 
@@ -175,6 +179,9 @@ class Tracker:
         self._chain_wait: dict[int, int] = {}
         self._chain_failures: dict[int, int] = {}  #: trials in vain in a row per chain
         self._facing_wait = 0  #: frames until the turned-round model is tried again
+        #: a face seen squarely on the model's face since the start and the last turn round:
+        #: the facing is tracked from there, and a face ray no longer turns the model round
+        self._face_confirmed = False
         self._views: list = []  #: the last frame's range images (the whole-body check's)
         self._search_wait = 0  #: frames to skip before the next search for the person
         self._nearer_wait = 0  #: frames to skip before the next search for a nearer person
@@ -250,6 +257,7 @@ class Tracker:
         self._chain_wait.clear()
         self._chain_failures.clear()
         self._facing_wait = 0
+        self._face_confirmed = False
 
     # --- one frame ----------------------------------------------------------------------------
     def step(self, measurements: Measurements) -> Posture:
@@ -299,10 +307,13 @@ class Tracker:
         if self.rotation is not None:
             self._walking = self._turn_to_heading(measurements.stamp)
             # the face's skin is never on the back of the head, but a skin blob labelled the
-            # face may be the back of a head or a neck: a person walking says more
-            if not self._walking and faces_away_from_face(
-                    self._model, self.rotation, self.translation, measurements.line_relations,
-                    self.config.face_facing_min_weight):
+            # face may be the back of a head or a neck: a person walking says more, and so does
+            # a face seen squarely on the model's face before the person turned their back
+            lines, weight = measurements.line_relations, self.config.face_facing_min_weight
+            if face_confirms_facing(self._model, self.rotation, self.translation, lines, weight):
+                self._face_confirmed = True
+            elif not self._walking and not self._face_confirmed and faces_away_from_face(
+                    self._model, self.rotation, self.translation, lines, weight):
                 self._turn_round()
         return posture
 
@@ -351,7 +362,9 @@ class Tracker:
         """Swap the model's front and back where it stands: each limb takes its left-right
         partner's place turned half round about its own axis (the torso about its own). The
         cylinders are symmetric, so the model covers the same space, however it leans; only
-        which limb is left and which is right changes."""
+        which limb is left and which is right changes. The facing is a new guess: a face must
+        confirm it again."""
+        self._face_confirmed = False
         self.rotation, self.translation = turned_round(self._model, self.rotation, self.translation)
         if self._previous is not None:
             self._previous = turned_round(self._model, *self._previous)
@@ -644,6 +657,9 @@ class Tracker:
                 continue  # it explains data of its own where it is
             new_rot[part], new_trans[part] = rest_rot[part], rest_trans[part]
             changed = True
+        changed |= self._rest_out_of_view_on_parent(new_rot, new_trans, distances, points,
+                                                    weights, standing, changed_parts=~np.all(
+                                                        (new_rot == rot), axis=(1, 2)))
         if not changed:
             return result
         if self._previous is not None:  # a part put at rest has no motion to predict
@@ -652,6 +668,58 @@ class Tracker:
             prev_rot[moved], prev_trans[moved] = new_rot[moved], new_trans[moved]
             self._previous = (prev_rot, prev_trans)
         return dataclasses.replace(result, rotation=new_rot, translation=new_trans)
+
+    def _rest_out_of_view_on_parent(self, rot: np.ndarray, trans: np.ndarray,
+                                    distances: np.ndarray, points: np.ndarray,
+                                    weights: np.ndarray, standing: set[int],
+                                    changed_parts: np.ndarray) -> bool:
+        """The rule of ``_rest_out_of_view`` one joint further out, on ``rot``, ``trans`` in
+        place: a lower arm (a lower leg where the floor contact is off) whose rest on
+        its parent as fitted (the elbow straight) lies above or below every view, and that
+        explains almost nothing its own chain and the torso do not, while nothing the model
+        leaves unexplained lies within its reach, is put at rest on its parent.
+        An upper arm on its data with the hand below the view otherwise folds its forearm up
+        onto the torso's or the other arm's data, which they explain anyway. True where a
+        limb moved."""
+        t, model = self.config, self._model
+        total = float(np.sum(weights))
+        candidates = []
+        for root in np.nonzero(model.parent_index > 0)[0]:
+            if model.parent_index[model.parent_index[root]] != 0 or changed_parts[root]:
+                continue  # only the second joint out from the torso, not a part put at rest
+            part = self._subtree(root)
+            if t.floor_contact_weight > 0.0 and any(part[i] for i in standing):
+                continue  # a lower leg has a prior of its own: the floor contact
+            # what it explains beside its own chain and the torso: two forearms together
+            # (a clap) each explain the other's data, and neither is folded away
+            core = self._subtree(int(model.parent_index[root]))
+            core[0] = True
+            check = check_chain(model, rot, trans, np.where(core[:, None], distances, np.inf),
+                                points, weights, part, t.init_fit_distance)
+            if total > 0.0 and check.explains >= t.limb_recovery_min_gain * total:
+                continue  # it explains data of its own where it is
+            within = check_chain(model, rot, trans, distances, points, weights, part,
+                                 t.init_fit_distance)
+            if within.unexplained >= t.limb_recovery_min_gain * total:
+                continue  # data no limb explains lie within its reach: it may be seen there
+            candidates.append(part)
+        if not candidates:
+            return False
+        rest_rot, rest_trans = rot.copy(), trans.copy()
+        for part in candidates:
+            for i in np.nonzero(part)[0]:  # tree order: parents first
+                p = model.parent_index[i]
+                rest_rot[i] = rest_rot[p] @ model.placement_rotation[i]
+                rest_trans[i] = rest_rot[p] @ model.placement_translation[i] + rest_trans[p]
+        _, beyond, facing = limb_in_view(model, rest_rot, rest_trans, self._views,
+                                         t.kdtree_spacing)
+        moved = False
+        for part in candidates:
+            if beyond[part].sum() < 0.5 * facing[part].sum() or facing[part].sum() == 0:
+                continue  # at rest it would be seen, or lies beside the view
+            rot[part], trans[part] = rest_rot[part], rest_trans[part]
+            moved = True
+        return moved
 
     def _try_facing(self, measurements: Measurements, frame: FrameInput) -> None:
         """Every ``facing_trial_frames`` frames, turn the model round where the turned-round
