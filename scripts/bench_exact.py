@@ -15,7 +15,7 @@ come from the tracking run. The pairs:
   stereo points (``limb_points``, in its own box, against an erosion of the whole image);
 - tof: the valid mask (``valid_depth_mask`` against ``valid_depth_mask_reference``) and the
   world points (``world_points`` against ``_world_points``);
-- geometry: Horn's sums (``_horn_sums`` against the sparse ``horn_sums_reference``; the body
+- geometry: Horn's sums (``horn_sums`` against the sparse ``horn_sums_reference``; the body
   size's Horn step calls it every frame).
 """
 
@@ -102,7 +102,7 @@ def main() -> None:
         ("skin: limb points", frontend_inputs, "limb_points", _limb_points_whole),
         ("tof: valid mask", background, "valid_depth_mask", tof.valid_depth_mask_reference),
         ("tof: world points", tof, "world_points", tof._world_points),
-        ("geometry: Horn's sums", geometry, "_horn_sums", geometry.horn_sums_reference),
+        ("geometry: Horn's sums", geometry, "horn_sums", geometry.horn_sums_reference),
     ]
     calls: dict[str, int] = defaultdict(int)
     kept: dict[str, list] = defaultdict(list)

@@ -338,9 +338,9 @@ def test_horn_agrees_with_weighted_svd(case):
         assert _objective(nudge @ r, t + 1e-3 * np.random.default_rng(k).normal(size=3), model, data, weights) >= best
 
 
-def test_horn_sums_kernel_equals_the_sparse_products_to_the_bit():
+def testhorn_sums_kernel_equals_the_sparse_products_to_the_bit():
     # many groups, unsorted, weights of any size (zeros too), points far from the origin
-    from voodoo_cli.tracker.geometry import _horn_sums
+    from voodoo_cli.tracker.geometry import horn_sums
 
     rng = np.random.default_rng(21)
     for trial in range(6):
@@ -350,7 +350,7 @@ def test_horn_sums_kernel_equals_the_sparse_products_to_the_bit():
         data = model @ Rotation.random(random_state=trial).as_matrix().T + rng.normal(0, 0.01, (n, 3))
         weights = rng.uniform(0.0, 2.0, n) ** 3
         weights[rng.random(n) < 0.1] = 0.0
-        got = _horn_sums(model, data, weights, group, groups)
+        got = horn_sums(model, data, weights, group, groups)
         expected = horn_sums_reference(model, data, weights, group, groups)
         for a, b in zip(got, expected):
             assert a.shape == b.shape

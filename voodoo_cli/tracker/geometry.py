@@ -411,7 +411,7 @@ def horn_batch(
     g = np.ascontiguousarray(group, dtype=np.intp).reshape(-1)
     if len(g) and (g.min() < 0 or g.max() >= n_groups):  # the kernel does not check its indices
         raise ValueError(f"horn_batch: groups must lie in [0, {n_groups})")
-    total, count, m_mean, d_mean, sums = _horn_sums(m, d, w, g, n_groups)
+    total, count, m_mean, d_mean, sums = horn_sums(m, d, w, g, n_groups)
     safe = np.where(total > 0, total, 1.0)[:, None]
     sxx, sxy, sxz, syx, syy, syz, szx, szy, szz = sums[:, :9].T
     n = np.stack(
@@ -440,7 +440,7 @@ def horn_batch(
 
 
 def horn_sums_reference(model, data, weights, group, n_groups: int):
-    """The sums of :func:`horn_batch` by sparse products: the reference of :func:`_horn_sums`.
+    """The sums of :func:`horn_batch` by sparse products: the reference of :func:`horn_sums`.
 
     Returns total (G,) weight, count (G,) correspondences of positive weight, the weighted
     means m_mean and d_mean (G, 3) and sums (G, 11): the nine weighted sums of m_j d_k of the
@@ -472,7 +472,7 @@ def horn_sums_reference(model, data, weights, group, n_groups: int):
 
 
 @numba.njit(cache=True, nogil=True)
-def _horn_sums(model, data, weights, group, n_groups):
+def horn_sums(model, data, weights, group, n_groups):
     """:func:`horn_sums_reference` in two passes over the correspondences: every sum in the
     order of the sparse products (correspondence by correspondence, from zero), every product
     as numpy forms it, so the same numbers to the bit (tested)."""

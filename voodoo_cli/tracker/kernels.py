@@ -38,7 +38,7 @@ from numba import njit
 
 from voodoo_cli.tracker.geometry import (BRACKET_TOLERANCE, FAR_SIZES, LEAN_TOLERANCE,
                                          MAX_NEWTON_STEPS, MAX_STEP, NEWTON_TOLERANCE,
-                                         RANK_TOLERANCE, ruling_derivatives)
+                                         RANK_TOLERANCE, horn_sums, ruling_derivatives)
 
 #: Overlap policy codes (the order of loop.OVERLAP_POLICIES).
 SHARED, EXCLUSIVE, ADJACENT = 0, 1, 2
@@ -606,36 +606,9 @@ def _largest_eigenvector(a):
 @njit(**_JIT)
 def horn_batch(model, data, weights, group, n_groups):
     """geometry.horn_batch: (R (G, 3, 3), t (G, 3), valid (G,)), the same sums in the same
-    order (exact group means first, then the centred products)."""
-    total = np.zeros(n_groups)
-    count = np.zeros(n_groups, dtype=np.int64)
-    m_mean = np.zeros((n_groups, 3))
-    d_mean = np.zeros((n_groups, 3))
-    for i in range(len(group)):
-        g, w = group[i], weights[i]
-        total[g] += w
-        if w > 0:
-            count[g] += 1
-        for k in range(3):
-            m_mean[g, k] += w * model[i, k]
-            d_mean[g, k] += w * data[i, k]
+    order (exact group means first, then the centred products: geometry.horn_sums)."""
+    total, count, m_mean, d_mean, sums = horn_sums(model, data, weights, group, n_groups)
     safe = np.where(total > 0, total, 1.0)
-    for g in range(n_groups):
-        m_mean[g] /= safe[g]
-        d_mean[g] /= safe[g]
-    sums = np.zeros((n_groups, 11))  # the nine m_j d_k, then |m|^2 and |d|^2
-    mc = np.empty(3)
-    dc = np.empty(3)
-    for i in range(len(group)):
-        g, w = group[i], weights[i]
-        for k in range(3):
-            mc[k] = model[i, k] - m_mean[g, k]
-            dc[k] = data[i, k] - d_mean[g, k]
-        for j in range(3):
-            for k in range(3):
-                sums[g, 3 * j + k] += w * (mc[j] * dc[k])
-        sums[g, 9] += w * (mc[0] * mc[0] + mc[1] * mc[1] + mc[2] * mc[2])
-        sums[g, 10] += w * (dc[0] * dc[0] + dc[1] * dc[1] + dc[2] * dc[2])
     rotation = np.empty((n_groups, 3, 3))
     translation = np.empty((n_groups, 3))
     valid = np.empty(n_groups, dtype=np.bool_)
