@@ -269,6 +269,23 @@ def test_depth_alone_turns_a_squatting_model_round(trial):
 
 
 # --- parts out of view ------------------------------------------------------------------------
+def _kept_at_rest(tracker, truth_poses, fitted, camera):
+    """The ToF frame of the model at ``truth_poses`` (rot, trans) in front of a background, seen
+    from ``camera`` (3,), stepped once from the truth (the frame's views); then a fit of that
+    frame from the poses ``fitted`` as ``_rest_out_of_view`` leaves it (its LoopResult)."""
+    model = tracker.model
+    cloud = tof_cloud(ellipsoid_body(model, *truth_poses) + background(),
+                      np.random.default_rng(0), camera=camera)
+    measurements = Measurements(stamp=0.0, free=[FreePoints.make(cloud, source="tof")],
+                                viewpoints={"tof": camera})
+    tracker.start(Start(model, *truth_poses))
+    tracker.step(measurements)
+    fit = fit_frame(model, tracker._bands, *fitted, FrameInput.gather(measurements, model),
+                    tracker.config)
+    return tracker._rest_out_of_view(measurements, dataclasses.replace(
+        fit, rotation=fitted[0], translation=fitted[1]))
+
+
 @pytest.mark.parametrize("camera_z", [0.4, 1.2])
 def test_a_head_above_the_view_is_held_at_rest_on_the_torso(camera_z):
     """A fit that left the head bent down onto the chest: where the camera is low enough
@@ -282,17 +299,8 @@ def test_a_head_above_the_view_is_held_at_rest_on_the_torso(camera_z):
     truth = true_points(model, *truth_poses)
     head_out = truth["vc7"][2] > camera[2] + 2.9 * 62 / 181  # above the view's top edge
     assert head_out == (camera_z < 1.0)
-    cloud = tof_cloud(ellipsoid_body(model, *truth_poses) + background(),
-                      np.random.default_rng(0), camera=camera)
-    measurements = Measurements(stamp=0.0, free=[FreePoints.make(cloud, source="tof")],
-                                viewpoints={"tof": camera})
-    tracker.start(Start(model, *truth_poses))
-    tracker.step(measurements)  # the frame's views
     bent = posed(model, (0.0, 3.0), -np.pi / 2, {"head": (0.0, 1.0, 0.0)})
-    fit = fit_frame(model, tracker._bands, *bent, FrameInput.gather(measurements, model),
-                    tracker.config)
-    kept = tracker._rest_out_of_view(measurements, dataclasses.replace(
-        fit, rotation=bent[0], translation=bent[1]))
+    kept = _kept_at_rest(tracker, truth_poses, bent, camera)
     head = model.index["head"]
     if head_out:
         np.testing.assert_allclose(kept.rotation[head], truth_poses[0][head], atol=1e-9)
@@ -361,17 +369,8 @@ def test_a_forearm_below_the_view_is_held_at_rest_on_its_upper_arm(camera):
     truth = true_points(model, *truth_poses)
     below = truth["l_wrist"][2] < camera[2] - (3.0 - camera[1]) * 62 / 181
     assert below == (camera[1] > 1.0)
-    cloud = tof_cloud(ellipsoid_body(model, *truth_poses) + background(),
-                      np.random.default_rng(0), camera=camera)
-    measurements = Measurements(stamp=0.0, free=[FreePoints.make(cloud, source="tof")],
-                                viewpoints={"tof": camera})
-    tracker.start(Start(model, *truth_poses))
-    tracker.step(measurements)  # the frame's views
     folded = posed(model, (0.0, 3.0), -np.pi / 2, {"l_lower_arm": (0.0, 2.2, 0.0)})
-    fit = fit_frame(model, tracker._bands, *folded, FrameInput.gather(measurements, model),
-                    tracker.config)
-    kept = tracker._rest_out_of_view(measurements, dataclasses.replace(
-        fit, rotation=folded[0], translation=folded[1]))
+    kept = _kept_at_rest(tracker, truth_poses, folded, camera)
     forearm = model.index["l_lower_arm"]
     if below:
         np.testing.assert_allclose(kept.rotation[forearm], truth_poses[0][forearm], atol=1e-9)
