@@ -50,13 +50,21 @@ def test_q_agrees_with_opencv_reprojection():
     assert np.allclose(ours, theirs, rtol=1e-5)
 
 
-def test_view_points_are_the_reprojected_image_moved_into_world():
-    # the flat points of the kept pixels equal the (H, W, 3) reprojection with NaN, moved by the pose
+def _random_disparities(seed: int):
+    """A slightly rotated rig's left camera and pose, its reprojection matrix, and a 240 x 320
+    float32 disparity image drawn from ``seed``: values from -2 to 70 px (some beyond either end
+    of the depth range), a fifth of them NaN. (left, pose_l, q, disparity)."""
     left, right, pose_l, _ = stereo_rig(r_left=_rotation(0.01, -0.02, 0.005))
     q = reprojection_matrix(left, right)
-    rng = np.random.default_rng(3)
+    rng = np.random.default_rng(seed)
     disparity = rng.uniform(-2.0, 70.0, size=(240, 320)).astype(np.float32)
     disparity[rng.random(disparity.shape) < 0.2] = np.nan
+    return left, pose_l, q, disparity
+
+
+def test_view_points_are_the_reprojected_image_moved_into_world():
+    # the flat points of the kept pixels equal the (H, W, 3) reprojection with NaN, moved by the pose
+    left, pose_l, q, disparity = _random_disparities(3)
     config = StereoConfig()
     image = disparity_to_points(disparity, q, config)
     kept = np.isfinite(image[..., 2])
@@ -84,11 +92,7 @@ def test_view_points_are_the_reprojected_image_moved_into_world():
 
 
 def test_the_one_pass_kernel_gives_the_numpy_reprojection_to_the_bit():
-    left, right, pose_l, _ = stereo_rig(r_left=_rotation(0.01, -0.02, 0.005))
-    q = reprojection_matrix(left, right)
-    rng = np.random.default_rng(5)
-    disparity = rng.uniform(-2.0, 70.0, size=(240, 320)).astype(np.float32)
-    disparity[rng.random(disparity.shape) < 0.2] = np.nan
+    left, pose_l, q, disparity = _random_disparities(5)
     config = StereoConfig()
     d_near, d_far = _range_disparities(q, config)
     # values on the range's ends, and one float32 step either side of them

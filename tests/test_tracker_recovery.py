@@ -286,6 +286,16 @@ def _kept_at_rest(tracker, truth_poses, fitted, camera):
         fit, rotation=fitted[0], translation=fitted[1]))
 
 
+
+def _assert_at_rest_or_kept(kept, part, rest, fitted, out_of_view):
+    """Limb ``part`` of the LoopResult ``kept`` is back at its ``rest`` poses (rot, trans) where
+    its rest lies ``out_of_view``; else every limb keeps the ``fitted`` rotations exactly."""
+    if out_of_view:
+        np.testing.assert_allclose(kept.rotation[part], rest[0][part], atol=1e-9)
+        np.testing.assert_allclose(kept.translation[part], rest[1][part], atol=1e-9)
+    else:
+        np.testing.assert_allclose(kept.rotation, fitted[0], atol=0)
+
 @pytest.mark.parametrize("camera_z", [0.4, 1.2])
 def test_a_head_above_the_view_is_held_at_rest_on_the_torso(camera_z):
     """A fit that left the head bent down onto the chest: where the camera is low enough
@@ -301,12 +311,7 @@ def test_a_head_above_the_view_is_held_at_rest_on_the_torso(camera_z):
     assert head_out == (camera_z < 1.0)
     bent = posed(model, (0.0, 3.0), -np.pi / 2, {"head": (0.0, 1.0, 0.0)})
     kept = _kept_at_rest(tracker, truth_poses, bent, camera)
-    head = model.index["head"]
-    if head_out:
-        np.testing.assert_allclose(kept.rotation[head], truth_poses[0][head], atol=1e-9)
-        np.testing.assert_allclose(kept.translation[head], truth_poses[1][head], atol=1e-9)
-    else:
-        np.testing.assert_allclose(kept.rotation, bent[0], atol=0)
+    _assert_at_rest_or_kept(kept, model.index["head"], truth_poses, bent, head_out)
 
 
 def test_limb_in_view_tells_inside_above_and_beside_the_view():
@@ -371,12 +376,7 @@ def test_a_forearm_below_the_view_is_held_at_rest_on_its_upper_arm(camera):
     assert below == (camera[1] > 1.0)
     folded = posed(model, (0.0, 3.0), -np.pi / 2, {"l_lower_arm": (0.0, 2.2, 0.0)})
     kept = _kept_at_rest(tracker, truth_poses, folded, camera)
-    forearm = model.index["l_lower_arm"]
-    if below:
-        np.testing.assert_allclose(kept.rotation[forearm], truth_poses[0][forearm], atol=1e-9)
-        np.testing.assert_allclose(kept.translation[forearm], truth_poses[1][forearm], atol=1e-9)
-    else:
-        np.testing.assert_allclose(kept.rotation, folded[0], atol=0)
+    _assert_at_rest_or_kept(kept, model.index["l_lower_arm"], truth_poses, folded, below)
 
 
 def test_two_forearms_on_the_same_data_are_neither_put_at_rest():
