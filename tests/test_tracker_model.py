@@ -213,3 +213,23 @@ def test_changes_built_at_once_equal_the_calls_one_after_another():
         np.testing.assert_array_equal(a.parent_points, b.parent_points)
         np.testing.assert_array_equal(a.child_points, b.child_points)
     assert not np.array_equal(once.length, model.length)
+
+
+def test_rested_puts_the_masked_limbs_at_rest_on_their_parents_and_leaves_the_rest(model):
+    """From scattered poses: the left arm's limbs put at rest hang from the torso as the rest
+    posture has them (relative to the torso); every other limb keeps its pose; the root, even
+    masked, never moves; the input arrays are not changed."""
+    rng = np.random.default_rng(0)
+    n = len(model.names)
+    rot = np.stack([rotation_from_vector(rng.normal(size=3)) for _ in range(n)])
+    trans = rng.normal(size=(n, 3))
+    before = rot.copy(), trans.copy()
+    arm = np.isin(model.names, ["torso", "l_upper_arm", "l_lower_arm"])
+    r, t = model.rested(rot, trans, arm)
+    rest_r, rest_t = model.rest_poses(Transform(rot[0], trans[0]))
+    np.testing.assert_allclose(r[arm], rest_r[arm], atol=1e-12)
+    np.testing.assert_allclose(t[arm], rest_t[arm], atol=1e-12)
+    np.testing.assert_array_equal(r[~arm], rot[~arm])
+    np.testing.assert_array_equal(t[~arm], trans[~arm])
+    np.testing.assert_array_equal(rot, before[0])
+    np.testing.assert_array_equal(trans, before[1])

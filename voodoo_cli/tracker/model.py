@@ -276,11 +276,21 @@ class BodyModel:
         """World <- limb rotations (L, 3, 3) and translations (L, 3) of the rest posture with
         the root limb at ``root``: each child placed on its parent by its placement."""
         n = len(self.limbs)
-        rot = np.empty((n, 3, 3))
-        trans = np.empty((n, 3))
+        rot = np.zeros((n, 3, 3))
+        trans = np.zeros((n, 3))
         rot[0], trans[0] = root.rotation, root.translation
-        for i in range(1, n):  # tree order: the parent is always done before the child
+        return self.rested(rot, trans, np.ones(n, dtype=bool))
+
+    def rested(self, rot: np.ndarray, trans: np.ndarray, limbs: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """Copies of the world <- limb poses ``rot`` (L, 3, 3), ``trans`` (L, 3) with the limbs
+        of the (L,) bool mask ``limbs`` placed at rest on their parents by their placements, in
+        tree order (a parent put at rest carries its children); the root never moves."""
+        rot, trans = rot.copy(), trans.copy()
+        for i in np.nonzero(limbs)[0]:  # tree order: the parent is always done before the child
             p = self.parent_index[i]
+            if p < 0:
+                continue
             rot[i] = rot[p] @ self.placement_rotation[i]
             trans[i] = rot[p] @ self.placement_translation[i] + trans[p]
         return rot, trans

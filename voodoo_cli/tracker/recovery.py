@@ -143,15 +143,13 @@ def chain_postures(model: BodyModel, rot: np.ndarray, trans: np.ndarray, chain: 
         norm = float(np.linalg.norm(direction))
         if norm > 1e-6:
             roots.append(_turned_onto(rest_rot, direction / norm))
+    below = chain.copy()
+    below[root] = False
     out = []
     for root_rot in roots:
         r, t = rot.copy(), trans.copy()
         r[root], t[root] = root_rot, joint
-        for i in np.nonzero(chain)[0][1:]:  # tree order: parents first
-            p = model.parent_index[i]
-            r[i] = r[p] @ model.placement_rotation[i]
-            t[i] = r[p] @ model.placement_translation[i] + t[p]
-        out.append((r, t))
+        out.append(model.rested(r, t, below))
     return out
 
 

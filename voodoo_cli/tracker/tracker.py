@@ -551,13 +551,7 @@ class Tracker:
         if subtree_lost[0] and self.config.initialisation == "auto":
             self.reset()
             return
-        rot, trans = self.rotation.copy(), self.translation.copy()
-        for i in np.nonzero(subtree_lost)[0]:  # tree order: a lost parent is re-seated first
-            p = model.parent_index[i]
-            if p < 0:
-                continue
-            rot[i] = rot[p] @ model.placement_rotation[i]
-            trans[i] = rot[p] @ model.placement_translation[i] + trans[p]
+        rot, trans = model.rested(self.rotation, self.translation, subtree_lost)
         roots = [i for i in np.nonzero(subtree_lost)[0] if model.parent_index[i] >= 0
                  and not subtree_lost[model.parent_index[i]]]
         if roots and self._views:
@@ -633,11 +627,7 @@ class Tracker:
         rot, trans = result.rotation, result.translation
         points, weights = person_points(measurements, model, rot, trans, t)
         total = float(np.sum(weights))
-        rest_rot, rest_trans = rot.copy(), trans.copy()
-        for i in range(1, len(model.names)):  # tree order: parents first
-            p = model.parent_index[i]
-            rest_rot[i] = rest_rot[p] @ model.placement_rotation[i]
-            rest_trans[i] = rest_rot[p] @ model.placement_translation[i] + rest_trans[p]
+        rest_rot, rest_trans = model.rested(rot, trans, np.ones(len(model.names), dtype=bool))
         in_view, beyond, facing = limb_in_view(model, rest_rot, rest_trans, self._views,
                                                t.kdtree_spacing)
         distances = surface_distances(model, rot, trans, points)
@@ -705,12 +695,7 @@ class Tracker:
             candidates.append(part)
         if not candidates:
             return False
-        rest_rot, rest_trans = rot.copy(), trans.copy()
-        for part in candidates:
-            for i in np.nonzero(part)[0]:  # tree order: parents first
-                p = model.parent_index[i]
-                rest_rot[i] = rest_rot[p] @ model.placement_rotation[i]
-                rest_trans[i] = rest_rot[p] @ model.placement_translation[i] + rest_trans[p]
+        rest_rot, rest_trans = model.rested(rot, trans, np.any(candidates, axis=0))
         _, beyond, facing = limb_in_view(model, rest_rot, rest_trans, self._views,
                                          t.kdtree_spacing)
         moved = False
