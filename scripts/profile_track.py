@@ -29,7 +29,7 @@ from voodoo_cli.config import load_config  # noqa: E402
 from voodoo_cli.frontends import inputs as frontend_inputs  # noqa: E402
 from voodoo_cli.frontends.inputs import FrontEnds, parse_inputs  # noqa: E402
 from voodoo_cli.recording.session import Session  # noqa: E402
-from voodoo_cli.tracker import kernels  # noqa: E402
+from voodoo_cli.tracker import batch, kernels  # noqa: E402
 from voodoo_cli.tracker import tracker as tracker_module  # noqa: E402
 from voodoo_cli.tracker.body_size import BodySizeEstimator  # noqa: E402
 from voodoo_cli.tracker.tracker import Tracker  # noqa: E402
@@ -63,6 +63,12 @@ OTHER_PARTS = (
     (Tracker, "_check", "whole-body evidence"),
     (Tracker, "_update_lost", "loss check"),
     (Tracker, "_reseat", "re-seating"),
+    (Tracker, "_rest_out_of_view", "parts out of view"),
+    (Tracker, "_recover_limbs", "limb recovery"),
+    (Tracker, "_try_facing", "facing trial"),
+    (Tracker, "_nearer_person", "nearer person"),
+    (Tracker, "_predicted", "prediction"),
+    (Tracker, "_floor_contact", "floor contact"),
     (BodySizeEstimator, "observe", "body size"),
     (Tracker, "_posture", "posture"),
 )
@@ -76,6 +82,7 @@ def instrument(stages: Stages, tracker_stages: dict[str, float]) -> None:
         (frontend_inputs, "stereo_view", "front-end stereo"),
         (frontend_inputs, "stereo_measurements", "front-end stereo fusion"),
         (pipeline, "session_background", "background pre-pass"),
+        (batch, "foreground", "backward pass: foreground"),
     ):
         setattr(module, attribute, stages.timed(name, getattr(module, attribute)))
     FrontEnds.measure = stages.timed("front-ends (all)", FrontEnds.measure)
@@ -141,7 +148,8 @@ def main() -> None:
     print(f"frames: {frames / loop_s:.1f} frames/s in one thread ({loop_s * ms:.2f} ms a frame)")
     print(f"\n  {'stage':28s} {'wall ms':>8s} {'cpu ms':>8s}   (per frame, mean)")
     order = ["read", "front-ends (all)", "front-end tof", "front-end stereo", "front-end stereo fusion",
-             "front-end skin", "front-end external", "tracker (all)", "writer"]
+             "front-end skin", "front-end external", "tracker (all)", "backward pass: foreground",
+             "writer"]
     for name in order:
         if name in stages.wall:
             indent = "    " if name.startswith("front-end ") else "  "
@@ -156,7 +164,8 @@ def main() -> None:
             for _, _, part in OTHER_PARTS:
                 if part in stages.cpu:
                     print(f"      {part:24s} {'':8s} {stages.cpu[part] * ms:8.2f}")
-    rest = loop_s - sum(stages.wall[n] for n in ("read", "front-ends (all)", "tracker (all)", "writer"))
+    rest = loop_s - sum(stages.wall.get(n, 0.0) for n in ("read", "front-ends (all)", "tracker (all)",
+                                                 "backward pass: foreground", "writer"))
     print(f"  {'rest of the loop':28s} {rest * ms:8.2f}  (backward pass bookkeeping, summaries)")
     print(f"  {'other threads':28s} {'':8s} {pool_cpu * ms:8.2f}  (OpenCV's pool: the stereo "
           "matcher's, the rectification's share beyond this thread)")
