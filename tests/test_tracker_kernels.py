@@ -187,6 +187,54 @@ def test_surface_nearness_with_a_radius_per_point_equals_the_kdtree_search():
     assert not kernels.near_surface_within(points[:0], surface, radii[:0]).any()
 
 
+def test_the_evidence_binning_is_the_numpy_reference_to_the_bit():
+    """``evidence._bins`` (its arithmetic compiled, its trigonometry numpy's): the bins and
+    ranges of the numpy function it replaced, for points near and far, on the sensor's
+    origin (range 0) and straight above or below it, in any bin size."""
+    rng = np.random.default_rng(13)
+    for trial in range(40):
+        n = int(rng.integers(1, 3000))
+        points = rng.normal(0.0, 3.0, (n, 3)) * rng.choice([1e-3, 1.0, 10.0], (n, 1))
+        origin = rng.normal(0.0, 1.0, 3)
+        points[:3] = origin
+        points[3:5] = origin + [[0.0, 0.0, 2.0], [0.0, 0.0, -0.5]]
+        bin_rad = float(rng.choice([0.01, 0.03, 0.0173]))
+        cell, distance = evidence._bins(points, origin, bin_rad)
+        expected_cell, expected_distance = evidence.bins_reference(points, origin, bin_rad)
+        np.testing.assert_array_equal(cell, expected_cell)
+        np.testing.assert_array_equal(distance, expected_distance)
+    assert evidence._bins(np.zeros((0, 3)), origin, 0.01)[0].shape == (0, 2)
+
+
+def test_the_backward_passs_foreground_equals_the_kdtree_search():
+    """``batch.foreground`` (the body points a posture explains) by the grid kernel: the
+    weight of the points that Open3D's KD-tree (``loop.near_model_surface``, the function it
+    replaced) finds within each point's fit distance of the posed model surface."""
+    from voodoo_cli.recording.frames import Transform
+    from voodoo_cli.tracker import batch
+    from voodoo_cli.tracker.measurements import BodyPoints, Measurements
+    from voodoo_cli.tracker.tracker import Posture
+
+    rng = np.random.default_rng(12)
+    model = BodyModel.from_config(BodyModelConfig())
+    config = TrackerConfig()
+    rot, trans = model.standing_poses((0.3, 2.5), 0.4)
+    posture = Posture(0.0, limb_poses={n: Transform(rot[i], trans[i])
+                                       for i, n in enumerate(model.names)})
+    local, limb = model.surface_samples(0.05)
+    surface = np.einsum("mij,mj->mi", rot[limb], local) + trans[limb]
+    points = surface[rng.integers(0, len(surface), 3000)] + rng.normal(0.0, 0.08, (3000, 3))
+    # the weights of ToF and stereo points: the fit distance of each point its own
+    measurements = Measurements(0.0, body=[
+        BodyPoints.make(points[:2000], rng.uniform(0.5, 1.5, 2000), source="tof"),
+        BodyPoints.make(points[2000:], rng.uniform(0.01, 0.2, 1000), source="stereo")])
+    thinned, weights, posed, radii = batch._foreground_inputs(posture, model, measurements, config)
+    expected = loop.near_model_surface(thinned, posed, radii)
+    assert 0 < expected.sum() < len(thinned)
+    assert batch.foreground(posture, model, measurements, config) == float(weights[expected].sum())
+    assert batch.foreground(Posture(0.0), model, measurements, config) == 0.0
+
+
 @pytest.mark.parametrize("with_sigma", [False, True])
 def test_range_images_equal_the_reference(with_sigma):
     """Bins shared by many points, one point, none; lookups inside, outside and on empty bins."""

@@ -34,10 +34,10 @@ from typing import TypeVar
 
 import numpy as np
 
+from voodoo_cli.tracker import kernels
 from voodoo_cli.tracker.config import TrackerConfig
 from voodoo_cli.tracker.evidence import ErrorModel, thinned
 from voodoo_cli.tracker.initialise import Start
-from voodoo_cli.tracker.loop import near_model_surface
 from voodoo_cli.tracker.measurements import Measurements
 from voodoo_cli.tracker.model import BodyModel
 from voodoo_cli.tracker.tracker import Posture, Tracker
@@ -65,9 +65,21 @@ def foreground(posture: Posture, model: BodyModel, measurements: Measurements,
                config: TrackerConfig) -> float:
     """The weight of the frame's body points (those in front of the session's background: what
     moved) within the fit distance of the posture's model surface; 0 for an empty posture or a
-    frame without body points."""
+    frame without body points. The nearness is ``kernels.near_surface_within``'s, the answer
+    of Open3D's KD-tree (``loop.near_model_surface``, the tests' reference) without building
+    a tree for every posture."""
     if not posture.initialised or not measurements.body:
         return 0.0
+    points, weights, surface, radii = _foreground_inputs(posture, model, measurements, config)
+    near = kernels.near_surface_within(np.ascontiguousarray(points, dtype=np.float64), surface,
+                                       np.ascontiguousarray(radii, dtype=np.float64))
+    return float(weights[near].sum())
+
+
+def _foreground_inputs(posture: Posture, model: BodyModel, measurements: Measurements,
+                       config: TrackerConfig):
+    """The thinned body points (N, 3), their weights (N,), the posed model surface (S, 3)
+    and each point's fit distance (N,) of :func:`foreground`."""
     cap = config.loss_check_points
     points = thinned(np.concatenate([m.points for m in measurements.body]), cap)
     weights = thinned(np.concatenate([m.weights for m in measurements.body]), cap)
@@ -76,8 +88,7 @@ def foreground(posture: Posture, model: BodyModel, measurements: Measurements,
     local, limb = model.surface_samples(config.kdtree_spacing)
     surface = np.einsum("mij,mj->mi", rot[limb], local) + trans[limb]
     errors = ErrorModel.of(config)
-    near = near_model_surface(points, surface, errors.fit(errors.sigma(weights)))
-    return float(weights[near].sum())
+    return points, weights, surface, errors.fit(errors.sigma(weights))
 
 
 def preference(candidate: Posture, candidate_model: BodyModel, current: Posture,
