@@ -28,7 +28,7 @@ has no support; a model on a flat wall is supported but explains none of the per
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import numpy as np
 from scipy import ndimage
@@ -103,6 +103,18 @@ class RangeImage:
             with_sigma)
         return cls(origin, float(bin_rad), offset, grid, mean_sigma if with_sigma else None)
 
+    @cached_property
+    def column_span(self) -> tuple[np.ndarray, np.ndarray]:
+        """(top (A,), bottom (A,)) the highest and lowest elevation bin with data in each
+        azimuth column of ``grid``, or of its neighbours where that is wider (-1 and E: a
+        column without data, nor its neighbours). Once per image (``limb_in_view``)."""
+        has = np.isfinite(self.grid)
+        rows = np.arange(has.shape[1])
+        top = np.where(has, rows[None, :], -1).max(axis=1)
+        bottom = np.where(has, rows[None, :], has.shape[1]).min(axis=1)
+        # a column without data takes its neighbours' span
+        return ndimage.maximum_filter1d(top, 3), ndimage.minimum_filter1d(bottom, 3)
+
     def lookup(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(data range (N,), NaN where the bin is empty; the points' own range (N,))."""
         data, rng, _ = self.lookup_with_sigma(points)
@@ -155,7 +167,18 @@ def range_lookup_reference(image: RangeImage, cell: np.ndarray) -> tuple[np.ndar
 
 
 def _bins(points: np.ndarray, origin: np.ndarray, bin_rad: float) -> tuple[np.ndarray, np.ndarray]:
-    """(N, 2) int bin (azimuth, elevation) and (N,) range of the points seen from ``origin``."""
+    """(N, 2) int bin (azimuth, elevation) and (N,) range of the points seen from ``origin``:
+    :func:`bins_reference`'s numbers, its arithmetic compiled (``kernels.bin_offsets``,
+    ``kernels.bin_cells``) and its trigonometry numpy's on arrays of the same layout, so
+    that every point falls in the same bin."""
+    d, rng, sine = kernels.bin_offsets(np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3),
+                                       np.ascontiguousarray(origin, dtype=np.float64))
+    return kernels.bin_cells(np.arctan2(d[:, 1], d[:, 0]), np.arcsin(sine), float(bin_rad)), rng
+
+
+def bins_reference(points: np.ndarray, origin: np.ndarray, bin_rad: float
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_bins` in numpy (the reference the tests hold it to)."""
     d = np.asarray(points, dtype=np.float64).reshape(-1, 3) - origin
     rng = np.sqrt(np.einsum("ij,ij->i", d, d))
     azimuth = np.arctan2(d[:, 1], d[:, 0])
@@ -344,7 +367,9 @@ def _around(world: np.ndarray, world_normal: np.ndarray, points: np.ndarray, wei
     """The (N, 3) points (and their (N,) weights) in the model's box, less those the sensor
     saw behind the model."""
     lo, hi = world.min(axis=0) - errors.fit_distance, world.max(axis=0) + errors.fit_distance
-    inside = np.all((points >= lo) & (points <= hi), axis=1)
+    # one coordinate at a time: numpy reduces a length-3 trailing axis slowly
+    inside = ((points[:, 0] >= lo[0]) & (points[:, 0] <= hi[0]) & (points[:, 1] >= lo[1])
+              & (points[:, 1] <= hi[1]) & (points[:, 2] >= lo[2]) & (points[:, 2] <= hi[2]))
     p, w = points[inside], weights[inside]
     for view in views:
         front = np.einsum("mi,mi->m", world_normal, view.origin - world) > 0
@@ -375,17 +400,12 @@ def limb_in_view(model: BodyModel, rot: np.ndarray, trans: np.ndarray, views: li
         facing = (np.einsum("mi,mi->m", world_normal, to_view)
                   > FACING_COS * np.linalg.norm(to_view, axis=1))
         faces |= facing
-        has = np.isfinite(view.grid)
-        rows = np.arange(has.shape[1])
-        top = np.where(has, rows[None, :], -1).max(axis=1)
-        bottom = np.where(has, rows[None, :], has.shape[1]).min(axis=1)
-        # a column without data takes its neighbours' span
-        top = ndimage.maximum_filter1d(top, 3)
-        bottom = ndimage.minimum_filter1d(bottom, 3)
+        top, bottom = view.column_span
         cell, _ = _bins(world[facing], view.origin, view.bin_rad)
         cell -= view.offset
-        column = np.clip(cell[:, 0], 0, has.shape[0] - 1)
-        across = (cell[:, 0] >= -1) & (cell[:, 0] <= has.shape[0])
+        columns = view.grid.shape[0]
+        column = np.clip(cell[:, 0], 0, columns - 1)
+        across = (cell[:, 0] >= -1) & (cell[:, 0] <= columns)
         inside = across & (cell[:, 1] >= bottom[column] - 1) & (cell[:, 1] <= top[column] + 1)
         index = np.nonzero(facing)[0]
         seen[index[inside]] = True

@@ -12,8 +12,9 @@ arrays of a few hundred points; here one call does one whole step for all points
 - :func:`fit`: steps 5 and 7 (rays' closest points, Horn's weighted closed form per limb), the
   poses' update and the quality measure before and after it.
 - :func:`frame_filter`: the frame's first whole-body box and floor test on the full cloud.
-- :func:`range_grid`, :func:`range_lookup`, :func:`near_surface_within`: the whole-body
-  evidence's range images and its explained points (``evidence``), outside the loop.
+- :func:`bin_offsets`, :func:`bin_cells`, :func:`range_grid`, :func:`range_lookup`,
+  :func:`near_surface_within`: the whole-body evidence's range images (the binning's
+  trigonometry stays numpy's) and its explained points (``evidence``), outside the loop.
 - :func:`band_targets`: step 6, the bands' midpoints and the joint limits' targets and weights
   of one iteration (``joints.Bands.targets``).
 
@@ -379,6 +380,42 @@ def near_surface_within(points, surface, radii):
 
 
 # --- range images (evidence) -----------------------------------------------------------------
+@njit(**_JIT)
+def bin_offsets(points, origin):
+    """evidence._bins before its trigonometry: of (N, 3) points seen from ``origin`` (3,), the
+    offsets ``points - origin`` (N, 3), the ranges (N,) and the sines of the elevations (N,),
+    clipped to [-1, 1]; numpy's numbers to the bit (the same operations in the same order:
+    numpy's ``einsum`` sums the three squares x, y, z in vector lanes, (x + z) + y, on
+    machines with AVX2 or AVX-512; NaN propagates as ``np.maximum`` and ``np.clip`` pass it;
+    tests/test_tracker_kernels.py holds it to the numpy function)."""
+    n = points.shape[0]
+    d = np.empty((n, 3))
+    rng = np.empty(n)
+    sine = np.empty(n)
+    for i in range(n):
+        d0 = points[i, 0] - origin[0]
+        d1 = points[i, 1] - origin[1]
+        d2 = points[i, 2] - origin[2]
+        d[i, 0], d[i, 1], d[i, 2] = d0, d1, d2
+        r = math.sqrt((d0 * d0 + d2 * d2) + d1 * d1)
+        rng[i] = r
+        s = d2 / (r if (r >= 1e-12 or r != r) else 1e-12)
+        sine[i] = -1.0 if s < -1.0 else (1.0 if s > 1.0 else s)
+    return d, rng, sine
+
+
+@njit(**_JIT)
+def bin_cells(azimuth, elevation, bin_rad):
+    """evidence._bins after its trigonometry: the (N, 2) int bins ``floor(angle / bin_rad)``
+    of the (N,) azimuths and elevations (radians)."""
+    n = azimuth.shape[0]
+    cell = np.empty((n, 2), dtype=np.int64)
+    for i in range(n):
+        cell[i, 0] = np.int64(np.floor(azimuth[i] / bin_rad))
+        cell[i, 1] = np.int64(np.floor(elevation[i] / bin_rad))
+    return cell
+
+
 @njit(**_JIT)
 def range_grid(cell, rng, sigma, with_sigma):
     """evidence.RangeImage.of after the binning: of (N, 2) bins (N > 0) and (N,) ranges, the
@@ -792,6 +829,8 @@ def warm_up() -> float:
     anchors = rng.uniform(-0.1, 0.1, (6, 3))
     fit(out[0], out[1], out[2], out[4], anchors, np.zeros(6, dtype=np.int64), np.ones(6),
         np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), 6, rot, trans)
+    d, _, sine = bin_offsets(cloud, np.zeros(3))
+    bin_cells(np.arctan2(d[:, 1], d[:, 0]), np.arcsin(sine), 0.01)
     cells = rng.integers(0, 3, (20, 2))
     offset, grid, sigma = range_grid(cells, np.ones(20), np.ones(20), True)
     range_lookup(cells, offset, grid, sigma, True)
