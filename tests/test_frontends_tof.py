@@ -138,3 +138,28 @@ def test_the_world_points_kernel_is_the_numpy_reference_to_the_bit(d):
     expected_points, expected_z = _world_points(image, pose, mask)
     assert len(z) == mask.sum() > 0
     assert np.array_equal(points, expected_points) and np.array_equal(z, expected_z)
+
+
+def test_the_split_of_the_tof_points_is_a_pass_over_each_part_to_the_bit():
+    """``tof_measurements`` measures the valid pixels once and splits them: the free points are
+    those of the valid background pixels and the body points those of the foreground, each in
+    row-major order, with the numbers (points, weights) a pass over each part alone gives."""
+    from voodoo_cli.frontends.sensor_model import point_weights, tof_sigma
+    from voodoo_cli.frontends.tof import TofView, tof_measurements
+
+    cam = camera_model("tof", d=DISTORTION)
+    rng = np.random.default_rng(9)
+    depth = rng.uniform(0.6, 7.0, size=(cam.height, cam.width)).astype(np.float32)
+    image = DepthImage(0, "tof", depth, cam)
+    pose = look_at(np.array([0.3, -2.0, 1.4]), np.array([0.0, 0.0, 1.0]))
+    config = TofConfig(weight=0.7)
+    valid = rng.random(depth.shape) < 0.8
+    foreground = valid & (rng.random(depth.shape) < 0.3)
+    free, body = tof_measurements(TofView(image, pose, valid, foreground), config)
+    for part, mask in ((free, valid & ~foreground), (body, foreground)):
+        points, z = _world_points(image, pose, mask)
+        assert len(points) == mask.sum() > 0 and part.source == "tof"
+        assert np.array_equal(part.points, points)
+        assert np.array_equal(part.weights, point_weights(tof_sigma(z, config), config))
+    alone, none = tof_measurements(TofView(image, pose, valid, None), config)
+    assert none is None and np.array_equal(alone.points, _world_points(image, pose, valid)[0])

@@ -199,16 +199,25 @@ def world_points(image: DepthImage, world_from_camera: Transform, mask: np.ndarr
                                 np.ascontiguousarray(world_from_camera.translation, dtype=np.float64))
 
 
+def _weighted_points(image: DepthImage, world_from_camera: Transform, mask: np.ndarray,
+                     config: TofConfig) -> tuple[np.ndarray, np.ndarray]:
+    """World points (N, 3) of the pixels where ``mask`` holds and their ToF weights (N,)."""
+    points, z = world_points(image, world_from_camera, mask)
+    return points, point_weights(tof_sigma(z, config), config)
+
+
 def tof_points(image: DepthImage, world_from_camera: Transform, config: TofConfig) -> FreePoints:
     """Free 3D points in world of one ToF depth image, weighted by the ToF error model."""
-    points, z = world_points(image, world_from_camera, valid_depth_mask(image.depth, config))
-    return FreePoints.make(points, point_weights(tof_sigma(z, config), config), source="tof")
+    return FreePoints.make(*_weighted_points(image, world_from_camera,
+                                             valid_depth_mask(image.depth, config), config),
+                           source="tof")
 
 
 @dataclass(frozen=True)
 class TofView:
     """One ToF image as the other front-ends need it: ``valid`` (H, W) its usable pixels and
-    ``foreground`` (H, W) those in front of the session's background (None without one)."""
+    ``foreground`` (H, W) those of them in front of the session's background (None without
+    one)."""
 
     image: DepthImage
     world_from_camera: Transform
@@ -218,11 +227,14 @@ class TofView:
 
 def tof_measurements(view: TofView, config: TofConfig) -> tuple[FreePoints, BodyPoints | None]:
     """The view's points in world weighted by the ToF error model: those in front of the
-    background as points on the body, the others as free points (all free without one)."""
-    free_mask = view.valid if view.foreground is None else view.valid & ~view.foreground
-    points, z = world_points(view.image, view.world_from_camera, free_mask)
-    free = FreePoints.make(points, point_weights(tof_sigma(z, config), config), source="tof")
+    background as points on the body, the others as free points (all free without one).
+
+    One pass over the valid pixels, split after: a point's coordinates and weight are its
+    pixel's alone, so each part holds the numbers a pass of its own would give, in row-major
+    order."""
+    points, weights = _weighted_points(view.image, view.world_from_camera, view.valid, config)
     if view.foreground is None:
-        return free, None
-    points, z = world_points(view.image, view.world_from_camera, view.foreground)
-    return free, BodyPoints.make(points, point_weights(tof_sigma(z, config), config), source="tof")
+        return FreePoints.make(points, weights, source="tof"), None
+    on_body = view.foreground[view.valid]
+    free = FreePoints.make(points[~on_body], weights[~on_body], source="tof")
+    return free, BodyPoints.make(points[on_body], weights[on_body], source="tof")
