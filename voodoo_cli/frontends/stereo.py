@@ -38,7 +38,16 @@ def rectified_intrinsics(camera: CameraModel) -> np.ndarray:
 
 
 def needs_rectification(camera: CameraModel) -> bool:
-    """False where the raw image already is the rectified one (no distortion, r = I, p = k)."""
+    """False where the raw image already is the rectified one (no distortion, r = I, p = k).
+    Decided once per calibration (every frame asks it of both cameras)."""
+    arrays = [np.ascontiguousarray(a, dtype=np.float64) for a in (camera.k, camera.d, camera.r, camera.p)]
+    return _needs_rectification(*((a.shape, a.tobytes()) for a in arrays))
+
+
+@lru_cache(maxsize=16)
+def _needs_rectification(k, d, r, p) -> bool:
+    k, d, r, p = (np.frombuffer(data).reshape(shape) for shape, data in (k, d, r, p))
+    camera = CameraModel("", 0, 0, k, d, r, p)
     return not (camera.is_rectified and np.allclose(rectified_intrinsics(camera), camera.k))
 
 
