@@ -22,4 +22,11 @@ python=${PYTHON:-python3}
 .venv/bin/python -m pip install -q -e ".[test]"
 # numba compiles the tracker's kernels once and keeps them on disk: do it now, not in the first run
 .venv/bin/python -c "from voodoo_cli.tracker import kernels; print(f'tracker kernels compiled in {kernels.warm_up():.0f} s')"
+# the front-ends' kernels (ToF, stereo, skin, fusion) compile on the first frame that uses them:
+# track the bundled demo once with every input, so that they too are on disk before a first run
+demo_out=$(mktemp -d)
+start=$SECONDS
+.venv/bin/voodoo track recordings/demo.mcap --out "$demo_out" --inputs fused --no-progress >/dev/null
+rm -rf "$demo_out"
+echo "front-end kernels compiled (a demo track) in $((SECONDS - start)) s"
 echo "voodoo is installed in .venv (run it as .venv/bin/voodoo)"
