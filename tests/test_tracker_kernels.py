@@ -206,6 +206,29 @@ def test_the_evidence_binning_is_the_numpy_reference_to_the_bit():
     assert evidence._bins(np.zeros((0, 3)), origin, 0.01)[0].shape == (0, 2)
 
 
+def test_the_posed_model_surface_is_the_numpy_reference_to_the_bit():
+    """``evidence._posed_surface`` (one compiled pass): the world samples and normals of the
+    two einsums it replaced, at random poses."""
+    rng = np.random.default_rng(14)
+    model = BodyModel.from_config(BodyModelConfig())
+    for trial in range(5):
+        rot = Rotation.random(len(model.names), random_state=trial).as_matrix()
+        trans = rng.normal(0.0, 2.0, (len(model.names), 3))
+        for spacing in (0.05, 0.03):
+            got = evidence._posed_surface(model, rot, trans, spacing)
+            expected = evidence.posed_surface_reference(model, rot, trans, spacing)
+            for a, b in zip(got, expected):
+                np.testing.assert_array_equal(a, b)
+            np.testing.assert_array_equal(evidence.posed_surface(model, rot, trans, spacing), expected[0])
+            # which of them face a sensor: squarely, or at all (the model's front)
+            world, normal, _ = expected
+            for origin in rng.normal(0.0, 3.0, (3, 3)):
+                for cos in (evidence.FACING_COS, 0.0):
+                    facing = evidence._facing(world, normal, origin, cos)
+                    assert 0 < facing.sum() < len(facing)
+                    np.testing.assert_array_equal(facing, evidence.facing_reference(world, normal, origin, cos))
+
+
 def test_the_backward_passs_foreground_equals_the_kdtree_search():
     """``batch.foreground`` (the body points a posture explains) by the grid kernel: the
     weight of the points that Open3D's KD-tree (``loop.near_model_surface``, the function it

@@ -36,7 +36,7 @@ import numpy as np
 
 from voodoo_cli.tracker import kernels
 from voodoo_cli.tracker.config import TrackerConfig
-from voodoo_cli.tracker.evidence import ErrorModel, thinned
+from voodoo_cli.tracker.evidence import ErrorModel, posed_surface, thinned
 from voodoo_cli.tracker.initialise import Start
 from voodoo_cli.tracker.measurements import Measurements
 from voodoo_cli.tracker.model import BodyModel
@@ -85,8 +85,7 @@ def _foreground_inputs(posture: Posture, model: BodyModel, measurements: Measure
     weights = thinned(np.concatenate([m.weights for m in measurements.body]), cap)
     rot = np.stack([posture.limb_poses[n].rotation for n in model.names])
     trans = np.stack([posture.limb_poses[n].translation for n in model.names])
-    local, limb = model.surface_samples(config.kdtree_spacing)
-    surface = np.einsum("mij,mj->mi", rot[limb], local) + trans[limb]
+    surface = posed_surface(model, rot, trans, config.kdtree_spacing)
     errors = ErrorModel.of(config)
     return points, weights, surface, errors.fit(errors.sigma(weights))
 

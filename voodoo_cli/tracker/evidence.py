@@ -325,11 +325,44 @@ def limb_free_space(model: BodyModel, rot: np.ndarray, trans: np.ndarray,
 def _posed_surface(model: BodyModel, rot: np.ndarray, trans: np.ndarray,
                    spacing: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The model's surface samples at poses ``rot``, ``trans``: world points (S, 3), world
-    unit normals (S, 3) and the limb of each (S,)."""
+    unit normals (S, 3) and the limb of each (S,); :func:`posed_surface_reference`'s numbers,
+    compiled (``kernels.posed_samples``)."""
+    local, limb, normal = surface_with_normals(model, spacing)
+    world, world_normal = kernels.posed_samples(np.ascontiguousarray(rot, dtype=np.float64),
+                                                np.ascontiguousarray(trans, dtype=np.float64),
+                                                limb, local, normal)
+    return world, world_normal, limb
+
+
+def posed_surface_reference(model: BodyModel, rot: np.ndarray, trans: np.ndarray,
+                            spacing: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_posed_surface` in numpy (the reference the tests hold it to)."""
     local, limb, normal = surface_with_normals(model, spacing)
     world = np.einsum("mij,mj->mi", rot[limb], local) + trans[limb]
     world_normal = np.einsum("mij,mj->mi", rot[limb], normal)
     return world, world_normal, limb
+
+
+def posed_surface(model: BodyModel, rot: np.ndarray, trans: np.ndarray, spacing: float) -> np.ndarray:
+    """(S, 3) world points of the model's surface samples (``BodyModel.surface_samples``) at
+    poses ``rot`` (L, 3, 3), ``trans`` (L, 3)."""
+    return _posed_surface(model, rot, trans, spacing)[0]
+
+
+def _facing(world: np.ndarray, world_normal: np.ndarray, origin: np.ndarray,
+            cos: float) -> np.ndarray:
+    """(S,) bool: the posed samples (S, 3) whose normals (S, 3) are within ``arccos(cos)`` of
+    the ray to the sensor at ``origin`` (3,) (``kernels.facing_samples``: the numbers of
+    :func:`facing_reference`)."""
+    return kernels.facing_samples(world, world_normal, np.ascontiguousarray(origin, dtype=np.float64),
+                                  float(cos))
+
+
+def facing_reference(world: np.ndarray, world_normal: np.ndarray, origin: np.ndarray,
+                     cos: float) -> np.ndarray:
+    """:func:`_facing` in numpy (the reference the tests hold it to)."""
+    to_view = origin - world
+    return np.einsum("mi,mi->m", world_normal, to_view) > cos * np.linalg.norm(to_view, axis=1)
 
 
 def _surface_support(world: np.ndarray, world_normal: np.ndarray, limb: np.ndarray, n_limbs: int,
@@ -342,11 +375,9 @@ def _surface_support(world: np.ndarray, world_normal: np.ndarray, limb: np.ndarr
     limb_supported = np.zeros(n_limbs, dtype=np.int64)
     limb_contradicted = np.zeros(n_limbs, dtype=np.int64)
     for view in views:
-        to_view = view.origin - world
         # only samples facing the sensor squarely: at grazing angles (a limb's silhouette) a
         # centimetre of pose error decides whether the ray hits the limb or the wall behind
-        facing = (np.einsum("mi,mi->m", world_normal, to_view)
-                  > FACING_COS * np.linalg.norm(to_view, axis=1))
+        facing = _facing(world, world_normal, view.origin, FACING_COS)
         data, own, sigma = view.lookup_with_sigma(world[facing])
         tolerance = errors.fit(sigma)
         # a sample judged by noisy data tells less: it counts as the share of its tolerance
@@ -372,7 +403,7 @@ def _around(world: np.ndarray, world_normal: np.ndarray, points: np.ndarray, wei
               & (points[:, 1] <= hi[1]) & (points[:, 2] >= lo[2]) & (points[:, 2] <= hi[2]))
     p, w = points[inside], weights[inside]
     for view in views:
-        front = np.einsum("mi,mi->m", world_normal, view.origin - world) > 0
+        front = _facing(world, world_normal, view.origin, 0.0)
         # the model's own range image, coarser than its sample spacing so it has no holes
         silhouette = RangeImage.of(world[front], view.origin, 3 * view.bin_rad)
         model_range, own = silhouette.lookup(p)
@@ -396,9 +427,7 @@ def limb_in_view(model: BodyModel, rot: np.ndarray, trans: np.ndarray, views: li
     beyond = np.zeros(len(world), dtype=bool)
     faces = np.zeros(len(world), dtype=bool)
     for view in views:
-        to_view = view.origin - world
-        facing = (np.einsum("mi,mi->m", world_normal, to_view)
-                  > FACING_COS * np.linalg.norm(to_view, axis=1))
+        facing = _facing(world, world_normal, view.origin, FACING_COS)
         faces |= facing
         top, bottom = view.column_span
         cell, _ = _bins(world[facing], view.origin, view.bin_rad)

@@ -379,6 +379,41 @@ def near_surface_within(points, surface, radii):
     return near
 
 
+# --- the posed model surface (evidence) -----------------------------------------------------
+@njit(**_JIT)
+def posed_samples(rot, trans, limb, local, normal):
+    """evidence.posed_surface_reference: the (S, 3) surface samples ``local`` and their unit
+    normals ``normal`` of limbs ``limb`` (S,) in world at poses ``rot`` (L, 3, 3), ``trans``
+    (L, 3); numpy's numbers to the bit (``einsum("mij,mj->mi")`` sums the three products x, y,
+    z in vector lanes, (x + z) + y, as :func:`bin_offsets` says), without its (S, 3, 3) copy of
+    the rotations."""
+    n = limb.shape[0]
+    world = np.empty((n, 3))
+    world_normal = np.empty((n, 3))
+    for s in range(n):
+        j = limb[s]
+        x, y, z = local[s, 0], local[s, 1], local[s, 2]
+        nx, ny, nz = normal[s, 0], normal[s, 1], normal[s, 2]
+        for i in range(3):
+            world[s, i] = ((rot[j, i, 0] * x + rot[j, i, 2] * z) + rot[j, i, 1] * y) + trans[j, i]
+            world_normal[s, i] = (rot[j, i, 0] * nx + rot[j, i, 2] * nz) + rot[j, i, 1] * ny
+    return world, world_normal
+
+
+@njit(**_JIT)
+def facing_samples(world, world_normal, origin, cos):
+    """evidence.facing_reference: (S,) bool, the samples whose normal's dot product with the
+    ray to ``origin`` exceeds ``cos`` times the ray's length; numpy's numbers to the bit
+    (``einsum`` sums (x + z) + y, ``np.linalg.norm`` (x + y) + z)."""
+    n = world.shape[0]
+    out = np.empty(n, dtype=np.bool_)
+    for s in range(n):
+        t0, t1, t2 = origin[0] - world[s, 0], origin[1] - world[s, 1], origin[2] - world[s, 2]
+        dot = (world_normal[s, 0] * t0 + world_normal[s, 2] * t2) + world_normal[s, 1] * t1
+        out[s] = dot > cos * math.sqrt((t0 * t0 + t1 * t1) + t2 * t2)
+    return out
+
+
 # --- range images (evidence) -----------------------------------------------------------------
 @njit(**_JIT)
 def bin_offsets(points, origin):
@@ -829,6 +864,9 @@ def warm_up() -> float:
     anchors = rng.uniform(-0.1, 0.1, (6, 3))
     fit(out[0], out[1], out[2], out[4], anchors, np.zeros(6, dtype=np.int64), np.ones(6),
         np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), 6, rot, trans)
+    world, world_normal = posed_samples(rot, trans, np.zeros(5, dtype=np.int64), cloud[:5].copy(),
+                                        cloud[5:10].copy())
+    facing_samples(world, world_normal, np.zeros(3), 0.5)
     d, _, sine = bin_offsets(cloud, np.zeros(3))
     bin_cells(np.arctan2(d[:, 1], d[:, 0]), np.arcsin(sine), 0.01)
     cells = rng.integers(0, 3, (20, 2))
