@@ -140,10 +140,10 @@ def test_the_world_points_kernel_is_the_numpy_reference_to_the_bit(d):
     assert np.array_equal(points, expected_points) and np.array_equal(z, expected_z)
 
 
-def test_the_split_of_the_tof_points_is_a_pass_over_each_part_to_the_bit():
-    """``tof_measurements`` measures the valid pixels once and splits them: the free points are
-    those of the valid background pixels and the body points those of the foreground, each in
-    row-major order, with the numbers (points, weights) a pass over each part alone gives."""
+def test_the_tof_points_split_into_free_and_body_points_to_the_bit():
+    """``tof_measurements``: the free points are those of the valid background pixels and the
+    body points those of the foreground, each in row-major order, with the numbers (points,
+    weights) of the numpy reference of a pass over each part."""
     from voodoo_cli.frontends.sensor_model import point_weights, tof_sigma
     from voodoo_cli.frontends.tof import TofView, tof_measurements
 
