@@ -16,7 +16,12 @@ come from the tracking run. The pairs:
 - tof: the valid mask (``valid_depth_mask`` against ``valid_depth_mask_reference``) and the
   world points (``world_points`` against ``_world_points``);
 - geometry: Horn's sums (``horn_sums`` against the sparse ``horn_sums_reference``; the body
-  size's Horn step calls it every frame).
+  size's Horn step calls it every frame);
+- evidence: the binning of points by direction (``_bins`` against ``bins_reference``), the
+  posed model surface (``_posed_surface`` against ``posed_surface_reference``), which samples
+  face a sensor (``_facing`` against ``facing_reference``);
+- batch: the backward pass's body points near a posture (``foreground`` against the Open3D
+  KD-tree built per posture that it replaced).
 """
 
 from __future__ import annotations
@@ -37,7 +42,8 @@ from voodoo_cli.config import load_config
 from voodoo_cli.frontends import inputs as frontend_inputs
 from voodoo_cli.frontends import background, skin, stereo, tof
 from voodoo_cli.frontends.inputs import parse_inputs
-from voodoo_cli.tracker import geometry, kernels
+from voodoo_cli.tracker import batch, evidence, geometry, kernels
+from voodoo_cli.tracker.loop import near_model_surface
 
 #: Arguments kept per function: every how many-th call, at most how many.
 KEEP_EVERY, KEEP_MAX = 5, 80
@@ -75,6 +81,22 @@ def _limb_points_whole(observation, view, config):
     return result
 
 
+def _foreground_kdtree(posture, model, measurements, config) -> float:
+    """batch.foreground as it was: the posed surface by einsum, an Open3D KD-tree on it."""
+    if not posture.initialised or not measurements.body:
+        return 0.0
+    cap = config.loss_check_points
+    points = evidence.thinned(np.concatenate([m.points for m in measurements.body]), cap)
+    weights = evidence.thinned(np.concatenate([m.weights for m in measurements.body]), cap)
+    rot = np.stack([posture.limb_poses[n].rotation for n in model.names])
+    trans = np.stack([posture.limb_poses[n].translation for n in model.names])
+    local, limb = model.surface_samples(config.kdtree_spacing)
+    surface = np.einsum("mij,mj->mi", rot[limb], local) + trans[limb]
+    errors = evidence.ErrorModel.of(config)
+    near = near_model_surface(points, surface, errors.fit(errors.sigma(weights)))
+    return float(weights[near].sum())
+
+
 def _equal(a, b) -> bool:
     if isinstance(a, (tuple, list)):
         return len(a) == len(b) and all(_equal(x, y) for x, y in zip(a, b))
@@ -103,6 +125,10 @@ def main() -> None:
         ("tof: valid mask", background, "valid_depth_mask", tof.valid_depth_mask_reference),
         ("tof: world points", tof, "world_points", tof._world_points),
         ("geometry: Horn's sums", geometry, "horn_sums", geometry.horn_sums_reference),
+        ("evidence: binning", evidence, "_bins", evidence.bins_reference),
+        ("evidence: posed surface", evidence, "_posed_surface", evidence.posed_surface_reference),
+        ("evidence: facing samples", evidence, "_facing", evidence.facing_reference),
+        ("batch: foreground", batch, "foreground", _foreground_kdtree),
     ]
     calls: dict[str, int] = defaultdict(int)
     kept: dict[str, list] = defaultdict(list)
