@@ -14,7 +14,8 @@ come from the tracking run. The pairs:
 - skin: the depth edges (``_depth_edges`` against ``depth_edges_reference``); each region's
   stereo points (``limb_points``, in its own box, against an erosion of the whole image);
 - tof: the valid mask (``valid_depth_mask`` against ``valid_depth_mask_reference``) and the
-  world points (``world_points`` against ``_world_points``);
+  world points (``world_points`` against ``_world_points``), the pixels the foreground grows
+  through (``grow_candidates`` against ``grow_candidates_reference``);
 - geometry: Horn's sums (``horn_sums`` against the sparse ``horn_sums_reference``; the body
   size's Horn step calls it every frame);
 - evidence: the binning of points by direction (``_bins`` against ``bins_reference``), the
@@ -124,6 +125,7 @@ def main() -> None:
         ("skin: limb points", frontend_inputs, "limb_points", _limb_points_whole),
         ("tof: valid mask", background, "valid_depth_mask", tof.valid_depth_mask_reference),
         ("tof: world points", tof, "world_points", tof._world_points),
+        ("tof: grow candidates", background, "grow_candidates", background.grow_candidates_reference),
         ("geometry: Horn's sums", geometry, "horn_sums", geometry.horn_sums_reference),
         ("evidence: binning", evidence, "_bins", evidence.bins_reference),
         ("evidence: posed surface", evidence, "_posed_surface", evidence.posed_surface_reference),

@@ -231,3 +231,31 @@ def test_same_pose_tolerances():
     assert same_pose(a, Transform(rotation, np.array([0.009, 0, 0])), BackgroundConfig())
     assert not same_pose(a, Transform(np.eye(3), np.array([0.011, 0, 0])), BackgroundConfig())
     assert not same_pose(a, Transform(rotation @ rotation, np.zeros(3)), BackgroundConfig())
+
+
+def test_the_compiled_grow_candidates_are_the_numpy_reference_to_the_bit():
+    """``grow_candidates`` (one compiled pass) gives the pixels of the numpy functions it
+    replaced (the depth breaks, the heights above the floor, its background), with and
+    without a floor, on frames of a tilted floor and at other break tolerances too."""
+    from dataclasses import replace
+
+    from voodoo_cli.frontends.background import (foreground_mask, grow_candidates,
+                                                 grow_candidates_reference)
+    from voodoo_cli.frontends.tof import valid_depth_mask
+
+    config = FrontendConfig()
+    tilted = Plane((0, 0, 0.05), (0.03, -0.02, 1.0), (120, 120, 110))
+    scenes = [room(tilted) + person(0.0, arm_z) for arm_z in 0.6 + 0.5 * np.sin(np.linspace(0, 6, 12))]
+    frames, _ = frames_of(scenes)
+    model = build_background(frames, len(frames), config)
+    assert model.floor is not None
+    for tof in (config.tof, replace(config.tof, edge_min_m=0.004, edge_relative=0.03)):
+        for image, pose in frames[::3]:
+            valid = valid_depth_mask(image.depth, config.tof)
+            seeds = foreground_mask(image.depth, valid, model.depth, model.noise, config.background)
+            for background in (model, replace(model, floor=None, on_floor=None)):
+                got = grow_candidates(image, pose, valid, seeds, background, tof, config.background)
+                expected = grow_candidates_reference(image, pose, valid, seeds, background, tof,
+                                                     config.background)
+                assert 0 < expected.sum() < valid.sum()
+                np.testing.assert_array_equal(got, expected)

@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Iterable
 
 import cv2
+import numba
 import numpy as np
 
 from voodoo_cli.frontends.config import BackgroundConfig, FrontendConfig, TofConfig
@@ -200,6 +201,83 @@ def plane_heights(plane: Plane, depth: np.ndarray, camera: CameraModel, world_fr
     return depth * (rays[..., 0] * normal[0] + rays[..., 1] * normal[1] + normal[2]) - offset
 
 
+def grow_candidates_reference(image: DepthImage, world_from_camera: Transform, valid: np.ndarray,
+                              seeds: np.ndarray, background: BackgroundModel, tof: TofConfig,
+                              config: BackgroundConfig) -> np.ndarray:
+    """(H, W) bool: the pixels :func:`grow_foreground` joins into surfaces (valid, on no depth
+    break, above the floor and not on its background): the numpy reference of
+    :func:`grow_candidates`."""
+    candidates = valid & ~surface_breaks(image.depth, valid, tof)
+    if background.floor is not None:
+        with np.errstate(invalid="ignore"):
+            candidates &= plane_heights(background.floor, image.depth, image.camera,
+                                        world_from_camera) > config.grow_floor_m
+        # the floor's noisy far end, by its denoised background, where it shows now
+        candidates &= ~(background.on_floor & ~seeds)
+    return candidates
+
+
+def grow_candidates(image: DepthImage, world_from_camera: Transform, valid: np.ndarray,
+                    seeds: np.ndarray, background: BackgroundModel, tof: TofConfig,
+                    config: BackgroundConfig) -> np.ndarray:
+    """:func:`grow_candidates_reference` in one compiled pass (the same pixels: the same
+    float64 arithmetic in the same order)."""
+    floor = background.floor
+    if floor is None:
+        normal, offset, on_floor = np.zeros(3), 0.0, np.zeros((0, 0), dtype=np.bool_)
+    else:  # plane_heights' plane in the camera frame
+        normal = world_from_camera.rotation.T @ floor.normal
+        offset = float(floor.offset - floor.normal @ world_from_camera.translation)
+        on_floor = np.ascontiguousarray(background.on_floor, dtype=np.bool_)
+    depth = np.ascontiguousarray(image.depth)
+    return _grow_candidates(depth, np.ascontiguousarray(valid, dtype=np.bool_),
+                            np.ascontiguousarray(seeds, dtype=np.bool_), float(tof.edge_min_m),
+                            float(tof.edge_relative), ray_grid(image.camera, depth.shape),
+                            np.ascontiguousarray(normal, dtype=np.float64), offset,
+                            float(config.grow_floor_m), floor is not None, on_floor)
+
+
+@numba.njit(cache=True, nogil=True)
+def _step(a, b, edge_min, edge_relative):
+    """surface_breaks' test of two neighbours' depths (NaN: no return): off one surface."""
+    if a != a or b != b:
+        return True
+    return not (abs(a - b) <= max(edge_min, edge_relative * min(a, b)))
+
+
+@numba.njit(cache=True, nogil=True)
+def _grow_candidates(depth, valid, seeds, edge_min, edge_relative, rays, normal, offset, floor_m,
+                     with_floor, on_floor):
+    height, width = depth.shape
+    z = np.empty((height, width))
+    for r in range(height):
+        for c in range(width):
+            z[r, c] = np.float64(depth[r, c]) if valid[r, c] else np.nan
+    keep = np.empty((height, width), dtype=np.bool_)
+    for r in range(height):
+        for c in range(width):
+            keep[r, c] = valid[r, c]
+    for r in range(height - 1):
+        for c in range(width):
+            if _step(z[r, c], z[r + 1, c], edge_min, edge_relative):
+                keep[r, c] = False
+                keep[r + 1, c] = False
+    for r in range(height):
+        for c in range(width - 1):
+            if _step(z[r, c], z[r, c + 1], edge_min, edge_relative):
+                keep[r, c] = False
+                keep[r, c + 1] = False
+    if with_floor:
+        for r in range(height):
+            for c in range(width):
+                if not keep[r, c]:
+                    continue
+                above = np.float64(depth[r, c]) * ((rays[r, c, 0] * normal[0] + rays[r, c, 1] * normal[1])
+                                                   + normal[2]) - offset
+                keep[r, c] = above > floor_m and not (on_floor[r, c] and not seeds[r, c])
+    return keep
+
+
 def grow_foreground(image: DepthImage, world_from_camera: Transform, valid: np.ndarray, seeds: np.ndarray,
                     background: BackgroundModel, tof: TofConfig, config: BackgroundConfig) -> np.ndarray:
     """(H, W) bool: ``seeds`` (the moving foreground) and every surface they are part of.
@@ -213,15 +291,9 @@ def grow_foreground(image: DepthImage, world_from_camera: Transform, valid: np.n
     cabinet would take it along (walls found as planes cannot be told from a still person's
     front, which is as flat within the noise).
     """
-    candidates = valid & ~surface_breaks(image.depth, valid, tof)
-    if background.floor is not None:
-        with np.errstate(invalid="ignore"):
-            candidates &= plane_heights(background.floor, image.depth, image.camera,
-                                        world_from_camera) > config.grow_floor_m
-        # the floor's noisy far end, by its denoised background, where it shows now
-        candidates &= ~(background.on_floor & ~seeds)
+    candidates = grow_candidates(image, world_from_camera, valid, seeds, background, tof, config)
     # seeds on a depth break are no bridge: a silhouette's rim would join the person to the wall
-    count, regions = cv2.connectedComponents(candidates.astype(np.uint8), connectivity=4)
+    count, regions = cv2.connectedComponents(candidates.view(np.uint8), connectivity=4)
     held_seeds = np.bincount(regions[seeds & candidates], minlength=count)
     held = (held_seeds >= config.grow_min_seeds) & (
         held_seeds >= config.grow_min_share * np.bincount(regions.ravel(), minlength=count))
