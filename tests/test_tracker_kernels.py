@@ -229,6 +229,20 @@ def test_the_posed_model_surface_is_the_numpy_reference_to_the_bit():
                     np.testing.assert_array_equal(facing, evidence.facing_reference(world, normal, origin, cos))
 
 
+def test_the_box_test_a_coordinate_at_a_time_is_numpys_reduction():
+    """``evidence.within_box`` answers as ``np.all((p >= lo) & (p <= hi), axis=1)``: on the
+    box's faces (inside), beyond them, and for NaN coordinates (outside)."""
+    rng = np.random.default_rng(15)
+    lo, hi = np.array([-0.5, 0.0, 0.2]), np.array([0.5, 1.0, 1.8])
+    points = rng.uniform(-1.0, 2.0, (5000, 3))
+    points[:6] = [lo, hi, [lo[0], 0.5, 1.0], [np.nextafter(lo[0], -1), 0.5, 1.0],
+                  [np.nan, 0.5, 1.0], [0.0, 0.5, np.inf]]
+    expected = np.all((points >= lo) & (points <= hi), axis=1)
+    assert 0 < expected.sum() < len(points) and expected[:4].tolist() == [True, True, True, False]
+    np.testing.assert_array_equal(evidence.within_box(points, lo, hi), expected)
+    np.testing.assert_array_equal(evidence.within_box(points[::3], lo, hi), expected[::3])
+
+
 def test_the_backward_passs_foreground_equals_the_kdtree_search():
     """``batch.foreground`` (the body points a posture explains) by the grid kernel: the
     weight of the points that Open3D's KD-tree (``loop.near_model_surface``, the function it

@@ -204,6 +204,14 @@ def range_images(measurements: Measurements, bin_rad: float, at_most: int | None
             for s, parts in by_source.items()]
 
 
+def within_box(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """(N,) bool: the (N, 3) points with ``lo <= p <= hi`` in every coordinate (NaN: outside);
+    ``np.all((points >= lo) & (points <= hi), axis=1)``'s answer a coordinate at a time,
+    since numpy reduces a length-3 trailing axis slowly (5x, 20 000 points)."""
+    return ((points[:, 0] >= lo[0]) & (points[:, 0] <= hi[0]) & (points[:, 1] >= lo[1])
+            & (points[:, 1] <= hi[1]) & (points[:, 2] >= lo[2]) & (points[:, 2] <= hi[2]))
+
+
 def thinned(points: np.ndarray, at_most: int) -> np.ndarray:
     """Every k-th of the (N, ...) points (or their (N,) weights), at most ``at_most`` of them."""
     step = max(1, int(np.ceil(len(points) / at_most)))
@@ -398,9 +406,7 @@ def _around(world: np.ndarray, world_normal: np.ndarray, points: np.ndarray, wei
     """The (N, 3) points (and their (N,) weights) in the model's box, less those the sensor
     saw behind the model."""
     lo, hi = world.min(axis=0) - errors.fit_distance, world.max(axis=0) + errors.fit_distance
-    # one coordinate at a time: numpy reduces a length-3 trailing axis slowly
-    inside = ((points[:, 0] >= lo[0]) & (points[:, 0] <= hi[0]) & (points[:, 1] >= lo[1])
-              & (points[:, 1] <= hi[1]) & (points[:, 2] >= lo[2]) & (points[:, 2] <= hi[2]))
+    inside = within_box(points, lo, hi)
     p, w = points[inside], weights[inside]
     for view in views:
         front = _facing(world, world_normal, view.origin, 0.0)

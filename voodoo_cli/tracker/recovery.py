@@ -41,7 +41,8 @@ from functools import lru_cache
 import numpy as np
 
 from voodoo_cli.tracker.config import TrackerConfig
-from voodoo_cli.tracker.evidence import ErrorModel, RangeImage, limb_free_space, thinned
+from voodoo_cli.tracker.evidence import (ErrorModel, RangeImage, limb_free_space, thinned,
+                                         within_box)
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.loop import (FrameInput, approximate_surface_distance, fit_frame,
                                      to_limb_frames)
@@ -175,7 +176,7 @@ def person_points(measurements: Measurements, model: BodyModel, rot: np.ndarray,
     reach = max((chain_reach(model, c) for c in chains(model)), default=0.0)
     corners = model.box_corners_world(rot, trans, 0.0).reshape(-1, 3)
     lo, hi = corners.min(axis=0) - reach, corners.max(axis=0) + reach
-    keep = np.all((points >= lo) & (points <= hi), axis=1)
+    keep = within_box(points, lo, hi)
     normal, offset = (measurements.floor if measurements.floor is not None
                       else (np.array([0.0, 0.0, 1.0]), 0.0))
     keep &= points @ normal - offset > config.floor_height

@@ -75,7 +75,7 @@ from voodoo_cli.recording.frames import Transform
 from voodoo_cli.skeleton import JOINT_NAMES
 from voodoo_cli.tracker.body_size import BodySizeEstimator
 from voodoo_cli.tracker.evidence import (ErrorModel, Evidence, gather_evidence, limb_free_space,
-                                         limb_in_view, range_images, thinned)
+                                         limb_in_view, range_images, thinned, within_box)
 from voodoo_cli.tracker.initialise import (Start, find_start, start_among, start_from_config,
                                            start_from_face_ray)
 from voodoo_cli.tracker.joints import Bands
@@ -491,7 +491,7 @@ class Tracker:
         weights = np.concatenate([m.weights for m in body])
         corners = self._model.box_corners_world(self.rotation, self.translation, t.body_box_margin)
         lo, hi = corners.reshape(-1, 3).min(axis=0), corners.reshape(-1, 3).max(axis=0)
-        outside = ~np.all((points >= lo) & (points <= hi), axis=1)
+        outside = ~within_box(points, lo, hi)
         reach = np.linalg.norm(points[:, :2] - origin[:2], axis=1)
         nearer = outside & (reach < float(np.linalg.norm(self.translation[0, :2] - origin[:2])))
         if nearer.sum() < t.init_min_points:
@@ -517,7 +517,7 @@ class Tracker:
             corners = self._model.box_corners_world(self.rotation, self.translation,
                                                     self.config.body_box_margin)
             lo, hi = corners.reshape(-1, 3).min(axis=0), corners.reshape(-1, 3).max(axis=0)
-            inside = np.all((person >= lo) & (person <= hi), axis=1)
+            inside = within_box(person, lo, hi)
             person, weights = person[inside], weights[inside]
         nearby = nearby_weights = None
         if measurements.free:
