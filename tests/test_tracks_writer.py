@@ -359,3 +359,19 @@ def test_an_output_folder_that_is_a_file_is_a_voodoo_error(tmp_path):
     with pytest.raises(VoodooError):
         with TrackWriter(tmp_path / "out", SHAPES):
             pass
+
+
+def test_the_scenes_limb_mesh_is_the_frustum_meshs_to_the_bit():
+    """``scene.limb_mesh`` builds the packed triangle corners from a template per segment
+    count: the bytes of ``frustum_mesh``'s vertices at its triangles, for any shape."""
+    from voodoo_cli.tracks import scene
+    from voodoo_cli.tracks.cdr import pack_points
+
+    rng = np.random.default_rng(3)
+    for segments in (3, 12, 24):
+        for _ in range(20):
+            shape = tuple(float(v) for v in rng.uniform(0.01, 0.6, 5))
+            vertices, triangles = frustum_mesh(*shape, segments=segments)
+            packed, count = scene.limb_mesh(shape, segments)
+            assert count == triangles.size
+            assert packed == pack_points(vertices[triangles.reshape(-1)])

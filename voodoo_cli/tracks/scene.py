@@ -78,10 +78,27 @@ def fair_subsample(kinds: np.ndarray, budget: int) -> np.ndarray:
 @lru_cache(maxsize=256)
 def limb_mesh(shape: tuple[float, float, float, float, float], segments: int) -> tuple[bytes, int]:
     """A frustum's triangles as a TRIANGLE_LIST's packed points (three per triangle, limb
-    frame) and their count; cached, since a limb's shape rarely changes."""
-    vertices, triangles = frustum_mesh(*shape, segments=segments)
-    corners = vertices[triangles.reshape(-1)]
-    return pack_points(corners), len(corners)
+    frame) and their count; cached, since a limb's shape rarely changes (though the body-size
+    estimate changes some limb every few frames): the mesh of ``frustum_mesh`` to the bit
+    (its two rings are the end ellipses, (a0 cos t, b0 sin t, 0) and (a1 cos t, b1 sin t,
+    length)), its triangles' corners taken from a template per ``segments``."""
+    a0, b0, a1, b1, length = shape
+    cos, sin, corners = _mesh_template(segments)
+    vertices = np.empty((2 * segments + 2, 3))
+    vertices[:segments, 0], vertices[:segments, 1], vertices[:segments, 2] = a0 * cos, b0 * sin, 0.0
+    vertices[segments:-2, 0], vertices[segments:-2, 1] = a1 * cos, b1 * sin
+    vertices[segments:-2, 2] = float(length)
+    vertices[-2:] = [[0.0, 0.0, 0.0], [0.0, 0.0, float(length)]]
+    return pack_points(vertices[corners]), len(corners)
+
+
+@lru_cache(maxsize=8)
+def _mesh_template(segments: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """cos t, sin t (segments,) of ``frustum_mesh``'s angles and the vertex index of every
+    triangle corner (its triangles, flattened) of a two-ring mesh of ``segments``."""
+    t = np.linspace(0.0, 2.0 * np.pi, segments, endpoint=False)
+    _, triangles = frustum_mesh(1.0, 1.0, 1.0, 1.0, 1.0, segments=segments)
+    return np.cos(t), np.sin(t), triangles.reshape(-1)
 
 
 def _lines(pairs: np.ndarray) -> tuple[bytes, int]:
