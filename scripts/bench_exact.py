@@ -20,7 +20,8 @@ come from the tracking run. The pairs:
   size's Horn step calls it every frame);
 - evidence: the binning of points by direction (``_bins`` against ``bins_reference``), the
   posed model surface (``_posed_surface`` against ``posed_surface_reference``), which samples
-  face a sensor (``_facing`` against ``facing_reference``);
+  face a sensor (``_facing`` against ``facing_reference``), the limbs in and beyond the views
+  (``limb_in_view`` against ``limb_in_view_reference``, the parts-out-of-view rule's);
 - batch: the backward pass's body points near a posture (``foreground`` against the Open3D
   KD-tree built per posture that it replaced).
 """
@@ -44,6 +45,7 @@ from voodoo_cli.frontends import inputs as frontend_inputs
 from voodoo_cli.frontends import background, skin, stereo, tof
 from voodoo_cli.frontends.inputs import parse_inputs
 from voodoo_cli.tracker import batch, evidence, geometry, kernels
+from voodoo_cli.tracker import tracker as tracker_module
 from voodoo_cli.tracker.loop import near_model_surface
 
 #: Arguments kept per function: every how many-th call, at most how many.
@@ -130,6 +132,7 @@ def main() -> None:
         ("evidence: binning", evidence, "_bins", evidence.bins_reference),
         ("evidence: posed surface", evidence, "_posed_surface", evidence.posed_surface_reference),
         ("evidence: facing samples", evidence, "_facing", evidence.facing_reference),
+        ("evidence: limbs in view", tracker_module, "limb_in_view", evidence.limb_in_view_reference),
         ("batch: foreground", batch, "foreground", _foreground_kdtree),
     ]
     calls: dict[str, int] = defaultdict(int)

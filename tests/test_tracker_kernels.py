@@ -243,6 +243,31 @@ def test_the_box_test_a_coordinate_at_a_time_is_numpys_reduction():
     np.testing.assert_array_equal(evidence.within_box(points[::3], lo, hi), expected[::3])
 
 
+def test_the_limbs_in_view_are_the_numpy_references_counts():
+    """``evidence.limb_in_view`` (its marks and counts compiled) counts per limb the samples
+    in view, above or below it and facing a sensor as the numpy function it replaced, for
+    two sensors whose views cut the model at different heights, and for none."""
+    rng = np.random.default_rng(16)
+    model = BodyModel.from_config(BodyModelConfig())
+    rot, trans = model.standing_poses((0.0, 3.0), -np.pi / 2)
+    views = []
+    for origin, low, high in (((0.0, 0.0, 1.2), 0.6, 1.5), ((0.8, 0.5, 0.9), -0.1, 2.5)):
+        origin = np.array(origin)
+        # a wall 5 m away, seen between two elevations (the sensor's vertical field of view)
+        wall = np.column_stack([rng.uniform(-3.0, 3.0, 8000), np.full(8000, 5.0),
+                                rng.uniform(low, high, 8000)])
+        views.append(evidence.RangeImage.of(wall, origin, 0.01))
+    for trial in range(4):
+        moved = trans + rng.normal(0.0, 0.3, trans.shape) * (trial > 0)
+        for chosen in (views, views[:1], []):
+            got = evidence.limb_in_view(model, rot, moved, chosen, 0.05)
+            expected = evidence.limb_in_view_reference(model, rot, moved, chosen, 0.05)
+            for a, b in zip(got, expected):
+                assert a.dtype == b.dtype
+                np.testing.assert_array_equal(a, b)
+        assert all(part.sum() > 0 for part in evidence.limb_in_view(model, rot, moved, views, 0.05))
+
+
 def test_the_backward_passs_foreground_equals_the_kdtree_search():
     """``batch.foreground`` (the body points a posture explains) by the grid kernel: the
     weight of the points that Open3D's KD-tree (``loop.near_model_surface``, the function it

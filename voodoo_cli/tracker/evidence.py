@@ -427,7 +427,9 @@ def limb_in_view(model: BodyModel, rot: np.ndarray, trans: np.ndarray, views: li
     column of its range image (and its neighbours), one bin beyond. A thinned cloud leaves
     empty bins between its points; the top and bottom of each column are where the view ends
     (a wall or the floor fills the view behind a person). A limb with none is outside every
-    sensor's field of view: no evidence either way."""
+    sensor's field of view: no evidence either way. The bins' marks and the counts per limb
+    are compiled (``kernels.view_marks``, ``kernels.limb_marks``): the numbers of
+    :func:`limb_in_view_reference`."""
     world, world_normal, limb = _posed_surface(model, rot, trans, spacing)
     seen = np.zeros(len(world), dtype=bool)
     beyond = np.zeros(len(world), dtype=bool)
@@ -437,6 +439,23 @@ def limb_in_view(model: BodyModel, rot: np.ndarray, trans: np.ndarray, views: li
         faces |= facing
         top, bottom = view.column_span
         cell, _ = _bins(world[facing], view.origin, view.bin_rad)
+        kernels.view_marks(cell, view.offset, top, bottom, np.flatnonzero(facing), seen, beyond)
+    return kernels.limb_marks(limb, seen, beyond, faces, len(model.names))
+
+
+def limb_in_view_reference(model: BodyModel, rot: np.ndarray, trans: np.ndarray,
+                           views: list[RangeImage], spacing: float
+                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`limb_in_view` in numpy (the reference the tests hold it to)."""
+    world, world_normal, limb = posed_surface_reference(model, rot, trans, spacing)
+    seen = np.zeros(len(world), dtype=bool)
+    beyond = np.zeros(len(world), dtype=bool)
+    faces = np.zeros(len(world), dtype=bool)
+    for view in views:
+        facing = facing_reference(world, world_normal, view.origin, FACING_COS)
+        faces |= facing
+        top, bottom = view.column_span
+        cell, _ = bins_reference(world[facing], view.origin, view.bin_rad)
         cell -= view.offset
         columns = view.grid.shape[0]
         column = np.clip(cell[:, 0], 0, columns - 1)

@@ -414,6 +414,42 @@ def facing_samples(world, world_normal, origin, cos):
     return out
 
 
+@njit(**_JIT)
+def view_marks(cell, offset, top, bottom, index, seen, beyond):
+    """evidence.limb_in_view's marks of one view, in place: of the (K, 2) bins of the samples
+    ``index`` (K,), those within the view's width (its A columns, one beyond either side) and
+    within their column's elevation span ``bottom``..``top`` (A,), one bin beyond, are
+    ``seen``; the others within its width ``beyond`` (unless seen)."""
+    columns = top.shape[0]
+    for k in range(cell.shape[0]):
+        c0, c1 = cell[k, 0] - offset[0], cell[k, 1] - offset[1]
+        if c0 < -1 or c0 > columns:
+            continue
+        column = min(max(c0, 0), columns - 1)
+        if bottom[column] - 1 <= c1 <= top[column] + 1:
+            seen[index[k]] = True
+        else:
+            beyond[index[k]] = True
+
+
+@njit(**_JIT)
+def limb_marks(limb, seen, beyond, faces, n_limbs):
+    """evidence.limb_in_view's counts per limb (L,) int64 of the (S,) marks: seen, beyond and
+    not seen, facing (``np.bincount``'s)."""
+    inside = np.zeros(n_limbs, dtype=np.int64)
+    outside = np.zeros(n_limbs, dtype=np.int64)
+    facing = np.zeros(n_limbs, dtype=np.int64)
+    for s in range(limb.shape[0]):
+        j = limb[s]
+        if seen[s]:
+            inside[j] += 1
+        elif beyond[s]:
+            outside[j] += 1
+        if faces[s]:
+            facing[j] += 1
+    return inside, outside, facing
+
+
 # --- range images (evidence) -----------------------------------------------------------------
 @njit(**_JIT)
 def bin_offsets(points, origin):
@@ -866,7 +902,11 @@ def warm_up() -> float:
         np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), 6, rot, trans)
     world, world_normal = posed_samples(rot, trans, np.zeros(5, dtype=np.int64), cloud[:5].copy(),
                                         cloud[5:10].copy())
-    facing_samples(world, world_normal, np.zeros(3), 0.5)
+    facing = facing_samples(world, world_normal, np.zeros(3), 0.5)
+    marks = np.zeros(5, dtype=np.bool_)
+    view_marks(np.zeros((5, 2), dtype=np.int64), np.zeros(2, dtype=np.int64), np.zeros(3, dtype=np.int64),
+               np.zeros(3, dtype=np.int64), np.arange(5), marks, marks.copy())
+    limb_marks(np.zeros(5, dtype=np.int64), marks, marks, facing, 2)
     d, _, sine = bin_offsets(cloud, np.zeros(3))
     bin_cells(np.arctan2(d[:, 1], d[:, 0]), np.arcsin(sine), 0.01)
     cells = rng.integers(0, 3, (20, 2))
