@@ -187,6 +187,116 @@ def test_surface_nearness_with_a_radius_per_point_equals_the_kdtree_search():
     assert not kernels.near_surface_within(points[:0], surface, radii[:0]).any()
 
 
+def test_the_evidence_binning_is_the_numpy_reference_to_the_bit():
+    """``evidence._bins`` (its arithmetic compiled, its trigonometry numpy's): the bins and
+    ranges of the numpy function it replaced, for points near and far, on the sensor's
+    origin (range 0) and straight above or below it, in any bin size."""
+    rng = np.random.default_rng(13)
+    for trial in range(40):
+        n = int(rng.integers(1, 3000))
+        points = rng.normal(0.0, 3.0, (n, 3)) * rng.choice([1e-3, 1.0, 10.0], (n, 1))
+        origin = rng.normal(0.0, 1.0, 3)
+        points[:3] = origin
+        points[3:5] = origin + [[0.0, 0.0, 2.0], [0.0, 0.0, -0.5]]
+        bin_rad = float(rng.choice([0.01, 0.03, 0.0173]))
+        cell, distance = evidence._bins(points, origin, bin_rad)
+        expected_cell, expected_distance = evidence.bins_reference(points, origin, bin_rad)
+        np.testing.assert_array_equal(cell, expected_cell)
+        np.testing.assert_array_equal(distance, expected_distance)
+    assert evidence._bins(np.zeros((0, 3)), origin, 0.01)[0].shape == (0, 2)
+
+
+def test_the_posed_model_surface_is_the_numpy_reference_to_the_bit():
+    """``evidence._posed_surface`` (one compiled pass): the world samples and normals of the
+    two einsums it replaced, at random poses."""
+    rng = np.random.default_rng(14)
+    model = BodyModel.from_config(BodyModelConfig())
+    for trial in range(5):
+        rot = Rotation.random(len(model.names), random_state=trial).as_matrix()
+        trans = rng.normal(0.0, 2.0, (len(model.names), 3))
+        for spacing in (0.05, 0.03):
+            got = evidence._posed_surface(model, rot, trans, spacing)
+            expected = evidence.posed_surface_reference(model, rot, trans, spacing)
+            for a, b in zip(got, expected):
+                np.testing.assert_array_equal(a, b)
+            np.testing.assert_array_equal(evidence.posed_surface(model, rot, trans, spacing), expected[0])
+            # which of them face a sensor: squarely, or at all (the model's front)
+            world, normal, _ = expected
+            for origin in rng.normal(0.0, 3.0, (3, 3)):
+                for cos in (evidence.FACING_COS, 0.0):
+                    facing = evidence._facing(world, normal, origin, cos)
+                    assert 0 < facing.sum() < len(facing)
+                    np.testing.assert_array_equal(facing, evidence.facing_reference(world, normal, origin, cos))
+
+
+def test_the_box_test_a_coordinate_at_a_time_is_numpys_reduction():
+    """``evidence.within_box`` answers as ``np.all((p >= lo) & (p <= hi), axis=1)``: on the
+    box's faces (inside), beyond them, and for NaN coordinates (outside)."""
+    rng = np.random.default_rng(15)
+    lo, hi = np.array([-0.5, 0.0, 0.2]), np.array([0.5, 1.0, 1.8])
+    points = rng.uniform(-1.0, 2.0, (5000, 3))
+    points[:6] = [lo, hi, [lo[0], 0.5, 1.0], [np.nextafter(lo[0], -1), 0.5, 1.0],
+                  [np.nan, 0.5, 1.0], [0.0, 0.5, np.inf]]
+    expected = np.all((points >= lo) & (points <= hi), axis=1)
+    assert 0 < expected.sum() < len(points) and expected[:4].tolist() == [True, True, True, False]
+    np.testing.assert_array_equal(evidence.within_box(points, lo, hi), expected)
+    np.testing.assert_array_equal(evidence.within_box(points[::3], lo, hi), expected[::3])
+
+
+def test_the_limbs_in_view_are_the_numpy_references_counts():
+    """``evidence.limb_in_view`` (its marks and counts compiled) counts per limb the samples
+    in view, above or below it and facing a sensor as the numpy function it replaced, for
+    two sensors whose views cut the model at different heights, and for none."""
+    rng = np.random.default_rng(16)
+    model = BodyModel.from_config(BodyModelConfig())
+    rot, trans = model.standing_poses((0.0, 3.0), -np.pi / 2)
+    views = []
+    for origin, low, high in (((0.0, 0.0, 1.2), 0.6, 1.5), ((0.8, 0.5, 0.9), -0.1, 2.5)):
+        origin = np.array(origin)
+        # a wall 5 m away, seen between two elevations (the sensor's vertical field of view)
+        wall = np.column_stack([rng.uniform(-3.0, 3.0, 8000), np.full(8000, 5.0),
+                                rng.uniform(low, high, 8000)])
+        views.append(evidence.RangeImage.of(wall, origin, 0.01))
+    for trial in range(4):
+        moved = trans + rng.normal(0.0, 0.3, trans.shape) * (trial > 0)
+        for chosen in (views, views[:1], []):
+            got = evidence.limb_in_view(model, rot, moved, chosen, 0.05)
+            expected = evidence.limb_in_view_reference(model, rot, moved, chosen, 0.05)
+            for a, b in zip(got, expected):
+                assert a.dtype == b.dtype
+                np.testing.assert_array_equal(a, b)
+        assert all(part.sum() > 0 for part in evidence.limb_in_view(model, rot, moved, views, 0.05))
+
+
+def test_the_backward_passs_foreground_equals_the_kdtree_search():
+    """``batch.foreground`` (the body points a posture explains) by the grid kernel: the
+    weight of the points that Open3D's KD-tree (``loop.near_model_surface``, the function it
+    replaced) finds within each point's fit distance of the posed model surface."""
+    from voodoo_cli.recording.frames import Transform
+    from voodoo_cli.tracker import batch
+    from voodoo_cli.tracker.measurements import BodyPoints, Measurements
+    from voodoo_cli.tracker.tracker import Posture
+
+    rng = np.random.default_rng(12)
+    model = BodyModel.from_config(BodyModelConfig())
+    config = TrackerConfig()
+    rot, trans = model.standing_poses((0.3, 2.5), 0.4)
+    posture = Posture(0.0, limb_poses={n: Transform(rot[i], trans[i])
+                                       for i, n in enumerate(model.names)})
+    local, limb = model.surface_samples(0.05)
+    surface = np.einsum("mij,mj->mi", rot[limb], local) + trans[limb]
+    points = surface[rng.integers(0, len(surface), 3000)] + rng.normal(0.0, 0.08, (3000, 3))
+    # the weights of ToF and stereo points: the fit distance of each point its own
+    measurements = Measurements(0.0, body=[
+        BodyPoints.make(points[:2000], rng.uniform(0.5, 1.5, 2000), source="tof"),
+        BodyPoints.make(points[2000:], rng.uniform(0.01, 0.2, 1000), source="stereo")])
+    thinned, weights, posed, radii = batch._foreground_inputs(posture, model, measurements, config)
+    expected = loop.near_model_surface(thinned, posed, radii)
+    assert 0 < expected.sum() < len(thinned)
+    assert batch.foreground(posture, model, measurements, config) == float(weights[expected].sum())
+    assert batch.foreground(Posture(0.0), model, measurements, config) == 0.0
+
+
 @pytest.mark.parametrize("with_sigma", [False, True])
 def test_range_images_equal_the_reference(with_sigma):
     """Bins shared by many points, one point, none; lookups inside, outside and on empty bins."""

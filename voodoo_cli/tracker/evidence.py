@@ -28,7 +28,7 @@ has no support; a model on a flat wall is supported but explains none of the per
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import numpy as np
 from scipy import ndimage
@@ -103,6 +103,18 @@ class RangeImage:
             with_sigma)
         return cls(origin, float(bin_rad), offset, grid, mean_sigma if with_sigma else None)
 
+    @cached_property
+    def column_span(self) -> tuple[np.ndarray, np.ndarray]:
+        """(top (A,), bottom (A,)) the highest and lowest elevation bin with data in each
+        azimuth column of ``grid``, or of its neighbours where that is wider (-1 and E: a
+        column without data, nor its neighbours). Once per image (``limb_in_view``)."""
+        has = np.isfinite(self.grid)
+        rows = np.arange(has.shape[1])
+        top = np.where(has, rows[None, :], -1).max(axis=1)
+        bottom = np.where(has, rows[None, :], has.shape[1]).min(axis=1)
+        # a column without data takes its neighbours' span
+        return ndimage.maximum_filter1d(top, 3), ndimage.minimum_filter1d(bottom, 3)
+
     def lookup(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(data range (N,), NaN where the bin is empty; the points' own range (N,))."""
         data, rng, _ = self.lookup_with_sigma(points)
@@ -155,7 +167,18 @@ def range_lookup_reference(image: RangeImage, cell: np.ndarray) -> tuple[np.ndar
 
 
 def _bins(points: np.ndarray, origin: np.ndarray, bin_rad: float) -> tuple[np.ndarray, np.ndarray]:
-    """(N, 2) int bin (azimuth, elevation) and (N,) range of the points seen from ``origin``."""
+    """(N, 2) int bin (azimuth, elevation) and (N,) range of the points seen from ``origin``:
+    :func:`bins_reference`'s numbers, its arithmetic compiled (``kernels.bin_offsets``,
+    ``kernels.bin_cells``) and its trigonometry numpy's on arrays of the same layout, so
+    that every point falls in the same bin."""
+    d, rng, sine = kernels.bin_offsets(np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3),
+                                       np.ascontiguousarray(origin, dtype=np.float64))
+    return kernels.bin_cells(np.arctan2(d[:, 1], d[:, 0]), np.arcsin(sine), float(bin_rad)), rng
+
+
+def bins_reference(points: np.ndarray, origin: np.ndarray, bin_rad: float
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_bins` in numpy (the reference the tests hold it to)."""
     d = np.asarray(points, dtype=np.float64).reshape(-1, 3) - origin
     rng = np.sqrt(np.einsum("ij,ij->i", d, d))
     azimuth = np.arctan2(d[:, 1], d[:, 0])
@@ -179,6 +202,14 @@ def range_images(measurements: Measurements, bin_rad: float, at_most: int | None
                           bin_rad, None if errors is None
                           else errors.sigma(np.concatenate([w for _, w in parts])))
             for s, parts in by_source.items()]
+
+
+def within_box(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """(N,) bool: the (N, 3) points with ``lo <= p <= hi`` in every coordinate (NaN: outside);
+    ``np.all((points >= lo) & (points <= hi), axis=1)``'s answer a coordinate at a time,
+    since numpy reduces a length-3 trailing axis slowly (5x, 20 000 points)."""
+    return ((points[:, 0] >= lo[0]) & (points[:, 0] <= hi[0]) & (points[:, 1] >= lo[1])
+            & (points[:, 1] <= hi[1]) & (points[:, 2] >= lo[2]) & (points[:, 2] <= hi[2]))
 
 
 def thinned(points: np.ndarray, at_most: int) -> np.ndarray:
@@ -302,11 +333,44 @@ def limb_free_space(model: BodyModel, rot: np.ndarray, trans: np.ndarray,
 def _posed_surface(model: BodyModel, rot: np.ndarray, trans: np.ndarray,
                    spacing: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The model's surface samples at poses ``rot``, ``trans``: world points (S, 3), world
-    unit normals (S, 3) and the limb of each (S,)."""
+    unit normals (S, 3) and the limb of each (S,); :func:`posed_surface_reference`'s numbers,
+    compiled (``kernels.posed_samples``)."""
+    local, limb, normal = surface_with_normals(model, spacing)
+    world, world_normal = kernels.posed_samples(np.ascontiguousarray(rot, dtype=np.float64),
+                                                np.ascontiguousarray(trans, dtype=np.float64),
+                                                limb, local, normal)
+    return world, world_normal, limb
+
+
+def posed_surface_reference(model: BodyModel, rot: np.ndarray, trans: np.ndarray,
+                            spacing: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_posed_surface` in numpy (the reference the tests hold it to)."""
     local, limb, normal = surface_with_normals(model, spacing)
     world = np.einsum("mij,mj->mi", rot[limb], local) + trans[limb]
     world_normal = np.einsum("mij,mj->mi", rot[limb], normal)
     return world, world_normal, limb
+
+
+def posed_surface(model: BodyModel, rot: np.ndarray, trans: np.ndarray, spacing: float) -> np.ndarray:
+    """(S, 3) world points of the model's surface samples (``BodyModel.surface_samples``) at
+    poses ``rot`` (L, 3, 3), ``trans`` (L, 3)."""
+    return _posed_surface(model, rot, trans, spacing)[0]
+
+
+def _facing(world: np.ndarray, world_normal: np.ndarray, origin: np.ndarray,
+            cos: float) -> np.ndarray:
+    """(S,) bool: the posed samples (S, 3) whose normals (S, 3) are within ``arccos(cos)`` of
+    the ray to the sensor at ``origin`` (3,) (``kernels.facing_samples``: the numbers of
+    :func:`facing_reference`)."""
+    return kernels.facing_samples(world, world_normal, np.ascontiguousarray(origin, dtype=np.float64),
+                                  float(cos))
+
+
+def facing_reference(world: np.ndarray, world_normal: np.ndarray, origin: np.ndarray,
+                     cos: float) -> np.ndarray:
+    """:func:`_facing` in numpy (the reference the tests hold it to)."""
+    to_view = origin - world
+    return np.einsum("mi,mi->m", world_normal, to_view) > cos * np.linalg.norm(to_view, axis=1)
 
 
 def _surface_support(world: np.ndarray, world_normal: np.ndarray, limb: np.ndarray, n_limbs: int,
@@ -319,11 +383,9 @@ def _surface_support(world: np.ndarray, world_normal: np.ndarray, limb: np.ndarr
     limb_supported = np.zeros(n_limbs, dtype=np.int64)
     limb_contradicted = np.zeros(n_limbs, dtype=np.int64)
     for view in views:
-        to_view = view.origin - world
         # only samples facing the sensor squarely: at grazing angles (a limb's silhouette) a
         # centimetre of pose error decides whether the ray hits the limb or the wall behind
-        facing = (np.einsum("mi,mi->m", world_normal, to_view)
-                  > FACING_COS * np.linalg.norm(to_view, axis=1))
+        facing = _facing(world, world_normal, view.origin, FACING_COS)
         data, own, sigma = view.lookup_with_sigma(world[facing])
         tolerance = errors.fit(sigma)
         # a sample judged by noisy data tells less: it counts as the share of its tolerance
@@ -344,10 +406,10 @@ def _around(world: np.ndarray, world_normal: np.ndarray, points: np.ndarray, wei
     """The (N, 3) points (and their (N,) weights) in the model's box, less those the sensor
     saw behind the model."""
     lo, hi = world.min(axis=0) - errors.fit_distance, world.max(axis=0) + errors.fit_distance
-    inside = np.all((points >= lo) & (points <= hi), axis=1)
+    inside = within_box(points, lo, hi)
     p, w = points[inside], weights[inside]
     for view in views:
-        front = np.einsum("mi,mi->m", world_normal, view.origin - world) > 0
+        front = _facing(world, world_normal, view.origin, 0.0)
         # the model's own range image, coarser than its sample spacing so it has no holes
         silhouette = RangeImage.of(world[front], view.origin, 3 * view.bin_rad)
         model_range, own = silhouette.lookup(p)
@@ -365,27 +427,39 @@ def limb_in_view(model: BodyModel, rot: np.ndarray, trans: np.ndarray, views: li
     column of its range image (and its neighbours), one bin beyond. A thinned cloud leaves
     empty bins between its points; the top and bottom of each column are where the view ends
     (a wall or the floor fills the view behind a person). A limb with none is outside every
-    sensor's field of view: no evidence either way."""
+    sensor's field of view: no evidence either way. The bins' marks and the counts per limb
+    are compiled (``kernels.view_marks``, ``kernels.limb_marks``): the numbers of
+    :func:`limb_in_view_reference`."""
     world, world_normal, limb = _posed_surface(model, rot, trans, spacing)
     seen = np.zeros(len(world), dtype=bool)
     beyond = np.zeros(len(world), dtype=bool)
     faces = np.zeros(len(world), dtype=bool)
     for view in views:
-        to_view = view.origin - world
-        facing = (np.einsum("mi,mi->m", world_normal, to_view)
-                  > FACING_COS * np.linalg.norm(to_view, axis=1))
+        facing = _facing(world, world_normal, view.origin, FACING_COS)
         faces |= facing
-        has = np.isfinite(view.grid)
-        rows = np.arange(has.shape[1])
-        top = np.where(has, rows[None, :], -1).max(axis=1)
-        bottom = np.where(has, rows[None, :], has.shape[1]).min(axis=1)
-        # a column without data takes its neighbours' span
-        top = ndimage.maximum_filter1d(top, 3)
-        bottom = ndimage.minimum_filter1d(bottom, 3)
+        top, bottom = view.column_span
         cell, _ = _bins(world[facing], view.origin, view.bin_rad)
+        kernels.view_marks(cell, view.offset, top, bottom, np.flatnonzero(facing), seen, beyond)
+    return kernels.limb_marks(limb, seen, beyond, faces, len(model.names))
+
+
+def limb_in_view_reference(model: BodyModel, rot: np.ndarray, trans: np.ndarray,
+                           views: list[RangeImage], spacing: float
+                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`limb_in_view` in numpy (the reference the tests hold it to)."""
+    world, world_normal, limb = posed_surface_reference(model, rot, trans, spacing)
+    seen = np.zeros(len(world), dtype=bool)
+    beyond = np.zeros(len(world), dtype=bool)
+    faces = np.zeros(len(world), dtype=bool)
+    for view in views:
+        facing = facing_reference(world, world_normal, view.origin, FACING_COS)
+        faces |= facing
+        top, bottom = view.column_span
+        cell, _ = bins_reference(world[facing], view.origin, view.bin_rad)
         cell -= view.offset
-        column = np.clip(cell[:, 0], 0, has.shape[0] - 1)
-        across = (cell[:, 0] >= -1) & (cell[:, 0] <= has.shape[0])
+        columns = view.grid.shape[0]
+        column = np.clip(cell[:, 0], 0, columns - 1)
+        across = (cell[:, 0] >= -1) & (cell[:, 0] <= columns)
         inside = across & (cell[:, 1] >= bottom[column] - 1) & (cell[:, 1] <= top[column] + 1)
         index = np.nonzero(facing)[0]
         seen[index[inside]] = True

@@ -12,8 +12,9 @@ arrays of a few hundred points; here one call does one whole step for all points
 - :func:`fit`: steps 5 and 7 (rays' closest points, Horn's weighted closed form per limb), the
   poses' update and the quality measure before and after it.
 - :func:`frame_filter`: the frame's first whole-body box and floor test on the full cloud.
-- :func:`range_grid`, :func:`range_lookup`, :func:`near_surface_within`: the whole-body
-  evidence's range images and its explained points (``evidence``), outside the loop.
+- :func:`bin_offsets`, :func:`bin_cells`, :func:`range_grid`, :func:`range_lookup`,
+  :func:`near_surface_within`: the whole-body evidence's range images (the binning's
+  trigonometry stays numpy's) and its explained points (``evidence``), outside the loop.
 - :func:`band_targets`: step 6, the bands' midpoints and the joint limits' targets and weights
   of one iteration (``joints.Bands.targets``).
 
@@ -378,7 +379,114 @@ def near_surface_within(points, surface, radii):
     return near
 
 
+# --- the posed model surface (evidence) -----------------------------------------------------
+@njit(**_JIT)
+def posed_samples(rot, trans, limb, local, normal):
+    """evidence.posed_surface_reference: the (S, 3) surface samples ``local`` and their unit
+    normals ``normal`` of limbs ``limb`` (S,) in world at poses ``rot`` (L, 3, 3), ``trans``
+    (L, 3); numpy's numbers to the bit (``einsum("mij,mj->mi")`` sums the three products x, y,
+    z in vector lanes, (x + z) + y, as :func:`bin_offsets` says), without its (S, 3, 3) copy of
+    the rotations."""
+    n = limb.shape[0]
+    world = np.empty((n, 3))
+    world_normal = np.empty((n, 3))
+    for s in range(n):
+        j = limb[s]
+        x, y, z = local[s, 0], local[s, 1], local[s, 2]
+        nx, ny, nz = normal[s, 0], normal[s, 1], normal[s, 2]
+        for i in range(3):
+            world[s, i] = ((rot[j, i, 0] * x + rot[j, i, 2] * z) + rot[j, i, 1] * y) + trans[j, i]
+            world_normal[s, i] = (rot[j, i, 0] * nx + rot[j, i, 2] * nz) + rot[j, i, 1] * ny
+    return world, world_normal
+
+
+@njit(**_JIT)
+def facing_samples(world, world_normal, origin, cos):
+    """evidence.facing_reference: (S,) bool, the samples whose normal's dot product with the
+    ray to ``origin`` exceeds ``cos`` times the ray's length; numpy's numbers to the bit
+    (``einsum`` sums (x + z) + y, ``np.linalg.norm`` (x + y) + z)."""
+    n = world.shape[0]
+    out = np.empty(n, dtype=np.bool_)
+    for s in range(n):
+        t0, t1, t2 = origin[0] - world[s, 0], origin[1] - world[s, 1], origin[2] - world[s, 2]
+        dot = (world_normal[s, 0] * t0 + world_normal[s, 2] * t2) + world_normal[s, 1] * t1
+        out[s] = dot > cos * math.sqrt((t0 * t0 + t1 * t1) + t2 * t2)
+    return out
+
+
+@njit(**_JIT)
+def view_marks(cell, offset, top, bottom, index, seen, beyond):
+    """evidence.limb_in_view's marks of one view, in place: of the (K, 2) bins of the samples
+    ``index`` (K,), those within the view's width (its A columns, one beyond either side) and
+    within their column's elevation span ``bottom``..``top`` (A,), one bin beyond, are
+    ``seen``; the others within its width ``beyond`` (unless seen)."""
+    columns = top.shape[0]
+    for k in range(cell.shape[0]):
+        c0, c1 = cell[k, 0] - offset[0], cell[k, 1] - offset[1]
+        if c0 < -1 or c0 > columns:
+            continue
+        column = min(max(c0, 0), columns - 1)
+        if bottom[column] - 1 <= c1 <= top[column] + 1:
+            seen[index[k]] = True
+        else:
+            beyond[index[k]] = True
+
+
+@njit(**_JIT)
+def limb_marks(limb, seen, beyond, faces, n_limbs):
+    """evidence.limb_in_view's counts per limb (L,) int64 of the (S,) marks: seen, beyond and
+    not seen, facing (``np.bincount``'s)."""
+    inside = np.zeros(n_limbs, dtype=np.int64)
+    outside = np.zeros(n_limbs, dtype=np.int64)
+    facing = np.zeros(n_limbs, dtype=np.int64)
+    for s in range(limb.shape[0]):
+        j = limb[s]
+        if seen[s]:
+            inside[j] += 1
+        elif beyond[s]:
+            outside[j] += 1
+        if faces[s]:
+            facing[j] += 1
+    return inside, outside, facing
+
+
 # --- range images (evidence) -----------------------------------------------------------------
+@njit(**_JIT)
+def bin_offsets(points, origin):
+    """evidence._bins before its trigonometry: of (N, 3) points seen from ``origin`` (3,), the
+    offsets ``points - origin`` (N, 3), the ranges (N,) and the sines of the elevations (N,),
+    clipped to [-1, 1]; numpy's numbers to the bit (the same operations in the same order:
+    numpy's ``einsum`` sums the three squares x, y, z in vector lanes, (x + z) + y, on
+    machines with AVX2 or AVX-512; NaN propagates as ``np.maximum`` and ``np.clip`` pass it;
+    tests/test_tracker_kernels.py holds it to the numpy function)."""
+    n = points.shape[0]
+    d = np.empty((n, 3))
+    rng = np.empty(n)
+    sine = np.empty(n)
+    for i in range(n):
+        d0 = points[i, 0] - origin[0]
+        d1 = points[i, 1] - origin[1]
+        d2 = points[i, 2] - origin[2]
+        d[i, 0], d[i, 1], d[i, 2] = d0, d1, d2
+        r = math.sqrt((d0 * d0 + d2 * d2) + d1 * d1)
+        rng[i] = r
+        s = d2 / (r if (r >= 1e-12 or r != r) else 1e-12)
+        sine[i] = -1.0 if s < -1.0 else (1.0 if s > 1.0 else s)
+    return d, rng, sine
+
+
+@njit(**_JIT)
+def bin_cells(azimuth, elevation, bin_rad):
+    """evidence._bins after its trigonometry: the (N, 2) int bins ``floor(angle / bin_rad)``
+    of the (N,) azimuths and elevations (radians)."""
+    n = azimuth.shape[0]
+    cell = np.empty((n, 2), dtype=np.int64)
+    for i in range(n):
+        cell[i, 0] = np.int64(np.floor(azimuth[i] / bin_rad))
+        cell[i, 1] = np.int64(np.floor(elevation[i] / bin_rad))
+    return cell
+
+
 @njit(**_JIT)
 def range_grid(cell, rng, sigma, with_sigma):
     """evidence.RangeImage.of after the binning: of (N, 2) bins (N > 0) and (N,) ranges, the
@@ -792,6 +900,15 @@ def warm_up() -> float:
     anchors = rng.uniform(-0.1, 0.1, (6, 3))
     fit(out[0], out[1], out[2], out[4], anchors, np.zeros(6, dtype=np.int64), np.ones(6),
         np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), 6, rot, trans)
+    world, world_normal = posed_samples(rot, trans, np.zeros(5, dtype=np.int64), cloud[:5].copy(),
+                                        cloud[5:10].copy())
+    facing = facing_samples(world, world_normal, np.zeros(3), 0.5)
+    marks = np.zeros(5, dtype=np.bool_)
+    view_marks(np.zeros((5, 2), dtype=np.int64), np.zeros(2, dtype=np.int64), np.zeros(3, dtype=np.int64),
+               np.zeros(3, dtype=np.int64), np.arange(5), marks, marks.copy())
+    limb_marks(np.zeros(5, dtype=np.int64), marks, marks, facing, 2)
+    d, _, sine = bin_offsets(cloud, np.zeros(3))
+    bin_cells(np.arctan2(d[:, 1], d[:, 0]), np.arcsin(sine), 0.01)
     cells = rng.integers(0, 3, (20, 2))
     offset, grid, sigma = range_grid(cells, np.ones(20), np.ones(20), True)
     range_lookup(cells, offset, grid, sigma, True)
