@@ -187,6 +187,14 @@ def test_surface_nearness_with_a_radius_per_point_equals_the_kdtree_search():
     assert not kernels.near_surface_within(points[:0], surface, radii[:0]).any()
 
 
+def assert_numpys(got: np.ndarray, expected: np.ndarray) -> None:
+    """``got`` is numpy's ``expected``: to the bit on this kind of machine (the kernels sum three
+    products in the order numpy's einsum does with AVX2 or AVX-512), within 4 units in the last
+    place on one whose numpy sums them in another order (the tracks then differ by rounding)."""
+    assert got.shape == expected.shape and got.dtype == expected.dtype
+    np.testing.assert_array_max_ulp(got, expected, maxulp=4)
+
+
 def test_the_evidence_binning_is_the_numpy_reference_to_the_bit():
     """``evidence._bins`` (its arithmetic compiled, its trigonometry numpy's): the bins and
     ranges of the numpy function it replaced, for points near and far, on the sensor's
@@ -202,7 +210,7 @@ def test_the_evidence_binning_is_the_numpy_reference_to_the_bit():
         cell, distance = evidence._bins(points, origin, bin_rad)
         expected_cell, expected_distance = evidence.bins_reference(points, origin, bin_rad)
         np.testing.assert_array_equal(cell, expected_cell)
-        np.testing.assert_array_equal(distance, expected_distance)
+        assert_numpys(distance, expected_distance)
     assert evidence._bins(np.zeros((0, 3)), origin, 0.01)[0].shape == (0, 2)
 
 
@@ -218,8 +226,8 @@ def test_the_posed_model_surface_is_the_numpy_reference_to_the_bit():
             got = evidence._posed_surface(model, rot, trans, spacing)
             expected = evidence.posed_surface_reference(model, rot, trans, spacing)
             for a, b in zip(got, expected):
-                np.testing.assert_array_equal(a, b)
-            np.testing.assert_array_equal(evidence.posed_surface(model, rot, trans, spacing), expected[0])
+                assert_numpys(a, b)
+            assert_numpys(evidence.posed_surface(model, rot, trans, spacing), expected[0])
             # which of them face a sensor: squarely, or at all (the model's front)
             world, normal, _ = expected
             for origin in rng.normal(0.0, 3.0, (3, 3)):
