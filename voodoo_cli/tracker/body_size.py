@@ -42,7 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from voodoo_cli.tracker import geometry
+from voodoo_cli.tracker import geometry, kernels
 from voodoo_cli.tracker.config import BodySizeConfig
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.loop import BODY, FREE, LIMB, LoopResult
@@ -309,12 +309,12 @@ def data_poses(result: LoopResult, held: np.ndarray, model: BodyModel | None = N
 
     One step (the default) is Horn's solution on those correspondences as the loop left them.
     More ``iterations`` (with ``model``) make it an ICP of each limb alone on its own data,
-    closest points on its frustum found anew each step, so that the limb settles where its data
-    are rather than one step from where its bands held it; data further than ``trim`` metres
-    from the limb are left out (a misplaced joint lets the limb's box take in its neighbour's
-    surface), except beyond a free end (:func:`_beyond_end`). Limbs not ``held`` keep the fitted
-    pose. Returns rot (L, 3, 3), trans (L, 3), and the data points (M, 3) world with their
-    limbs (M,) (those kept in the last step)."""
+    closest points on its frustum found anew each step (the compiled kernel, converged), so that
+    the limb settles where its data are rather than one step from where its bands held it; data
+    further than ``trim`` metres from the limb are left out (a misplaced joint lets the limb's
+    box take in its neighbour's surface), except beyond a free end (:func:`_beyond_end`). Limbs
+    not ``held`` keep the fitted pose. Returns rot (L, 3, 3), trans (L, 3), and the data points
+    (M, 3) world with their limbs (M,) (those kept in the last step)."""
     rot, trans = result.rotation, result.translation
     corr = result.correspondences
     points = np.isin(corr.kind, _POINT_KINDS)
@@ -328,9 +328,9 @@ def data_poses(result: LoopResult, held: np.ndarray, model: BodyModel | None = N
         if step > 0 or trimmed:  # the data in their limb's frame at its current pose
             seen = np.einsum("mji,mj->mi", rot[limb], data - trans[limb])
         if step > 0:  # the closest points on the limb's surface at its new pose
-            local, distance = geometry.closest_points_on_frustum(
-                seen, model.a0[limb], model.b0[limb], model.a1[limb], model.b1[limb],
-                model.length[limb], newton_steps=4)
+            local, distance = kernels.closest_points_on_frustums(
+                np.ascontiguousarray(seen), limb, model.a0, model.b0, model.a1, model.b1,
+                model.length)
         if trimmed:
             keep = (distance <= trim) | _beyond_end(seen, model, limb, trim)
         # numpy's Horn, not the compiled one: the kernel's differences in the last bits move an
