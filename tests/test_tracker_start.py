@@ -469,3 +469,32 @@ def test_facing_away_is_judged_on_the_refined_start():
         rotation = rotation_from_vector((0.0, 0.0, to_sensor + np.radians(turned_deg)))
         penalty = away_penalty(rotation, cluster, [view], config)
         assert penalty == (config.init_away_penalty if pays else 0.0), turned_deg
+
+
+def test_stereo_clutter_beyond_the_tofs_view_does_not_move_the_start():
+    """A person 1.2 m away with the arms raised above the ToF's view (sensor 1.2 m high,
+    pitched 20 degrees down), shelves beside them at shoulder height that only the stereo view
+    (level, 20 cm above the ToF) sees: the start is searched in the ToF's points and judged on
+    them alone, so it is the start of the ToF alone, its root on the person's. Judged on the
+    stereo view too, where nothing tells the person from the room, the start sank 18 cm with
+    the arms hanging."""
+    up = {"l_upper_arm": (2.9, 0.0, 0.0), "r_upper_arm": (-2.9, 0.0, 0.0)}
+    model, rot, trans = person(up, xy=(0.0, 1.2))
+    wall = box((6.0, 0.05, 2.6), (-3.0, 2.5, 0.0))
+    shelves = box((0.4, 0.4, 0.5), (0.45, 1.0, 1.15)) + box((0.4, 0.4, 0.5), (-0.85, 1.0, 1.15))
+    rng = np.random.default_rng(0)
+    room = floor() + wall + shelves
+    tof = tof_cloud(ellipsoid_body(model, rot, trans) + room, rng, pitch=np.radians(20))
+    stereo_camera = CAMERA + [0.0, 0.0, 0.2]
+    stereo = tof_cloud(ellipsoid_body(model, rot, trans) + room, rng, noise=0.02,
+                       camera=stereo_camera)
+    assert tof[:, 2].max() < 1.2 and (stereo[:, 2] > 1.3).sum() > 500  # the views differ
+    alone = measured(tof)
+    both = dataclasses.replace(alone, free=[*alone.free, FreePoints.make(stereo, source="stereo")],
+                               viewpoints={**alone.viewpoints, "stereo": stereo_camera})
+    config = Config().tracker
+    start, reference = find_start(both, config, model), find_start(alone, config, model)
+    assert start is not None and reference is not None
+    np.testing.assert_array_equal(start.rotation, reference.rotation)
+    np.testing.assert_array_equal(start.translation, reference.translation)
+    assert np.linalg.norm(start.translation[0] - trans[0]) < 0.05  # the torso on the person's

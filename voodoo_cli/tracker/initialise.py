@@ -260,16 +260,9 @@ def find_start(measurements: Measurements, config: TrackerConfig,
                model: BodyModel) -> Start | None:
     """The best-explained start among all candidates and hypotheses, None where none reaches
     ``init_min_score`` (nobody in view)."""
-    sources = [*measurements.body, *measurements.free]
-    # Where the ToF is among the inputs the person is looked for in its points: beyond its view
-    # stereo fills in alone, with no background to tell the person from the room and with
-    # errors of decimetres, and a cluster there passed for a person walking in from the side.
-    accurate = config.init_tof_only and any(m.source == "tof" for m in sources)
-
-    def searched(items):
-        return [(m.points, m.weights) for m in items if not accurate or m.source == "tof"]
-
-    body, free = searched(measurements.body), searched(measurements.free)
+    measurements = searched_measurements(measurements, config)
+    body = [(m.points, m.weights) for m in measurements.body]
+    free = [(m.points, m.weights) for m in measurements.free]
 
     def joined(parts):
         if not parts:
@@ -301,6 +294,21 @@ def find_start(measurements: Measurements, config: TrackerConfig,
     return None
 
 
+def searched_measurements(measurements: Measurements, config: TrackerConfig) -> Measurements:
+    """The depth measurements a start is searched in and judged on: where the ToF is among the
+    inputs (and ``init_tof_only``), its points alone. Beyond its view stereo fills in alone,
+    with no background to tell the person from the room and with errors of decimetres: a
+    cluster there passed for a person walking in from the side, and the room's clutter beside
+    a person close to the robot, in the stereo view only, gave surface support to a start with
+    the arms held out towards it (the raised arms, above the ToF's view, had none either way)."""
+    sources = [*measurements.body, *measurements.free]
+    if not (config.init_tof_only and any(m.source == "tof" for m in sources)):
+        return measurements
+    return dataclasses.replace(measurements,
+                               free=[m for m in measurements.free if m.source == "tof"],
+                               body=[m for m in measurements.body if m.source == "tof"])
+
+
 def start_among(measurements: Measurements, points: np.ndarray, weights: np.ndarray,
                 config: TrackerConfig, model: BodyModel) -> Start | None:
     """The best start on the candidate clusters of ``points`` (K, 3) metres in world with
@@ -310,6 +318,7 @@ def start_among(measurements: Measurements, points: np.ndarray, weights: np.ndar
     if not clusters:
         return None
     errors = ErrorModel.of(config)
+    measurements = searched_measurements(measurements, config)
     views = range_images(measurements, config.view_bin, errors=errors)
     return _best_start(clusters, views, measurements, config, model, errors, moved=True)
 
