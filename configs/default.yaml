@@ -371,7 +371,7 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   loss_min_score: 0.5  # each frame: a model scoring below this (explained body points x surface support) has a bad frame
   loss_frames: 10  # the whole person is lost after this many bad frames in a row (as a limb after lost_frames): no joints, search again
   loss_check_points: 6000  # the per-frame check thins each depth cloud to at most this many points
-  init_tof_only: true  # where the ToF is among the inputs the start looks for the person in its points only (stereo beyond its view has no background)
+  init_tof_only: true  # where the ToF is among the inputs the start looks for the person in its points only and judges its hypotheses on its view alone (stereo beyond its view has no background)
   init_ray_distance: 2.5  # initialisation auto, 2D input only: face put this far along its ray where its height crossing is unusable, m
   init_ray_min: 1.0  # initialisation auto, 2D input only: nearest face crossing along the ray that is believed, m
   init_ray_max: 4.0  # initialisation auto, 2D input only: furthest face crossing along the ray that is believed, m
