@@ -191,3 +191,30 @@ def test_the_end_of_evenly_spread_data_is_where_they_end_not_their_quantile():
         assert abs(end - 0.5) < 0.5 * (0.5 - percentile) and abs(end - 0.5) < 0.006, n
     assert data_end(np.append(z, 3.0)) == pytest.approx(0.5, abs=0.003)  # a stray point
 
+
+
+def test_a_hand_below_the_view_is_no_shorter_arm():
+    """A person 1 m from a sensor 1.3 m high: the view ends at 0.96 m there, between the
+    elbows (1.07 m) and the wrists (0.82 m). The lower arms' data end at the image border,
+    where the sensor sees nothing past them: that is no end of the arm, and after 2 s the
+    arm's length is the person's (the model's own: the body is drawn from it), within 1 cm.
+    Read as the arm's end, it shrank the arm by a third of the unseen part."""
+    from test_tracker_scene import ellipsoid_body, tof_cloud
+    from test_tracker_start import box, floor, measured, person
+
+    from voodoo_cli.tracker.initialise import Start
+
+    model, rot, trans = person(xy=(0.0, 1.0))
+    camera = np.array([0.0, 0.0, 1.3])
+    mesh = ellipsoid_body(model, rot, trans) + floor() + box((6.0, 0.05, 2.6), (-3.0, 2.5, 0.0))
+    tracker = Tracker(Config())
+    tracker.start(Start(model, rot, trans))
+    rng = np.random.default_rng(0)
+    for k in range(30):
+        cloud = tof_cloud(mesh, rng, camera=camera)
+        assert cloud[np.abs(cloud[:, 1] - 1.0) < 0.3, 2].min() > 0.9  # the hands are below it
+        tracker.step(measured(cloud, k / 15, camera))
+    truth = dimensions_of(model.scaled(1.0))["arm_length"]
+    got = tracker.body_size.estimate()["arm_length"]
+    print("arm length truth", truth, "estimate", got)
+    assert abs(got - truth) < 0.01

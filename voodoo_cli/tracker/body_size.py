@@ -39,6 +39,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -63,6 +64,11 @@ SECTIONS = ("torso", "head", "upper_arm", "lower_arm", "upper_leg", "lower_leg")
 AXIAL = 0.7
 #: Quantile of a limb's data along its axis taken as the limb's end (robust to a stray point).
 END_QUANTILE = 0.98
+#: A limb's end counts where a sensor sees past it 1, 2 and 4 times this far along the limb, m.
+END_STEP = 0.05
+
+#: ``seen_past(point (3,), step (3,)) -> bool``: a sensor sees past the world point that way.
+SeenPast = Callable[[np.ndarray, np.ndarray], bool]
 
 
 def quantile(values: np.ndarray, q: float) -> float:
@@ -139,12 +145,17 @@ class BodySizeEstimator:
         self._applied: dict[str, float] = {}
 
     # --- the interface ------------------------------------------------------------------------
-    def observe(self, model: BodyModel, bands: Bands, result: LoopResult) -> BodyModel | None:
+    def observe(self, model: BodyModel, bands: Bands, result: LoopResult,
+                seen_past: SeenPast | None = None) -> BodyModel | None:
         """Take one fitted frame (``result`` of the loop on ``model`` with ``bands``); a resized
         model when the estimate changed enough, else None.
 
         Uses the fitted world <- limb poses and the frame's point correspondences (free, body
         and limb points; not bands, relations or rays), with each limb's count and residual.
+        ``seen_past(point, step)`` says whether a sensor sees past a world point (3,) in the
+        direction ``step`` (3,): where a limb's data end there is the limb's end; where it does
+        not (the image border, something in front) the data end short of it, and the frame
+        says nothing of that length (None: every end counts).
         """
         if not self.config.enabled or not self._has_limbs(model):
             return None
@@ -159,7 +170,7 @@ class BodySizeEstimator:
         rot, trans, data, limb = data_poses(result, held, model, self.config.data_iterations,
                                              self.config.data_trim)
         local = np.einsum("mji,mj->mi", rot[limb], data - trans[limb]) / s
-        samples = self._samples(model, bands, rot, trans, local, limb, held)
+        samples = self._samples(model, bands, rot, trans, local, limb, held, seen_past)
         for name, value in samples.items():
             if np.isfinite(value):
                 self._tracks[name].add(float(value))
@@ -217,7 +228,8 @@ class BodySizeEstimator:
         return self.config.min_change
 
     # --- one frame's samples ------------------------------------------------------------------
-    def _samples(self, model: BodyModel, bands: Bands, rot, trans, local, limb, held):
+    def _samples(self, model: BodyModel, bands: Bands, rot, trans, local, limb, held,
+                 seen_past: SeenPast | None = None):
         c = self.config
         ix = model.index
         s = model.scale
@@ -226,6 +238,14 @@ class BodySizeEstimator:
 
         def points_of(name: str) -> np.ndarray:
             return local[limb == ix[name]]
+
+        def seen_end(i: int, end: float) -> bool:
+            """Whether limb ``i``'s data end ``end`` (metres along its axis, scale 1) is its
+            end: a sensor sees past it, along the axis."""
+            if seen_past is None:
+                return True
+            axis = rot[i][:, 2]
+            return seen_past(rot[i] @ np.array([0.0, 0.0, end * s]) + trans[i], END_STEP * axis)
 
         def tied(values: list[float]) -> float:
             return float(np.mean(values)) if values else float("nan")
@@ -269,7 +289,8 @@ class BodySizeEstimator:
                 # the arm's reach: the elbow where its bands put it, then the lower arm's data
                 upper_length = model.length[upper] / s + elbow[2] / s
                 end = data_end(tip[:, 2])
-                arms.append(upper_length + end)
+                if seen_end(lower, end):  # a hand below the view is no shorter arm
+                    arms.append(upper_length + end)
                 if bend >= c.min_bend:  # a bent arm's hand is often hidden: the model's reach
                     arm_shares.append(upper_length * s / (model.length[upper] + model.length[lower]))
             thigh, shin = ix[f"{side}_upper_leg"], ix[f"{side}_lower_leg"]

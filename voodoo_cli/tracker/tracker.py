@@ -76,8 +76,8 @@ from voodoo_cli.skeleton import JOINT_NAMES
 from voodoo_cli.tracker.body_size import BodySizeEstimator
 from voodoo_cli.tracker.evidence import (ErrorModel, Evidence, gather_evidence, limb_free_space,
                                          limb_in_view, range_images, thinned, within_box)
-from voodoo_cli.tracker.initialise import (Start, find_start, start_among, start_from_config,
-                                           start_from_face_ray)
+from voodoo_cli.tracker.initialise import (Start, find_start, seen_past, start_among,
+                                           start_from_config, start_from_face_ray)
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.loop import KINDS, FrameInput, check_config, fit_frame
 from voodoo_cli.tracker.measurements import Measurements, PointRelations
@@ -300,7 +300,10 @@ class Tracker:
             self._recover_limbs(measurements, frame)
         if self.rotation is not None and self.config.facing_trial_frames > 0 and not self._walking:
             self._try_facing(measurements, frame)  # walking, the direction of travel decides
-        resized = self.body_size.observe(self._model, self._bands, result)
+        views = self._views
+        resized = self.body_size.observe(
+            self._model, self._bands, result,
+            (lambda point, step: seen_past(point, step, views, self.config)) if views else None)
         if resized is not None:  # the same limbs resized: their last motion still predicts
             previous, self.model = self._previous, resized
             self._previous = previous
