@@ -402,6 +402,7 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   floor_contact_weight: 10.0  # an ankle whose leg data did not hold in the last frame (out of view, hidden) is held at its standing height above the floor with this weight (a ToF point weighs 1; 0: off)
   heading_gain: 1.0  # before each fit the model turns this fraction of the excess toward the walking direction (0: never; 1: to within heading_tolerance_deg; the fit's data may turn it back, as where a person steps sideways seen from the front); facing against it (120 deg off): turned round at once
   walk_prediction: true  # where the torso walks (heading_min_speed over heading_window_s), each fit starts with the torso moved on by its velocity over that window and the other limbs hanging from it at their joints (else prediction times the last frame's motion: a walker is left behind)
+  walk_uncross_legs: true  # where the torso walks, a fit whose feet cross (the left ankle right of the right one, across the hips' line) is tried with each leg re-aimed at the other's foot, refined by init_refine_iterations, and kept where it explains the person's points no worse: walking feet never cross the midline, a leg taking the other's data does
   nearer_person: true  # while tracking, body points (what moved) outside the model's box and nearer the sensor than its torso are searched for a start (init_min_points of them, the start's score); one found replaces the track: the person meeting the robot is the nearest, as at the start
 
 evaluation:

@@ -274,5 +274,6 @@ class TrackerConfig:
     heading_tolerance_deg: float = 15.0
     heading_gain: float = 1.0
     walk_prediction: bool = True
+    walk_uncross_legs: bool = True
     nearer_person: bool = True
     floor_contact_weight: float = 10.0

@@ -81,12 +81,13 @@ from voodoo_cli.tracker.initialise import (Start, find_start, start_among, start
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.loop import KINDS, FrameInput, check_config, fit_frame
 from voodoo_cli.tracker.measurements import Measurements, PointRelations
-from voodoo_cli.tracker.model import (BodyModel, rotation_vectors, rotation_z,
-                                      rotations_from_vectors)
+from voodoo_cli.tracker.model import (BodyModel, rotation_from_vector, rotation_vectors,
+                                      rotation_z, rotations_from_vectors)
 from voodoo_cli.tracker.recovery import (check_chain, chains, face_confirms_facing,
                                          faces_away_from_face, needed_gain,
                                          partners, person_points, recover_chain,
-                                         surface_distances, try_turned_round, turned_round)
+                                         surface_distances, truncated, try_turned_round,
+                                         turned_round)
 
 INITIALISATIONS = ("auto", "config")
 #: The model points a person stands on, and the hip above each.
@@ -278,6 +279,8 @@ class Tracker:
         self._previous = (self.rotation, self.translation)
         if self.config.out_of_view_rest and self._views:
             result = self._rest_out_of_view(measurements, result)
+        if self.config.walk_uncross_legs and self._walking:
+            result = self._uncross_legs(measurements, frame, result)
         self.rotation, self.translation = result.rotation, result.translation
         self.last_seconds = result.seconds
         data_weight = result.data_weight
@@ -316,6 +319,91 @@ class Tracker:
                     self._model, self.rotation, self.translation, lines, weight):
                 self._turn_round()
         return posture
+
+    def _leg_chains(self) -> tuple[list[int], list[int], str, str] | None:
+        """The left and right leg (limb indices, parents first) and their ankle points; None
+        where the model has no two legs with ankles."""
+        model = self._model
+        ends = []
+        for ankle in ("l_ankle", "r_ankle"):
+            if ankle not in model.point_locations:
+                return None
+            limb = model.point_locations[ankle][0][0]
+            chain = [limb]
+            while model.parent_index[chain[0]] > 0:
+                chain.insert(0, int(model.parent_index[chain[0]]))
+            if model.parent_index[chain[0]] != 0:
+                return None
+            ends.append(chain)
+        if ends[0][0] == ends[1][0] or len(ends[0]) != len(ends[1]):
+            return None
+        return ends[0], ends[1], "l_ankle", "r_ankle"
+
+    def _ankles_crossed(self, rot: np.ndarray, trans: np.ndarray, legs) -> bool:
+        """Whether the left ankle lies right of the right ankle across the torso's left axis
+        (horizontal): walking feet never cross the midline (a step's width is positive)."""
+        left = rot[0][:, 1].copy()
+        left[2] = 0.0
+        norm = float(np.linalg.norm(left))
+        if norm < 1e-9:
+            return False
+        ankles = [rot[limb] @ local + trans[limb]
+                  for limb, local in (self._model.point_locations[n][0] for n in legs[2:])]
+        return float((ankles[0] - ankles[1]) @ left) < 0.0
+
+    def _uncross_legs(self, measurements: Measurements, frame: FrameInput, result):
+        """The fit with each leg re-aimed at the other's foot, where its feet cross (the left
+        ankle right of the right one across the hips) while the torso walks: each leg takes
+        the other's posture turned about its own hip onto the other's ankle, the trial is
+        refined by ``init_refine_iterations`` loop iterations, and kept where its feet no
+        longer cross and it leaves no more of the person's points unexplained (truncated
+        cost) than the fit refined as long, give or take what a chain's re-seat must gain
+        (``limb_recovery_min_gain``): both cover about the same space. When the legs pass each other, the model's
+        leading leg (its prediction running on) meets the other leg's data first and takes
+        them: each leg then lies on the other's data, a posture no walker takes, which every
+        per-limb measure passes and the joint bands hold (a hip turned 10 degrees inward)."""
+        legs = self._leg_chains()
+        rot, trans = result.rotation, result.translation
+        if legs is None or not self._ankles_crossed(rot, trans, legs):
+            return result
+        model, t = self._model, self.config
+        trial_rot, trial_trans = rot.copy(), trans.copy()
+        for leg, other, ankle in ((legs[0], legs[1], legs[3]), (legs[1], legs[0], legs[2])):
+            hip, other_hip = trans[leg[0]], trans[other[0]]
+            limb, local = model.point_locations[ankle][0]
+            target = rot[limb] @ local + trans[limb]
+            aim = _rotation_between(target - other_hip, target - hip)
+            for mine, theirs in zip(leg, other):
+                trial_rot[mine] = aim @ rot[theirs]
+                trial_trans[mine] = aim @ (trans[theirs] - other_hip) + hip
+        points, weights = person_points(measurements, model, rot, trans, t)
+        if float(np.sum(weights)) <= 0.0:
+            return result
+        refine = dataclasses.replace(t, max_iterations=t.init_refine_iterations)
+        tau = t.init_fit_distance
+
+        def cost_of(r: np.ndarray, tr: np.ndarray) -> float:
+            distances = surface_distances(model, r, tr, points).min(axis=0)
+            return float(np.sum(weights * truncated(distances, tau)))
+
+        stay = fit_frame(model, self._bands, rot, trans, frame, refine)
+        current = min(cost_of(rot, trans), cost_of(stay.rotation, stay.translation))
+        trial = fit_frame(model, self._bands, trial_rot, trial_trans, frame, refine)
+        # both cover about the same space: where the data hardly tell them apart (by less
+        # than a chain's re-seat must gain), the posture a walker takes wins
+        slack = needed_gain(t.limb_recovery_min_gain, float(np.sum(weights)), t)
+        if (self._ankles_crossed(trial.rotation, trial.translation, legs)
+                or cost_of(trial.rotation, trial.translation) > current + slack):
+            return result
+        moved = np.zeros(len(model.names), dtype=bool)
+        moved[legs[0] + legs[1]] = True
+        self._bad_frames[moved] = 0
+        self._free_frames[moved] = 0
+        if self._previous is not None:  # legs re-aimed have no motion to predict
+            prev_rot, prev_trans = self._previous[0].copy(), self._previous[1].copy()
+            prev_rot[moved], prev_trans[moved] = trial.rotation[moved], trial.translation[moved]
+            self._previous = (prev_rot, prev_trans)
+        return dataclasses.replace(trial, seconds=result.seconds)
 
     def _turn_to_heading(self, stamp: float) -> bool:
         """Turn the model toward the walking direction for the next frame (module docstring);
@@ -753,3 +841,14 @@ class Tracker:
             converged=result.converged,
             correspondences=PostureCorrespondences(c.data, c.model, c.limb, _KIND_NAMES[c.kind]),
         )
+
+
+def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(3, 3) the smallest rotation taking the direction of ``a`` (3,) onto that of ``b``."""
+    a = a / max(float(np.linalg.norm(a)), 1e-12)
+    b = b / max(float(np.linalg.norm(b)), 1e-12)
+    axis = np.cross(a, b)
+    sin, cos = float(np.linalg.norm(axis)), float(a @ b)
+    if sin < 1e-12:
+        return np.eye(3)  # parallel (antiparallel does not arise: both point down a leg)
+    return rotation_from_vector(axis / sin * np.arctan2(sin, cos))
