@@ -273,6 +273,7 @@ class TrackerConfig:
     heading_window_s: float = 0.5
     heading_tolerance_deg: float = 15.0
     heading_gain: float = 1.0
+    heading_path_order: int = 2
     walk_prediction: bool = True
     walk_uncross_legs: bool = True
     nearer_person: bool = True

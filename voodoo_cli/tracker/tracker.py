@@ -39,14 +39,20 @@ else z = 0) below its hip, rather than left where the last fit put it to drift.
 Depth alone hardly tells a person's front from their back (the model is symmetric front to
 back), nor does it hold the torso's turn about the vertical well while the legs swing. People
 walk forward, so the walking direction does: where the torso moves at least
-``heading_min_speed`` over ``heading_window_s`` (its path's stamps in either time direction, so
-a tracker stepping backwards through the batch reads the same walk), a model facing more than
+``heading_min_speed`` over ``heading_window_s`` and now, the same way (its path's stamps in
+either time direction, so a tracker stepping backwards through the batch reads the same walk;
+the velocity now is the derivative at the newest stamp of the least-squares
+constant-acceleration path, ``heading_path_order``: the mean over the window is a quarter
+second late, 20-45 degrees behind a walker on a curve), a model facing more than
 ``heading_tolerance_deg`` off the motion is turned toward it about the vertical through the
 torso by ``heading_gain`` of the excess for the next frame, and a model facing against the
 motion (more than 120 degrees off) is turned round at once: that only swaps its left and right.
-Where the torso walks, each fit also starts with the torso moved on by its velocity over that
-window, the other limbs hanging from it (``walk_prediction``), rather than half the last
-frame's motion.
+Where the torso walks, each fit also starts with the torso moved on by that velocity, the
+other limbs hanging from it (``walk_prediction``), rather than half the last frame's motion.
+A walker's feet never cross the midline: where the fit's ankles cross (each leg on the other
+leg's data, as the legs pass each other), each leg is re-aimed at the other's foot and the
+trial kept where it explains the person as well (``walk_uncross_legs``). A walk, like a face
+seen squarely, confirms the facing: a walker who stops keeps facing where they walked.
 Where it does not walk, a face seen says more: a confident face ray meeting the back of the head
 of a torso facing more than 120 degrees away from its camera puts the face's skin on the back of
 the head, and the model is turned round; walking, the walking direction overrules it (a skin
@@ -166,6 +172,8 @@ class Tracker:
             raise VoodooError("tracker.floor_contact_weight must not be negative")
         if t.heading_window_s <= 0 or not 0.0 <= t.heading_gain <= 1.0:
             raise VoodooError("tracker.heading_window_s must be positive and heading_gain in [0, 1]")
+        if t.heading_path_order not in (1, 2):
+            raise VoodooError("tracker.heading_path_order must be 1 or 2")
         self.config = config.tracker
         self._model = BodyModel.from_config(config.model)
         self._bands = Bands.of(self._model)
@@ -413,24 +421,30 @@ class Tracker:
         self._path.append((float(stamp), *self.translation[0, :2]))
         while len(self._path) > 2 and abs(stamp - self._path[1][0]) >= t.heading_window_s:
             self._path.popleft()  # keep the newest span reaching at least the window
-        then, x0, y0 = self._path[0]
-        span = stamp - then
+        span = stamp - self._path[0][0]
         if abs(span) < t.heading_window_s:
             return False
-        velocity = (self.translation[0, :2] - np.array([x0, y0])) / span
-        if float(np.linalg.norm(velocity)) < t.heading_min_speed:
+        # walking over the window (its mean velocity) and now, the same way (where the order
+        # is not 1): the mean alone says a person who stopped a quarter second ago still walks,
+        # and the velocity now of a parabola through a stop may point back the way they came
+        path = np.array(self._path)
+        mean, velocity = path_velocity(path, 1), path_velocity(path, t.heading_path_order)
+        if (min(float(np.linalg.norm(mean)), float(np.linalg.norm(velocity))) < t.heading_min_speed
+                or float(mean @ velocity) <= 0.0):
             return False
         self._walk_velocity = velocity
         forward = self.rotation[0][:2, 0]
         off = float(np.arctan2(forward[0] * velocity[1] - forward[1] * velocity[0],
                                forward @ velocity))
         excess = abs(off) - np.radians(t.heading_tolerance_deg)
-        if excess <= 0.0:
-            return True
-        if abs(off) > np.radians(_AGAINST_MOTION_DEG):
-            self._turn_round()
-        elif t.heading_gain > 0.0:
-            self._turn_about_torso(float(np.sign(off)) * t.heading_gain * excess)
+        if excess > 0.0:
+            if abs(off) > np.radians(_AGAINST_MOTION_DEG):
+                self._turn_round()
+            elif t.heading_gain > 0.0:
+                self._turn_about_torso(float(np.sign(off)) * t.heading_gain * excess)
+        # people walk forward: the walk says which way the model faces, as a face seen squarely
+        # does, and a skin blob on the back of the head of a walker who stops turns nothing round
+        self._face_confirmed = True
         return True
 
     def _turn_about_torso(self, angle: float) -> None:
@@ -852,3 +866,23 @@ def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     if sin < 1e-12:
         return np.eye(3)  # parallel (antiparallel does not arise: both point down a leg)
     return rotation_from_vector(axis / sin * np.arctan2(sin, cos))
+
+
+def path_velocity(path: np.ndarray, order: int = 2) -> np.ndarray:
+    """(2,) the horizontal velocity, m/s, at the newest of the torso's path (P, 3) (stamp s,
+    x, y m, oldest first; the stamps may run backwards, for a tracker stepping back through the
+    batch: the velocity is then still along real time). ``order`` 1: the mean velocity over the
+    path (its ends' difference), which is the velocity half the path's span ago: on a person
+    walking a curve it lags their heading by half the span times the turn rate (45 degrees
+    over half a second, at the 90 degrees a second of a walker turning round a corner).
+    ``order`` 2: the derivative at the newest stamp of the least-squares constant-acceleration
+    path (a parabola in time per axis) through every sample: no lag on a steady curve, nor
+    at a start or a stop, for a few times the noise of the mean (falling back to the ends'
+    difference on fewer than four samples)."""
+    stamps, xy = path[:, 0], path[:, 1:3]
+    if order < 2 or len(path) < 4:
+        return (xy[-1] - xy[0]) / (stamps[-1] - stamps[0])
+    tau = stamps - stamps[-1]
+    design = np.stack([np.ones_like(tau), tau, tau * tau], axis=1)
+    coefficients, *_ = np.linalg.lstsq(design, xy, rcond=None)
+    return coefficients[1]
