@@ -12,6 +12,13 @@ in each held frame the better explained of the forward and backward postures is 
 background, where there are any; else the whole-body score), and the backward track stops
 where it loses the person.
 
+A track given up for a person nearer the sensor (``nearer_person``: the start before took
+whoever was there) has its steps not yet passed on, those that explain none of what moved,
+emptied, and held like frames before the first confident one: a track on none of what moved,
+before the person came into view, was on the room, and a lost person gives no joints rather
+than a track of the room; the backward pass from the person fills the frames in which they
+walked in.
+
 A loss can end a track that was never on the person: a start on a person-sized piece of the
 room before anybody walked in, held until the person walks in front of it. So the steps of a
 track that explains none of what moved (fewer body points than ``lost_min_weight``) are passed
@@ -115,6 +122,12 @@ def backward_filled(steps: Iterable[Step], make_tracker: Callable[[], Tracker],
     after_loss = False  # the held run began where a track was lost (not at the first frames)
     for step in steps:
         posture = step.posture
+        if posture.took_over and recent:
+            # the track before was given up for a person: its steps on none of what moved are
+            # held empty, for the backward pass from the person to fill where it can
+            held.extendleft(reversed([_on_what_moved_or_empty(s, config) for s in recent]))
+            recent.clear()
+            after_loss = False
         if confident(posture, config):
             if held:
                 earlier = list(recent) if after_loss else []
@@ -137,6 +150,18 @@ def backward_filled(steps: Iterable[Step], make_tracker: Callable[[], Tracker],
             yield recent.popleft() if recent else held.popleft()
     yield from recent
     yield from held
+
+
+def _on_what_moved_or_empty(step: Step, config: TrackerConfig) -> Step:
+    """The step as it is where its posture explains what moved in its frame (at least
+    ``lost_min_weight`` of body points); else with an empty posture: a track given up for a
+    person nearer the sensor that explained none of what moved was on the room (or a person
+    the background took in), not on the person who came into view."""
+    posture = step.posture
+    if not posture.initialised or foreground(posture, step.model, step.measurements,
+                                             config) >= config.lost_min_weight:
+        return step
+    return dataclasses.replace(step, posture=Posture(stamp=posture.stamp))
 
 
 def _track_back(out: list, earlier: int, anchor, make_tracker: Callable[[], Tracker],

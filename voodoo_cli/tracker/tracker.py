@@ -133,7 +133,8 @@ class Posture:
     ``voodoo_cli.skeleton.JOINT_NAMES`` (3,) (a joint on two limbs: the mean of both limbs'
     points); ``points`` every joint and feature point. Empty dicts before initialisation and
     where the person is lost. ``score`` the whole-body check (explained x surface support, NaN:
-    not checked), ``evidence`` what it rests on.
+    not checked), ``evidence`` what it rests on, ``took_over`` whether the track began in this
+    frame on a person nearer than the one tracked.
     """
 
     stamp: float
@@ -146,6 +147,8 @@ class Posture:
     correspondences: PostureCorrespondences | None = None
     score: float = float("nan")
     evidence: Evidence | None = None
+    #: this frame's track replaced a track on someone (or something) farther (``nearer_person``)
+    took_over: bool = False
 
     @property
     def initialised(self) -> bool:
@@ -273,9 +276,11 @@ class Tracker:
         """Fit the model to one frame; the Posture of that frame (empty before the start)."""
         if self.rotation is None and not self._try_start(measurements):
             return Posture(stamp=measurements.stamp)
+        took_over = False
         if self.config.nearer_person and self.config.initialisation == "auto":
             nearer = self._nearer_person(measurements)
-            if nearer is not None:  # the person meeting the robot is the nearest one
+            took_over = nearer is not None
+            if took_over:  # the person meeting the robot is the nearest one
                 self.start(nearer)
         start_rot, start_trans = self._predicted(measurements.stamp)
         contact = self._floor_contact(measurements, start_rot, start_trans)
@@ -305,6 +310,7 @@ class Tracker:
             return Posture(stamp=measurements.stamp, score=score, evidence=evidence)
         posture = self._posture(measurements.stamp, result, lost)
         posture.score, posture.evidence = score, evidence
+        posture.took_over = took_over
         if lost.any() and self.config.reseat_lost:
             self._reseat(lost, evidence)
         if self.rotation is not None and self.config.limb_recovery:
