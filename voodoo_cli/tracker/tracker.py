@@ -47,8 +47,9 @@ second late, 20-45 degrees behind a walker on a curve), a model facing more than
 ``heading_tolerance_deg`` off the motion is turned toward it about the vertical through the
 torso by ``heading_gain`` of the excess for the next frame, and a model facing against the
 motion (more than 120 degrees off) is turned round at once: that only swaps its left and right.
-Where the torso walks, each fit also starts with the torso moved on by that velocity, the
-other limbs hanging from it (``walk_prediction``), rather than half the last frame's motion.
+Where the torso walks, each fit also starts with the torso moved on by its mean velocity
+over the window, the other limbs hanging from it (``walk_prediction``), rather than half the
+last frame's motion.
 A walker's feet never cross the midline: where the fit's ankles cross (each leg on the other
 leg's data, as the legs pass each other), each leg is re-aimed at the other's foot and the
 trial kept where it explains the person as well (``walk_uncross_legs``). A walk, like a face
@@ -438,7 +439,10 @@ class Tracker:
         if (min(float(np.linalg.norm(mean)), float(np.linalg.norm(velocity))) < t.heading_min_speed
                 or float(mean @ velocity) <= 0.0):
             return False
-        self._walk_velocity = velocity
+        # the fit starts on along the mean: a frame ahead, the velocity now overshoots where a
+        # walker stops or slows within a stride (a parabola over the window is smoother than
+        # either), and a model left in front of the person has no data within reach
+        self._walk_velocity = mean
         forward = self.rotation[0][:2, 0]
         off = float(np.arctan2(forward[0] * velocity[1] - forward[1] * velocity[0],
                                forward @ velocity))
