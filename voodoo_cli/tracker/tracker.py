@@ -39,14 +39,21 @@ else z = 0) below its hip, rather than left where the last fit put it to drift.
 Depth alone hardly tells a person's front from their back (the model is symmetric front to
 back), nor does it hold the torso's turn about the vertical well while the legs swing. People
 walk forward, so the walking direction does: where the torso moves at least
-``heading_min_speed`` over ``heading_window_s`` (its path's stamps in either time direction, so
-a tracker stepping backwards through the batch reads the same walk), a model facing more than
+``heading_min_speed`` over ``heading_window_s`` and now, the same way (its path's stamps in
+either time direction, so a tracker stepping backwards through the batch reads the same walk;
+the velocity now is the derivative at the newest stamp of the least-squares
+constant-acceleration path, ``heading_path_order``: the mean over the window is a quarter
+second late, 20-45 degrees behind a walker on a curve), a model facing more than
 ``heading_tolerance_deg`` off the motion is turned toward it about the vertical through the
 torso by ``heading_gain`` of the excess for the next frame, and a model facing against the
 motion (more than 120 degrees off) is turned round at once: that only swaps its left and right.
-Where the torso walks, each fit also starts with the torso moved on by its velocity over that
-window, the other limbs hanging from it (``walk_prediction``), rather than half the last
-frame's motion.
+Where the torso walks, each fit also starts with the torso moved on by its mean velocity
+over the window, the other limbs hanging from it (``walk_prediction``), rather than half the
+last frame's motion.
+A walker's feet never cross the midline: where the fit's ankles cross (each leg on the other
+leg's data, as the legs pass each other), each leg is re-aimed at the other's foot and the
+trial kept where it explains the person as well (``walk_uncross_legs``). A walk, like a face
+seen squarely, confirms the facing: a walker who stops keeps facing where they walked.
 Where it does not walk, a face seen says more: a confident face ray meeting the back of the head
 of a torso facing more than 120 degrees away from its camera puts the face's skin on the back of
 the head, and the model is turned round; walking, the walking direction overrules it (a skin
@@ -81,12 +88,13 @@ from voodoo_cli.tracker.initialise import (Start, find_start, seen_past, start_a
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.loop import KINDS, FrameInput, check_config, fit_frame
 from voodoo_cli.tracker.measurements import Measurements, PointRelations
-from voodoo_cli.tracker.model import (BodyModel, rotation_vectors, rotation_z,
-                                      rotations_from_vectors)
+from voodoo_cli.tracker.model import (BodyModel, rotation_from_vector, rotation_vectors,
+                                      rotation_z, rotations_from_vectors)
 from voodoo_cli.tracker.recovery import (check_chain, chains, face_confirms_facing,
                                          faces_away_from_face, needed_gain,
                                          partners, person_points, recover_chain,
-                                         surface_distances, try_turned_round, turned_round)
+                                         surface_distances, truncated, try_turned_round,
+                                         turned_round)
 
 INITIALISATIONS = ("auto", "config")
 #: The model points a person stands on, and the hip above each.
@@ -126,7 +134,8 @@ class Posture:
     ``voodoo_cli.skeleton.JOINT_NAMES`` (3,) (a joint on two limbs: the mean of both limbs'
     points); ``points`` every joint and feature point. Empty dicts before initialisation and
     where the person is lost. ``score`` the whole-body check (explained x surface support, NaN:
-    not checked), ``evidence`` what it rests on.
+    not checked), ``evidence`` what it rests on, ``took_over`` whether the track began in this
+    frame on a person nearer than the one tracked.
     """
 
     stamp: float
@@ -139,6 +148,8 @@ class Posture:
     correspondences: PostureCorrespondences | None = None
     score: float = float("nan")
     evidence: Evidence | None = None
+    #: this frame's track replaced a track on someone (or something) farther (``nearer_person``)
+    took_over: bool = False
 
     @property
     def initialised(self) -> bool:
@@ -165,6 +176,8 @@ class Tracker:
             raise VoodooError("tracker.floor_contact_weight must not be negative")
         if t.heading_window_s <= 0 or not 0.0 <= t.heading_gain <= 1.0:
             raise VoodooError("tracker.heading_window_s must be positive and heading_gain in [0, 1]")
+        if t.heading_path_order not in (1, 2):
+            raise VoodooError("tracker.heading_path_order must be 1 or 2")
         self.config = config.tracker
         self._model = BodyModel.from_config(config.model)
         self._bands = Bands.of(self._model)
@@ -264,9 +277,11 @@ class Tracker:
         """Fit the model to one frame; the Posture of that frame (empty before the start)."""
         if self.rotation is None and not self._try_start(measurements):
             return Posture(stamp=measurements.stamp)
+        took_over = False
         if self.config.nearer_person and self.config.initialisation == "auto":
             nearer = self._nearer_person(measurements)
-            if nearer is not None:  # the person meeting the robot is the nearest one
+            took_over = nearer is not None
+            if took_over:  # the person meeting the robot is the nearest one
                 self.start(nearer)
         start_rot, start_trans = self._predicted(measurements.stamp)
         contact = self._floor_contact(measurements, start_rot, start_trans)
@@ -278,6 +293,8 @@ class Tracker:
         self._previous = (self.rotation, self.translation)
         if self.config.out_of_view_rest and self._views:
             result = self._rest_out_of_view(measurements, result)
+        if self.config.walk_uncross_legs and self._walking:
+            result = self._uncross_legs(measurements, frame, result)
         self.rotation, self.translation = result.rotation, result.translation
         self.last_seconds = result.seconds
         data_weight = result.data_weight
@@ -294,6 +311,7 @@ class Tracker:
             return Posture(stamp=measurements.stamp, score=score, evidence=evidence)
         posture = self._posture(measurements.stamp, result, lost)
         posture.score, posture.evidence = score, evidence
+        posture.took_over = took_over
         if lost.any() and self.config.reseat_lost:
             self._reseat(lost, evidence)
         if self.rotation is not None and self.config.limb_recovery:
@@ -320,6 +338,91 @@ class Tracker:
                 self._turn_round()
         return posture
 
+    def _leg_chains(self) -> tuple[list[int], list[int], str, str] | None:
+        """The left and right leg (limb indices, parents first) and their ankle points; None
+        where the model has no two legs with ankles."""
+        model = self._model
+        ends = []
+        for ankle in ("l_ankle", "r_ankle"):
+            if ankle not in model.point_locations:
+                return None
+            limb = model.point_locations[ankle][0][0]
+            chain = [limb]
+            while model.parent_index[chain[0]] > 0:
+                chain.insert(0, int(model.parent_index[chain[0]]))
+            if model.parent_index[chain[0]] != 0:
+                return None
+            ends.append(chain)
+        if ends[0][0] == ends[1][0] or len(ends[0]) != len(ends[1]):
+            return None
+        return ends[0], ends[1], "l_ankle", "r_ankle"
+
+    def _ankles_crossed(self, rot: np.ndarray, trans: np.ndarray, legs) -> bool:
+        """Whether the left ankle lies right of the right ankle across the torso's left axis
+        (horizontal): walking feet never cross the midline (a step's width is positive)."""
+        left = rot[0][:, 1].copy()
+        left[2] = 0.0
+        norm = float(np.linalg.norm(left))
+        if norm < 1e-9:
+            return False
+        ankles = [rot[limb] @ local + trans[limb]
+                  for limb, local in (self._model.point_locations[n][0] for n in legs[2:])]
+        return float((ankles[0] - ankles[1]) @ left) < 0.0
+
+    def _uncross_legs(self, measurements: Measurements, frame: FrameInput, result):
+        """The fit with each leg re-aimed at the other's foot, where its feet cross (the left
+        ankle right of the right one across the hips) while the torso walks: each leg takes
+        the other's posture turned about its own hip onto the other's ankle, the trial is
+        refined by ``init_refine_iterations`` loop iterations, and kept where its feet no
+        longer cross and it leaves no more of the person's points unexplained (truncated
+        cost) than the fit refined as long, give or take what a chain's re-seat must gain
+        (``limb_recovery_min_gain``): both cover about the same space. When the legs pass each other, the model's
+        leading leg (its prediction running on) meets the other leg's data first and takes
+        them: each leg then lies on the other's data, a posture no walker takes, which every
+        per-limb measure passes and the joint bands hold (a hip turned 10 degrees inward)."""
+        legs = self._leg_chains()
+        rot, trans = result.rotation, result.translation
+        if legs is None or not self._ankles_crossed(rot, trans, legs):
+            return result
+        model, t = self._model, self.config
+        trial_rot, trial_trans = rot.copy(), trans.copy()
+        for leg, other, ankle in ((legs[0], legs[1], legs[3]), (legs[1], legs[0], legs[2])):
+            hip, other_hip = trans[leg[0]], trans[other[0]]
+            limb, local = model.point_locations[ankle][0]
+            target = rot[limb] @ local + trans[limb]
+            aim = _rotation_between(target - other_hip, target - hip)
+            for mine, theirs in zip(leg, other):
+                trial_rot[mine] = aim @ rot[theirs]
+                trial_trans[mine] = aim @ (trans[theirs] - other_hip) + hip
+        points, weights = person_points(measurements, model, rot, trans, t)
+        if float(np.sum(weights)) <= 0.0:
+            return result
+        refine = dataclasses.replace(t, max_iterations=t.init_refine_iterations)
+        tau = t.init_fit_distance
+
+        def cost_of(r: np.ndarray, tr: np.ndarray) -> float:
+            distances = surface_distances(model, r, tr, points).min(axis=0)
+            return float(np.sum(weights * truncated(distances, tau)))
+
+        stay = fit_frame(model, self._bands, rot, trans, frame, refine)
+        current = min(cost_of(rot, trans), cost_of(stay.rotation, stay.translation))
+        trial = fit_frame(model, self._bands, trial_rot, trial_trans, frame, refine)
+        # both cover about the same space: where the data hardly tell them apart (by less
+        # than a chain's re-seat must gain), the posture a walker takes wins
+        slack = needed_gain(t.limb_recovery_min_gain, float(np.sum(weights)), t)
+        if (self._ankles_crossed(trial.rotation, trial.translation, legs)
+                or cost_of(trial.rotation, trial.translation) > current + slack):
+            return result
+        moved = np.zeros(len(model.names), dtype=bool)
+        moved[legs[0] + legs[1]] = True
+        self._bad_frames[moved] = 0
+        self._free_frames[moved] = 0
+        if self._previous is not None:  # legs re-aimed have no motion to predict
+            prev_rot, prev_trans = self._previous[0].copy(), self._previous[1].copy()
+            prev_rot[moved], prev_trans[moved] = trial.rotation[moved], trial.translation[moved]
+            self._previous = (prev_rot, prev_trans)
+        return dataclasses.replace(trial, seconds=result.seconds)
+
     def _turn_to_heading(self, stamp: float) -> bool:
         """Turn the model toward the walking direction for the next frame (module docstring);
         whether the torso walks (the walking direction then says which way the model faces)."""
@@ -328,24 +431,33 @@ class Tracker:
         self._path.append((float(stamp), *self.translation[0, :2]))
         while len(self._path) > 2 and abs(stamp - self._path[1][0]) >= t.heading_window_s:
             self._path.popleft()  # keep the newest span reaching at least the window
-        then, x0, y0 = self._path[0]
-        span = stamp - then
+        span = stamp - self._path[0][0]
         if abs(span) < t.heading_window_s:
             return False
-        velocity = (self.translation[0, :2] - np.array([x0, y0])) / span
-        if float(np.linalg.norm(velocity)) < t.heading_min_speed:
+        # walking over the window (its mean velocity) and now, the same way (where the order
+        # is not 1): the mean alone says a person who stopped a quarter second ago still walks,
+        # and the velocity now of a parabola through a stop may point back the way they came
+        path = np.array(self._path)
+        mean, velocity = path_velocity(path, 1), path_velocity(path, t.heading_path_order)
+        if (min(float(np.linalg.norm(mean)), float(np.linalg.norm(velocity))) < t.heading_min_speed
+                or float(mean @ velocity) <= 0.0):
             return False
-        self._walk_velocity = velocity
+        # the fit starts on along the mean: a frame ahead, the velocity now overshoots where a
+        # walker stops or slows within a stride (a parabola over the window is smoother than
+        # either), and a model left in front of the person has no data within reach
+        self._walk_velocity = mean
         forward = self.rotation[0][:2, 0]
         off = float(np.arctan2(forward[0] * velocity[1] - forward[1] * velocity[0],
                                forward @ velocity))
         excess = abs(off) - np.radians(t.heading_tolerance_deg)
-        if excess <= 0.0:
-            return True
-        if abs(off) > np.radians(_AGAINST_MOTION_DEG):
-            self._turn_round()
-        elif t.heading_gain > 0.0:
-            self._turn_about_torso(float(np.sign(off)) * t.heading_gain * excess)
+        if excess > 0.0:
+            if abs(off) > np.radians(_AGAINST_MOTION_DEG):
+                self._turn_round()
+            elif t.heading_gain > 0.0:
+                self._turn_about_torso(float(np.sign(off)) * t.heading_gain * excess)
+        # people walk forward: the walk says which way the model faces, as a face seen squarely
+        # does, and a skin blob on the back of the head of a walker who stops turns nothing round
+        self._face_confirmed = True
         return True
 
     def _turn_about_torso(self, angle: float) -> None:
@@ -756,3 +868,34 @@ class Tracker:
             converged=result.converged,
             correspondences=PostureCorrespondences(c.data, c.model, c.limb, _KIND_NAMES[c.kind]),
         )
+
+
+def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(3, 3) the smallest rotation taking the direction of ``a`` (3,) onto that of ``b``."""
+    a = a / max(float(np.linalg.norm(a)), 1e-12)
+    b = b / max(float(np.linalg.norm(b)), 1e-12)
+    axis = np.cross(a, b)
+    sin, cos = float(np.linalg.norm(axis)), float(a @ b)
+    if sin < 1e-12:
+        return np.eye(3)  # parallel (antiparallel does not arise: both point down a leg)
+    return rotation_from_vector(axis / sin * np.arctan2(sin, cos))
+
+
+def path_velocity(path: np.ndarray, order: int = 2) -> np.ndarray:
+    """(2,) the horizontal velocity, m/s, at the newest of the torso's path (P, 3) (stamp s,
+    x, y m, oldest first; the stamps may run backwards, for a tracker stepping back through the
+    batch: the velocity is then still along real time). ``order`` 1: the mean velocity over the
+    path (its ends' difference), which is the velocity half the path's span ago: on a person
+    walking a curve it lags their heading by half the span times the turn rate (45 degrees
+    over half a second, at the 90 degrees a second of a walker turning round a corner).
+    ``order`` 2: the derivative at the newest stamp of the least-squares constant-acceleration
+    path (a parabola in time per axis) through every sample: no lag on a steady curve, nor
+    at a start or a stop, for a few times the noise of the mean (falling back to the ends'
+    difference on fewer than four samples)."""
+    stamps, xy = path[:, 0], path[:, 1:3]
+    if order < 2 or len(path) < 4:
+        return (xy[-1] - xy[0]) / (stamps[-1] - stamps[0])
+    tau = stamps - stamps[-1]
+    design = np.stack([np.ones_like(tau), tau, tau * tau], axis=1)
+    coefficients, *_ = np.linalg.lstsq(design, xy, rcond=None)
+    return coefficients[1]
