@@ -616,7 +616,8 @@ class Tracker:
 
     def _rest_out_of_view(self, measurements: Measurements, result):
         """The fit with each part hanging from the torso (head, arm; a leg where the floor
-        contact does not hold it: ``floor_contact_weight`` 0) put at rest on the torso where
+        contact does not hold it: ``floor_contact_weight`` 0, or the leg lies in view, folded up
+        onto the torso's data as no standing leg is) put at rest on the torso where
         that rest posture lies (the most of its sensor-facing surface) above or below every
         sensor's view and the part explains almost nothing the rest of the model does not (less
         than ``limb_recovery_min_gain`` of the person's points): a head above the view otherwise
@@ -635,12 +636,19 @@ class Tracker:
         new_rot, new_trans = rot.copy(), trans.copy()
         # an unseen leg has a prior of its own: the floor under a standing person's ankle
         standing = {model.point_locations[n][0][0] for n in _HIP_OF if n in model.point_locations}
+        seen_now = None  # where each limb is seen at the fitted poses (only for the legs)
         for root in np.nonzero(model.parent_index == 0)[0]:
             part = self._subtree(root)
-            if t.floor_contact_weight > 0.0 and any(part[i] for i in standing):
-                continue
             if beyond[part].sum() < 0.5 * facing[part].sum():
                 continue  # at rest it would be seen, or lies beside the view (walking in)
+            if t.floor_contact_weight > 0.0 and any(part[i] for i in standing):
+                # an unseen leg has a prior of its own, the floor contact, which holds it
+                # out of view; a leg folded up into the view is no longer held by it
+                if seen_now is None:
+                    seen_now = limb_in_view(model, rot, trans, self._views, t.kdtree_spacing)
+                inside, _, facing_now = seen_now
+                if inside[part].sum() < 0.5 * facing_now[part].sum() or facing_now[part].sum() == 0:
+                    continue
             check = check_chain(model, rot, trans, distances, points, weights, part,
                                 t.init_fit_distance)
             if total > 0.0 and check.explains >= t.limb_recovery_min_gain * total:
