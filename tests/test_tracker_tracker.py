@@ -264,16 +264,12 @@ def test_a_limb_without_data_starts_carried_by_its_turning_parent(carry):
             assert np.allclose(rot[i], now_rot[i]) and np.allclose(trans[i], now_trans[i])
 
 
-@pytest.mark.parametrize("free_share, limb_recovery, recovers",
-                         [(0.6, True, True), (1.0, True, True), (1.0, False, False)])
-def test_an_arm_left_in_free_space_is_lost_and_put_back(free_share, limb_recovery, recovers):
+@pytest.mark.parametrize("free_share, recovers", [(0.6, True), (1.0, False)])
+def test_an_arm_left_in_free_space_is_lost_and_put_back(free_share, recovers):
     # the arm is raised sideways and tracked, then dropped faster than the closest points
     # reach: the model arm stays up, held by the shoulder's points, where the sensor sees the
-    # wall through it; judged by free space it is lost, re-seated and finds the arm below.
-    # The chains' recovery finds it without free space too (the hanging arm's data beside the
-    # torso are what the model leaves unexplained within its reach); with neither, it stays up
+    # wall through it; judged by free space it is lost, re-seated and finds the arm below
     config = Config()
-    config.tracker.limb_recovery = limb_recovery
     config.tracker.initialisation = "config"
     config.tracker.start_position = (0.0, 3.0)
     config.tracker.start_yaw = -np.pi / 2

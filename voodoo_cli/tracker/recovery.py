@@ -12,11 +12,8 @@ itself minimises, the truncated least-squares cost of the person's points,
 ``d_k`` the distance of point ``k`` to the nearest limb surface, ``tau`` the distance within
 which a point is explained (``init_fit_distance``): in units of points, how much of the person
 the model leaves unexplained. A chain (a limb hanging from the torso and all below it: an arm,
-a leg) whose removal would raise the cost by less than the cost the model leaves on the data
-within its reach could explain more elsewhere. That cost counts every point by what it still
-costs, not only the points beyond ``tau``: an arm hanging beside the torso lies mostly within
-``tau`` of the torso's surface, and counted as points no limb explains at all it was nothing,
-while an arm swung back onto the shoulder's points stayed there. It is then tried in a few postures (its rest posture, raised
+a leg) whose removal would raise the cost by less than the unexplained data within its reach
+could explain more elsewhere. It is then tried in a few postures (its rest posture, raised
 sideways, forward, up, and pointing at the centroid of the unexplained data within reach),
 each refined by ``init_refine_iterations`` loop iterations with the rest of the model, and the
 posture that lowers the cost most wins where it lowers it by at least
@@ -104,8 +101,8 @@ def truncated(d: np.ndarray, tau: float) -> np.ndarray:
 @dataclasses.dataclass(frozen=True)
 class ChainCheck:
     """For one chain: ``explains`` the cost its removal would add (the data only it explains),
-    ``unexplained`` the truncated cost the model leaves on the person's data within its reach,
-    ``toward`` their centroid (3,) weighted by that cost (None: none), in units of points."""
+    ``unexplained`` the weight of the person's data within its reach that no limb explains,
+    ``toward`` their weighted centroid (3,) (None: none), all weights in units of points."""
 
     explains: float
     unexplained: float
@@ -124,9 +121,10 @@ def check_chain(model: BodyModel, rot: np.ndarray, trans: np.ndarray, distances:
     explains = float(np.sum(weights * (truncated(rest, tau) - truncated(nearest, tau))))
     joint = trans[chain_root(model, chain)]
     within = np.linalg.norm(points - joint, axis=1) <= chain_reach(model, chain) + tau
-    cost = np.where(within, weights * truncated(nearest, tau), 0.0)
-    unexplained = float(np.sum(cost))
-    toward = np.average(points, axis=0, weights=cost) if unexplained > 0 else None
+    loose = within & (nearest >= tau)
+    unexplained = float(np.sum(weights[loose]))
+    toward = (np.average(points[loose], axis=0, weights=weights[loose])
+              if unexplained > 0 else None)
     return ChainCheck(explains, unexplained, toward)
 
 
