@@ -22,7 +22,10 @@ takes the torso's points and passes every per-limb test. Each frame the chains a
 by the truncated least-squares cost of the person's points and re-seated where a trial
 posture explains more (``recovery``, ``limb_recovery_*``). A part whose rest on the torso lies
 above or below every view and that explains nothing of its own is held at rest on the torso
-(``out_of_view_rest``): a head above the view would otherwise slide onto the shoulders.
+(``out_of_view_rest``): a head above the view would otherwise slide onto the shoulders. A leg
+folded up into the view onto the torso's data is put back the same way. Each leg's knee points
+forward: a leg turned about its own hip-ankle line past the hip's rotation range
+(``hip_rotation_deg``) is turned back to it.
 
 The whole body is checked too, each frame (``evidence``): the fraction of the body points in
 the model's whole-body box that it explains times the fraction of its sensor-facing surface that has data rather than free
@@ -81,8 +84,8 @@ from voodoo_cli.tracker.initialise import (Start, find_start, start_among, start
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.loop import KINDS, FrameInput, check_config, fit_frame
 from voodoo_cli.tracker.measurements import Measurements, PointRelations
-from voodoo_cli.tracker.model import (BodyModel, rotation_vectors, rotation_z,
-                                      rotations_from_vectors)
+from voodoo_cli.tracker.model import (BodyModel, rotation_from_vector, rotation_vectors,
+                                      rotation_z, rotations_from_vectors)
 from voodoo_cli.tracker.recovery import (check_chain, chains, face_confirms_facing,
                                          faces_away_from_face, needed_gain,
                                          partners, person_points, recover_chain,
@@ -278,6 +281,8 @@ class Tracker:
         self._previous = (self.rotation, self.translation)
         if self.config.out_of_view_rest and self._views:
             result = self._rest_out_of_view(measurements, result)
+        if self.config.hip_rotation_deg >= 0.0:
+            result = self._knees_forward(result)
         self.rotation, self.translation = result.rotation, result.translation
         self.last_seconds = result.seconds
         data_weight = result.data_weight
@@ -713,6 +718,59 @@ class Tracker:
             rot[part], trans[part] = rest_rot[part], rest_trans[part]
             moved = True
         return moved
+
+    def _knees_forward(self, result):
+        """The fit with each leg turned about the line from its hip to its ankle until its
+        knee points within ``hip_rotation_deg`` of the torso's forward direction (about that
+        line). The knee is a hinge that bends one way and the hip turns the thigh about its own
+        axis by at most about 45 degrees either way (AAOS), so a knee behind or beside the line
+        from hip to ankle is a posture no person takes; the bands and the hinge's range do not
+        say it (the hip's cone limits where the thigh points, not its turn about itself), and an
+        unseen leg held only by the floor contact at its ankle bent its knee backwards through a
+        squat. Turning about the hip-ankle line keeps both ends where the torso and the data
+        (or the floor contact) put them."""
+        model = self._model
+        rot, trans = result.rotation, result.translation
+        forward = rot[0][:, 0]
+        limit = np.radians(self.config.hip_rotation_deg)
+        new_rot, new_trans = rot, trans
+        for ankle in ("l_ankle", "r_ankle"):
+            if ankle not in model.point_locations:
+                continue
+            shin, ankle_local = model.point_locations[ankle][0]
+            thigh = int(model.parent_index[shin])
+            if thigh <= 0:
+                continue
+            hip = trans[thigh]
+            line = rot[shin] @ ankle_local + trans[shin] - hip
+            length = float(np.linalg.norm(line))
+            if length < 1e-9:
+                continue
+            u = line / length
+            # where the knee points: the thigh's forward axis (the hinge bends the shin back
+            # from it), across the line; for a straight leg that is the thigh's turn about
+            # itself, which the knee's own offset, a millimetre of noise, would not tell
+            bend = rot[thigh][:, 0] - (rot[thigh][:, 0] @ u) * u
+            ahead = forward - (forward @ u) * u
+            if np.linalg.norm(bend) < 1e-9 or np.linalg.norm(ahead) < 1e-9:
+                continue  # the thigh's forward along the line, or the torso's
+            angle = float(np.arctan2(u @ np.cross(ahead, bend), ahead @ bend))
+            if abs(angle) <= limit:
+                continue
+            turn = rotation_from_vector(-(angle - np.sign(angle) * limit) * u)
+            leg = self._subtree(thigh)
+            if new_rot is rot:
+                new_rot, new_trans = rot.copy(), trans.copy()
+            new_rot[leg] = turn @ rot[leg]
+            new_trans[leg] = (trans[leg] - hip) @ turn.T + hip
+        if new_rot is rot:
+            return result
+        if self._previous is not None:  # a leg turned has no motion to predict
+            moved = np.any(new_trans != trans, axis=1)
+            prev_rot, prev_trans = self._previous[0].copy(), self._previous[1].copy()
+            prev_rot[moved], prev_trans[moved] = new_rot[moved], new_trans[moved]
+            self._previous = (prev_rot, prev_trans)
+        return dataclasses.replace(result, rotation=new_rot, translation=new_trans)
 
     def _try_facing(self, measurements: Measurements, frame: FrameInput) -> None:
         """Every ``facing_trial_frames`` frames, turn the model round where the turned-round
