@@ -15,7 +15,8 @@ Automatic, from the 3D points of one frame:
    torso's depth, standing on the floor (or hanging from the visible top of the head where the
    feet are out of view), and, where there is colour, with the face point on the face ray. The
    model's scale comes from the height of the top of the head above the floor where that top
-   (data above it) and both sides (data beyond them) are in view, the feet in view or not (a
+   (data above it) and both sides of the candidate, or of that top (data beyond them), are in
+   view (a hand held out to the image border does not hide the crown), the feet in view or not (a
    standing person), within ``body_size.length_range``; otherwise the model keeps its scale.
 3. *Scoring* (``evidence``): the fraction of the candidate's points the model explains (each
    by its weight, within its sensor's error) times the fraction of its sensor-facing surface
@@ -206,9 +207,14 @@ def hypotheses(cluster: np.ndarray, model: BodyModel, config: TrackerConfig,
             centres.append(centre + sign * model.b0[0] * side[:2])
     # A standing person's height is the top of their head above the floor, feet in view or
     # not (a person at close range has their legs below the view). Only where the top is
-    # seen: cut at the side, the top seen may be a shoulder with the wall above it. Within
-    # the adult range of lengths (body_size.length_range) about the model's own.
-    height_seen = head_in_view and len(centres) == 1
+    # seen: cut at the side, the top seen may be a shoulder with the wall above it, so a
+    # candidate cut by the border gives it only where the sensor also sees past its highest
+    # point to either side (a crown in the view; a hand held out sideways to the border, as
+    # people start or greet, does not hide it). Within the adult range of lengths
+    # (body_size.length_range) about the model's own.
+    highest = cluster[np.argmax(cluster[:, 2])]
+    height_seen = head_in_view and (len(centres) == 1 or all(
+        seen_past(highest, sign * 0.05 * side, views, config) for sign in (1.0, -1.0)))
     low, high = config.body_size.length_range
     out = []
     for arm_rank, arm_raise in enumerate(config.init_arm_raises):
