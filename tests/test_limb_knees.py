@@ -1,7 +1,7 @@
-"""Known answers for the hip's rotation range (``Tracker._knees_forward``): a bent leg whose
-knee points behind or beside the line from hip to ankle is turned about that line to the
-nearest knee direction the hip allows; both ends stay, and a leg within the range is left
-exactly as it is."""
+"""Known answers for the hip's rotation range (``Tracker._knees_forward``): an unseen leg
+whose knee points behind or beside the line from hip to ankle is turned about that line to the
+nearest knee direction the hip allows; both ends stay, and a leg within the range, or one on
+its data, is left exactly as it is."""
 
 from __future__ import annotations
 
@@ -20,6 +20,13 @@ SQUAT = {"l_upper_leg": (0.0, 1.2, 0.0), "l_lower_leg": (0.0, -1.6, 0.0),
 
 def _result(rot, trans) -> LoopResult:
     return LoopResult(rot, trans, 0, True, None, None, None, None)
+
+
+def _unseen_legs(tracker):
+    """The tracker with both lower legs not held by their data in the last frame."""
+    for name in ("l_lower_leg", "r_lower_leg"):
+        tracker._bad_frames[tracker.model.index[name]] = 1
+    return tracker
 
 
 def _turned_leg(model, rot, trans, side, angle):
@@ -49,7 +56,7 @@ def _knee_angle(model, rot, trans, side):
 @pytest.mark.parametrize("turn_deg, expected_deg", [(180.0, 45.0), (-100.0, -45.0),
                                                     (30.0, 30.0), (0.0, 0.0)])
 def test_a_knee_behind_the_leg_is_turned_forward_to_the_hips_range(turn_deg, expected_deg):
-    tracker = _tracker()
+    tracker = _unseen_legs(_tracker())
     model = tracker.model
     rot, trans = posed(model, (0.0, 3.0), -np.pi / 2, SQUAT)
     assert abs(_knee_angle(model, rot, trans, "l")) < 1e-6  # a squat's knees point forward
@@ -67,7 +74,7 @@ def test_a_knee_behind_the_leg_is_turned_forward_to_the_hips_range(turn_deg, exp
 
 
 def test_a_straight_leg_is_left_alone_and_the_right_leg_is_turned_too():
-    tracker = _tracker()
+    tracker = _unseen_legs(_tracker())
     model = tracker.model
     standing = posed(model, (0.0, 3.0), -np.pi / 2, {})
     kept = tracker._knees_forward(_result(*standing))
@@ -79,3 +86,13 @@ def test_a_straight_leg_is_left_alone_and_the_right_leg_is_turned_too():
         -45.0, abs=0.01)
     assert _knee_angle(model, turned.rotation, turned.translation, "l") == pytest.approx(
         0.0, abs=1e-6)
+
+
+def test_a_leg_on_its_data_is_left_to_them():
+    """The same flipped knee with the lower leg held by its data in the last frame: unchanged."""
+    tracker = _tracker()
+    model = tracker.model
+    flipped = _turned_leg(model, *posed(model, (0.0, 3.0), -np.pi / 2, SQUAT), "l", 0.99 * np.pi)
+    kept = tracker._knees_forward(_result(*flipped))
+    np.testing.assert_array_equal(kept.rotation, flipped[0])
+    np.testing.assert_array_equal(kept.translation, flipped[1])

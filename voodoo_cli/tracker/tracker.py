@@ -720,15 +720,17 @@ class Tracker:
         return moved
 
     def _knees_forward(self, result):
-        """The fit with each leg turned about the line from its hip to its ankle until its
-        knee points within ``hip_rotation_deg`` of the torso's forward direction (about that
-        line). The knee is a hinge that bends one way and the hip turns the thigh about its own
+        """The fit with each leg whose lower leg its data did not hold in the last frame (as
+        for the floor contact) turned about the line from its hip to its ankle until its knee
+        points within ``hip_rotation_deg`` of the torso's forward direction (about that line). The knee is a hinge that bends one way and the hip turns the thigh about its own
         axis by at most about 45 degrees either way (AAOS), so a knee behind or beside the line
         from hip to ankle is a posture no person takes; the bands and the hinge's range do not
         say it (the hip's cone limits where the thigh points, not its turn about itself), and an
         unseen leg held only by the floor contact at its ankle bent its knee backwards through a
         squat. Turning about the hip-ankle line keeps both ends where the torso and the data
-        (or the floor contact) put them."""
+        (or the floor contact) put them. A leg on its data is left to them: the torso's facing
+        lags a walker's turn, and walking legs turned to it were pulled off their data (default
+        set walk_s00 and wide2 020 walk, tof: class 1 to 0)."""
         model = self._model
         rot, trans = result.rotation, result.translation
         forward = rot[0][:, 0]
@@ -739,8 +741,8 @@ class Tracker:
                 continue
             shin, ankle_local = model.point_locations[ankle][0]
             thigh = int(model.parent_index[shin])
-            if thigh <= 0:
-                continue
+            if thigh <= 0 or self._bad_frames[shin] == 0:
+                continue  # a lower leg its data held in the last frame: they place it
             hip = trans[thigh]
             line = rot[shin] @ ankle_local + trans[shin] - hip
             length = float(np.linalg.norm(line))
