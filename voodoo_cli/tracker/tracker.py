@@ -22,7 +22,10 @@ takes the torso's points and passes every per-limb test. Each frame the chains a
 by the truncated least-squares cost of the person's points and re-seated where a trial
 posture explains more (``recovery``, ``limb_recovery_*``). A part whose rest on the torso lies
 above or below every view and that explains nothing of its own is held at rest on the torso
-(``out_of_view_rest``): a head above the view would otherwise slide onto the shoulders.
+(``out_of_view_rest``): a head above the view would otherwise slide onto the shoulders. A leg
+folded up into the view onto the torso's data is put back the same way. Each leg's knee points
+forward: a leg turned about its own hip-ankle line past the hip's rotation range
+(``hip_rotation_deg``) is turned back to it.
 
 The whole body is checked too, each frame (``evidence``): the fraction of the body points in
 the model's whole-body box that it explains times the fraction of its sensor-facing surface that has data rather than free
@@ -295,6 +298,8 @@ class Tracker:
             result = self._rest_out_of_view(measurements, result)
         if self.config.walk_uncross_legs and self._walking:
             result = self._uncross_legs(measurements, frame, result)
+        if self.config.hip_rotation_deg >= 0.0:
+            result = self._knees_forward(result)
         self.rotation, self.translation = result.rotation, result.translation
         self.last_seconds = result.seconds
         data_weight = result.data_weight
@@ -731,7 +736,8 @@ class Tracker:
 
     def _rest_out_of_view(self, measurements: Measurements, result):
         """The fit with each part hanging from the torso (head, arm; a leg where the floor
-        contact does not hold it: ``floor_contact_weight`` 0) put at rest on the torso where
+        contact does not hold it: ``floor_contact_weight`` 0, or the leg lies in view, folded up
+        onto the torso's data as no standing leg is) put at rest on the torso where
         that rest posture lies (the most of its sensor-facing surface) above or below every
         sensor's view and the part explains almost nothing the rest of the model does not (less
         than ``limb_recovery_min_gain`` of the person's points): a head above the view otherwise
@@ -750,12 +756,19 @@ class Tracker:
         new_rot, new_trans = rot.copy(), trans.copy()
         # an unseen leg has a prior of its own: the floor under a standing person's ankle
         standing = {model.point_locations[n][0][0] for n in _HIP_OF if n in model.point_locations}
+        seen_now = None  # where each limb is seen at the fitted poses (only for the legs)
         for root in np.nonzero(model.parent_index == 0)[0]:
             part = self._subtree(root)
-            if t.floor_contact_weight > 0.0 and any(part[i] for i in standing):
-                continue
             if beyond[part].sum() < 0.5 * facing[part].sum():
                 continue  # at rest it would be seen, or lies beside the view (walking in)
+            if t.floor_contact_weight > 0.0 and any(part[i] for i in standing):
+                # an unseen leg has a prior of its own, the floor contact, which holds it
+                # out of view; a leg folded up into the view is no longer held by it
+                if seen_now is None:
+                    seen_now = limb_in_view(model, rot, trans, self._views, t.kdtree_spacing)
+                inside, _, facing_now = seen_now
+                if inside[part].sum() < 0.5 * facing_now[part].sum() or facing_now[part].sum() == 0:
+                    continue
             check = check_chain(model, rot, trans, distances, points, weights, part,
                                 t.init_fit_distance)
             if total > 0.0 and check.explains >= t.limb_recovery_min_gain * total:
@@ -820,6 +833,61 @@ class Tracker:
             rot[part], trans[part] = rest_rot[part], rest_trans[part]
             moved = True
         return moved
+
+    def _knees_forward(self, result):
+        """The fit with each leg whose lower leg its data did not hold in the last frame (as
+        for the floor contact) turned about the line from its hip to its ankle until its knee
+        points within ``hip_rotation_deg`` of the torso's forward direction (about that line). The knee is a hinge that bends one way and the hip turns the thigh about its own
+        axis by at most about 45 degrees either way (AAOS), so a knee behind or beside the line
+        from hip to ankle is a posture no person takes; the bands and the hinge's range do not
+        say it (the hip's cone limits where the thigh points, not its turn about itself), and an
+        unseen leg held only by the floor contact at its ankle bent its knee backwards through a
+        squat. Turning about the hip-ankle line keeps both ends where the torso and the data
+        (or the floor contact) put them. A leg on its data is left to them: the torso's facing
+        lags a walker's turn, and walking legs turned to it were pulled off their data (default
+        set walk_s00 and wide2 020 walk, tof: class 1 to 0)."""
+        model = self._model
+        rot, trans = result.rotation, result.translation
+        forward = rot[0][:, 0]
+        limit = np.radians(self.config.hip_rotation_deg)
+        new_rot, new_trans = rot, trans
+        for ankle in ("l_ankle", "r_ankle"):
+            if ankle not in model.point_locations:
+                continue
+            shin, ankle_local = model.point_locations[ankle][0]
+            thigh = int(model.parent_index[shin])
+            if thigh <= 0 or self._bad_frames[shin] == 0:
+                continue  # a lower leg its data held in the last frame: they place it
+            hip = trans[thigh]
+            line = rot[shin] @ ankle_local + trans[shin] - hip
+            length = float(np.linalg.norm(line))
+            if length < 1e-9:
+                continue
+            u = line / length
+            # where the knee points: the thigh's forward axis (the hinge bends the shin back
+            # from it), across the line; for a straight leg that is the thigh's turn about
+            # itself, which the knee's own offset, a millimetre of noise, would not tell
+            bend = rot[thigh][:, 0] - (rot[thigh][:, 0] @ u) * u
+            ahead = forward - (forward @ u) * u
+            if np.linalg.norm(bend) < 1e-9 or np.linalg.norm(ahead) < 1e-9:
+                continue  # the thigh's forward along the line, or the torso's
+            angle = float(np.arctan2(u @ np.cross(ahead, bend), ahead @ bend))
+            if abs(angle) <= limit:
+                continue
+            turn = rotation_from_vector(-(angle - np.sign(angle) * limit) * u)
+            leg = self._subtree(thigh)
+            if new_rot is rot:
+                new_rot, new_trans = rot.copy(), trans.copy()
+            new_rot[leg] = turn @ rot[leg]
+            new_trans[leg] = (trans[leg] - hip) @ turn.T + hip
+        if new_rot is rot:
+            return result
+        if self._previous is not None:  # a leg turned has no motion to predict
+            moved = np.any(new_trans != trans, axis=1)
+            prev_rot, prev_trans = self._previous[0].copy(), self._previous[1].copy()
+            prev_rot[moved], prev_trans[moved] = new_rot[moved], new_trans[moved]
+            self._previous = (prev_rot, prev_trans)
+        return dataclasses.replace(result, rotation=new_rot, translation=new_trans)
 
     def _try_facing(self, measurements: Measurements, frame: FrameInput) -> None:
         """Every ``facing_trial_frames`` frames, turn the model round where the turned-round
