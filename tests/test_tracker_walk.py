@@ -222,11 +222,13 @@ def test_a_track_on_what_moved_is_passed_on_at_once():
     assert run(with_body=False) == [5, 4, 3, 2, 1, 0]
 
 
-def walk_away_with_a_face_ray_on_the_back_of_the_head(speed: float, frames: int = 24):
+def walk_away_with_a_face_ray_on_the_back_of_the_head(speed: float, frames: int = 24,
+                                                      walk_frames: int | None = None):
     """The tracker on a person walking straight away from the sensor at ``speed`` m/s (from
-    2.2 m, facing where they go), started right, with a confident face ray (weight 30, as a
-    skin blob labelled the face gives) on the back of their head each frame, as a bald head or
-    a neck seen from behind gives: the heading of each frame."""
+    2.2 m, facing where they go; standing still after ``walk_frames`` frames where given),
+    started right, with a confident face ray (weight 30, as a skin blob labelled the face
+    gives) on the back of their head each frame, as a bald head or a neck seen from behind
+    gives: the heading of each frame."""
     from test_tracker_scene import CAMERA
 
     from voodoo_cli.tracker.measurements import LineRelations
@@ -238,7 +240,7 @@ def walk_away_with_a_face_ray_on_the_back_of_the_head(speed: float, frames: int 
     tracker.start(Start(model, *posed(model, (0.0, 2.2), np.pi / 2, {})))
     headings = []
     for k in range(frames):
-        y = 2.2 + speed * k / RATE_HZ
+        y = 2.2 + speed * (k if walk_frames is None else min(k, walk_frames)) / RATE_HZ
         rot, trans = posed(model, (0.0, y), np.pi / 2, {})
         cloud = tof_cloud(ellipsoid_body(model, rot, trans) + background(), rng, outliers=0.01)
         # the back of the head: where the face of the same person facing the sensor would be

@@ -5,14 +5,9 @@ when the walker stops (test_tracker_walk has the walk itself)."""
 from __future__ import annotations
 
 import numpy as np
-from test_tracker_scene import CAMERA, background, ellipsoid_body, posed, tof_cloud, true_points
-from test_tracker_walk import RATE_HZ, heading_deg, measured
+from test_tracker_walk import RATE_HZ, walk_away_with_a_face_ray_on_the_back_of_the_head
 
-from voodoo_cli.config import Config
-from voodoo_cli.tracker.initialise import Start
-from voodoo_cli.tracker.measurements import LineRelations
-from voodoo_cli.tracker.model import BodyModel
-from voodoo_cli.tracker.tracker import Tracker, path_velocity
+from voodoo_cli.tracker.tracker import path_velocity
 
 
 def arc(speed: float, radius: float, span_s: float, rate_hz: float = RATE_HZ) -> np.ndarray:
@@ -54,36 +49,11 @@ def test_a_straight_walk_gives_its_velocity_in_either_time_direction():
     assert np.allclose(path_velocity(path[:3], 2), [0.8, -0.6], atol=1e-9)
 
 
-def walk_away_and_stop(walk_frames: int, frames: int = 30) -> list[float]:
-    """The tracker on a person walking straight away from the sensor at 1 m/s (from 2.2 m,
-    facing where they go) for ``walk_frames`` frames, then standing still, started right, with
-    a confident face ray on the back of their head every frame (a bald head or a neck seen from
-    behind): the heading of each frame."""
-    config = Config()
-    model = BodyModel.from_config(config.model)
-    rng = np.random.default_rng(1)
-    tracker = Tracker(config)
-    tracker.start(Start(model, *posed(model, (0.0, 2.2), np.pi / 2, {})))
-    headings = []
-    for k in range(frames):
-        y = 2.2 + min(k, walk_frames) / RATE_HZ
-        rot, trans = posed(model, (0.0, y), np.pi / 2, {})
-        cloud = tof_cloud(ellipsoid_body(model, rot, trans) + background(), rng, outliers=0.01)
-        back = true_points(model, *posed(model, (0.0, y), -np.pi / 2, {}))["sellion"]
-        m = measured(cloud, k / RATE_HZ)
-        m.line_relations.append(LineRelations.make(
-            ["sellion"], [CAMERA], [(back - CAMERA) / np.linalg.norm(back - CAMERA)], 30.0,
-            source="skin2d"))
-        tracker.step(m)
-        headings.append(heading_deg(tracker.rotation))
-    return headings
-
-
 def test_a_walker_who_stops_keeps_facing_where_they_walked():
     """A second of walking away, then a second standing: the model faces away from the
     sensor (within 30 degrees of +y) in every frame from the walk's being known to the end,
     although the skin on the back of the head would turn a model that never walked round
     (test_tracker_walk's negative control: standing from the start, it faces the sensor)."""
-    headings = walk_away_and_stop(15)
+    headings = walk_away_with_a_face_ray_on_the_back_of_the_head(1.0, frames=30, walk_frames=15)
     print("headings", np.round(headings).astype(int).tolist())
     assert all(abs(h - 90.0) < 30.0 for h in headings[10:])
