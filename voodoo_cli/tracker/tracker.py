@@ -343,6 +343,16 @@ class Tracker:
                 self._turn_round()
         return posture
 
+    def _no_motion(self, moved: np.ndarray, rot: np.ndarray, trans: np.ndarray) -> None:
+        """Limbs ``moved`` (a mask (L,) or indices) that a rule put elsewhere after the fit
+        have no motion to predict: their previous poses become their poses ``rot`` (L, 3, 3),
+        ``trans`` (L, 3)."""
+        if self._previous is None:
+            return
+        prev_rot, prev_trans = self._previous[0].copy(), self._previous[1].copy()
+        prev_rot[moved], prev_trans[moved] = rot[moved], trans[moved]
+        self._previous = (prev_rot, prev_trans)
+
     def _leg_chains(self) -> tuple[list[int], list[int], str, str] | None:
         """The left and right leg (limb indices, parents first) and their ankle points; None
         where the model has no two legs with ankles."""
@@ -381,9 +391,9 @@ class Tracker:
         refined by ``init_refine_iterations`` loop iterations, and kept where its feet no
         longer cross and it leaves no more of the person's points unexplained (truncated
         cost) than the fit refined as long, give or take what a chain's re-seat must gain
-        (``limb_recovery_min_gain``): both cover about the same space. When the legs pass each other, the model's
-        leading leg (its prediction running on) meets the other leg's data first and takes
-        them: each leg then lies on the other's data, a posture no walker takes, which every
+        (``limb_recovery_min_gain``): both cover about the same space. When the legs pass each
+        other, the model's leading leg (its prediction running on) meets the other leg's data
+        first and takes them: each leg then lies on the other's data, a posture no walker takes, which every
         per-limb measure passes and the joint bands hold (a hip turned 10 degrees inward)."""
         legs = self._leg_chains()
         rot, trans = result.rotation, result.translation
@@ -422,10 +432,7 @@ class Tracker:
         moved[legs[0] + legs[1]] = True
         self._bad_frames[moved] = 0
         self._free_frames[moved] = 0
-        if self._previous is not None:  # legs re-aimed have no motion to predict
-            prev_rot, prev_trans = self._previous[0].copy(), self._previous[1].copy()
-            prev_rot[moved], prev_trans[moved] = trial.rotation[moved], trial.translation[moved]
-            self._previous = (prev_rot, prev_trans)
+        self._no_motion(moved, trial.rotation, trial.translation)  # legs re-aimed
         return dataclasses.replace(trial, seconds=result.seconds)
 
     def _turn_to_heading(self, stamp: float) -> bool:
@@ -728,10 +735,7 @@ class Tracker:
             self.rotation, self.translation = found.rotation, found.translation
             self._bad_frames[chain] = 0
             self._free_frames[chain] = 0
-            if self._previous is not None:  # a re-seated chain has no motion to predict
-                prev_rot, prev_trans = self._previous[0].copy(), self._previous[1].copy()
-                prev_rot[chain], prev_trans[chain] = found.rotation[chain], found.translation[chain]
-                self._previous = (prev_rot, prev_trans)
+            self._no_motion(chain, found.rotation, found.translation)  # a re-seated chain
             distances = None  # the model moved: measure again for the next chain
 
     def _rest_out_of_view(self, measurements: Measurements, result):
@@ -780,11 +784,8 @@ class Tracker:
                                                         (new_rot == rot), axis=(1, 2)))
         if not changed:
             return result
-        if self._previous is not None:  # a part put at rest has no motion to predict
-            moved = np.any(new_trans != trans, axis=1) | np.any(new_rot != rot, axis=(1, 2))
-            prev_rot, prev_trans = self._previous[0].copy(), self._previous[1].copy()
-            prev_rot[moved], prev_trans[moved] = new_rot[moved], new_trans[moved]
-            self._previous = (prev_rot, prev_trans)
+        moved = np.any(new_trans != trans, axis=1) | np.any(new_rot != rot, axis=(1, 2))
+        self._no_motion(moved, new_rot, new_trans)  # parts put at rest
         return dataclasses.replace(result, rotation=new_rot, translation=new_trans)
 
     def _rest_out_of_view_on_parent(self, rot: np.ndarray, trans: np.ndarray,
@@ -837,8 +838,9 @@ class Tracker:
     def _knees_forward(self, result):
         """The fit with each leg whose lower leg its data did not hold in the last frame (as
         for the floor contact) turned about the line from its hip to its ankle until its knee
-        points within ``hip_rotation_deg`` of the torso's forward direction (about that line). The knee is a hinge that bends one way and the hip turns the thigh about its own
-        axis by at most about 45 degrees either way (AAOS), so a knee behind or beside the line
+        points within ``hip_rotation_deg`` of the torso's forward direction (about that line).
+        The knee is a hinge that bends one way and the hip turns the thigh about its own axis
+        by at most about 45 degrees either way (AAOS), so a knee behind or beside the line
         from hip to ankle is a posture no person takes; the bands and the hinge's range do not
         say it (the hip's cone limits where the thigh points, not its turn about itself), and an
         unseen leg held only by the floor contact at its ankle bent its knee backwards through a
@@ -882,11 +884,7 @@ class Tracker:
             new_trans[leg] = (trans[leg] - hip) @ turn.T + hip
         if new_rot is rot:
             return result
-        if self._previous is not None:  # a leg turned has no motion to predict
-            moved = np.any(new_trans != trans, axis=1)
-            prev_rot, prev_trans = self._previous[0].copy(), self._previous[1].copy()
-            prev_rot[moved], prev_trans[moved] = new_rot[moved], new_trans[moved]
-            self._previous = (prev_rot, prev_trans)
+        self._no_motion(np.any(new_trans != trans, axis=1), new_rot, new_trans)  # legs turned
         return dataclasses.replace(result, rotation=new_rot, translation=new_trans)
 
     def _try_facing(self, measurements: Measurements, frame: FrameInput) -> None:
