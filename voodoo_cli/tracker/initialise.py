@@ -16,8 +16,8 @@ Automatic, from the 3D points of one frame:
    feet are out of view), and, where there is colour, with the face point on the face ray. The
    model's scale comes from the height of the top of the head above the floor where that top
    (data above it) and both sides of the candidate, or of that top (data beyond them), are in
-   view (a hand held out to the image border does not hide the crown), the feet in view or not (a
-   standing person), within ``body_size.length_range``; otherwise the model keeps its scale.
+   view (a hand held out to the image border does not hide the crown), the feet in view or not
+   (a standing person), within ``body_size.length_range``; otherwise the model keeps its scale.
 3. *Scoring* (``evidence``): the fraction of the candidate's points the model explains (each
    by its weight, within its sensor's error) times the fraction of its sensor-facing surface
    that has data rather than free space. The best
