@@ -64,6 +64,8 @@ OTHER_PARTS = (
     (Tracker, "_update_lost", "loss check"),
     (Tracker, "_reseat", "re-seating"),
     (Tracker, "_rest_out_of_view", "parts out of view"),
+    (Tracker, "_uncross_legs", "walking legs uncrossed"),
+    (Tracker, "_knees_forward", "knees forward"),
     (Tracker, "_recover_limbs", "limb recovery"),
     (Tracker, "_try_facing", "facing trial"),
     (Tracker, "_nearer_person", "nearer person"),
