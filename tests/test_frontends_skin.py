@@ -137,6 +137,42 @@ def test_clapping_hands_share_their_merged_blob():
     assert apart["l_hand"] == L_HAND and apart["r_hand"] == R_HAND
 
 
+def test_a_hand_whose_blob_vanished_does_not_share_the_other_hands_blob():
+    # the left hand is seen on its own, then its skin is lost (a glove of shadow, too small to
+    # find far away) while the posture's left hand drifted onto the right hand: the two
+    # predictions coincide as in a clap, but the left hand's own region was last seen 0.5 m away
+    pose = dict(l_hand=(0.25, 1.0), r_hand=(-0.25, 1.0))
+    frame, _ = make_frame(room(**pose), tof=False, index=0)
+    fe = FrontEnds(FrontendConfig(), parse_inputs("2d"))
+    fe.measure(frame, person_points(**pose))
+    assert set(fe.last_skin.features) == {"face", "l_hand", "r_hand"}
+    hidden = [Sphere(s.centre, s.radius, (60, 60, 60), s.label) if getattr(s, "label", None) == L_HAND else s
+              for s in room(**pose)]
+    drifted = person_points(**pose)
+    drifted[HAND_POINTS["l"]] = drifted[HAND_POINTS["r"]] + np.array([0.03, 0.0, 0.0])
+    for i in (1, 2, 3):
+        frame, truth = make_frame(hidden, tof=False, index=i)
+        (lines,) = fe.measure(frame, drifted).line_relations
+        assert HAND_POINTS["l"] not in lines.model_points
+        assert _label_of(fe.last_skin.features["r_hand"], truth["left_labels"]) == R_HAND
+    # hands that come together do share: the left hand's own region was last seen next to the blob
+    fresh = FrontEnds(FrontendConfig(), parse_inputs("2d"))
+    near = dict(l_hand=(0.0, 1.2), r_hand=(-0.11, 1.2), hand_y=-0.35)
+    frame, _ = make_frame(room(**near), tof=False, index=0)
+    fresh.measure(frame, person_points(**near))
+    assert {"l_hand", "r_hand"} <= set(fresh.last_skin.features)
+    frame, _ = make_frame(hidden_left(room(**near)), tof=False, index=1)
+    together = person_points(**near)
+    together[HAND_POINTS["l"]] = together[HAND_POINTS["r"]] + np.array([0.03, 0.0, 0.0])
+    (lines,) = fresh.measure(frame, together).line_relations
+    assert HAND_POINTS["l"] in lines.model_points
+
+
+def hidden_left(scene):
+    return [Sphere(s.centre, s.radius, (60, 60, 60), s.label) if getattr(s, "label", None) == L_HAND else s
+            for s in scene]
+
+
 def test_rays_pass_through_the_face_and_hand_centres():
     pose = dict(face=(0.1, 1.55), l_hand=(0.4, 1.3), r_hand=(-0.3, 0.9))
     frame, _ = make_frame(room(**pose), tof=False)

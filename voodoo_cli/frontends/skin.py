@@ -320,7 +320,8 @@ def _plausible(blob: Blob, label: str, config: SkinConfig, prediction: Predictio
 
 
 def assign_labels(
-    blobs: list[Blob], predictions: dict[str, Prediction], config: SkinConfig
+    blobs: list[Blob], predictions: dict[str, Prediction], config: SkinConfig,
+    last_own: dict[str, np.ndarray] | None = None,
 ) -> dict[str, LabelledBlob]:
     """Labels of blobs by Hungarian matching on ``(distance / gate)^2`` to the predictions.
 
@@ -331,6 +332,12 @@ def assign_labels(
     lie within ``share_gates`` gates of each other and of the blob: the two merged into one skin
     region (hands that touch in a clap, a hand in front of the face). Confidence
     ``1 - (distance / gate)^2``, times ``shared_confidence`` for a shared blob.
+
+    ``last_own`` (label -> (2,) pixels): where each label's own blob (not shared) was seen
+    lately. Skin regions merge by moving together, so a label whose own blob was lately further
+    than ``share_gates`` gates from the blob's box does not share it: its blob is hidden or too
+    small to be found, and a posture whose hand drifted onto the other hand would otherwise be
+    held there by the other hand's blob.
     """
     labels = [label for label in LABELS if label in predictions]
     if not labels or not blobs:
@@ -367,17 +374,27 @@ def assign_labels(
         if label in result:
             continue
         reach = config.share_gates * predictions[label].gate_px
+        own = (last_own or {}).get(label)
         owners = [
             (normalised[row, col], col)
             for owner, col in column.items()
             if normalised[row, col] <= config.share_gates
             and np.linalg.norm(predictions[label].centre - predictions[owner].centre) <= reach
+            and (own is None or _distance_to_box(own, blobs[col].box) <= reach)
         ]
         if owners:
             distance, col = min(owners)
             confidence = config.shared_confidence * (1.0 - distance**2)
             result[label] = LabelledBlob(label, blobs[col], float(confidence))
     return result
+
+
+def _distance_to_box(point: np.ndarray, box: tuple[int, int, int, int]) -> float:
+    """Pixels from ``point`` (2,) (u, v) to the box ``(x, y, w, h)`` (0 inside it)."""
+    x, y, w, h = box
+    du = max(x - point[0], 0.0, point[0] - (x + w - 1))
+    dv = max(y - point[1], 0.0, point[1] - (y + h - 1))
+    return float(np.hypot(du, dv))
 
 
 def _face_depth(face: Blob, k_rect: np.ndarray, config: SkinConfig) -> float:
@@ -556,6 +573,8 @@ class SkinTracker:
     _last: dict[str, Prediction] = field(default_factory=dict, init=False, repr=False)
     #: Frames since the posture last confirmed each label (labels it never confirmed: absent).
     _unconfirmed: dict[str, int] = field(default_factory=dict, init=False, repr=False)
+    #: Each label's last own (unshared) region: its centre (2,) pixels and the frames since.
+    _own: dict[str, tuple[np.ndarray, int]] = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self):
         self.prior = SkinModel.prior(self.config)
@@ -590,7 +609,7 @@ class SkinTracker:
         )
         unconfirmed: dict[str, int] = {}
         if predictions:
-            labelled = assign_labels(blobs, predictions, self.config)
+            labelled = assign_labels(blobs, predictions, self.config, {k: c for k, (c, _) in self._own.items()})
             if previous_points:
                 unconfirmed = {label: 0 for label in labelled}
                 # The posture lost a feature it had lately confirmed: follow it on the blobs
@@ -613,12 +632,23 @@ class SkinTracker:
         features = skin_features(labelled, components, predictions, self.config)
         self._last = _self_predictions(features, k_rect[0, 0], k_rect[1, 1], self.config)
         self._unconfirmed = {k: v for k, v in unconfirmed.items() if k in features}
+        self._own = self._own_regions(features)
         accepted = [f.pixels for f in features.values() if f.confidence >= self.config.accept_confidence]
         if accepted:
             rows, cols = np.concatenate(accepted).T
             rg, _ = chromaticity(rgb_rect[rows, cols])
             self.model = self.model.adapted(rg.astype(np.float64), self.prior, self.config)
         return SkinObservation(features, components, mask)
+
+    def _own_regions(self, features: dict[str, SkinFeature]) -> dict[str, tuple[np.ndarray, int]]:
+        """``_own`` after this frame: a label alone on its blob is seen here; the others' last
+        own regions age, and are forgotten after ``own_track_frames`` frames."""
+        per_blob: dict[int, int] = {}
+        for f in features.values():
+            per_blob[f.blob.component] = per_blob.get(f.blob.component, 0) + 1
+        own = {k: (c, age + 1) for k, (c, age) in self._own.items() if age + 1 < self.config.own_track_frames}
+        own.update({k: (f.centre, 0) for k, f in features.items() if per_blob[f.blob.component] == 1})
+        return own
 
 
 def line_relations(
