@@ -171,11 +171,12 @@ def test_fit_status_is_a_diagnostic_array_per_limb(written):
             assert status.level == (2 if fit.lost else 0)
 
 
-def test_scene_and_tf_bytes_are_what_rosbags_serialises(written):
+def test_scene_tf_and_fit_bytes_are_what_rosbags_serialises(written):
     out, _ = written
     with open(out / "tracks.mcap", "rb") as f:
         summary_reader = make_reader(f)
-        for schema, channel, message in summary_reader.iter_messages(topics=[SCENE_TOPIC, JOINTS_TOPIC, LIMBS_TOPIC]):
+        for schema, channel, message in summary_reader.iter_messages(
+                topics=[SCENE_TOPIC, JOINTS_TOPIC, LIMBS_TOPIC, FIT_TOPIC]):
             decoded = TYPESTORE.deserialize_cdr(message.data, schema.name)
             assert bytes(TYPESTORE.serialize_cdr(decoded, schema.name)) == message.data
 
@@ -375,3 +376,21 @@ def test_the_scenes_limb_mesh_is_the_frustum_meshs_to_the_bit():
             packed, count = scene.limb_mesh(shape, segments)
             assert count == triangles.size
             assert packed == pack_points(vertices[triangles.reshape(-1)])
+
+
+def test_quaternions_kernel_gives_scipys_bits_and_hands_it_the_rest():
+    rotations = Rotation.random(20000, random_state=4).as_matrix()
+    # every branch of Shepperd's choice: the trace and each diagonal entry largest
+    axes = np.array([np.diag(d) for d in ([1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1])], float)
+    # off by more than scipy's 1e-12: it orthogonalises them first, and so must the writer
+    skewed = rotations[:50] + np.random.default_rng(5).normal(0.0, 1e-8, (50, 3, 3))
+    for matrices in (rotations, axes, skewed, np.concatenate([skewed[:3], rotations[:3]])):
+        expected = Rotation.from_matrix(matrices).as_quat()
+        expected = np.where(expected[:, 3:] < 0, -expected, expected)
+        got = scene.quaternions(matrices)
+        assert np.array_equal(got, expected)
+        assert np.array_equal(got, scene.quaternions_reference(matrices))
+    assert np.all(scene.quaternions(rotations)[:, 3] >= 0)
+    assert scene.quaternions(np.zeros((0, 3, 3))).shape == (0, 4)
+    with pytest.raises(ValueError):  # a reflection is no rotation, as scipy says
+        scene.quaternions(np.diag([1.0, 1.0, -1.0])[None])

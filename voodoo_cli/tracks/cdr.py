@@ -101,16 +101,21 @@ def pack_points(points: np.ndarray) -> bytes:
 def tf_message(stamp_ns: int, parent: str, children: list[str], quaternions: np.ndarray,
                translations: np.ndarray) -> bytes:
     """tf2_msgs/msg/TFMessage: one TransformStamped per child, quaternions (N, 4) x y z w,
-    translations (N, 3) metres."""
-    out = CdrBuffer()
-    out.u32(len(children))
-    q = np.asarray(quaternions, dtype=np.float64).reshape(-1, 4).tolist()
-    t = np.asarray(translations, dtype=np.float64).reshape(-1, 3).tolist()
-    for child, rotation, translation in zip(children, q, t):
-        out.header(stamp_ns, parent)
-        out.string(child)
-        out.f64s(_F64X7, (*translation, *rotation))
-    return out.message()
+    translations (N, 3) metres. (Written without :class:`CdrBuffer`'s calls per field: two
+    such messages a frame took about as long as the rest of the writer.)"""
+    q = np.asarray(quaternions, dtype=np.float64).reshape(-1, 4)
+    t = np.asarray(translations, dtype=np.float64).reshape(-1, 3)
+    values = np.concatenate([t, q], axis=1).astype("<f8").tobytes()  # 7 float64 a child
+    header = _TIME.pack(*divmod(int(stamp_ns), 1_000_000_000)) + _string(parent)
+    data = bytearray(_U32.pack(len(children)))
+    for k, child in enumerate(children):
+        data += b"\x00" * (-len(data) % 4)
+        data += header
+        data += b"\x00" * (-len(data) % 4)
+        data += _string(child)
+        data += b"\x00" * (-len(data) % 8)
+        data += values[56 * k:56 * k + 56]
+    return CDR_LE + bytes(data)
 
 
 def _marker_tail() -> bytes:
@@ -184,17 +189,22 @@ def marker_array(stamp_ns: int, frame_id: str, markers: list[Marker]) -> bytes:
 
 def diagnostic_array(stamp_ns: int, statuses: list[tuple[int, str, str, str, list[tuple[str, str]]]]) -> bytes:
     """diagnostic_msgs/msg/DiagnosticArray, header frame "": statuses as (level, name, message,
-    hardware_id, [(key, value)])."""
-    out = CdrBuffer()
-    out.header(stamp_ns, "")
-    out.u32(len(statuses))
+    hardware_id, [(key, value)]). (Written without :class:`CdrBuffer`'s calls per field, as
+    :func:`tf_message`.)"""
+    data = bytearray(_TIME.pack(*divmod(int(stamp_ns), 1_000_000_000)))
+    data += _string("")
+    data += b"\x00" * (-len(data) % 4)
+    data += _U32.pack(len(statuses))
     for level, name, message, hardware_id, values in statuses:
-        out.u8(level)
-        out.string(name)
-        out.string(message)
-        out.string(hardware_id)
-        out.u32(len(values))
+        data.append(level)
+        for text in (name, message, hardware_id):
+            data += b"\x00" * (-len(data) % 4)
+            data += _string(text)
+        data += b"\x00" * (-len(data) % 4)
+        data += _U32.pack(len(values))
         for key, value in values:
-            out.string(key)
-            out.string(value)
-    return out.message()
+            data += b"\x00" * (-len(data) % 4)
+            data += _string(key)
+            data += b"\x00" * (-len(data) % 4)
+            data += _string(value)
+    return CDR_LE + bytes(data)

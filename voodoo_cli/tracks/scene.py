@@ -10,10 +10,12 @@ iteration one LINE_LIST per kind in its colour.
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 from typing import Mapping
 
 import numpy as np
+from numba import njit
 from scipy.spatial.transform import Rotation
 
 from voodoo_cli.recording.frames import Transform
@@ -42,12 +44,75 @@ LIMBS_NS, SKELETON_NS, CORRESPONDENCES_NS = "limbs", "skeleton", "correspondence
 
 
 def quaternions(rotations: np.ndarray) -> np.ndarray:
-    """(N, 3, 3) rotation matrices -> (N, 4) unit quaternions (x, y, z, w) with w >= 0."""
+    """(N, 3, 3) rotation matrices -> (N, 4) unit quaternions (x, y, z, w) with w >= 0.
+
+    Compiled (:func:`_quaternions`): scipy's ``Rotation.from_matrix`` (:func:`quaternions_reference`)
+    took 0.1-0.2 ms a frame for ten limbs, as long as the rest of the frame's scene."""
+    rotations = np.ascontiguousarray(rotations, dtype=np.float64).reshape(-1, 3, 3)
+    if not len(rotations):
+        return np.zeros((0, 4))
+    q, orthonormal = _quaternions(rotations)
+    if not orthonormal.all():  # scipy orthogonalises these first (or refuses a reflection)
+        q[~orthonormal] = quaternions_reference(rotations[~orthonormal])
+    return q
+
+
+def quaternions_reference(rotations: np.ndarray) -> np.ndarray:
+    """:func:`quaternions` by scipy (the reference the kernel is tested against)."""
     rotations = np.asarray(rotations, dtype=np.float64).reshape(-1, 3, 3)
     if not len(rotations):
         return np.zeros((0, 4))
     q = Rotation.from_matrix(rotations).as_quat()
     return np.where(q[:, 3:] < 0, -q, q)
+
+
+@njit(cache=True, nogil=True)
+def _quaternions(m):
+    """Shepperd's method as scipy's ``Rotation.from_matrix`` does it for an orthonormal matrix,
+    operation for operation (so the same bits): the largest of the diagonal and the trace picks
+    the formula; w >= 0. Also (N,) bool: the matrix is one scipy takes as it is (its test:
+    ``R R^T`` within ``isclose(atol=1e-12)`` of the identity, determinant positive)."""
+    n = m.shape[0]
+    q = np.empty((n, 4))
+    orthonormal = np.ones(n, dtype=np.bool_)
+    for r in range(n):
+        for i in range(3):
+            for j in range(3):
+                gram = m[r, i, 0] * m[r, j, 0] + m[r, i, 1] * m[r, j, 1] + m[r, i, 2] * m[r, j, 2]
+                target = 1.0 if i == j else 0.0
+                if not abs(gram - target) <= 1e-12 + 1e-5 * target:
+                    orthonormal[r] = False
+        det = (m[r, 0, 0] * (m[r, 1, 1] * m[r, 2, 2] - m[r, 1, 2] * m[r, 2, 1])
+               - m[r, 0, 1] * (m[r, 1, 0] * m[r, 2, 2] - m[r, 1, 2] * m[r, 2, 0])
+               + m[r, 0, 2] * (m[r, 1, 0] * m[r, 2, 1] - m[r, 1, 1] * m[r, 2, 0]))
+        if not det > 0:
+            orthonormal[r] = False
+        trace = m[r, 0, 0] + m[r, 1, 1] + m[r, 2, 2]
+        choice, largest = 0, m[r, 0, 0]
+        for i in range(1, 3):
+            if m[r, i, i] > largest:
+                choice, largest = i, m[r, i, i]
+        if trace > largest:
+            choice = 3
+        if choice == 3:
+            q[r, 0] = m[r, 2, 1] - m[r, 1, 2]
+            q[r, 1] = m[r, 0, 2] - m[r, 2, 0]
+            q[r, 2] = m[r, 1, 0] - m[r, 0, 1]
+            q[r, 3] = 1.0 + trace
+        else:
+            i = choice
+            j = (i + 1) % 3
+            k = (j + 1) % 3
+            q[r, i] = 1.0 - trace + 2.0 * m[r, i, i]
+            q[r, j] = m[r, j, i] + m[r, i, j]
+            q[r, k] = m[r, k, i] + m[r, i, k]
+            q[r, 3] = m[r, k, j] - m[r, j, k]
+        norm = math.sqrt(q[r, 0] * q[r, 0] + q[r, 1] * q[r, 1] + q[r, 2] * q[r, 2]
+                         + q[r, 3] * q[r, 3])
+        sign = -1.0 if q[r, 3] / norm < 0 else 1.0
+        for c in range(4):
+            q[r, c] = sign * (q[r, c] / norm)
+    return q, orthonormal
 
 
 def fair_subsample(kinds: np.ndarray, budget: int) -> np.ndarray:
