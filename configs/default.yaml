@@ -321,6 +321,7 @@ tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   min_points_per_limb: 30  # step 3: a limb keeps at least this many points (all it has, if fewer)
   max_points_per_limb: 150  # step 3: a limb keeps at most this many points
   max_distance: 0.1  # step 4: correspondences further than this from the limb surface are dropped, m
+  data_end_points: [l_ankle, r_ankle]  # step 4: a limb that carries one of these points takes no data past it along its axis: below the ankle lies the foot, which the model lacks (its points would pull the lower leg forward); []: none
   max_iterations: 10  # steps 1-7 are repeated at most this often per frame (fast limbs, a swinging leg, need more than 8)
   prediction: 0.5  # start each frame this fraction of each limb's last motion ahead (0: from the last poses, 1: constant velocity)
   carry_unheld: true  # a limb without data in the last frame starts where its parent's start pose carries it at its last joint angle

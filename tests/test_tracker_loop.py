@@ -243,3 +243,51 @@ def test_body_points_join_after_the_box_filter_and_limb_points_after_assignment(
     assert np.sum(kinds == "limb") == 100 and np.all(limbs[kinds == "limb"] == i)
     assert np.sum(kinds == "body") == 100
     assert np.mean(limbs[kinds == "body"] == i) > 0.8
+
+
+def test_the_lower_legs_data_end_at_the_ankles():
+    model = BodyModel.from_config(Config().model)
+    ends = loop.data_ends(model, ("l_ankle", "r_ankle"))
+    for i, name in enumerate(model.names):
+        if name.endswith("lower_leg"):
+            assert ends[i] == pytest.approx(model.limbs[i].points[f"{name[0]}_ankle"][2])
+        else:
+            assert ends[i] == np.inf
+    assert np.all(loop.data_ends(model, ()) == np.inf)
+
+
+@pytest.mark.parametrize("kernels", ["numba", "numpy"])
+def test_a_foot_does_not_pull_the_lower_leg_forward(kernels):
+    """A standing model seen from the front with a foot in front of each ankle (a box 18 cm
+    forward, as a shoe): with the lower legs' data ending at the ankles the ankles stay within
+    3 mm of where the legs' own surface puts them; with no end the feet pull them forward."""
+    rng = np.random.default_rng(3)
+    model = BodyModel.from_config(Config().model)
+    rot, trans = model.standing_poses((0.0, 0.0), 0.0)  # facing +x
+    parts = []
+    for i in range(len(model.names)):
+        local = frustum_surface(model, i, 800, rng)
+        parts.append(local[local[:, 0] > 0] @ rot[i].T + trans[i])  # the front half
+    points = np.concatenate(parts)
+    foot = []
+    for side in ("l", "r"):
+        i = model.index[f"{side}_lower_leg"]
+        ankle = rot[i] @ model.limbs[i].points[f"{side}_ankle"] + trans[i]
+        box = rng.uniform([0.0, -0.045, 0.0], [0.18, 0.045, ankle[2]], (400, 3))
+        box[:, :2] += ankle[:2]
+        foot.append(box)
+    points = np.concatenate([points, *foot])
+    points = points[points[:, 2] > 0.02]  # above the floor cut
+    frame = frame_input(model, free_points=points, free_weights=np.ones(len(points)))
+
+    def ankle_forward(ends):
+        config = TrackerConfig(kernels=kernels, data_end_points=ends, floor_height=0.0,
+                               kdtree_prune=False, max_iterations=20)
+        result = loop.fit_frame(model, Bands.of(model), rot, trans, frame, config)
+        i = model.index["l_lower_leg"]
+        p = model.limbs[i].points["l_ankle"]
+        return float((result.rotation[i] @ p + result.translation[i])[0]
+                     - (rot[i] @ p + trans[i])[0])
+
+    assert abs(ankle_forward(("l_ankle", "r_ankle"))) < 0.003
+    assert ankle_forward(()) > 0.01

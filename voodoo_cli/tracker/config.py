@@ -279,3 +279,4 @@ class TrackerConfig:
     walk_uncross_legs: bool = True
     nearer_person: bool = True
     floor_contact_weight: float = 10.0
+    data_end_points: tuple[str, ...] = ("l_ankle", "r_ankle")

@@ -11,7 +11,8 @@ correspondences) by less than ``epsilon``, or ``max_iterations`` are done:
 2. assignment to limbs by their bounding boxes (enlarged) with an overlap policy; limb points
    join here;
 3. downsampling per limb (factor, minimum and maximum points);
-4. closest points on the assigned limb's surface, kept within ``max_distance``; 3D
+4. closest points on the assigned limb's surface, kept within ``max_distance`` and short of
+   the limb's data end (``data_ends``: the lower leg's below the ankle is the foot's); 3D
    point-to-point relations join here;
 5. 2D point-to-line relations: the closest point on each ray to its model point;
 6. elastic bands (``joints.Bands``) as artificial correspondences;
@@ -306,6 +307,20 @@ def prior_anchors(model: BodyModel) -> tuple[np.ndarray, np.ndarray]:
     return pts.reshape(-1, 3), np.repeat(np.arange(n), 6)
 
 
+def data_ends(model: BodyModel, points) -> np.ndarray:
+    """(L,) per limb, the height along its axis (metres, its own frame) past which its surface
+    takes no data: the height of the first of ``points`` (names) the limb carries, +inf for
+    the others. The lower leg's frustum goes on below the ankle to the sole, where a person
+    has a foot reaching forward; the foot's points would hold the shin's end forward of the
+    ankle, so the model lets them go (the knee's bands, the shin above and the floor place it)."""
+    ends = np.full(len(model.names), np.inf)
+    for name in points:
+        for i, p in model.point_locations.get(name, ()):
+            if not np.isfinite(ends[i]):
+                ends[i] = float(p[2])
+    return ends
+
+
 def _world(rot, trans, limb, local):
     return np.einsum("mij,mj->mi", rot[limb], local) + trans[limb]
 
@@ -430,6 +445,8 @@ def _iterate_compiled(model, bands, rot, trans, frame, config, cloud, cloud_w, c
     ray_origins = np.ascontiguousarray(frame.ray_origins, dtype=f64)
     ray_directions = np.ascontiguousarray(frame.ray_directions, dtype=f64)
     policy = OVERLAP_POLICIES.index(config.overlap)
+    data_end = data_ends(model, config.data_end_points)
+    data_end = data_end if np.isfinite(data_end).any() else None
     converged = False
     for iteration in range(1, config.max_iterations + 1):
         t0 = clock()
@@ -439,6 +456,10 @@ def _iterate_compiled(model, bands, rot, trans, frame, config, cloud, cloud_w, c
             config.limb_box_margin, policy, limb_points, limb_weights, limb_limb,
             config.sampling_factor, config.min_points_per_limb, config.max_points_per_limb,
             config.max_distance)
+        if data_end is not None:
+            on = model_pts[:, 2] <= data_end[limb]
+            data, model_pts, weight, kind, limb = (a[on] for a in (data, model_pts, weight,
+                                                                    kind, limb))
         t1 = clock()
         band_data, fixed_w[band_rows] = bands.targets_compiled(rot, trans)
         t2 = clock()
@@ -467,6 +488,7 @@ def _iterate_reference(model, bands, rot, trans, frame, config, cloud, cloud_w, 
     fixed_model, fixed_limb, fixed_w = fixed
     anchors_local, anchors_limb = fixed_model[-n_anchors:], fixed_limb[-n_anchors:]
     limb_points_given = len(frame.limb_points) > 0
+    data_end = data_ends(model, config.data_end_points)
     converged = False
     for iteration in range(1, config.max_iterations + 1):
         t0 = clock()
@@ -503,7 +525,7 @@ def _iterate_reference(model, bands, rot, trans, frame, config, cloud, cloud_w, 
         closest, distance = geometry.closest_points_on_frustum(
             local, model.a0[limb], model.b0[limb], model.a1[limb], model.b1[limb],
             model.length[limb])
-        near = distance <= config.max_distance
+        near = (distance <= config.max_distance) & (closest[:, 2] <= data_end[limb])
         data, weight, kind, model_pts, limb = (data[near], weight[near], kind[near],
                                                 closest[near], limb[near])
         t4 = clock()
