@@ -401,3 +401,56 @@ def test_two_forearms_on_the_same_data_are_neither_put_at_rest():
     kept = tracker._rest_out_of_view(measurements, dataclasses.replace(
         fit, rotation=rot, translation=trans))
     np.testing.assert_allclose(kept.rotation[[left, right]], rot[[left, right]], atol=0)
+
+
+# --- a lost limb found again ------------------------------------------------------------------
+ARM_UP = {"l_upper_arm": (2.8, 0.0, 0.0)}  # the left arm raised straight up
+
+
+def _arm_raised_out_of_view(frames: int, truth_bends, **settings):
+    """A close, high sensor (1 m in front, the view's top edge at about 1.6 m there) and a
+    model started with the left arm raised above that view while the person's arm is in
+    ``truth_bends``: the wrist errors (m) of every frame and the tracker."""
+    camera = np.array([0.0, 2.0, 1.25])
+    tracker = _tracker(**settings)
+    model = tracker.model
+    truth_poses = posed(model, (0.0, 3.0), -np.pi / 2, truth_bends)
+    truth = true_points(model, *truth_poses)
+    tracker.start(Start(model, *posed(model, (0.0, 3.0), -np.pi / 2, ARM_UP)))
+    rng = np.random.default_rng(3)
+    body = ellipsoid_body(model, *truth_poses) + background()
+    errors = []
+    for k in range(frames):
+        cloud = tof_cloud(body, rng, camera=camera)
+        posture = tracker.step(Measurements(stamp=k / 15, free=[FreePoints.make(cloud, source="tof")],
+                                            viewpoints={"tof": camera}))
+        errors.append(float(np.linalg.norm(posture.joints["l_wrist"] - truth["l_wrist"])))
+    return errors, tracker
+
+
+@pytest.mark.parametrize("lost", [True, False])
+def test_a_lost_arm_raised_above_the_view_is_found_on_its_data(lost):
+    """The person's left arm hangs beside the body; the model's is raised above the view,
+    where it has no data: the arm is lost. Its data beside the torso lie near enough to the
+    torso's surface that they are not unexplained, so the chain's cost alone never asks for
+    a trial; as a lost chain it is tried and found on them (the negative control: without
+    ``limb_recovery_lost`` it stays up)."""
+    errors, tracker = _arm_raised_out_of_view(40, {}, limb_recovery_lost=lost)
+    assert errors[0] > 0.6
+    if lost:
+        assert errors[-1] < 0.08
+    else:
+        assert errors[-1] > 0.5
+
+
+def test_a_lost_arm_that_is_raised_above_the_view_stays_there():
+    """The same scene with the person's arm raised above the view as the model's: the arm
+    is lost (no data) and tried in every posture, but none lands on data of its own without
+    the sensor seeing through it (down beside the body, the wall behind shows through the
+    model's arm where the person's is not): it stays up, the track the same as without the
+    rule."""
+    errors, tracker = _arm_raised_out_of_view(40, ARM_UP)
+    assert tracker._chain_failures  # it was tried
+    without, _ = _arm_raised_out_of_view(40, ARM_UP, limb_recovery_lost=False)
+    np.testing.assert_allclose(errors, without, atol=1e-9)
+    assert max(errors) < 0.15

@@ -223,22 +223,31 @@ def _trial_baseline(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.n
 def recover_chain(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray,
                   chain: np.ndarray, check: ChainCheck, frame: FrameInput, points: np.ndarray,
                   weights: np.ndarray, views: list[RangeImage], config: TrackerConfig,
-                  in_free_space: bool = False) -> Recovery | None:
+                  in_free_space: bool = False, lost: np.ndarray | None = None
+                  ) -> Recovery | None:
     """The best of the chain's trial postures (module docstring), None where none lowers the
     cost by ``limb_recovery_min_gain`` of the person's data. A chain ``in_free_space`` now
-    (the sensor sees through it) takes the best trial that is not and explains no less."""
+    (the sensor sees through it) takes the best trial that is not and explains no less. A
+    chain with ``lost`` limbs ((L,) bool, limbs without data for ``lost_frames``) also takes
+    the best trial that gives each of them its data back (``cures_loss``), lands on data and
+    explains at least ``lost_min_weight`` more, where the sensor sees through the chain no more
+    than it sees it: a lost limb's place is a guess, the trial's is what the sensor shows."""
     total = float(np.sum(weights))
     if total <= 0:
         return None
     refine, cost_of, current = _trial_baseline(model, bands, rot, trans, frame, points, weights,
                                                config)
     errors = ErrorModel.of(config)
+    lost = lost & chain if lost is not None and lost.any() else None
     best = None
     for r0, t0 in chain_postures(model, rot, trans, chain, check.toward):
         result = fit_frame(model, bands, r0, t0, frame, refine)
         r, t = result.rotation, result.translation
         gain = current - cost_of(r, t)
         needed = 0.0 if in_free_space else needed_gain(config.limb_recovery_min_gain, total, config)
+        found = lost is not None and cures_loss(result, lost, config)
+        if found:  # what holds a limb (lost_min_weight) is the least a found limb explains
+            needed = min(needed, needed_gain(0.0, total, config))
         if gain < needed or (best is not None and gain <= best.gain):
             continue
         if views:
@@ -253,10 +262,25 @@ def recover_chain(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.nda
             if in_free_space and not (seen[chain].sum() >= config.limb_free_min_samples
                                       and seen[chain].sum() > through[chain].sum()):
                 continue
+            # a lost limb found again holds data of its own (cures_loss); the sensor must
+            # not see through it more than it sees it (few of a hanging forearm's samples
+            # face a sensor above it squarely: their count is no test)
+            if found and through[chain].sum() > seen[chain].sum():
+                continue
         elif in_free_space:
             continue
         best = Recovery(chain, r, t, gain)
     return best
+
+
+def cures_loss(result, lost: np.ndarray, config: TrackerConfig) -> bool:
+    """Whether the fit ``result`` (``loop.LoopResult``) gives every ``lost`` limb ((L,) bool)
+    a good frame by the lost rule's own test: data of at least ``lost_min_weight`` and a
+    residual within ``lost_residual``."""
+    with np.errstate(invalid="ignore"):
+        good = ((result.data_weight >= config.lost_min_weight)
+                & ~(result.residual > config.lost_residual))
+    return bool(np.all(good[lost]))
 
 
 # --- front and back ---------------------------------------------------------------------------

@@ -720,10 +720,12 @@ class Tracker:
                                 weights, chain, tau)
             needed = needed_gain(t.limb_recovery_min_gain, total, t)
             free = bool((self._free_frames[chain] > 0).any()) and check.explains < needed
-            if not free and (check.unexplained < needed or check.unexplained <= check.explains):
+            lost = (chain & (self._bad_frames >= t.lost_frames)) if t.limb_recovery_lost else None
+            if (not free and (lost is None or not lost.any())
+                    and (check.unexplained < needed or check.unexplained <= check.explains)):
                 continue
             found = recover_chain(model, self._bands, self.rotation, self.translation, chain,
-                                  check, frame, points, weights, self._views, t, free)
+                                  check, frame, points, weights, self._views, t, free, lost)
             if found is None:
                 # each trial in vain doubles the wait (to 8 times): data a chain cannot explain
                 # (a table beside the person, another person) do not cost a search every frame
