@@ -264,17 +264,21 @@ def test_a_limb_without_data_starts_carried_by_its_turning_parent(carry):
             assert np.allclose(rot[i], now_rot[i]) and np.allclose(trans[i], now_trans[i])
 
 
-@pytest.mark.parametrize("free_share, recovers", [(0.6, True), (1.0, False)])
-def test_an_arm_left_in_free_space_is_lost_and_put_back(free_share, recovers):
+@pytest.mark.parametrize("free_share, lost_found, recovers",
+                         [(0.6, False, True), (1.0, True, True), (1.0, False, False)])
+def test_an_arm_left_in_free_space_is_lost_and_put_back(free_share, lost_found, recovers):
     # the arm is raised sideways and tracked, then dropped faster than the closest points
     # reach: the model arm stays up, held by the shoulder's points, where the sensor sees the
-    # wall through it; judged by free space it is lost, re-seated and finds the arm below
+    # wall through it; judged by free space it is lost, re-seated and finds the arm below.
+    # Not judged by free space, its forearm, without data, is lost all the same, and the lost
+    # chain is found again on the arm's data (limb_recovery_lost); with neither it stays up
     config = Config()
     config.tracker.initialisation = "config"
     config.tracker.start_position = (0.0, 3.0)
     config.tracker.start_yaw = -np.pi / 2
     config.tracker.lost_frames = 3
     config.tracker.limb_free_share = free_share
+    config.tracker.limb_recovery_lost = lost_found
     tracker = Tracker(config)
     model = tracker.model
     rng = np.random.default_rng(3)
