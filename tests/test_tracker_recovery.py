@@ -454,3 +454,32 @@ def test_a_lost_arm_that_is_raised_above_the_view_stays_there():
     without, _ = _arm_raised_out_of_view(40, ARM_UP, limb_recovery_lost=False)
     np.testing.assert_allclose(errors, without, atol=1e-9)
     assert max(errors) < 0.15
+
+
+@pytest.mark.parametrize("floor_contact", [0.0, 1.0])
+def test_a_lost_leg_is_tried_as_lost_only_without_the_floor_contact(floor_contact, monkeypatch):
+    """The forearm and the lower leg both lost (no data for lost_frames frames): the arm is
+    tried as a lost chain; the leg only where no floor contact holds it (the floor contact
+    is an unseen leg's prior, and what a trial finds out of it, a chair, is no leg's data)."""
+    tracker = _tracker(floor_contact_weight=floor_contact)
+    model = tracker.model
+    measurements = next(_frames(model, {}, 1))
+    tracker.start(Start(model, *posed(model, (0.0, 3.0), -np.pi / 2, {})))
+    tracker.step(measurements)
+    tried = {}
+
+    def recorded(model, bands, rot, trans, chain, check, *args):
+        lost = args[-1]
+        tried[model.names[int(np.nonzero(chain)[0][0])]] = None if lost is None else bool(lost.any())
+        return None
+
+    monkeypatch.setattr(tracker_module, "recover_chain", recorded)
+    for name in ("l_lower_arm", "l_lower_leg"):
+        tracker._bad_frames[model.index[name]] = tracker.config.lost_frames
+    tracker._recover_limbs(measurements, FrameInput.gather(measurements, model))
+    assert tried["l_upper_arm"] is True
+    if floor_contact > 0.0:
+        assert tried.get("l_upper_leg") is None  # not tried as lost (nor by its cost)
+    else:
+        assert tried["l_upper_leg"] is True
+    assert "r_upper_arm" not in tried  # a right chain on its data is not tried at all

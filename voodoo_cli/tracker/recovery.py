@@ -27,7 +27,8 @@ the sensor seeing through an arm is evidence against it (an arm left raised besi
 keeps the head's points, which the head explains anyway). A chain with a lost limb (no data for
 ``lost_frames`` frames) is tried whatever its cost says, and takes the best trial that gives each
 lost limb its data back, that the sensor sees through no more than it sees, and that lowers the
-cost by at least ``lost_min_weight`` (``limb_recovery_lost``): an arm lowered from above the
+cost by at least ``lost_min_weight`` (``limb_recovery_lost``; a leg only without the floor
+contact, which is a lost leg's prior): an arm lowered from above the
 view leaves its forearm there without data while the arm's data lie near the thigh's or the
 torso's surface, explained well enough that no cost asks for a trial. After a trial that changed nothing
 the chain waits ``limb_recovery_retry_frames`` frames, twice as long after each further one.

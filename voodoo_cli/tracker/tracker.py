@@ -709,6 +709,7 @@ class Tracker:
             return
         tau = t.init_fit_distance
         distances = None
+        standing = {model.point_locations[n][0][0] for n in _HIP_OF if n in model.point_locations}
         for chain in chains(model):
             root = int(np.nonzero(chain)[0][0])
             if self._chain_wait.get(root, 0) > 0:
@@ -720,7 +721,12 @@ class Tracker:
                                 weights, chain, tau)
             needed = needed_gain(t.limb_recovery_min_gain, total, t)
             free = bool((self._free_frames[chain] > 0).any()) and check.explains < needed
-            lost = (chain & (self._bad_frames >= t.lost_frames)) if t.limb_recovery_lost else None
+            lost = None
+            if t.limb_recovery_lost and not (t.floor_contact_weight > 0.0 and
+                                             any(chain[i] for i in standing)):
+                # a lost leg has a prior of its own, the floor contact: what it finds out of
+                # it (the chair under a person sitting down, the other leg) is no leg's data
+                lost = chain & (self._bad_frames >= t.lost_frames)
             if (not free and (lost is None or not lost.any())
                     and (check.unexplained < needed or check.unexplained <= check.explains)):
                 continue
