@@ -271,6 +271,15 @@ class BodyModel:
             raise VoodooError(f"body model has no limb {name!r}")
         return self.index[name]
 
+    def subtree(self, root: int) -> np.ndarray:
+        """(L,) bool: the limb ``root`` and every limb below it."""
+        below = np.zeros(len(self.names), dtype=bool)
+        below[root] = True
+        for i in range(root + 1, len(below)):  # children come after their parents
+            p = self.parent_index[i]
+            below[i] = p >= 0 and below[p]
+        return below
+
     # --- poses --------------------------------------------------------------------------------
     def rest_poses(self, root: Transform) -> tuple[np.ndarray, np.ndarray]:
         """World <- limb rotations (L, 3, 3) and translations (L, 3) of the rest posture with

@@ -72,11 +72,7 @@ def chains(model: BodyModel) -> list[np.ndarray]:
     with a child of their own (arms and legs; the head has none)."""
     out = []
     for root in np.nonzero(model.parent_index == 0)[0]:
-        mask = np.zeros(len(model.names), dtype=bool)
-        mask[root] = True
-        for i in range(root + 1, len(mask)):  # children come after their parents
-            p = model.parent_index[i]
-            mask[i] = p >= 0 and mask[p]
+        mask = model.subtree(int(root))
         if mask.sum() > 1:
             out.append(mask)
     return out
@@ -208,9 +204,9 @@ def needed_gain(share: float, total: float, config: TrackerConfig) -> float:
     return max(share * total, config.lost_min_weight)
 
 
-def _trial_baseline(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray,
-                    frame: FrameInput, points: np.ndarray, weights: np.ndarray,
-                    config: TrackerConfig):
+def trial_baseline(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.ndarray,
+                   frame: FrameInput, points: np.ndarray, weights: np.ndarray,
+                   config: TrackerConfig):
     """What a trial posture is measured against: (the config its trials are refined with,
     ``cost_of(rot, trans)`` the truncated cost of the person's points (M, 3) of weights (M,)
     for limb poses, and the current posture's cost). The current cost is the lower of the
@@ -241,7 +237,7 @@ def recover_chain(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.nda
     total = float(np.sum(weights))
     if total <= 0:
         return None
-    refine, cost_of, current = _trial_baseline(model, bands, rot, trans, frame, points, weights,
+    refine, cost_of, current = trial_baseline(model, bands, rot, trans, frame, points, weights,
                                                config)
     errors = ErrorModel.of(config)
     lost = lost & chain if lost is not None and lost.any() else None
@@ -411,7 +407,7 @@ def try_turned_round(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.
     total = float(np.sum(weights))
     if total <= 0:
         return None
-    refine, cost_of, current = _trial_baseline(model, bands, rot, trans, frame, points, weights,
+    refine, cost_of, current = trial_baseline(model, bands, rot, trans, frame, points, weights,
                                                config)
     turned = fit_frame(model, bands, *turned_round(model, rot, trans), frame, refine)
     gain = current - cost_of(turned.rotation, turned.translation)

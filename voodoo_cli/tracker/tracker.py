@@ -96,7 +96,7 @@ from voodoo_cli.tracker.model import (BodyModel, rotation_from_vector, rotation_
 from voodoo_cli.tracker.recovery import (check_chain, chains, face_confirms_facing,
                                          faces_away_from_face, needed_gain,
                                          partners, person_points, recover_chain,
-                                         surface_distances, truncated, try_turned_round,
+                                         surface_distances, trial_baseline, try_turned_round,
                                          turned_round)
 
 INITIALISATIONS = ("auto", "config")
@@ -412,15 +412,8 @@ class Tracker:
         points, weights = person_points(measurements, model, rot, trans, t)
         if float(np.sum(weights)) <= 0.0:
             return result
-        refine = dataclasses.replace(t, max_iterations=t.init_refine_iterations)
-        tau = t.init_fit_distance
-
-        def cost_of(r: np.ndarray, tr: np.ndarray) -> float:
-            distances = surface_distances(model, r, tr, points).min(axis=0)
-            return float(np.sum(weights * truncated(distances, tau)))
-
-        stay = fit_frame(model, self._bands, rot, trans, frame, refine)
-        current = min(cost_of(rot, trans), cost_of(stay.rotation, stay.translation))
+        refine, cost_of, current = trial_baseline(model, self._bands, rot, trans, frame, points,
+                                                  weights, t)
         trial = fit_frame(model, self._bands, trial_rot, trial_trans, frame, refine)
         # both cover about the same space: where the data hardly tell them apart (by less
         # than a chain's re-seat must gain), the posture a walker takes wins
@@ -687,7 +680,7 @@ class Tracker:
                                             self.config.kdtree_spacing, errors)
             through_now = evidence.limb_contradicted
             for root in roots:
-                subtree = self._subtree(root)
+                subtree = self._model.subtree(root)
                 if (through[subtree].sum() > seen[subtree].sum()
                         and through[subtree].sum() > through_now[subtree].sum()):
                     subtree_lost[subtree] = False
@@ -770,7 +763,7 @@ class Tracker:
         standing = {model.point_locations[n][0][0] for n in _HIP_OF if n in model.point_locations}
         seen_now = None  # where each limb is seen at the fitted poses (only for the legs)
         for root in np.nonzero(model.parent_index == 0)[0]:
-            part = self._subtree(root)
+            part = self._model.subtree(root)
             if beyond[part].sum() < 0.5 * facing[part].sum():
                 continue  # at rest it would be seen, or lies beside the view (walking in)
             if t.floor_contact_weight > 0.0 and any(part[i] for i in standing):
@@ -814,12 +807,12 @@ class Tracker:
         for root in np.nonzero(model.parent_index > 0)[0]:
             if model.parent_index[model.parent_index[root]] != 0 or changed_parts[root]:
                 continue  # only the second joint out from the torso, not a part put at rest
-            part = self._subtree(root)
+            part = self._model.subtree(root)
             if t.floor_contact_weight > 0.0 and any(part[i] for i in standing):
                 continue  # a lower leg has a prior of its own: the floor contact
             # what it explains beside its own chain and the torso: two forearms together
             # (a clap) each explain the other's data, and neither is folded away
-            core = self._subtree(int(model.parent_index[root]))
+            core = self._model.subtree(int(model.parent_index[root]))
             core[0] = True
             check = check_chain(model, rot, trans, np.where(core[:, None], distances, np.inf),
                                 points, weights, part, t.init_fit_distance)
@@ -885,7 +878,7 @@ class Tracker:
             if abs(angle) <= limit:
                 continue
             turn = rotation_from_vector(-(angle - np.sign(angle) * limit) * u)
-            leg = self._subtree(thigh)
+            leg = self._model.subtree(thigh)
             if new_rot is rot:
                 new_rot, new_trans = rot.copy(), trans.copy()
             new_rot[leg] = turn @ rot[leg]
@@ -913,15 +906,6 @@ class Tracker:
             return
         self._turn_round()  # left and right swapped, the last motion turned along
         self.rotation, self.translation = found[0], found[1]
-
-    def _subtree(self, root: int) -> np.ndarray:
-        """(L,) bool: the limb ``root`` and every limb below it."""
-        below = np.zeros(len(self._model.names), dtype=bool)
-        below[root] = True
-        for i in range(root + 1, len(below)):  # children come after their parents
-            p = self._model.parent_index[i]
-            below[i] = p >= 0 and below[p]
-        return below
 
     def _posture(self, stamp: float, result, lost: np.ndarray) -> Posture:
         model, rot, trans = self._model, result.rotation, result.translation
