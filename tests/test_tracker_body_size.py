@@ -218,3 +218,61 @@ def test_a_hand_below_the_view_is_no_shorter_arm():
     got = tracker.body_size.estimate()["arm_length"]
     print("arm length truth", truth, "estimate", got)
     assert abs(got - truth) < 0.01
+
+
+def _crown_samples(distance: float, frames: int = 20):
+    """A still model-shaped person ``distance`` m in front of a sensor 1.3 m high (a wall 1.5 m
+    behind them), tracked ``frames`` frames: the tracker, how many frames gave a crown sample,
+    and the model's own dimensions."""
+    from test_tracker_scene import ellipsoid_body, tof_cloud
+    from test_tracker_start import box, floor, measured, person
+
+    from voodoo_cli.tracker import body_size
+    from voodoo_cli.tracker.initialise import Start
+
+    model, rot, trans = person(xy=(0.0, distance))
+    camera = np.array([0.0, 0.0, 1.3])
+    mesh = (ellipsoid_body(model, rot, trans) + floor()
+            + box((6.0, 0.05, 2.6), (-3.0, distance + 1.5, 0.0)))
+    tracker = Tracker(Config())
+    tracker.start(Start(model, rot, trans))
+    counted = {"crown": 0}
+    original = body_size.BodySizeEstimator._samples
+
+    def samples(self, *args, **kwargs):
+        out = original(self, *args, **kwargs)
+        counted["crown"] += "torso_length" in out
+        return out
+
+    rng = np.random.default_rng(0)
+    try:
+        body_size.BodySizeEstimator._samples = samples
+        for k in range(frames):
+            cloud = tof_cloud(mesh, rng, camera=camera)
+            tracker.step(measured(cloud, k / 15, camera))
+    finally:
+        body_size.BodySizeEstimator._samples = original
+    return tracker, counted["crown"], dimensions_of(model.scaled(1.0)), cloud
+
+
+def test_a_head_cut_by_the_view_top_does_not_shrink_the_body():
+    """1 m from the sensor the view's top edge (1.64 m there) cuts the head, whose crown is
+    above 1.7 m: its data end at the edge, 0.1 m short of the crown. That is no crown, and no
+    frame gives a crown sample: torso and head keep their lengths. Read as the crown, it
+    shrank them by 12 cm together (torso 7.6, head 4.2) in 20 frames."""
+    tracker, crowns, truth, cloud = _crown_samples(1.0)
+    assert cloud[np.abs(cloud[:, 1] - 1.0) < 0.3, 2].max() < 1.66  # the head is cut
+    got = tracker.body_size.estimate()
+    assert crowns == 0
+    for name in ("torso_length", "head_length"):
+        assert got[name] == pytest.approx(truth[name], abs=1e-9), name
+
+
+def test_a_crown_below_the_view_top_is_measured():
+    """2 m from the sensor the head is in view, the wall seen above it: every tracked frame
+    gives a crown sample (the person is the model's own body, inflated: torso and head come
+    out no shorter)."""
+    tracker, crowns, truth, _ = _crown_samples(2.0, frames=10)
+    got = tracker.body_size.estimate()
+    assert crowns >= 8
+    assert got["torso_length"] + got["head_length"] > truth["torso_length"] + truth["head_length"] - 0.01

@@ -17,7 +17,9 @@ misplaced joint let into the limb's box are left out:
   not a quantile short of it): the finger tips (the whole arm, measured in the upper arm's
   frame, so a straight arm whose split is unknown still gives its length), the crown above the
   torso's base (torso and head together: the split at vc7, along the head's axis, is what a
-  head's data place least, so the two keep the prior's proportion); for the legs the floor
+  head's data place least, so the two keep the prior's proportion), only where a sensor sees
+  the background above the head's data (:func:`seen_above`: a head cut by the view's top edge
+  ends there, short of its crown); for the legs the floor
   (z = 0) under the standing foot gives the whole leg;
 
 A frame supports a dimension only where it shows it: the limb (and its neighbour) held by enough
@@ -45,6 +47,7 @@ import numpy as np
 
 from voodoo_cli.tracker import geometry, kernels
 from voodoo_cli.tracker.config import BodySizeConfig
+from voodoo_cli.tracker.evidence import bins_reference
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.loop import BODY, FREE, LIMB, LoopResult
 from voodoo_cli.tracker.model import BodyModel
@@ -69,6 +72,29 @@ END_STEP = 0.05
 
 #: ``seen_past(point (3,), step (3,)) -> bool``: a sensor sees past the world point that way.
 SeenPast = Callable[[np.ndarray, np.ndarray], bool]
+#: ``seen_above(point (3,)) -> bool``: a sensor sees past the world point upwards in its image.
+SeenAbove = Callable[[np.ndarray], bool]
+
+
+def seen_above(point: np.ndarray, views, behind: float) -> bool:
+    """Whether a range image of ``views`` (``evidence.RangeImage``) has data above the world
+    ``point`` (3,) in its column (or a neighbour's: a thinned image leaves holes) at least
+    ``behind`` metres further than the point: the background past the top of a head, whatever
+    the bins between (the head's own top, where the point is the highest of a few of its data,
+    is no further than the point). None (the view's top edge above the head, or nothing to
+    see there) says the head may go on above the view. A probe a fixed distance above a crown
+    2-3 cm below the view's top edge falls outside the image, and the frames whose crown came
+    out low are those where it does not."""
+    point = np.asarray(point, dtype=np.float64)
+    for view in views:
+        cell, rng = bins_reference(point[None, :], view.origin, view.bin_rad)
+        a, e = cell[0] - view.offset
+        if not (0 <= a < view.grid.shape[0] and e < view.grid.shape[1] - 1):
+            continue  # beside the image, or at its top row: nothing above is in view
+        above = view.grid[max(a - 1, 0):a + 2, max(e + 1, 0):]
+        if np.any(np.isfinite(above) & (above >= rng[0] + behind)):
+            return True
+    return False
 
 
 def quantile(values: np.ndarray, q: float) -> float:
@@ -146,7 +172,8 @@ class BodySizeEstimator:
 
     # --- the interface ------------------------------------------------------------------------
     def observe(self, model: BodyModel, bands: Bands, result: LoopResult,
-                seen_past: SeenPast | None = None) -> BodyModel | None:
+                seen_past: SeenPast | None = None,
+                seen_above: SeenAbove | None = None) -> BodyModel | None:
         """Take one fitted frame (``result`` of the loop on ``model`` with ``bands``); a resized
         model when the estimate changed enough, else None.
 
@@ -155,7 +182,9 @@ class BodySizeEstimator:
         ``seen_past(point, step)`` says whether a sensor sees past a world point (3,) in the
         direction ``step`` (3,): where a limb's data end there is the limb's end; where it does
         not (the image border, something in front) the data end short of it, and the frame
-        says nothing of that length (None: every end counts).
+        says nothing of that length (None: every end counts). ``seen_above(point)`` says the
+        same of the highest point of the head's data, upwards in the sensor's image (None:
+        every crown counts).
         """
         if not self.config.enabled or not self._has_limbs(model):
             return None
@@ -170,7 +199,8 @@ class BodySizeEstimator:
         rot, trans, data, limb = data_poses(result, held, model, self.config.data_iterations,
                                              self.config.data_trim)
         local = np.einsum("mji,mj->mi", rot[limb], data - trans[limb]) / s
-        samples = self._samples(model, bands, rot, trans, local, limb, held, seen_past)
+        samples = self._samples(model, bands, rot, trans, local, limb, held, seen_past,
+                                seen_above, data)
         for name, value in samples.items():
             if np.isfinite(value):
                 self._tracks[name].add(float(value))
@@ -229,7 +259,8 @@ class BodySizeEstimator:
 
     # --- one frame's samples ------------------------------------------------------------------
     def _samples(self, model: BodyModel, bands: Bands, rot, trans, local, limb, held,
-                 seen_past: SeenPast | None = None):
+                 seen_past: SeenPast | None = None, seen_above: SeenAbove | None = None,
+                 data: np.ndarray | None = None):
         c = self.config
         ix = model.index
         s = model.scale
@@ -247,6 +278,13 @@ class BodySizeEstimator:
             axis = rot[i][:, 2]
             return seen_past(rot[i] @ np.array([0.0, 0.0, end * s]) + trans[i], END_STEP * axis)
 
+        def crown_in_view() -> bool:
+            """Whether a sensor sees past the highest of the head's data, upwards."""
+            if seen_above is None or data is None:
+                return True
+            world = data[limb == ix["head"]]
+            return seen_above(world[np.argmax(world[:, 2])])
+
         def tied(values: list[float]) -> float:
             return float(np.mean(values)) if values else float("nan")
 
@@ -261,9 +299,13 @@ class BodySizeEstimator:
         # axis a head's data hardly place it (a frustum's cap sits where the crown's points
         # are, the neck goes on into the torso): the crown's height is measured, the split
         # at vc7 is not, so the two keep the prior's proportion
+        # Only where a sensor sees past the crown: a head cut by the view's top edge (a tall
+        # person near the robot, one walking toward it) ends there, short of its crown, and
+        # read as the crown it shrank torso and head by the part out of view
         head = points_of("head")
         if (held[ix["torso"]] and held[ix["head"]] and "vc7" in gaps
-                and len(head) >= c.min_points):
+                and len(head) >= c.min_points
+                and crown_in_view()):
             crown = model.length[0] / s + gaps["vc7"][2] / s + data_end(head[:, 2])
             torso_share = self._tracks["torso_length"].prior / (
                 self._tracks["torso_length"].prior + self._tracks["head_length"].prior)

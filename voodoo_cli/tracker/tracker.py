@@ -83,7 +83,7 @@ from voodoo_cli.config import Config
 from voodoo_cli.errors import VoodooError
 from voodoo_cli.recording.frames import Transform
 from voodoo_cli.skeleton import JOINT_NAMES
-from voodoo_cli.tracker.body_size import BodySizeEstimator
+from voodoo_cli.tracker.body_size import BodySizeEstimator, seen_above
 from voodoo_cli.tracker.evidence import (ErrorModel, Evidence, gather_evidence, limb_free_space,
                                          limb_in_view, range_images, thinned, within_box)
 from voodoo_cli.tracker.initialise import (Start, find_start, seen_past, start_among,
@@ -326,7 +326,9 @@ class Tracker:
         views = self._views
         resized = self.body_size.observe(
             self._model, self._bands, result,
-            (lambda point, step: seen_past(point, step, views, self.config)) if views else None)
+            (lambda point, step: seen_past(point, step, views, self.config)) if views else None,
+            (lambda point: seen_above(point, views, self.config.init_fit_distance))
+            if views else None)
         if resized is not None:  # the same limbs resized: their last motion still predicts
             previous, self.model = self._previous, resized
             self._previous = previous
