@@ -220,10 +220,11 @@ def test_a_hand_below_the_view_is_no_shorter_arm():
     assert abs(got - truth) < 0.01
 
 
-def _crown_samples(distance: float, frames: int = 20):
-    """A still model-shaped person ``distance`` m in front of a sensor 1.3 m high (a wall 1.5 m
-    behind them), tracked ``frames`` frames: the tracker, how many frames gave a crown sample,
-    and the model's own dimensions."""
+def _crown_samples(distance: float, frames: int = 20, height: float = 1.3):
+    """A still model-shaped person ``distance`` m in front of a sensor ``height`` m high, looking
+    level (its view spans 0.34 m up and down per metre ahead; a wall 1.5 m
+    behind them), tracked ``frames`` frames: the tracker, how many frames gave a crown sample
+    and how many a leg sample, the model's own dimensions and the last cloud."""
     from test_tracker_scene import ellipsoid_body, tof_cloud
     from test_tracker_start import box, floor, measured, person
 
@@ -231,17 +232,18 @@ def _crown_samples(distance: float, frames: int = 20):
     from voodoo_cli.tracker.initialise import Start
 
     model, rot, trans = person(xy=(0.0, distance))
-    camera = np.array([0.0, 0.0, 1.3])
+    camera = np.array([0.0, 0.0, height])
     mesh = (ellipsoid_body(model, rot, trans) + floor()
             + box((6.0, 0.05, 2.6), (-3.0, distance + 1.5, 0.0)))
     tracker = Tracker(Config())
     tracker.start(Start(model, rot, trans))
-    counted = {"crown": 0}
+    counted = {"crown": 0, "leg": 0}
     original = body_size.BodySizeEstimator._samples
 
     def samples(self, *args, **kwargs):
         out = original(self, *args, **kwargs)
         counted["crown"] += "torso_length" in out
+        counted["leg"] += "leg_length" in out
         return out
 
     rng = np.random.default_rng(0)
@@ -252,7 +254,7 @@ def _crown_samples(distance: float, frames: int = 20):
             tracker.step(measured(cloud, k / 15, camera))
     finally:
         body_size.BodySizeEstimator._samples = original
-    return tracker, counted["crown"], dimensions_of(model.scaled(1.0)), cloud
+    return tracker, counted, dimensions_of(model.scaled(1.0)), cloud
 
 
 def test_a_head_cut_by_the_view_top_does_not_shrink_the_body():
@@ -260,19 +262,36 @@ def test_a_head_cut_by_the_view_top_does_not_shrink_the_body():
     above 1.7 m: its data end at the edge, 0.1 m short of the crown. That is no crown, and no
     frame gives a crown sample: torso and head keep their lengths. Read as the crown, it
     shrank them by 12 cm together (torso 7.6, head 4.2) in 20 frames."""
-    tracker, crowns, truth, cloud = _crown_samples(1.0)
+    tracker, counted, truth, cloud = _crown_samples(1.0)
     assert cloud[np.abs(cloud[:, 1] - 1.0) < 0.3, 2].max() < 1.66  # the head is cut
     got = tracker.body_size.estimate()
-    assert crowns == 0
+    assert counted["crown"] == 0
     for name in ("torso_length", "head_length"):
         assert got[name] == pytest.approx(truth[name], abs=1e-9), name
+
+
+def test_without_the_crown_in_view_the_floor_measures_no_leg():
+    """The fit's hip height is the crown's less torso and head: with the head cut by the view
+    (a sensor 0.8 m high, the person 2.5 m away: the view spans the floor to 1.65 m there)
+    nothing but the legs holds it, and no frame takes the sole's height above the floor for
+    the leg's length (it would measure the model's own leg, or drift with the fit); the leg
+    keeps its length. Without that rule each frame took it. With the crown and the feet in
+    view (1.3 m high, 4 m away) the standing legs are measured."""
+    tracker, counted, truth, cloud = _crown_samples(2.5, frames=10, height=0.8)
+    person = cloud[np.abs(cloud[:, 1] - 2.5) < 0.3]
+    assert person[:, 2].max() < 1.67 and person[:, 2].min() < 0.1  # the head cut, the feet seen
+    assert counted["crown"] == 0 and counted["leg"] == 0
+    assert tracker.body_size.estimate()["leg_length"] == pytest.approx(truth["leg_length"],
+                                                                       abs=1e-9)
+    _, counted, _, _ = _crown_samples(4.0, frames=10)
+    assert counted["leg"] >= 8
 
 
 def test_a_crown_below_the_view_top_is_measured():
     """2 m from the sensor the head is in view, the wall seen above it: every tracked frame
     gives a crown sample (the person is the model's own body, inflated: torso and head come
     out no shorter)."""
-    tracker, crowns, truth, _ = _crown_samples(2.0, frames=10)
+    tracker, counted, truth, _ = _crown_samples(2.0, frames=10)
     got = tracker.body_size.estimate()
-    assert crowns >= 8
+    assert counted["crown"] >= 8
     assert got["torso_length"] + got["head_length"] > truth["torso_length"] + truth["head_length"] - 0.01

@@ -20,7 +20,8 @@ misplaced joint let into the limb's box are left out:
   head's data place least, so the two keep the prior's proportion), only where a sensor sees
   the background above the head's data (:func:`seen_above`: a head cut by the view's top edge
   ends there, short of its crown); for the legs the floor
-  (z = 0) under the standing foot gives the whole leg;
+  (z = 0) under the standing foot gives the whole leg, only in a frame that sees the crown
+  (the fit's hip height is the crown's less torso and head);
 
 A frame supports a dimension only where it shows it: the limb (and its neighbour) held by enough
 correspondences with a small residual; widths only where the torso faces the sensor (its data
@@ -298,14 +299,14 @@ class BodySizeEstimator:
         # the head's bands put vc7 on the torso and then along the head's axis. Along its own
         # axis a head's data hardly place it (a frustum's cap sits where the crown's points
         # are, the neck goes on into the torso): the crown's height is measured, the split
-        # at vc7 is not, so the two keep the prior's proportion
-        # Only where a sensor sees past the crown: a head cut by the view's top edge (a tall
-        # person near the robot, one walking toward it) ends there, short of its crown, and
-        # read as the crown it shrank torso and head by the part out of view
+        # at vc7 is not, so the two keep the prior's proportion. Only where a sensor sees past
+        # the crown: a head cut by the view's top edge (a tall person near the robot, one
+        # walking toward it) ends there, short of its crown, and read as the crown it shrank
+        # torso and head by the part out of view
         head = points_of("head")
-        if (held[ix["torso"]] and held[ix["head"]] and "vc7" in gaps
-                and len(head) >= c.min_points
-                and crown_in_view()):
+        crown_seen = (held[ix["torso"]] and held[ix["head"]] and "vc7" in gaps
+                      and len(head) >= c.min_points and crown_in_view())
+        if crown_seen:
             crown = model.length[0] / s + gaps["vc7"][2] / s + data_end(head[:, 2])
             torso_share = self._tracks["torso_length"].prior / (
                 self._tracks["torso_length"].prior + self._tracks["head_length"].prior)
@@ -347,7 +348,13 @@ class BodySizeEstimator:
                 if _bend(rot[thigh], rot[shin]) >= c.min_bend:
                     leg_shares.append(thigh_length / (thigh_length + model.length[shin] / s))
                 tilt = float(np.arccos(np.clip(rot[shin][:, 2] @ np.array([0, 0, -1.0]), -1, 1)))
-                if tilt <= c.max_standing_tilt and _bend(rot[thigh], rot[shin]) < c.min_bend:
+                # the hip's height the fit gives is the crown's less the torso and head above
+                # it: with no crown in view only the legs themselves hold it (the torso's data
+                # go on along its axis), and the sole's height above the floor then measures
+                # the model's own leg, or drifts with the fit (a walker's leg shrank 15 % in
+                # 2 s once the head left the view, and the model sank with it)
+                if (crown_seen and tilt <= c.max_standing_tilt
+                        and _bend(rot[thigh], rot[shin]) < c.min_bend):
                     sole = rot[shin] @ np.array([0.0, 0.0, model.length[shin]]) + trans[shin]
                     # the sole's height above the floor is what the leg lacks (along its tilt)
                     legs.append((thigh_length + model.length[shin] / s
