@@ -351,7 +351,7 @@ class BodySizeEstimator:
                 # the hip's height the fit gives is the crown's less the torso and head above
                 # it: with no crown in view only the legs themselves hold it (the torso's data
                 # go on along its axis), and the sole's height above the floor then measures
-                # the model's own leg, or drifts with the fit (a walker's leg shrank 15 % in
+                # the model's own leg, or drifts with the fit (a walker's leg samples fell 16 % in
                 # 2 s once the head left the view, and the model sank with it)
                 if (crown_seen and tilt <= c.max_standing_tilt
                         and _bend(rot[thigh], rot[shin]) < c.min_bend):
