@@ -129,21 +129,31 @@ def skin_mask(rgb: np.ndarray, model: SkinModel, config: SkinConfig) -> np.ndarr
 
     Pixels darker than ``min_intensity`` are never skin: their chromaticity is noise.
     """
-    raw = skin_pixels(rgb, model, config).view(np.uint8)
+    return cleaned_mask(skin_pixels(rgb, model, config).view(np.uint8), config)
+
+
+def cleaned_mask(raw: np.ndarray, config: SkinConfig) -> np.ndarray:
+    """(H, W) bool: the (H, W) uint8 0/1 skin pixels ``raw`` opened and closed, thin regions
+    of a blob's size kept (:func:`skin_mask`)."""
     if config.open_px <= 1:
         return raw.astype(bool)
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (config.open_px, config.open_px))
     opened = cv2.morphologyEx(raw, cv2.MORPH_OPEN, kernel)
     mask = cv2.morphologyEx(opened, cv2.MORPH_CLOSE, kernel).astype(bool)
-    if np.count_nonzero(raw > opened) < config.min_blob_area_px:
+    removed = raw > opened
+    if np.count_nonzero(removed) < config.min_blob_area_px:
         # a region restored below lost all of its pixels, at least min_blob_area_px of them
         return mask
     # The opening also wipes out thin regions whole: a hand seen edge-on is two pixels wide.
     # Skin regions of a blob's size that lost every pixel to it come back as they were, where
     # they are two pixels wide over half a blob (not a one-pixel line along an edge).
+    two_wide = cv2.morphologyEx(raw, cv2.MORPH_OPEN, np.ones((2, 2), np.uint8)).astype(bool)
+    if np.count_nonzero(two_wide & removed) < config.min_blob_area_px // 2:
+        # the two-wide pixels of a region restored below are all among the removed ones: too
+        # few of them, and no region is restored (the components need not be labelled)
+        return mask
     count, regions, stats, _ = cv2.connectedComponentsWithStats(raw, connectivity=8)
     survived = np.bincount(regions[opened.astype(bool)], minlength=count) > 0
-    two_wide = cv2.morphologyEx(raw, cv2.MORPH_OPEN, np.ones((2, 2), np.uint8)).astype(bool)
     thick_enough = np.bincount(regions[two_wide], minlength=count) >= config.min_blob_area_px // 2
     restore = (stats[:, cv2.CC_STAT_AREA] >= config.min_blob_area_px) & ~survived & thick_enough
     restore[0] = False

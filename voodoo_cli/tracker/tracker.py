@@ -199,6 +199,8 @@ class Tracker:
         #: the facing is tracked from there, and a face ray no longer turns the model round
         self._face_confirmed = False
         self._views: list = []  #: the last frame's range images (the whole-body check's)
+        #: (model, its standing rest posture at the origin): the floor contact's ankle height
+        self._standing: tuple | None = None
         self._search_wait = 0  #: frames to skip before the next search for the person
         self._nearer_wait = 0  #: frames to skip before the next search for a nearer person
         self._nearer_failures = 0  #: such searches in vain in a row
@@ -503,13 +505,13 @@ class Tracker:
         names, points = [], []
         normal, offset = (measurements.floor if measurements.floor is not None
                           else (np.array([0.0, 0.0, 1.0]), 0.0))
-        standing = model.standing_poses((0.0, 0.0), 0.0)
         for name in _HIP_OF:
             if name not in model.point_locations or _HIP_OF[name] not in model.point_locations:
                 continue
             limb, local = model.point_locations[name][0]
             if self._bad_frames[limb] == 0:
                 continue
+            standing = self._standing_poses()
             height = float((standing[0][limb] @ local + standing[1][limb])[2])
             hip_limb, hip_local = model.point_locations[_HIP_OF[name]][0]
             hip = rot[hip_limb] @ hip_local + trans[hip_limb]
@@ -518,6 +520,14 @@ class Tracker:
         if not names:
             return None
         return PointRelations.make(names, np.array(points), weight, source="floor")
+
+    def _standing_poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """The model's standing rest posture at the origin (``BodyModel.standing_poses``),
+        kept while the model stays the same (models are never changed in place; the body-size
+        estimate makes new ones)."""
+        if self._standing is None or self._standing[0] is not self._model:
+            self._standing = (self._model, self._model.standing_poses((0.0, 0.0), 0.0))
+        return self._standing[1]
 
     def _predicted(self, stamp: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The start poses of the next fit: the last poses moved on by ``prediction`` times
@@ -751,12 +761,10 @@ class Tracker:
         guess. The views are the last frame's: the field of view does not move between frames."""
         t, model = self.config, self._model
         rot, trans = result.rotation, result.translation
-        points, weights = person_points(measurements, model, rot, trans, t)
-        total = float(np.sum(weights))
         rest_rot, rest_trans = model.rested(rot, trans, np.ones(len(model.names), dtype=bool))
         in_view, beyond, facing = limb_in_view(model, rest_rot, rest_trans, self._views,
                                                t.kdtree_spacing)
-        distances = surface_distances(model, rot, trans, points)
+        data = _PersonData(measurements, model, rot, trans, t)  # only a part out of view asks
         changed = False
         new_rot, new_trans = rot.copy(), trans.copy()
         # an unseen leg has a prior of its own: the floor under a standing person's ankle
@@ -774,14 +782,14 @@ class Tracker:
                 inside, _, facing_now = seen_now
                 if inside[part].sum() < 0.5 * facing_now[part].sum() or facing_now[part].sum() == 0:
                     continue
-            check = check_chain(model, rot, trans, distances, points, weights, part,
-                                t.init_fit_distance)
-            if total > 0.0 and check.explains >= t.limb_recovery_min_gain * total:
+            check = check_chain(model, rot, trans, data.distances, data.points, data.weights,
+                                part, t.init_fit_distance)
+            if data.total > 0.0 and check.explains >= t.limb_recovery_min_gain * data.total:
                 continue  # it explains data of its own where it is
             new_rot[part], new_trans[part] = rest_rot[part], rest_trans[part]
             changed = True
-        changed |= self._rest_out_of_view_on_parent(new_rot, new_trans, distances, points,
-                                                    weights, standing, changed_parts=~np.all(
+        changed |= self._rest_out_of_view_on_parent(new_rot, new_trans, data, standing,
+                                                    changed_parts=~np.all(
                                                         (new_rot == rot), axis=(1, 2)))
         if not changed:
             return result
@@ -790,8 +798,7 @@ class Tracker:
         return dataclasses.replace(result, rotation=new_rot, translation=new_trans)
 
     def _rest_out_of_view_on_parent(self, rot: np.ndarray, trans: np.ndarray,
-                                    distances: np.ndarray, points: np.ndarray,
-                                    weights: np.ndarray, standing: set[int],
+                                    data: "_PersonData", standing: set[int],
                                     changed_parts: np.ndarray) -> bool:
         """The rule of ``_rest_out_of_view`` one joint further out, on ``rot``, ``trans`` in
         place: a lower arm (a lower leg where the floor contact is off) whose rest on
@@ -800,41 +807,46 @@ class Tracker:
         leaves unexplained lies within its reach, is put at rest on its parent.
         An upper arm on its data with the hand below the view otherwise folds its forearm up
         onto the torso's or the other arm's data, which they explain anyway. True where a
-        limb moved."""
+        limb moved.
+
+        The view test comes first: it is the cheaper, and in most frames no part at rest lies
+        out of view, so the person's points are not gathered. Each part rests on its own
+        parent, which stays where it is, and a limb's counts in view are its own samples', so
+        resting all of the parts at once gives each the counts it has resting alone."""
         t, model = self.config, self._model
-        total = float(np.sum(weights))
-        candidates = []
+        parts = []
         for root in np.nonzero(model.parent_index > 0)[0]:
             if model.parent_index[model.parent_index[root]] != 0 or changed_parts[root]:
                 continue  # only the second joint out from the torso, not a part put at rest
             part = self._model.subtree(root)
             if t.floor_contact_weight > 0.0 and any(part[i] for i in standing):
                 continue  # a lower leg has a prior of its own: the floor contact
+            parts.append((root, part))
+        if not parts:
+            return False
+        rest_rot, rest_trans = model.rested(rot, trans, np.any([p for _, p in parts], axis=0))
+        _, beyond, facing = limb_in_view(model, rest_rot, rest_trans, self._views,
+                                         t.kdtree_spacing)
+        chosen = []
+        for root, part in parts:
+            if beyond[part].sum() < 0.5 * facing[part].sum() or facing[part].sum() == 0:
+                continue  # at rest it would be seen, or lies beside the view
             # what it explains beside its own chain and the torso: two forearms together
             # (a clap) each explain the other's data, and neither is folded away
             core = self._model.subtree(int(model.parent_index[root]))
             core[0] = True
-            check = check_chain(model, rot, trans, np.where(core[:, None], distances, np.inf),
-                                points, weights, part, t.init_fit_distance)
-            if total > 0.0 and check.explains >= t.limb_recovery_min_gain * total:
+            check = check_chain(model, rot, trans, np.where(core[:, None], data.distances, np.inf),
+                                data.points, data.weights, part, t.init_fit_distance)
+            if data.total > 0.0 and check.explains >= t.limb_recovery_min_gain * data.total:
                 continue  # it explains data of its own where it is
-            within = check_chain(model, rot, trans, distances, points, weights, part,
-                                 t.init_fit_distance)
-            if within.unexplained >= t.limb_recovery_min_gain * total:
+            within = check_chain(model, rot, trans, data.distances, data.points, data.weights,
+                                 part, t.init_fit_distance)
+            if within.unexplained >= t.limb_recovery_min_gain * data.total:
                 continue  # data no limb explains lie within its reach: it may be seen there
-            candidates.append(part)
-        if not candidates:
-            return False
-        rest_rot, rest_trans = model.rested(rot, trans, np.any(candidates, axis=0))
-        _, beyond, facing = limb_in_view(model, rest_rot, rest_trans, self._views,
-                                         t.kdtree_spacing)
-        moved = False
-        for part in candidates:
-            if beyond[part].sum() < 0.5 * facing[part].sum() or facing[part].sum() == 0:
-                continue  # at rest it would be seen, or lies beside the view
+            chosen.append(part)
+        for part in chosen:  # every part judged at the poses as fitted
             rot[part], trans[part] = rest_rot[part], rest_trans[part]
-            moved = True
-        return moved
+        return bool(chosen)
 
     def _knees_forward(self, result):
         """The fit with each leg whose lower leg its data did not hold in the last frame (as
@@ -909,8 +921,10 @@ class Tracker:
 
     def _posture(self, stamp: float, result, lost: np.ndarray) -> Posture:
         model, rot, trans = self._model, result.rotation, result.translation
+        # a point on one limb is that limb's (the mean of one, x / 1, is x to the bit)
         points = {
-            name: np.mean([rot[i] @ p + trans[i] for i, p in where], axis=0)
+            name: (rot[where[0][0]] @ where[0][1] + trans[where[0][0]] if len(where) == 1
+                   else np.mean([rot[i] @ p + trans[i] for i, p in where], axis=0))
             for name, where in model.point_locations.items()
         }
         c = result.correspondences
@@ -926,6 +940,47 @@ class Tracker:
             converged=result.converged,
             correspondences=PostureCorrespondences(c.data, c.model, c.limb, _KIND_NAMES[c.kind]),
         )
+
+
+class _PersonData:
+    """The person's points near the model at poses ``rot``, ``trans`` (``person_points``),
+    their total weight and the limbs' surface distances (``surface_distances``), each
+    computed when first asked: a rule that needs none of them costs nothing."""
+
+    def __init__(self, measurements: Measurements, model: BodyModel, rot: np.ndarray,
+                 trans: np.ndarray, config):
+        self._args = (measurements, model, rot, trans, config)
+        self._points = self._distances = None
+
+    def _gather(self) -> None:
+        measurements, model, rot, trans, config = self._args
+        self._points, self._weights = person_points(measurements, model, rot, trans, config)
+        self._total = float(np.sum(self._weights))
+
+    @property
+    def points(self) -> np.ndarray:
+        if self._points is None:
+            self._gather()
+        return self._points
+
+    @property
+    def weights(self) -> np.ndarray:
+        if self._points is None:
+            self._gather()
+        return self._weights
+
+    @property
+    def total(self) -> float:
+        if self._points is None:
+            self._gather()
+        return self._total
+
+    @property
+    def distances(self) -> np.ndarray:
+        if self._distances is None:
+            _, model, rot, trans, _ = self._args
+            self._distances = surface_distances(model, rot, trans, self.points)
+        return self._distances
 
 
 def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
