@@ -46,7 +46,9 @@ class JointConfig:
     Limits (the paper's future work, section VII), as artificial correspondences of the same
     stiffness: ``flexion`` (lo, hi) radians of the child's turn about ``axis`` from the rest
     posture (positive: the child's z towards its +x); ``cone_axis`` (parent frame, at rest) and
-    ``cone_angle``: the child's z stays within that angle of the cone axis. None: no limit.
+    ``cone_angle``: the child's z stays within that angle of the cone axis; ``twist`` (lo, hi)
+    radians of the child's turn about its own z from the rest posture, apart from the swing that
+    takes its z where it points (positive: its x towards its +y). None: no limit.
     """
 
     name: str
@@ -60,6 +62,7 @@ class JointConfig:
     flexion: tuple[float, float] | None = None
     cone_axis: tuple[float, float, float] = (0.0, 0.0, -1.0)
     cone_angle: float | None = None
+    twist: tuple[float, float] | None = None
 
 
 # Joint places of a person of about 1.71 m by the segment lengths of Drillis and Contini (1966,
@@ -133,11 +136,14 @@ def default_limbs() -> list[LimbConfig]:
 # extension 0-30, abduction 0-45, adduction 0-30. The universal joints' ranges are cones around
 # a centre direction that take in those extremes: the shoulder's points out and forward
 # (115 deg around it excludes the arm behind the back and through the torso), the hip's
-# forward and down (75 deg: flexion 120, extension 30, abduction 60).
+# forward and down (75 deg: flexion 120, extension 30, abduction 60). The humerus turns about
+# itself by about 90 deg either way (external rotation 90, internal 70; the hand on the belly
+# takes about 90): a bent elbow's forearm points forward, out or in, never backwards.
 _ELBOW_FLEXION = (-0.09, 2.62)  # rad: -5 .. 150 deg (the forearm's z turns towards +x, forward)
 _KNEE_FLEXION = (-2.36, 0.09)  # rad: -135 .. 5 deg (the shin's z turns towards -x, backward)
 _SHOULDER_CONE, _SHOULDER_CONE_ANGLE = (0.5, 0.866, 0.0), 2.0  # left; y mirrored on the right
 _HIP_CONE, _HIP_CONE_ANGLE = (0.707, 0.0, -0.707), 1.31
+_SHOULDER_TWIST = (-1.5708, 1.5708)  # rad: -90 .. 90 deg about the upper arm's own axis
 
 
 def default_joints() -> list[JointConfig]:
@@ -149,7 +155,8 @@ def default_joints() -> list[JointConfig]:
         shoulder_cone = (_SHOULDER_CONE[0], sign * _SHOULDER_CONE[1], _SHOULDER_CONE[2])
         joints += [
             JointConfig(f"{side}_shoulder", "torso", f"{side}_upper_arm", "universal",
-                        cone_axis=shoulder_cone, cone_angle=_SHOULDER_CONE_ANGLE),
+                        cone_axis=shoulder_cone, cone_angle=_SHOULDER_CONE_ANGLE,
+                        twist=_SHOULDER_TWIST),
             JointConfig(f"{side}_elbow", f"{side}_upper_arm", f"{side}_lower_arm", "hinge",
                         (0.0, 1.0, 0.0), (0.04, 0.0), 2, 10.0, flexion=_ELBOW_FLEXION),
             JointConfig(f"{side}_hip", "torso", f"{side}_upper_leg", "universal",

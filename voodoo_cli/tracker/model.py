@@ -96,6 +96,8 @@ class Joint:
     #: (3,) unit direction in the parent frame the child's z stays within ``cone_angle`` of
     cone_axis: np.ndarray = dataclasses.field(default_factory=lambda: np.array([0.0, 0.0, -1.0]))
     cone_angle: float | None = None
+    #: the range (lo, hi) radians of the child's turn about its own z from rest (None: no limit)
+    twist: tuple[float, float] | None = None
 
     @property
     def centre(self) -> np.ndarray:
@@ -521,10 +523,15 @@ def make_joint(config: JointConfig, parent: Limb, child: Limb, scale: float = 1.
             raise VoodooError(f"joint {config.name}: flexion must be (lo, hi) with lo <= hi")
     if config.cone_angle is not None and not 0.0 < config.cone_angle <= np.pi:
         raise VoodooError(f"joint {config.name}: cone_angle must lie in (0, pi]")
+    twist = None
+    if config.twist is not None:
+        twist = (float(config.twist[0]), float(config.twist[1]))
+        if not -np.pi <= twist[0] <= twist[1] <= np.pi:
+            raise VoodooError(f"joint {config.name}: twist must be (lo, hi) with -pi <= lo <= hi <= pi")
     return Joint(config.name, parent.name, child.name, config.type, float(config.stiffness),
                  ends, child.placement.apply(ends), _unit(config.axis, f"joint {config.name}: axis"),
                  flexion, _unit(config.cone_axis, f"joint {config.name}: cone_axis"),
-                 None if config.cone_angle is None else float(config.cone_angle))
+                 None if config.cone_angle is None else float(config.cone_angle), twist)
 
 
 def _unit(vector, what: str) -> np.ndarray:
