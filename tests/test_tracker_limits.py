@@ -116,3 +116,63 @@ def test_a_bent_elbow_is_followed_as_before():
     raised = [turned(person, rot, trans, "l_lower_arm", hinge, a) for a in np.linspace(0, 1.2, 12)]
     tracker = _follow(_tracker(True), person, raised + raised[-1:] * 3)
     assert elbow_angle(tracker.model, tracker.rotation) == pytest.approx(1.2, abs=0.1)
+
+
+def twisted(model, rot, trans, limb, angle):
+    """Poses with ``limb`` (and what hangs on it) turned by ``angle`` about its own axis."""
+    axis = rot[model.index[limb]][:, 2]
+    return turned(model, rot, trans, limb, axis, angle)
+
+
+def test_twist_excess_is_zero_inside_and_the_excess_outside():
+    model = BodyModel.from_config(Config().model)
+    bands = Bands.of(model)
+    rot, trans = model.standing_poses((0.0, 0.0), YAW)
+    arms = [model.names[i] for i in bands.twist_child]
+    assert sorted(arms) == ["l_upper_arm", "r_upper_arm"]
+    assert np.all(bands.twist_excess(rot) == 0.0)
+    for angle in (-1.2, 0.8, 1.5):  # within 90 degrees either way
+        r, t = twisted(model, rot, trans, "l_upper_arm", angle)
+        assert np.all(np.abs(bands.twist_excess(r)) < 1e-9)
+    for angle in (2.5, -2.0):  # past it: the excess back to the range's end
+        r, t = twisted(model, rot, trans, "l_upper_arm", angle)
+        excess = bands.twist_excess(r)[arms.index("l_upper_arm")]
+        assert excess == pytest.approx(np.sign(angle) * 1.5708 - angle, abs=1e-6)
+    # the same turn after the arm swung out (about an axis across it: no twist of its own)
+    arm_axis = rot[model.index["l_upper_arm"]][:, 2]
+    across = np.cross(arm_axis, [1.0, 1.0, 0.3])
+    swung, t = turned(model, rot, trans, "l_upper_arm", across / np.linalg.norm(across), 1.3)
+    assert np.all(np.abs(bands.twist_excess(swung)) < 1e-9)
+    r, t = twisted(model, swung, t, "l_upper_arm", 2.5)
+    assert bands.twist_excess(r)[arms.index("l_upper_arm")] == pytest.approx(1.5708 - 2.5, abs=1e-6)
+    # raised straight up the split is singular: no pull
+    up, t = turned(model, rot, trans, "l_upper_arm", rot[0][:, 0], -3.0)
+    r, t = twisted(model, up, t, "l_upper_arm", 2.5)
+    assert bands.twist_excess(r)[arms.index("l_upper_arm")] == 0.0
+
+
+def test_the_twist_limit_turns_the_arm_back_and_the_kernel_agrees():
+    """The twist points' targets turn a twisted arm back to its range: the targets are the
+    points of the arm twisted to the range's end; the kernel gives the numpy targets."""
+    model = BodyModel.from_config(Config().model)
+    bands = Bands.of(model)
+    rot, trans = model.standing_poses((0.0, 0.0), YAW)
+    r, t = twisted(model, rot, trans, "r_upper_arm", -2.6)
+    r, t = np.ascontiguousarray(r), np.ascontiguousarray(t)
+    data, weight = bands.targets(r, t)
+    kdata, kweight = bands.targets_compiled(r, t)
+    np.testing.assert_allclose(kdata, data, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(kweight, weight)
+    n = 2 * len(bands.twist_child)
+    twist_data, twist_weight = data[-n:], weight[-n:]
+    arm = list(bands.twist_child).index(model.index["r_upper_arm"])
+    assert np.all(twist_weight[2 * arm:2 * arm + 2] > 0)
+    assert np.all(np.delete(twist_weight, [2 * arm, 2 * arm + 1]) == 0)
+    back, bt = twisted(model, rot, trans, "r_upper_arm", -1.5708)
+    i = model.index["r_upper_arm"]
+    expected = bands.twist_points[arm] @ back[i].T + bt[i]
+    np.testing.assert_allclose(twist_data[2 * arm:2 * arm + 2], expected, atol=1e-4)
+    # the model side: those points on that arm
+    points, limbs = bands.model_side()
+    assert np.all(limbs[-n:][2 * arm:2 * arm + 2] == i)
+    np.testing.assert_array_equal(points[-n:][2 * arm:2 * arm + 2], bands.twist_points[arm])

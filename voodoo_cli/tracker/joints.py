@@ -243,7 +243,10 @@ class Bands:
             self.limit_weight, self.limit_points)
         if not len(self.twist_child):
             return data, weight
-        twist_data, twist_weight = self._twist_targets(rot, trans)
+        twist_data, twist_weight = kernels.twist_targets(
+            rot, trans, self.twist_parent, self.twist_child, self.twist_rest, self.twist_centre,
+            self.twist_lo, self.twist_hi, self.twist_weight, self.twist_points,
+            float(np.cos(TWIST_MAX_SWING)))
         return np.concatenate([data, twist_data]), np.concatenate([weight, twist_weight])
 
     def targets(self, rot: np.ndarray, trans: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -15,8 +15,8 @@ arrays of a few hundred points; here one call does one whole step for all points
 - :func:`bin_offsets`, :func:`bin_cells`, :func:`range_grid`, :func:`range_lookup`,
   :func:`near_surface_within`: the whole-body evidence's range images (the binning's
   trigonometry stays numpy's) and its explained points (``evidence``), outside the loop.
-- :func:`band_targets`: step 6, the bands' midpoints and the joint limits' targets and weights
-  of one iteration (``joints.Bands.targets``).
+- :func:`band_targets`, :func:`twist_targets`: step 6, the bands' midpoints and the joint
+  limits' targets and weights of one iteration (``joints.Bands.targets``).
 
 The closest point on a frustum follows ``geometry.closest_points_on_frustum`` step by step
 (fold into the quadrant, the cross-section start, safeguarded Newton on the angle, the searches
@@ -878,6 +878,48 @@ def band_targets(rot, trans, parent, child, parent_points, child_points, weight,
     return data, out_weight
 
 
+@njit(**_JIT)
+def twist_targets(rot, trans, twist_parent, twist_child, twist_rest, twist_centre, twist_lo,
+                  twist_hi, twist_weight, twist_points, cos_max_swing):
+    """joints.Bands._twist_targets: the data side (T*2, 3) world and the weights (T*2,) of
+    the twist limits (each twist-limited child's two off-axis points turned about its axis
+    through the joint point into its range; weight 0 within it or past the largest swing)."""
+    n = len(twist_child)
+    data = np.empty((2 * n, 3))
+    out_weight = np.empty(2 * n)
+    rel = np.empty((3, 3))
+    for t in range(n):
+        p, c = twist_parent[t], twist_child[t]
+        # relative = rest^T rp^T rc: the child in its rest frame on the parent
+        for i in range(3):
+            for k in range(3):
+                acc = 0.0
+                for m in range(3):
+                    rpc = rot[p, 0, m] * rot[c, 0, k] + rot[p, 1, m] * rot[c, 1, k] + rot[p, 2, m] * rot[c, 2, k]
+                    acc += twist_rest[t, m, i] * rpc
+                rel[i, k] = acc
+        c0, c1, c2 = rel[0, 2], rel[1, 2], rel[2, 2]
+        x0, x1, x2 = rel[0, 0], rel[1, 0], rel[2, 0]
+        excess = 0.0
+        if c2 > cos_max_swing:
+            d = 1.0 + c2
+            theta = math.atan2(x0 * (-c0 * c1 / d) + x1 * (1.0 - c1 * c1 / d) - x2 * c1,
+                               x0 * (1.0 - c0 * c0 / d) + x1 * (-c0 * c1 / d) - x2 * c0)
+            excess = min(max(theta, twist_lo[t]), twist_hi[t]) - theta
+        cs, sn = math.cos(excess), math.sin(excess)
+        for q in range(2):
+            row = 2 * t + q
+            l0 = twist_points[t, q, 0] - twist_centre[t, 0]
+            l1 = twist_points[t, q, 1] - twist_centre[t, 1]
+            v0 = cs * l0 - sn * l1 + twist_centre[t, 0]
+            v1 = sn * l0 + cs * l1 + twist_centre[t, 1]
+            v2 = twist_points[t, q, 2]
+            for i in range(3):
+                data[row, i] = _apply(rot, c, v0, v1, v2, i) + trans[c, i]
+            out_weight[row] = twist_weight[t] if excess != 0.0 else 0.0
+    return data, out_weight
+
+
 def warm_up() -> float:
     """Compile (or load from numba's cache) every kernel on a tiny problem; seconds taken."""
     import time
@@ -917,4 +959,6 @@ def warm_up() -> float:
     band_targets(rot, trans, one, one + 1, cloud[:1].copy(), cloud[1:2].copy(), np.ones(1), one,
                  one + 1, rot[:1].copy(), cloud[:1].copy(), cloud[:1].copy(), -np.ones(1),
                  np.ones(1), cloud[:1].copy(), np.ones(1), np.ones(1), cloud[:2].reshape(1, 2, 3))
+    twist_targets(rot, trans, one, one + 1, rot[:1].copy(), cloud[:1].copy(), -np.ones(1),
+                  np.ones(1), np.ones(1), cloud[:2].reshape(1, 2, 3), -0.7)
     return time.perf_counter() - start
