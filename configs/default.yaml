@@ -206,8 +206,8 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     points: {r_knee: [0.0, 0.0, 0.0], r_ankle: [0.0, 0.0, 0.423]}
   # joints: elastic bands between adjacent limbs. Limits: ranges of motion after the AAOS tables (Greene and Heckman 1994):
   # elbow flexion 0-150 deg (-5 .. 150 allowed), knee 0-135; shoulder flexion 0-180, extension 0-60, adduction 30-45: a 115 deg
-  # cone around out-and-forward, and a turn of the upper arm about itself of at most 90 either way (a bent elbow's forearm never
-  # points backwards); hip flexion 0-120, extension 0-30, abduction 0-45: a 75 deg cone around forward-and-down.
+  # cone around out-and-forward (a twist limit on the upper arm's turn about itself, e.g. [-1.5708, 1.5708], may be set; off: README);
+  # hip flexion 0-120, extension 0-30, abduction 0-45: a 75 deg cone around forward-and-down.
   # A limb past its range is pulled back (artificial correspondences of the joint's stiffness on its axis).
   joints:
   - name: vc7  # the joint point (one of the child's points)
@@ -233,7 +233,7 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     flexion: null
     cone_axis: [0.5, 0.866, 0.0]
     cone_angle: 2.0
-    twist: [-1.5708, 1.5708]
+    twist: null
   - name: l_elbow
     parent: l_upper_arm
     child: l_lower_arm
@@ -278,7 +278,7 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     flexion: null
     cone_axis: [0.5, -0.866, 0.0]
     cone_angle: 2.0
-    twist: [-1.5708, 1.5708]
+    twist: null
   - name: r_elbow
     parent: r_upper_arm
     child: r_lower_arm

@@ -7,6 +7,7 @@ import pytest
 from test_tracker_scene import background, ellipsoid_body, tof_cloud
 
 from voodoo_cli.config import Config
+from voodoo_cli.tracker.config import SHOULDER_TWIST
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.measurements import FreePoints, Measurements
 from voodoo_cli.tracker.model import BodyModel, rotation_from_vector
@@ -124,8 +125,21 @@ def twisted(model, rot, trans, limb, angle):
     return turned(model, rot, trans, limb, axis, angle)
 
 
+def twist_limited_model() -> BodyModel:
+    """The default model with the shoulders' twist limit set (it is off by default)."""
+    config = Config().model
+    for joint in config.joints:
+        if joint.name.endswith("_shoulder"):
+            joint.twist = SHOULDER_TWIST
+    return BodyModel.from_config(config)
+
+
+def test_no_twist_limit_by_default():
+    assert len(Bands.of(BodyModel.from_config(Config().model)).twist_child) == 0
+
+
 def test_twist_excess_is_zero_inside_and_the_excess_outside():
-    model = BodyModel.from_config(Config().model)
+    model = twist_limited_model()
     bands = Bands.of(model)
     rot, trans = model.standing_poses((0.0, 0.0), YAW)
     arms = [model.names[i] for i in bands.twist_child]
@@ -154,7 +168,7 @@ def test_twist_excess_is_zero_inside_and_the_excess_outside():
 def test_the_twist_limit_turns_the_arm_back_and_the_kernel_agrees():
     """The twist points' targets turn a twisted arm back to its range: the targets are the
     points of the arm twisted to the range's end; the kernel gives the numpy targets."""
-    model = BodyModel.from_config(Config().model)
+    model = twist_limited_model()
     bands = Bands.of(model)
     rot, trans = model.standing_poses((0.0, 0.0), YAW)
     r, t = twisted(model, rot, trans, "r_upper_arm", -2.6)

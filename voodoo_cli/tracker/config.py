@@ -143,7 +143,9 @@ _ELBOW_FLEXION = (-0.09, 2.62)  # rad: -5 .. 150 deg (the forearm's z turns towa
 _KNEE_FLEXION = (-2.36, 0.09)  # rad: -135 .. 5 deg (the shin's z turns towards -x, backward)
 _SHOULDER_CONE, _SHOULDER_CONE_ANGLE = (0.5, 0.866, 0.0), 2.0  # left; y mirrored on the right
 _HIP_CONE, _HIP_CONE_ANGLE = (0.707, 0.0, -0.707), 1.31
-_SHOULDER_TWIST = (-1.5708, 1.5708)  # rad: -90 .. 90 deg about the upper arm's own axis
+#: the humerus' turn about itself, 90 degrees either way: a twist limit that may be set on the
+#: shoulders (``JointConfig.twist``); off by default, its effect was mixed (README)
+SHOULDER_TWIST = (-1.5708, 1.5708)
 
 
 def default_joints() -> list[JointConfig]:
@@ -155,8 +157,7 @@ def default_joints() -> list[JointConfig]:
         shoulder_cone = (_SHOULDER_CONE[0], sign * _SHOULDER_CONE[1], _SHOULDER_CONE[2])
         joints += [
             JointConfig(f"{side}_shoulder", "torso", f"{side}_upper_arm", "universal",
-                        cone_axis=shoulder_cone, cone_angle=_SHOULDER_CONE_ANGLE,
-                        twist=_SHOULDER_TWIST),
+                        cone_axis=shoulder_cone, cone_angle=_SHOULDER_CONE_ANGLE),
             JointConfig(f"{side}_elbow", f"{side}_upper_arm", f"{side}_lower_arm", "hinge",
                         (0.0, 1.0, 0.0), (0.04, 0.0), 2, 10.0, flexion=_ELBOW_FLEXION),
             JointConfig(f"{side}_hip", "torso", f"{side}_upper_leg", "universal",
