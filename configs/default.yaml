@@ -245,6 +245,7 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     flexion: [-0.09, 2.62]
     cone_axis: [0.0, 0.0, -1.0]
     cone_angle: null
+    twist: null
   - name: l_hip
     parent: torso
     child: l_upper_leg
@@ -256,6 +257,7 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     flexion: null
     cone_axis: [0.707, 0.0, -0.707]
     cone_angle: 1.31
+    twist: null
   - name: l_knee
     parent: l_upper_leg
     child: l_lower_leg
@@ -267,6 +269,7 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     flexion: [-2.36, 0.09]
     cone_axis: [0.0, 0.0, -1.0]
     cone_angle: null
+    twist: null
   - name: r_shoulder
     parent: torso
     child: r_upper_arm
@@ -290,6 +293,7 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     flexion: [-0.09, 2.62]
     cone_axis: [0.0, 0.0, -1.0]
     cone_angle: null
+    twist: null
   - name: r_hip
     parent: torso
     child: r_upper_leg
@@ -301,6 +305,7 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     flexion: null
     cone_axis: [0.707, 0.0, -0.707]
     cone_angle: 1.31
+    twist: null
   - name: r_knee
     parent: r_upper_leg
     child: r_lower_leg
@@ -312,6 +317,7 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     flexion: [-2.36, 0.09]
     cone_axis: [0.0, 0.0, -1.0]
     cone_angle: null
+    twist: null
 
 tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   floor_height: 0.1  # step 1: free points lower than this above the floor (the plane found in the data, else z = 0) are dropped, m
