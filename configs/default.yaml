@@ -206,7 +206,8 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     points: {r_knee: [0.0, 0.0, 0.0], r_ankle: [0.0, 0.0, 0.423]}
   # joints: elastic bands between adjacent limbs. Limits: ranges of motion after the AAOS tables (Greene and Heckman 1994):
   # elbow flexion 0-150 deg (-5 .. 150 allowed), knee 0-135; shoulder flexion 0-180, extension 0-60, adduction 30-45: a 115 deg
-  # cone around out-and-forward; hip flexion 0-120, extension 0-30, abduction 0-45: a 75 deg cone around forward-and-down.
+  # cone around out-and-forward (a twist limit on the upper arm's turn about itself, e.g. [-1.5708, 1.5708], may be set; off: README);
+  # hip flexion 0-120, extension 0-30, abduction 0-45: a 75 deg cone around forward-and-down.
   # A limb past its range is pulled back (artificial correspondences of the joint's stiffness on its axis).
   joints:
   - name: vc7  # the joint point (one of the child's points)
@@ -220,6 +221,7 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     flexion: null  # (lo, hi) rad, the child's turn about axis from rest (+: its z towards its +x); null: no limit
     cone_axis: [0.0, 0.0, -1.0]  # the child's z stays within cone_angle of this unit direction (parent frame, rest)
     cone_angle: null  # rad; null: no limit
+    twist: null  # (lo, hi) rad, the child's turn about its own z from rest, apart from its swing (+: its x towards its +y); null: no limit
   - name: l_shoulder
     parent: torso
     child: l_upper_arm
@@ -231,6 +233,7 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     flexion: null
     cone_axis: [0.5, 0.866, 0.0]
     cone_angle: 2.0
+    twist: null
   - name: l_elbow
     parent: l_upper_arm
     child: l_lower_arm
@@ -242,6 +245,7 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     flexion: [-0.09, 2.62]
     cone_axis: [0.0, 0.0, -1.0]
     cone_angle: null
+    twist: null
   - name: l_hip
     parent: torso
     child: l_upper_leg
@@ -253,6 +257,7 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     flexion: null
     cone_axis: [0.707, 0.0, -0.707]
     cone_angle: 1.31
+    twist: null
   - name: l_knee
     parent: l_upper_leg
     child: l_lower_leg
@@ -264,6 +269,7 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     flexion: [-2.36, 0.09]
     cone_axis: [0.0, 0.0, -1.0]
     cone_angle: null
+    twist: null
   - name: r_shoulder
     parent: torso
     child: r_upper_arm
@@ -275,6 +281,7 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     flexion: null
     cone_axis: [0.5, -0.866, 0.0]
     cone_angle: 2.0
+    twist: null
   - name: r_elbow
     parent: r_upper_arm
     child: r_lower_arm
@@ -286,6 +293,7 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     flexion: [-0.09, 2.62]
     cone_axis: [0.0, 0.0, -1.0]
     cone_angle: null
+    twist: null
   - name: r_hip
     parent: torso
     child: r_upper_leg
@@ -297,6 +305,7 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     flexion: null
     cone_axis: [0.707, 0.0, -0.707]
     cone_angle: 1.31
+    twist: null
   - name: r_knee
     parent: r_upper_leg
     child: r_lower_leg
@@ -308,6 +317,7 @@ model:  # the body model (paper III-C, III-D); limb frames: x forward, y to the 
     flexion: [-2.36, 0.09]
     cone_axis: [0.0, 0.0, -1.0]
     cone_angle: null
+    twist: null
 
 tracker:  # the fusion ICP loop (paper IV-B), lost limbs, initialisation
   floor_height: 0.1  # step 1: free points lower than this above the floor (the plane found in the data, else z = 0) are dropped, m
