@@ -153,6 +153,49 @@ def chain_postures(model: BodyModel, rot: np.ndarray, trans: np.ndarray, chain: 
         r, t = rot.copy(), trans.copy()
         r[root], t[root] = root_rot, joint
         out.append(model.rested(r, t, below))
+    for child, centre, axis, angle in hinge_bends(model, chain):
+        r, t = out[0][0].copy(), out[0][1].copy()  # the chain at rest, bent at its hinge
+        pivot = r[child] @ centre + t[child]
+        r[child] = r[child] @ rotation_from_vector(angle * axis)
+        t[child] = pivot - r[child] @ centre
+        further = model.subtree(child)
+        further[child] = False
+        out.append(model.rested(r, t, further))
+    return out
+
+
+#: Fractions of its hinge's range in the direction it bends (a right angle at most for the
+#: first) at which the second limb of a chain hanging at rest is tried bent: a forearm held in
+#: front of the belly or folded to the chest, a knee bent to sit or squat.
+HINGE_BEND_ANGLES = (np.pi / 2, 0.75)
+
+
+def hinge_bends(model: BodyModel, chain: np.ndarray
+                ) -> list[tuple[int, np.ndarray, np.ndarray, float]]:
+    """(limb, joint point (3,) and hinge axis (3,) in its frame, angle rad) of the chain's trial postures bent at
+    its second joint: for the limb hanging from the chain's root by a hinge with a range, bent
+    the way the range allows most (an elbow forward, a knee back), by a right angle (or the
+    range's end, if nearer) and by three quarters of the range. A chain sitting with its upper
+    limb on its lower limb's data (the upper arm along a forearm held across the belly, the
+    forearm beyond it in the air) is not found by any straight posture: refined, a straight
+    arm hanging at the side takes none of the data in front of the torso, which the torso
+    itself is nearer."""
+    root = chain_root(model, chain)
+    out = []
+    for joint in model.joints:
+        if joint.type != "hinge" or joint.flexion is None or joint.parent != model.names[root]:
+            continue
+        child = model.index[joint.child]
+        if not chain[child]:
+            continue
+        lo, hi = joint.flexion
+        end = hi if abs(hi) >= abs(lo) else lo
+        if abs(end) < 1e-6:
+            continue
+        first = float(np.sign(end) * min(HINGE_BEND_ANGLES[0], abs(end)))
+        axis = np.asarray(joint.axis, dtype=np.float64)
+        out.append((child, joint.centre, axis, first))
+        out.append((child, joint.centre, axis, HINGE_BEND_ANGLES[1] * float(end)))
     return out
 
 
