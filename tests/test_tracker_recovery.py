@@ -483,3 +483,67 @@ def test_a_lost_leg_is_tried_as_lost_only_without_the_floor_contact(floor_contac
     else:
         assert tried["l_upper_leg"] is True
     assert "r_upper_arm" not in tried  # a right chain on its data is not tried at all
+
+
+# --- an arm bent at the elbow -----------------------------------------------------------------
+FOREARM_FORWARD = {"l_lower_arm": (0.0, 1.57, 0.0)}  # upper arm hanging, forearm level in front
+#: the model's upper arm raised forward along that forearm's data, its forearm straight on
+#: beyond them in the air (wide2 012 wave, tof: after the wave the tracked upper arm lay on the
+#: forearm held in front of the belly)
+ALONG_THE_FOREARM = {"l_upper_arm": (0.0, 1.6, 0.0)}
+
+
+def test_the_chain_is_tried_bent_at_its_hinge_the_way_it_bends():
+    model = _tracker().model
+    rot, trans = posed(model, (0.0, 3.0), -np.pi / 2, {})
+    for chain, forward in zip(chains(model), (1.0, 1.0, -1.0, -1.0)):
+        root = int(np.nonzero(chain)[0][0])
+        bent = chain_postures(model, rot, trans, chain, None)[-2:]
+        child = int(np.nonzero(chain)[0][1])
+        for r, t in bent:
+            np.testing.assert_allclose(r[root], (rot[root]), atol=1e-12)  # the root at rest
+            # the second limb turned about the hinge (its y axis) the way the joint bends:
+            # an elbow brings the forearm forward (the torso's -y here), a knee the shin back
+            along = r[child][:, 2] @ rot[0][:, 0]
+            assert np.sign(along) == forward and abs(along) > 0.9
+            # it still hangs from its joint
+            np.testing.assert_allclose(t[child], rot[root] @ model.placement_translation[child]
+                                       + trans[root], atol=1e-12)
+
+
+@pytest.mark.parametrize("bends", [True, False])
+def test_an_upper_arm_along_the_forearms_data_is_found_bent(bends, monkeypatch):
+    """The person holds the left forearm level in front of the belly, the upper arm hanging;
+    the model starts with its upper arm raised forward along the forearm's data and its
+    forearm straight beyond them, in the air. No straight trial posture takes those data
+    (refined, an arm hanging at the side leaves them to the torso, which is nearer); the
+    chain tried bent at its elbow does, and the arm is found (the negative control: without
+    the bent trials it is not)."""
+    from voodoo_cli.tracker import recovery
+    if not bends:
+        monkeypatch.setattr(recovery, "hinge_bends", lambda model, chain: [])
+    errors, _ = _track(FOREARM_FORWARD, ALONG_THE_FOREARM, 15)
+    assert errors[0]["l_wrist"] > 0.4
+    if bends:  # found once the forearm is lost (``lost_frames``, 10)
+        assert errors[-1]["l_wrist"] < 0.04 and errors[-1]["l_elbow"] < 0.05
+        assert errors[-1]["r_wrist"] < 0.04 and errors[-1]["vc7"] < 0.05
+    else:  # at rest beside the body, it creeps toward the data a centimetre a frame
+        assert errors[-1]["l_wrist"] > 0.15
+
+
+def test_a_forearm_folded_onto_the_chest_is_left_there():
+    """The person's left forearm lies folded against the chest, on the torso's front: tracked
+    from there, the bent trials change nothing (the track is the same without them)."""
+    from voodoo_cli.tracker import recovery
+    folded = {"l_upper_arm": (0.0, 0.3, -0.6), "l_lower_arm": (0.0, 2.2, 0.0)}
+    errors, _ = _track(folded, folded, 12)
+    original = recovery.hinge_bends
+    try:
+        recovery.hinge_bends = lambda model, chain: []
+        without, _ = _track(folded, folded, 12)
+    finally:
+        recovery.hinge_bends = original
+    for a, b in zip(errors, without):
+        for joint in a:
+            assert a[joint] == pytest.approx(b[joint], abs=1e-9)
+    assert errors[-1]["l_wrist"] < 0.08
