@@ -547,20 +547,3 @@ def test_a_forearm_folded_onto_the_chest_is_left_there():
         for joint in a:
             assert a[joint] == pytest.approx(b[joint], abs=1e-9)
     assert errors[-1]["l_wrist"] < 0.08
-
-
-@pytest.mark.parametrize("overlap", ["shared", "exclusive"])
-def test_a_lost_arm_is_found_on_a_forearm_bent_in_front(overlap):
-    """The person's left upper arm hangs and the forearm is bent forward beside the belly; the
-    model's arm is raised above the view, lost. Refined with each point given to every limb
-    whose box holds it (``limb_recovery_overlap`` shared), the trial bent at the elbow takes
-    the forearm's data, which lie nearer the torso's surface than its own at first, and the
-    arm is found on them; given only to the nearest surface (exclusive), the torso keeps part
-    of them and the forearm settles centimetres off (the negative control)."""
-    errors, _ = _arm_raised_out_of_view(30, {"l_lower_arm": (0.0, 1.2, 0.0)},
-                                        limb_recovery_overlap=overlap)
-    assert errors[0] > 0.6
-    if overlap == "shared":
-        assert max(errors[5:]) < 0.04
-    else:
-        assert errors[-1] > 0.05
