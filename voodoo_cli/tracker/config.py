@@ -225,7 +225,6 @@ class TrackerConfig:
     limb_recovery_min_gain: float = 0.03
     limb_recovery_retry_frames: int = 5
     limb_recovery_lost: bool = True
-    limb_recovery_overlap: str = "shared"
     out_of_view_rest: bool = True
     hip_rotation_deg: float = 45.0
     facing_trial_frames: int = 15

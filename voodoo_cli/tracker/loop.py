@@ -163,10 +163,9 @@ class LoopResult:
 
 def check_config(config: TrackerConfig) -> None:
     """Raise VoodooError for settings the loop cannot use."""
-    for key in ("overlap", "limb_recovery_overlap"):
-        if getattr(config, key) not in OVERLAP_POLICIES:
-            raise VoodooError(f"tracker.{key} must be one of {', '.join(OVERLAP_POLICIES)}, "
-                              f"not {getattr(config, key)!r}")
+    if config.overlap not in OVERLAP_POLICIES:
+        raise VoodooError(f"tracker.overlap must be one of {', '.join(OVERLAP_POLICIES)}, "
+                          f"not {config.overlap!r}")
     if config.kernels not in KERNELS:
         raise VoodooError(f"tracker.kernels must be one of {', '.join(KERNELS)}, "
                           f"not {config.kernels!r}")

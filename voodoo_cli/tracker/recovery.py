@@ -17,10 +17,7 @@ could explain more elsewhere. It is then tried in a few postures (its rest postu
 sideways, forward, up, at rest with its second limb bent at its hinge the way it bends (an
 elbow forward, a knee back: a forearm held in front of the belly, folded to the chest), and
 pointing at the centroid of the unexplained data within reach),
-each refined by ``init_refine_iterations`` loop iterations with the rest of the model (step 2
-with the ``limb_recovery_overlap`` policy, ``shared``: a trial arm put 10 cm beside the data of
-an arm held close to the body never takes them where each point goes to the nearest surface
-only, which is the torso's), and the
+each refined by ``init_refine_iterations`` loop iterations with the rest of the model, and the
 posture that lowers the cost most wins where it lowers it by at least
 ``limb_recovery_min_gain`` of the person's data below the current posture refined as long, and
 puts no limb of the chain in free space (``limb_free_share`` of its sensor-facing surface seen
@@ -288,9 +285,8 @@ def recover_chain(model: BodyModel, bands: Bands, rot: np.ndarray, trans: np.nda
     total = float(np.sum(weights))
     if total <= 0:
         return None
-    refine, cost_of, current = trial_baseline(
-        model, bands, rot, trans, frame, points, weights,
-        dataclasses.replace(config, overlap=config.limb_recovery_overlap))
+    refine, cost_of, current = trial_baseline(model, bands, rot, trans, frame, points, weights,
+                                               config)
     errors = ErrorModel.of(config)
     lost = lost & chain if lost is not None and lost.any() else None
     best = None
