@@ -180,11 +180,11 @@ def hinge_bends(model: BodyModel, chain: np.ndarray
     """(limb, joint point (3,) and hinge axis (3,) in its frame, angle rad) of the chain's
     trial postures bent at its second joint: for the limb hanging from the chain's root by a
     hinge with a range, bent the way the range allows most (an elbow forward, a knee back), by
-    a right angle (or the range's end, if nearer) and by ``HINGE_BEND_SHARE`` of the range. A chain sitting with its upper
-    limb on its lower limb's data (the upper arm along a forearm held across the belly, the
-    forearm beyond it in the air) is not found by any straight posture: refined, a straight
-    arm hanging at the side takes none of the data in front of the torso, which the torso
-    itself is nearer."""
+    a right angle (or the range's end, if nearer) and by ``HINGE_BEND_SHARE`` of the range. A
+    chain sitting with its upper limb on its lower limb's data (the upper arm along a forearm
+    held across the belly, the forearm beyond it in the air) is not found by any straight
+    posture: refined, a straight arm hanging at the side takes none of the data in front of
+    the torso, which the torso itself is nearer."""
     root = chain_root(model, chain)
     out = []
     for joint in model.joints:

@@ -76,6 +76,7 @@ from __future__ import annotations
 import dataclasses
 from collections import deque
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -952,37 +953,27 @@ class _PersonData:
     def __init__(self, measurements: Measurements, model: BodyModel, rot: np.ndarray,
                  trans: np.ndarray, config):
         self._args = (measurements, model, rot, trans, config)
-        self._points = self._distances = None
 
-    def _gather(self) -> None:
-        measurements, model, rot, trans, config = self._args
-        self._points, self._weights = person_points(measurements, model, rot, trans, config)
-        self._total = float(np.sum(self._weights))
+    @cached_property
+    def _gathered(self) -> tuple[np.ndarray, np.ndarray]:
+        return person_points(*self._args)
 
     @property
     def points(self) -> np.ndarray:
-        if self._points is None:
-            self._gather()
-        return self._points
+        return self._gathered[0]
 
     @property
     def weights(self) -> np.ndarray:
-        if self._points is None:
-            self._gather()
-        return self._weights
+        return self._gathered[1]
 
-    @property
+    @cached_property
     def total(self) -> float:
-        if self._points is None:
-            self._gather()
-        return self._total
+        return float(np.sum(self.weights))
 
-    @property
+    @cached_property
     def distances(self) -> np.ndarray:
-        if self._distances is None:
-            _, model, rot, trans, _ = self._args
-            self._distances = surface_distances(model, rot, trans, self.points)
-        return self._distances
+        _, model, rot, trans, _ = self._args
+        return surface_distances(model, rot, trans, self.points)
 
 
 def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
