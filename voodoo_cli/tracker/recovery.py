@@ -14,9 +14,7 @@ which a point is explained (``init_fit_distance``): in units of points, how much
 the model leaves unexplained. A chain (a limb hanging from the torso and all below it: an arm,
 a leg) whose removal would raise the cost by less than the unexplained data within its reach
 could explain more elsewhere. It is then tried in a few postures (its rest posture, raised
-sideways, forward, up, at rest with its second limb bent at its hinge the way it bends (an
-elbow forward, a knee back: a forearm held in front of the belly, folded to the chest), and
-pointing at the centroid of the unexplained data within reach),
+sideways, forward, up, and pointing at the centroid of the unexplained data within reach),
 each refined by ``init_refine_iterations`` loop iterations with the rest of the model, and the
 posture that lowers the cost most wins where it lowers it by at least
 ``limb_recovery_min_gain`` of the person's data below the current posture refined as long, and
@@ -135,72 +133,26 @@ def check_chain(model: BodyModel, rot: np.ndarray, trans: np.ndarray, distances:
 
 def chain_postures(model: BodyModel, rot: np.ndarray, trans: np.ndarray, chain: np.ndarray,
                    toward: np.ndarray | None) -> list[tuple[np.ndarray, np.ndarray]]:
-    """The chain's trial postures (module docstring), the rest of the model as it is: within
-    the chain every limb straight on its parent (its rest placement), but for the postures
-    bent at its hinge (``hinge_bends``)."""
+    """The chain's trial postures (module docstring), the rest of the model as it is; within
+    the chain every limb straight on its parent (its rest placement)."""
     root = chain_root(model, chain)
     parent = model.parent_index[root]
     mirror = -1.0 if model.names[root].startswith("r_") else 1.0
     rest_rot = rot[parent] @ model.placement_rotation[root]
     joint = rot[parent] @ model.placement_translation[root] + trans[parent]
     roots = [rest_rot @ rotation_from_vector((mirror * b[0], b[1], b[2])) for b in POSTURE_BENDS]
-    below = chain.copy()
-    below[root] = False
-
-    def hung(root_rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        r, t = rot.copy(), trans.copy()
-        r[root], t[root] = root_rot, joint
-        return model.rested(r, t, below)
-
-    out = [hung(root_rot) for root_rot in roots]
-    for child, centre, axis, angle in hinge_bends(model, chain):
-        r, t = out[0][0].copy(), out[0][1].copy()  # the chain at rest, bent at its hinge
-        pivot = r[child] @ centre + t[child]
-        r[child] = r[child] @ rotation_from_vector(angle * axis)
-        t[child] = pivot - r[child] @ centre
-        further = model.subtree(child)
-        further[child] = False
-        out.append(model.rested(r, t, further))
     if toward is not None:
         direction = toward - joint
         norm = float(np.linalg.norm(direction))
         if norm > 1e-6:
-            out.append(hung(_turned_onto(rest_rot, direction / norm)))
-    return out
-
-
-#: The second limb of a chain hanging at rest is tried bent at its hinge the way it bends, by
-#: a right angle (at most its range) and by this share of its range: a forearm held in front of
-#: the belly or folded to the chest, a knee bent to sit or squat.
-HINGE_BEND_SHARE = 0.75
-
-
-def hinge_bends(model: BodyModel, chain: np.ndarray
-                ) -> list[tuple[int, np.ndarray, np.ndarray, float]]:
-    """(limb, joint point (3,) and hinge axis (3,) in its frame, angle rad) of the chain's
-    trial postures bent at its second joint: for the limb hanging from the chain's root by a
-    hinge with a range, bent the way the range allows most (an elbow forward, a knee back), by
-    a right angle (or the range's end, if nearer) and by ``HINGE_BEND_SHARE`` of the range. A
-    chain sitting with its upper limb on its lower limb's data (the upper arm along a forearm
-    held across the belly, the forearm beyond it in the air) is not found by any straight
-    posture: refined, a straight arm hanging at the side takes none of the data in front of
-    the torso, which the torso itself is nearer."""
-    root = chain_root(model, chain)
+            roots.append(_turned_onto(rest_rot, direction / norm))
+    below = chain.copy()
+    below[root] = False
     out = []
-    for joint in model.joints:
-        if joint.type != "hinge" or joint.flexion is None or joint.parent != model.names[root]:
-            continue
-        child = model.index[joint.child]
-        if not chain[child]:
-            continue
-        lo, hi = joint.flexion
-        end = hi if abs(hi) >= abs(lo) else lo
-        if abs(end) < 1e-6:
-            continue
-        right = float(np.sign(end) * min(np.pi / 2, abs(end)))
-        axis = np.asarray(joint.axis, dtype=np.float64)
-        out.append((child, joint.centre, axis, right))
-        out.append((child, joint.centre, axis, HINGE_BEND_SHARE * float(end)))
+    for root_rot in roots:
+        r, t = rot.copy(), trans.copy()
+        r[root], t[root] = root_rot, joint
+        out.append(model.rested(r, t, below))
     return out
 
 
