@@ -48,7 +48,6 @@ import numpy as np
 
 from voodoo_cli.tracker import geometry, kernels
 from voodoo_cli.tracker.config import BodySizeConfig
-from voodoo_cli.tracker.evidence import bins_reference
 from voodoo_cli.tracker.joints import Bands
 from voodoo_cli.tracker.loop import BODY, FREE, LIMB, LoopResult
 from voodoo_cli.tracker.model import BodyModel
@@ -88,7 +87,7 @@ def seen_above(point: np.ndarray, views, behind: float) -> bool:
     out low are those where it does not."""
     point = np.asarray(point, dtype=np.float64)
     for view in views:
-        cell, rng = bins_reference(point[None, :], view.origin, view.bin_rad)
+        cell, rng = view.bins(point[None, :])
         a, e = cell[0] - view.offset
         if not (0 <= a < view.grid.shape[0] and e < view.grid.shape[1] - 1):
             continue  # beside the image, or at its top row: nothing above is in view

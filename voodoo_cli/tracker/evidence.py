@@ -120,9 +120,14 @@ class RangeImage:
         data, rng, _ = self.lookup_with_sigma(points)
         return data, rng
 
+    def bins(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(N, 2) int bin (azimuth, elevation) of the (N, 3) world points in this image's
+        binning (``grid``'s index plus ``offset``) and their (N,) range from ``origin``."""
+        return _bins(points, self.origin, self.bin_rad)
+
     def lookup_with_sigma(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """As ``lookup``, and the data's depth error (N,) metres (0 where exact or empty)."""
-        cell, rng = _bins(points, self.origin, self.bin_rad)
+        cell, rng = self.bins(points)
         with_sigma = self.sigma is not None
         data, sigma = kernels.range_lookup(cell, self.offset, self.grid,
                                            self.sigma if with_sigma else _NO_SIGMA, with_sigma)
