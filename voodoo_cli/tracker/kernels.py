@@ -887,16 +887,19 @@ def twist_targets(rot, trans, twist_parent, twist_child, twist_rest, twist_centr
     n = len(twist_child)
     data = np.empty((2 * n, 3))
     out_weight = np.empty(2 * n)
+    rpc = np.empty((3, 3))
     rel = np.empty((3, 3))
     for t in range(n):
         p, c = twist_parent[t], twist_child[t]
-        # relative = rest^T rp^T rc: the child in its rest frame on the parent
+        # relative = rest^T (rp^T rc): the child in its rest frame on the parent
+        for m in range(3):
+            for k in range(3):
+                rpc[m, k] = rot[p, 0, m] * rot[c, 0, k] + rot[p, 1, m] * rot[c, 1, k] + rot[p, 2, m] * rot[c, 2, k]
         for i in range(3):
             for k in range(3):
                 acc = 0.0
                 for m in range(3):
-                    rpc = rot[p, 0, m] * rot[c, 0, k] + rot[p, 1, m] * rot[c, 1, k] + rot[p, 2, m] * rot[c, 2, k]
-                    acc += twist_rest[t, m, i] * rpc
+                    acc += twist_rest[t, m, i] * rpc[m, k]
                 rel[i, k] = acc
         c0, c1, c2 = rel[0, 2], rel[1, 2], rel[2, 2]
         x0, x1, x2 = rel[0, 0], rel[1, 0], rel[2, 0]
